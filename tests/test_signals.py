@@ -2,7 +2,7 @@
 noise determinism and spec validation.
 
 Micro-benchmark (by hand, never asserted):
-    .venv/bin/python -m timeit -s "from harness.signals import *; \
+    .venv/bin/python -m timeit -s "from harness.signals import parse_signal, BuildContext; \
 s = parse_signal({'type': 'sine', 'amplitude': 0.17, 'frequency': 0.5}).build(BuildContext()); \
 f = s.value" "f(1.234)"
 """
