@@ -1,0 +1,395 @@
+"""Scenario files: a TOML schema (pydantic v2) and a loader whose errors name the file and the field.
+
+A scenario file is marked by ``kind = "trirotor.scenario"`` at its top level, so that tools (the
+pytest plugin, ``trirotor check``) can tell it from any other TOML file. Every quantity is SI; angles
+are in rad. See ``docs/scenarios.md`` for a field-by-field description.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, ValidationError, model_validator
+
+from harness.signals import SignalSpec
+
+SCENARIO_KIND = "trirotor.scenario"
+
+AXES = ("phi", "theta", "psi")
+STATE_NAMES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
+DISTURBANCE_INPUTS = ("h_phi", "h_theta", "h_psi", "tau_d_phi", "tau_d_theta", "tau_d_psi")
+
+# Table I of the paper (kg m^2, m); the tail tilt alpha is not given there, pi/6 is our documented choice.
+TABLE_I = {"Ix": 0.111132, "Iy": 0.13282, "Iz": 0.249039, "l1": 0.275, "l2": 0.42, "l3": 0.52}
+DEFAULT_ALPHA = math.pi / 6
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+
+
+def _positive_vec3(value: Any) -> tuple[float, float, float]:
+    """A positive number (broadcast to the three axes) or a list of three positive numbers."""
+    items = [value] * 3 if isinstance(value, (int, float)) and not isinstance(value, bool) else value
+    if not isinstance(items, (list, tuple)) or len(items) != 3:
+        raise ValueError(f"must be a positive number or a list of 3 positive numbers, got {value!r}")
+    out = []
+    for i, v in enumerate(items):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            where = f"[{i}] " if items is not [value] * 3 and isinstance(value, (list, tuple)) else ""
+            raise ValueError(f"{where}must be a finite number > 0, got {v!r}")
+        out.append(float(v))
+    return (out[0], out[1], out[2])
+
+
+PositiveVec3 = Annotated[Any, PlainValidator(_positive_vec3)]
+
+
+class ScenarioError(ValueError):
+    """A scenario (or sweep) file is unreadable or invalid; ``str()`` is the user-facing message."""
+
+    def __init__(self, path: Path | str, problems: list[str]):
+        self.path = Path(path)
+        self.problems = problems
+        super().__init__("\n".join(f"{self.path}: {p}" for p in problems))
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class InitialState(_Strict):
+    """Initial state of the plant: Euler angles [rad] and their rates [rad/s]."""
+
+    phi: float = 0.0
+    theta: float = 0.0
+    psi: float = 0.0
+    phi_dot: float = 0.0
+    theta_dot: float = 0.0
+    psi_dot: float = 0.0
+
+    def as_tuple(self) -> tuple[float, ...]:
+        return tuple(getattr(self, n) for n in STATE_NAMES)
+
+
+class PlantSpec(_Strict):
+    """Plant parameter overrides; defaults are Table I. ``alpha`` [rad] is the plant's tail tilt input."""
+
+    Ix: PositiveFloat = TABLE_I["Ix"]
+    Iy: PositiveFloat = TABLE_I["Iy"]
+    Iz: PositiveFloat = TABLE_I["Iz"]
+    l1: PositiveFloat = TABLE_I["l1"]
+    l2: PositiveFloat = TABLE_I["l2"]
+    l3: PositiveFloat = TABLE_I["l3"]
+    alpha: Annotated[float, Field(gt=0, lt=math.pi)] = DEFAULT_ALPHA
+    pitch_limit: Annotated[float, Field(gt=0, lt=math.pi / 2)] | None = None
+
+
+class NominalModel(_Strict):
+    """The controller's own model of the plant. Defaults are Table I, *not* the plant overrides, so a
+    scenario that changes the plant creates a model mismatch for the TDE to absorb."""
+
+    Ix: PositiveFloat = TABLE_I["Ix"]
+    Iy: PositiveFloat = TABLE_I["Iy"]
+    Iz: PositiveFloat = TABLE_I["Iz"]
+    l1: PositiveFloat = TABLE_I["l1"]
+    l2: PositiveFloat = TABLE_I["l2"]
+    l3: PositiveFloat = TABLE_I["l3"]
+    alpha: Annotated[float, Field(gt=0, lt=math.pi)] = DEFAULT_ALPHA
+
+
+class SmcTdeSpec(_Strict):
+    """The paper's SMC+TDE law (section III)."""
+
+    type: Literal["smc_tde"]
+    lam: PositiveVec3 = 10.0
+    K: PositiveVec3 = 2.0
+    L: PositiveFloat | None = Field(None, description="TDE delay [s]; default Ts")
+    switching: Literal["sign", "sat", "tanh"] = "sign"
+    phi_b: PositiveFloat | None = Field(None, description="boundary layer width for sat/tanh")
+    use_tde: bool = True
+    nominal: NominalModel = NominalModel()
+
+
+class NoControlSpec(_Strict):
+    """Zero torque: open loop, for checking the plant and the master."""
+
+    type: Literal["none"]
+
+
+ControllerSpec = Annotated[Union[SmcTdeSpec, NoControlSpec], Field(discriminator="type")]
+
+
+class ActuationSpec(_Strict):
+    """How commands reach the plant: rotor thrusts through allocation (7) or body torques (tau_d inputs)."""
+
+    mode: Literal["thrust", "torque"] = "thrust"
+    f_min: float | None = Field(None, description="lower thrust limit [N]")
+    f_max: float | None = Field(None, description="upper thrust limit [N]")
+
+    @model_validator(mode="after")
+    def _limits_ordered(self) -> "ActuationSpec":
+        if self.f_min is not None and self.f_max is not None and self.f_min >= self.f_max:
+            raise ValueError(f"f_min ({self.f_min}) must be < f_max ({self.f_max})")
+        if self.mode == "torque" and (self.f_min is not None or self.f_max is not None):
+            raise ValueError("thrust limits f_min/f_max apply only with mode = 'thrust'")
+        return self
+
+
+class SolverSpec(_Strict):
+    """Integration of the FMU between samples: fixed-step RK4 (default) or adaptive scipy DOP853."""
+
+    method: Literal["rk4", "scipy"] = "rk4"
+    substeps: Annotated[int, Field(ge=1, le=1000)] = 2
+    rtol: PositiveFloat = 1e-10
+    atol: PositiveFloat = 1e-12
+
+
+class MetricsSpec(_Strict):
+    """Metric settings: error metrics are computed from ``start_time`` [s]; the settling band [rad]."""
+
+    start_time: Annotated[float, Field(ge=0)] = 0.0
+    settling_band: PositiveFloat = 0.01
+
+
+class BoundsSpec(_Strict):
+    """A run whose state leaves these bounds ends with status ``diverged``."""
+
+    max_abs_angle: PositiveFloat = 2 * math.pi
+    max_abs_rate: PositiveFloat = 100.0
+
+
+MetricName = Literal[
+    "rms_error", "iae", "itae", "max_error", "settling_time", "reaching_time", "reaching_margin",
+    "control_tv", "peak_torque", "h_error_rms", "final_error",
+]
+
+
+class Criterion(_Strict):
+    """An acceptance criterion: ``metric`` on ``axis`` must lie in [min, max]."""
+
+    metric: MetricName
+    axis: Literal["phi", "theta", "psi"]
+    max: float | None = None
+    min: float | None = None
+    description: str = ""
+
+    @model_validator(mode="after")
+    def _has_bound(self) -> "Criterion":
+        if self.max is None and self.min is None:
+            raise ValueError("a criterion needs 'max' or 'min'")
+        return self
+
+
+class Scenario(_Strict):
+    """One co-simulation scenario."""
+
+    kind: Literal["trirotor.scenario"]
+    name: str = ""
+    description: str = ""
+    duration: PositiveFloat
+    Ts: PositiveFloat
+    initial: InitialState = InitialState()
+    plant: PlantSpec = PlantSpec()
+    controller: ControllerSpec
+    actuation: ActuationSpec = ActuationSpec()
+    reference: dict[Literal["phi", "theta", "psi"], SignalSpec] = {}
+    disturbance: dict[
+        Literal["h_phi", "h_theta", "h_psi", "tau_d_phi", "tau_d_theta", "tau_d_psi"], SignalSpec
+    ] = {}
+    solver: SolverSpec = SolverSpec()
+    metrics: MetricsSpec = MetricsSpec()
+    bounds: BoundsSpec = BoundsSpec()
+    criteria: list[Criterion] = []
+
+    # Folder of the scenario file: relative table paths resolve against it.
+    _base_dir: Path = PrivateAttr(default_factory=Path.cwd)
+
+    @property
+    def base_dir(self) -> Path:
+        """Folder that relative paths in this scenario (table files) are resolved against."""
+        return self._base_dir
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Scenario":
+        if self.duration < self.Ts:
+            raise ValueError(f"duration ({self.duration} s) is shorter than Ts ({self.Ts} s)")
+        if isinstance(self.controller, SmcTdeSpec) and self.controller.L is not None:
+            m = self.controller.L / self.Ts
+            if round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
+                raise ValueError(f"controller.L must be a positive integer multiple of Ts (L/Ts = {m:.6g})")
+        if self.actuation.mode == "torque" and any(k.startswith("tau_d_") for k in self.disturbance):
+            raise ValueError("actuation.mode = 'torque' drives the tau_d_* inputs; a tau_d_* disturbance "
+                             "cannot be used with it")
+        if self.metrics.start_time >= self.duration:
+            raise ValueError("metrics.start_time must be before the end of the run")
+        return self
+
+    @property
+    def n_samples(self) -> int:
+        """Number of sample intervals: the run covers [0, n_samples Ts] with n_samples Ts >= duration."""
+        return int(math.ceil(self.duration / self.Ts - 1e-9))
+
+
+# --- field-name vocabulary for "did you mean" suggestions -------------------------------------------
+
+def _vocabulary() -> set[str]:
+    words: set[str] = set()
+    seen: set[type] = set()
+
+    def walk(model: type[BaseModel]) -> None:
+        if model in seen:
+            return
+        seen.add(model)
+        for name, field in model.model_fields.items():
+            words.add(name)
+            for sub in _models_in(field.annotation):
+                walk(sub)
+
+    walk(Scenario)
+    words.update(AXES, DISTURBANCE_INPUTS)
+    return words
+
+
+def _models_in(annotation: Any) -> list[type[BaseModel]]:
+    out: list[type[BaseModel]] = []
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    for arg in getattr(annotation, "__args__", ()) or ():
+        out.extend(_models_in(arg))
+    meta = getattr(annotation, "__metadata__", None)
+    if meta is not None:
+        out.extend(_models_in(getattr(annotation, "__origin__", None)))
+    return out
+
+
+_VOCAB: set[str] | None = None
+
+
+def _suggest(word: str, choices: list[str] | None = None) -> str:
+    global _VOCAB
+    if choices is None:
+        if _VOCAB is None:
+            _VOCAB = _vocabulary()
+        choices = sorted(_VOCAB)
+    close = difflib.get_close_matches(str(word), choices, n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def _loc_str(loc: tuple[Any, ...]) -> str:
+    parts: list[str] = []
+    for item in loc:
+        if isinstance(item, int):
+            parts.append(f"[{item}]")
+        elif item in ("[key]",):
+            continue
+        else:
+            # Union members show up in loc under their class/tag name; they are noise to a user.
+            if parts and item in ("constant", "step", "ramp", "sine", "square", "chirp", "sum", "table",
+                                  "noise", "smc_tde", "none") and not str(parts[-1]).startswith("["):
+                continue
+            parts.append(("." if parts else "") + str(item))
+    return "".join(parts) or "(top level)"
+
+
+def format_validation_error(err: ValidationError) -> list[str]:
+    """Turn a pydantic error into lines of the form ``field.path: what is wrong (did you mean ...)``."""
+    lines: list[str] = []
+    for e in err.errors(include_url=False):
+        loc = tuple(e.get("loc", ()))
+        kind = e.get("type", "")
+        msg = e.get("msg", "invalid")
+        if kind == "extra_forbidden":
+            bad = loc[-1] if loc else "?"
+            lines.append(f"{_loc_str(loc)}: unknown field '{bad}'{_suggest(str(bad))}")
+        elif kind == "literal_error" and "[key]" in loc:
+            bad = e.get("input")
+            expected = re.findall(r"'([^']*)'", str(e.get("ctx", {}).get("expected", "")))
+            lines.append(f"{_loc_str(loc[:-1])}: unknown name '{bad}'{_suggest(str(bad), expected)}; "
+                         f"expected one of {', '.join(expected)}")
+        elif kind == "union_tag_invalid":
+            bad = e.get("input", {}).get("type") if isinstance(e.get("input"), dict) else None
+            expected = re.findall(r"'([^']*)'", str(e.get("ctx", {}).get("expected_tags", "")))
+            hint = _suggest(str(bad), expected) if bad is not None else ""
+            lines.append(f"{_loc_str(loc)}.type: unknown type '{bad}'{hint}; expected one of "
+                         f"{', '.join(expected)}")
+        elif kind == "missing":
+            lines.append(f"{_loc_str(loc)}: required field is missing")
+        else:
+            msg = msg.removeprefix("Value error, ").removeprefix("Assertion failed, ")
+            lines.append(f"{_loc_str(loc)}: {msg}")
+    return lines
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Read a TOML file, raising ScenarioError with the file name and the parser's line/column."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError(path, ["file not found"]) from None
+    except IsADirectoryError:
+        raise ScenarioError(path, ["is a directory, not a scenario file"]) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(path, [f"TOML syntax error: {exc}"]) from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(path, [f"not UTF-8 text: {exc}"]) from None
+
+
+def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>") -> Scenario:
+    """Validate a scenario dictionary; ``path`` is used for messages and for the default name."""
+    path = Path(path)
+    if "kind" not in data:
+        raise ScenarioError(path, [f"kind: missing; a scenario file starts with kind = \"{SCENARIO_KIND}\""])
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(path, format_validation_error(exc)) from None
+    if not scenario.name:
+        scenario = scenario.model_copy(update={"name": path.stem})
+    scenario._base_dir = path.parent.resolve()
+    return scenario
+
+
+def load_scenario(path: Path | str) -> Scenario:
+    """Load and validate a scenario file. Raises ScenarioError (never a bare traceback) on bad input."""
+    path = Path(path)
+    return parse_scenario(read_toml(path), path)
+
+
+def is_scenario_file(path: Path) -> bool:
+    """True when a .toml file declares ``kind = "trirotor.scenario"`` (cheap textual check)."""
+    return _declares_kind(path, SCENARIO_KIND)
+
+
+def _declares_kind(path: Path, kind: str) -> bool:
+    if path.suffix != ".toml":
+        return False
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return False
+    for line in text.splitlines():
+        stripped = line.strip()
+        if stripped.startswith("["):
+            return False  # the kind key lives in the top-level table, before any [table]
+        if stripped.replace(" ", "").replace("'", '"') == f'kind="{kind}"':
+            return True
+    return False
+
+
+SWEEP_KIND = "trirotor.sweep"
+
+
+def load_any(path: Path | str) -> tuple[str, Any]:
+    """Load a scenario or a sweep file, by its ``kind``; returns ("scenario"|"sweep", the object)."""
+    path = Path(path)
+    data = read_toml(path)
+    if data.get("kind") == SWEEP_KIND:
+        from harness.sweep import parse_sweep
+
+        return "sweep", parse_sweep(data, path)
+    return "scenario", parse_scenario(data, path)
