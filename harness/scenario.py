@@ -39,7 +39,7 @@ def _positive_vec3(value: Any) -> tuple[float, float, float]:
     out = []
     for i, v in enumerate(items):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-            where = f"[{i}] " if items is not [value] * 3 and isinstance(value, (list, tuple)) else ""
+            where = f"[{i}] " if isinstance(value, (list, tuple)) else ""
             raise ValueError(f"{where}must be a finite number > 0, got {v!r}")
         out.append(float(v))
     return (out[0], out[1], out[2])
