@@ -105,8 +105,8 @@ class SmcTdeSpec(_Strict):
     """The paper's SMC+TDE law (section III)."""
 
     type: Literal["smc_tde"]
-    lam: PositiveVec3 = 10.0
-    K: PositiveVec3 = 2.0
+    lam: PositiveVec3 = (10.0, 10.0, 10.0)
+    K: PositiveVec3 = (2.0, 2.0, 2.0)
     L: PositiveFloat | None = Field(None, description="TDE delay [s]; default Ts")
     switching: Literal["sign", "sat", "tanh"] = "sign"
     phi_b: PositiveFloat | None = Field(None, description="boundary layer width for sat/tanh")

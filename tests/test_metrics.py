@@ -1,0 +1,25 @@
+"""Metric helpers on synthetic signals with known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from harness.metrics import reaching_time, settling_time
+
+
+def test_settling_time() -> None:
+    t = np.arange(0, 5.0001, 0.01)
+    e = np.exp(-t)  # |e| <= 0.01 from t = ln(100) = 4.605 on
+    assert settling_time(t, e, 0.01) == pytest.approx(4.61, abs=1e-9)
+    assert settling_time(t, np.zeros_like(t), 0.01) == 0.0
+    assert settling_time(t, np.ones_like(t), 0.01) is None  # never inside at the end
+
+
+def test_reaching_time_sign_change_and_band() -> None:
+    t = np.arange(0, 3.0001, 0.003)
+    S = 4.0 - 2.0 * t  # crosses zero at t = 2
+    assert reaching_time(t, S, K=2.0, Ts=0.003) == pytest.approx(1.998, abs=1e-9)  # |S| <= K Ts
+    S2 = -(1.0 - t)
+    assert reaching_time(t, S2, K=1e-9, Ts=0.003) == pytest.approx(1.0, abs=0.0031)
+    assert reaching_time(t, np.full_like(t, 5.0), K=2.0, Ts=0.003) is None

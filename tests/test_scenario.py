@@ -1,0 +1,142 @@
+"""Scenario schema: valid files load, every kind of mistake gives file + field + what is wrong."""
+
+from __future__ import annotations
+
+import math
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from harness.cli import main
+from harness.scenario import ScenarioError, is_scenario_file, load_any, load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+MINIMAL = """
+kind = "trirotor.scenario"
+duration = 1.0
+Ts = 0.003
+[controller]
+type = "smc_tde"
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "case.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text), encoding="utf-8")
+    return p
+
+
+def problems(path: Path) -> list[str]:
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert all(str(path) in line for line in str(info.value).splitlines())
+    return info.value.problems
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in (ROOT / "scenarios").glob("*.toml")))
+def test_shipped_files_are_valid(name: str) -> None:
+    kind, obj = load_any(ROOT / "scenarios" / name)
+    assert kind in ("scenario", "sweep")
+    assert obj.name
+
+
+def test_minimal_defaults(tmp_path: Path) -> None:
+    sc = load_scenario(write(tmp_path, MINIMAL))
+    assert sc.name == "case"  # the file name when no name is given
+    assert sc.controller.K == (2.0, 2.0, 2.0) and sc.controller.lam == (10.0, 10.0, 10.0)
+    assert sc.plant.alpha == pytest.approx(math.pi / 6)
+    assert sc.n_samples == 334  # ceil(1 / 0.003): the run covers at least the duration
+    assert sc.base_dir == tmp_path.resolve()
+
+
+def test_misspelled_field_gets_a_suggestion(tmp_path: Path) -> None:
+    p = write(tmp_path, MINIMAL + "lamda = 3\n")
+    assert problems(p) == ["controller.lamda: unknown field 'lamda' (did you mean 'lam'?)"]
+
+
+def test_misspelled_top_level_and_signal_fields(tmp_path: Path) -> None:
+    p = write(tmp_path, MINIMAL.replace("duration", "duraton") + """
+[reference.phj]
+type = "sine"
+amplitude = 1.0
+frequency = 1.0
+[disturbance.h_phi]
+type = "sin"
+""")
+    lines = problems(p)
+    assert "duraton: unknown field 'duraton' (did you mean 'duration'?)" in lines
+    assert "duration: required field is missing" in lines
+    assert any(l.startswith("reference.phj: unknown name 'phj' (did you mean 'phi'?)") for l in lines)
+    assert any(l.startswith("disturbance.h_phi.type: unknown type 'sin' (did you mean 'sine'?)")
+               for l in lines)
+
+
+@pytest.mark.parametrize("extra, expected", [
+    ("K = -1\n", "controller.K: must be a finite number > 0, got -1"),
+    ("K = [1, 2]\n", "controller.K: must be a positive number or a list of 3 positive numbers"),
+    ("K = [1, nan, 2]\n", "controller.K: [1] must be a finite number > 0, got nan"),
+    ("L = 0.0045\n", "L must be a positive integer multiple of Ts (L/Ts = 1.5)"),
+    ("switching = \"sgn\"\n", "controller.smc_tde.switching" if False else "controller.switching"),
+])
+def test_controller_field_errors(tmp_path: Path, extra: str, expected: str) -> None:
+    lines = problems(write(tmp_path, MINIMAL + extra))
+    assert any(expected in l for l in lines), lines
+
+
+def test_non_finite_numbers_are_refused(tmp_path: Path) -> None:
+    lines = problems(write(tmp_path, MINIMAL + "[initial]\nphi = inf\n".replace("[controller]", "")))
+    assert any(l.startswith("initial.phi:") and "finite" in l for l in lines), lines
+
+
+def test_syntax_error_and_missing_file(tmp_path: Path) -> None:
+    bad = write(tmp_path, "kind = \"trirotor.scenario\"\nduration = = 1\n")
+    (line,) = problems(bad)
+    assert line.startswith("TOML syntax error:") and "line 2" in line
+    assert problems(tmp_path / "nope.toml") == ["file not found"]
+
+
+def test_missing_kind(tmp_path: Path) -> None:
+    (line,) = problems(write(tmp_path, "duration = 1.0\n"))
+    assert line.startswith("kind: missing")
+
+
+def test_cross_field_rules(tmp_path: Path) -> None:
+    assert any("shorter than Ts" in l for l in problems(write(tmp_path, MINIMAL.replace("1.0", "0.001"))))
+    lines = problems(write(tmp_path, MINIMAL + "[actuation]\nmode = \"torque\"\n"
+                           "[disturbance.tau_d_phi]\ntype = \"constant\"\nvalue = 0.1\n"))
+    assert any("tau_d_* disturbance" in l for l in lines)
+    lines = problems(write(tmp_path, MINIMAL + "[actuation]\nf_min = 2.0\nf_max = 1.0\n"))
+    assert any(l.startswith("actuation:") and "f_min" in l for l in lines)
+    lines = problems(write(tmp_path, MINIMAL + "[[criteria]]\nmetric = \"rms_error\"\naxis = \"phi\"\n"))
+    assert any(l.startswith("criteria[0]:") and "'max' or 'min'" in l for l in lines)
+    lines = problems(write(tmp_path, MINIMAL + "[[criteria]]\nmetric = \"rms\"\naxis = \"phi\"\nmax = 1\n"))
+    assert any(l.startswith("criteria[0].metric:") for l in lines)
+
+
+def test_is_scenario_file(tmp_path: Path) -> None:
+    assert is_scenario_file(write(tmp_path, MINIMAL))
+    assert not is_scenario_file(write(tmp_path, "[project]\nname = 'x'\nkind = \"trirotor.scenario\"\n",
+                                      "pyproject.toml"))
+    assert not is_scenario_file(ROOT / "pyproject.toml")
+
+
+def test_check_command_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    good = write(tmp_path, MINIMAL, "good.toml")
+    bad = write(tmp_path, MINIMAL + "lamda = 3\n", "bad.toml")
+    assert main(["check", str(good)]) == 0
+    assert "ok" in capsys.readouterr().out
+    assert main(["check", str(good), str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}: controller.lamda: unknown field 'lamda' (did you mean 'lam'?)" in err
+    assert "Traceback" not in err
+
+
+def test_run_command_bad_input_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = write(tmp_path, MINIMAL + "K = 0\n", "bad.toml")
+    assert main(["run", str(bad), "-o", str(tmp_path / "out")]) == 2
+    assert "controller.K" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(SystemExit) as info:
+        main(["frobnicate"])
+    assert info.value.code == 2
