@@ -1,0 +1,45 @@
+"""SMC + TDE attitude controller of a tri-rotor UAV (Kali et al., section III).
+
+Pure Python (``math`` only); imports neither fmpy nor the harness.
+
+    >>> from controller import SmcTdeParams, SmcTdeController
+    >>> ctl = SmcTdeController(SmcTdeParams())          # the paper's gains, Table I
+    >>> tau = ctl.step(0.0, (0.1, 0.0, 0.0), (0.0, 0.0, 0.0),
+    ...                (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+See docs/controller.md for the API, units, timing and error policy.
+"""
+
+from .allocation import thrusts_to_torques, torques_to_thrusts
+from .errors import (
+    EulerSingularityError,
+    NonFiniteInputError,
+    NonFiniteOutputError,
+    ParameterError,
+    SampleTimeError,
+)
+from .model import euler_matrix, euler_matrix_dot, euler_matrix_inv, f_and_g, nonlinear_torque
+from .params import SWITCHING_MODES, SmcTdeParams
+from .smc_tde import SmcTdeController
+from .theory import gain_condition, reaching_time_bound, tde_error_bound
+
+__all__ = [
+    "SmcTdeParams",
+    "SmcTdeController",
+    "SWITCHING_MODES",
+    "ParameterError",
+    "NonFiniteInputError",
+    "NonFiniteOutputError",
+    "EulerSingularityError",
+    "SampleTimeError",
+    "torques_to_thrusts",
+    "thrusts_to_torques",
+    "reaching_time_bound",
+    "gain_condition",
+    "tde_error_bound",
+    "euler_matrix",
+    "euler_matrix_dot",
+    "euler_matrix_inv",
+    "nonlinear_torque",
+    "f_and_g",
+]
