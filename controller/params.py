@@ -92,7 +92,7 @@ class SmcTdeParams:
         ratio = self.L / self.Ts
         n = round(ratio)
         if n < 1 or abs(ratio - n) > _INT_RTOL * max(1.0, ratio):
-            raise ParameterError(f"L must be a positive integer multiple of Ts (L/Ts = {ratio!r})")
+            raise ParameterError(f"L must be a positive integer multiple of Ts (L/Ts = {ratio:.6g})")
         s(self, "n", int(n))
         alpha = _real("alpha", self.alpha)
         if not (0.0 < alpha < math.pi) or abs(math.sin(alpha)) < 1e-9:
