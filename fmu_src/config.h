@@ -1,0 +1,63 @@
+/*
+ * Per-model configuration of the TriRotorAttitude FMU.
+ *
+ * The value references below are part of the FMU's public interface: the harness and
+ * modelDescription.xml hard-code them. Never renumber; only append.
+ */
+#ifndef TRIROTOR_CONFIG_H
+#define TRIROTOR_CONFIG_H
+
+#define MODEL_IDENTIFIER_STRING "TriRotorAttitude"
+
+/* Must equal the guid attribute of modelDescription.xml (the build checks it). */
+#define MODEL_GUID "{d522ec3b-47d6-48dc-b413-c16f01d79cd1}"
+
+/* Number of continuous states and of event indicators. */
+#define MODEL_NX 6
+#define MODEL_NZ 0
+
+typedef enum {
+    /* continuous states (causality output, initial exact) */
+    VR_PHI = 0,
+    VR_THETA = 1,
+    VR_PSI = 2,
+    VR_PHI_DOT = 3,
+    VR_THETA_DOT = 4,
+    VR_PSI_DOT = 5,
+    /* state derivatives (causality local) */
+    VR_DER_PHI = 6,
+    VR_DER_THETA = 7,
+    VR_DER_PSI = 8,
+    VR_DER_PHI_DOT = 9,
+    VR_DER_THETA_DOT = 10,
+    VR_DER_PSI_DOT = 11,
+    /* inputs */
+    VR_F1 = 12,
+    VR_F2 = 13,
+    VR_F3 = 14,
+    VR_ALPHA = 15,
+    VR_TAU_D_PHI = 16,
+    VR_TAU_D_THETA = 17,
+    VR_TAU_D_PSI = 18,
+    VR_H_PHI = 19,
+    VR_H_THETA = 20,
+    VR_H_PSI = 21,
+    /* calculated outputs */
+    VR_TAU_PHI = 22,
+    VR_TAU_THETA = 23,
+    VR_TAU_PSI = 24,
+    VR_P = 25,
+    VR_Q = 26,
+    VR_R = 27,
+    /* fixed parameters */
+    VR_IX = 28,
+    VR_IY = 29,
+    VR_IZ = 30,
+    VR_L1 = 31,
+    VR_L2 = 32,
+    VR_L3 = 33,
+    VR_PITCH_LIMIT = 34,
+    VR_COUNT = 35
+} ValueReference;
+
+#endif /* TRIROTOR_CONFIG_H */

@@ -1,0 +1,92 @@
+/*
+ * Tri-rotor UAV attitude model (Kali et al., eqs. (1)-(5) and (8)): the physics only.
+ *
+ * Plain C99, no FMI types, no global state: everything an instance needs lives in one
+ * TriRotorModel struct, so any number of instances can coexist and an FMI 2.0 or 3.0,
+ * Model Exchange or Co-Simulation wrapper can be put on top without touching this file.
+ */
+#ifndef TRIROTOR_MODEL_H
+#define TRIROTOR_MODEL_H
+
+#include <stddef.h>
+
+#include "config.h"
+
+/* Default values (Table I of the paper; alpha and pitch_limit are our choices). */
+#define MODEL_DEFAULT_IX 0.111132          /* kg.m2 */
+#define MODEL_DEFAULT_IY 0.13282           /* kg.m2 */
+#define MODEL_DEFAULT_IZ 0.249039          /* kg.m2 */
+#define MODEL_DEFAULT_L1 0.275             /* m */
+#define MODEL_DEFAULT_L2 0.42              /* m */
+#define MODEL_DEFAULT_L3 0.52              /* m */
+#define MODEL_DEFAULT_ALPHA 0.52359877559829882   /* pi/6 rad (30 deg) */
+#define MODEL_DEFAULT_PITCH_LIMIT 1.5533430342749532 /* 89 deg in rad */
+
+typedef struct TriRotorModel {
+    /* continuous states: phi, theta, psi [rad], phi_dot, theta_dot, psi_dot [rad/s] */
+    double x[MODEL_NX];
+    /* inputs */
+    double f[3];      /* rotor thrusts f1, f2, f3 [N] */
+    double alpha;     /* tail-rotor tilt angle [rad] */
+    double tau_d[3];  /* external body torques [N.m] */
+    double h[3];      /* uncertain term h(t) of eq. (8), added to Theta'' [rad/s2] */
+    /* fixed parameters */
+    double Ix, Iy, Iz;  /* principal moments of inertia [kg.m2] */
+    double l1, l2, l3;  /* arm lengths [m] */
+    double pitch_limit; /* |theta| >= pitch_limit is refused as singular [rad] */
+} TriRotorModel;
+
+typedef enum {
+    MODEL_OK = 0,
+    MODEL_SINGULAR,      /* |theta| >= pitch_limit: W (det W = cos theta) is (nearly) singular */
+    MODEL_INVALID_VALUE, /* a value outside its admissible range (non-finite included) */
+    MODEL_UNKNOWN_VR     /* no variable has this value reference */
+} ModelStatus;
+
+/* What a variable is; the wrapper decides from this when it may be set. */
+typedef enum {
+    VAR_STATE,      /* continuous state, start value settable before initialization */
+    VAR_DERIVATIVE, /* derivative of a state: calculated */
+    VAR_INPUT,      /* continuous input: settable at any time */
+    VAR_OUTPUT,     /* calculated output */
+    VAR_PARAMETER   /* fixed parameter: settable before initialization */
+} VariableKind;
+
+/* Reset every state, input and parameter to its start value. */
+void model_set_start_values(TriRotorModel *m);
+
+/* Variable metadata (vr < VR_COUNT; model_variable_name returns "?" otherwise). */
+int model_is_valid_vr(unsigned int vr);
+VariableKind model_variable_kind(unsigned int vr);
+const char *model_variable_name(unsigned int vr);
+/* Human-readable admissible range of a settable variable, e.g. "0 < pitch_limit < pi/2". */
+const char *model_variable_constraint(unsigned int vr);
+
+/* Check a value against the variable's admissible range without storing it. */
+ModelStatus model_check_value(unsigned int vr, double value);
+
+/* Store a value (checked with model_check_value; kind is not checked here). */
+ModelStatus model_set_real(TriRotorModel *m, unsigned int vr, double value);
+
+/* Read any variable; derivatives may return MODEL_SINGULAR. */
+ModelStatus model_get_real(const TriRotorModel *m, unsigned int vr, double *value);
+
+/* True when every stored value is within its admissible range (for restored snapshots). */
+int model_is_consistent(const TriRotorModel *m);
+
+void model_get_states(const TriRotorModel *m, double x[MODEL_NX]);
+void model_set_states(TriRotorModel *m, const double x[MODEL_NX]);
+
+/* 1 when |theta| >= pitch_limit, else 0. */
+int model_is_singular(const TriRotorModel *m);
+
+/* Rotor-thrust torques tau_phi, tau_theta, tau_psi [N.m], eqs. (3)-(5). */
+void model_torques(const TriRotorModel *m, double tau[3]);
+
+/* Body rates p, q, r [rad/s] = W(phi, theta) * Theta_dot, W from eq. (2). */
+void model_body_rates(const TriRotorModel *m, double w[3]);
+
+/* State derivatives in state order; MODEL_SINGULAR (dx untouched) when |theta| >= pitch_limit. */
+ModelStatus model_derivatives(const TriRotorModel *m, double dx[MODEL_NX]);
+
+#endif /* TRIROTOR_MODEL_H */
