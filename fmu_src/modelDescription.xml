@@ -1,0 +1,220 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+  fmiVersion="2.0"
+  modelName="TriRotorAttitude"
+  guid="{d522ec3b-47d6-48dc-b413-c16f01d79cd1}"
+  description="Attitude dynamics of a tri-rotor UAV (Kali et al., SMC with time delay estimation, eqs. (1)-(5), (8)): ZYX Euler angles, rotor-thrust torques, external torques and the uncertain term h(t)."
+  version="1.0"
+  generationTool="hand-written C (fmu_src/)"
+  variableNamingConvention="flat"
+  numberOfEventIndicators="0">
+
+  <ModelExchange
+    modelIdentifier="TriRotorAttitude"
+    needsExecutionTool="false"
+    completedIntegratorStepNotNeeded="true"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="true"
+    canSerializeFMUstate="true"
+    providesDirectionalDerivative="false">
+    <SourceFiles>
+      <File name="model.c"/>
+      <File name="fmi2_wrapper.c"/>
+    </SourceFiles>
+  </ModelExchange>
+
+  <UnitDefinitions>
+    <Unit name="rad">
+      <BaseUnit rad="1"/>
+      <DisplayUnit name="deg" factor="57.29577951308232"/>
+    </Unit>
+    <Unit name="rad/s">
+      <BaseUnit s="-1" rad="1"/>
+      <DisplayUnit name="deg/s" factor="57.29577951308232"/>
+    </Unit>
+    <Unit name="rad/s2">
+      <BaseUnit s="-2" rad="1"/>
+    </Unit>
+    <Unit name="N">
+      <BaseUnit kg="1" m="1" s="-2"/>
+    </Unit>
+    <Unit name="N.m">
+      <BaseUnit kg="1" m="2" s="-2"/>
+    </Unit>
+    <Unit name="kg.m2">
+      <BaseUnit kg="1" m="2"/>
+    </Unit>
+    <Unit name="m">
+      <BaseUnit m="1"/>
+    </Unit>
+  </UnitDefinitions>
+
+  <LogCategories>
+    <Category name="logEvents" description="Mode changes: instantiation, initialization, event and continuous-time mode, termination, reset"/>
+    <Category name="logStatusWarning" description="Calls that returned fmi2Warning"/>
+    <Category name="logStatusDiscard" description="Calls that returned fmi2Discard (not used by this model)"/>
+    <Category name="logStatusError" description="Calls that returned fmi2Error (always logged)"/>
+    <Category name="logStatusFatal" description="Calls that returned fmi2Fatal (not used by this model)"/>
+    <Category name="logAll" description="All of the above"/>
+  </LogCategories>
+
+  <DefaultExperiment startTime="0" stopTime="5" tolerance="1e-8"/>
+
+  <ModelVariables>
+    <!-- index 1..6: continuous states (x1 = Euler angles, x2 = their rates) -->
+    <ScalarVariable name="phi" valueReference="0" causality="output" variability="continuous" initial="exact" description="Roll angle phi (ZYX Euler angle, state x1[1])">
+      <Real unit="rad" displayUnit="deg" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="theta" valueReference="1" causality="output" variability="continuous" initial="exact" description="Pitch angle theta (ZYX Euler angle, state x1[2]); |theta| must stay below pitch_limit">
+      <Real unit="rad" displayUnit="deg" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="psi" valueReference="2" causality="output" variability="continuous" initial="exact" description="Yaw angle psi (ZYX Euler angle, state x1[3])">
+      <Real unit="rad" displayUnit="deg" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="phi_dot" valueReference="3" causality="output" variability="continuous" initial="exact" description="Roll rate d(phi)/dt (state x2[1])">
+      <Real unit="rad/s" displayUnit="deg/s" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="theta_dot" valueReference="4" causality="output" variability="continuous" initial="exact" description="Pitch rate d(theta)/dt (state x2[2])">
+      <Real unit="rad/s" displayUnit="deg/s" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="psi_dot" valueReference="5" causality="output" variability="continuous" initial="exact" description="Yaw rate d(psi)/dt (state x2[3])">
+      <Real unit="rad/s" displayUnit="deg/s" start="0"/>
+    </ScalarVariable>
+
+    <!-- index 7..12: state derivatives -->
+    <ScalarVariable name="der(phi)" valueReference="6" causality="local" variability="continuous" description="Derivative of phi (= phi_dot)">
+      <Real unit="rad/s" derivative="1"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(theta)" valueReference="7" causality="local" variability="continuous" description="Derivative of theta (= theta_dot)">
+      <Real unit="rad/s" derivative="2"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(psi)" valueReference="8" causality="local" variability="continuous" description="Derivative of psi (= psi_dot)">
+      <Real unit="rad/s" derivative="3"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(phi_dot)" valueReference="9" causality="local" variability="continuous" description="Roll acceleration, eq. (1) solved for Theta'' plus h_phi">
+      <Real unit="rad/s2" derivative="4"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(theta_dot)" valueReference="10" causality="local" variability="continuous" description="Pitch acceleration, eq. (1) solved for Theta'' plus h_theta">
+      <Real unit="rad/s2" derivative="5"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(psi_dot)" valueReference="11" causality="local" variability="continuous" description="Yaw acceleration, eq. (1) solved for Theta'' plus h_psi">
+      <Real unit="rad/s2" derivative="6"/>
+    </ScalarVariable>
+
+    <!-- index 13..22: inputs -->
+    <ScalarVariable name="f1" valueReference="12" causality="input" variability="continuous" description="Thrust of front rotor 1">
+      <Real unit="N" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="f2" valueReference="13" causality="input" variability="continuous" description="Thrust of front rotor 2">
+      <Real unit="N" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="f3" valueReference="14" causality="input" variability="continuous" description="Thrust of the tilting tail rotor 3">
+      <Real unit="N" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="alpha" valueReference="15" causality="input" variability="continuous" description="Tilt angle of the tail rotor (eqs. (4), (5)); Table I gives none, pi/6 is our default">
+      <Real unit="rad" displayUnit="deg" start="0.52359877559829882"/>
+    </ScalarVariable>
+    <ScalarVariable name="tau_d_phi" valueReference="16" causality="input" variability="continuous" description="External disturbance torque about the body x axis, added to tau_phi">
+      <Real unit="N.m" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="tau_d_theta" valueReference="17" causality="input" variability="continuous" description="External disturbance torque about the body y axis, added to tau_theta">
+      <Real unit="N.m" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="tau_d_psi" valueReference="18" causality="input" variability="continuous" description="External disturbance torque about the body z axis, added to tau_psi">
+      <Real unit="N.m" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="h_phi" valueReference="19" causality="input" variability="continuous" description="Uncertain term h(t) of eq. (8), added to d(phi_dot)/dt">
+      <Real unit="rad/s2" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="h_theta" valueReference="20" causality="input" variability="continuous" description="Uncertain term h(t) of eq. (8), added to d(theta_dot)/dt">
+      <Real unit="rad/s2" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="h_psi" valueReference="21" causality="input" variability="continuous" description="Uncertain term h(t) of eq. (8), added to d(psi_dot)/dt">
+      <Real unit="rad/s2" start="0"/>
+    </ScalarVariable>
+
+    <!-- index 23..28: calculated outputs -->
+    <ScalarVariable name="tau_phi" valueReference="22" causality="output" variability="continuous" initial="calculated" description="Roll torque from the rotor thrusts, eq. (3): l2 (f1 - f2)">
+      <Real unit="N.m"/>
+    </ScalarVariable>
+    <ScalarVariable name="tau_theta" valueReference="23" causality="output" variability="continuous" initial="calculated" description="Pitch torque from the rotor thrusts, eq. (4): -l1 (f1 + f2) + l3 f3 cos(alpha)">
+      <Real unit="N.m"/>
+    </ScalarVariable>
+    <ScalarVariable name="tau_psi" valueReference="24" causality="output" variability="continuous" initial="calculated" description="Yaw torque from the rotor thrusts, eq. (5): -l3 f3 sin(alpha)">
+      <Real unit="N.m"/>
+    </ScalarVariable>
+    <ScalarVariable name="p" valueReference="25" causality="output" variability="continuous" initial="calculated" description="Body rate about x: first component of W Theta'">
+      <Real unit="rad/s" displayUnit="deg/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="q" valueReference="26" causality="output" variability="continuous" initial="calculated" description="Body rate about y: second component of W Theta'">
+      <Real unit="rad/s" displayUnit="deg/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="r" valueReference="27" causality="output" variability="continuous" initial="calculated" description="Body rate about z: third component of W Theta'">
+      <Real unit="rad/s" displayUnit="deg/s"/>
+    </ScalarVariable>
+
+    <!-- index 29..35: fixed parameters (Table I, plus the singularity guard) -->
+    <ScalarVariable name="Ix" valueReference="28" causality="parameter" variability="fixed" initial="exact" description="Moment of inertia about the body x axis (Table I); must be > 0">
+      <Real unit="kg.m2" start="0.111132"/>
+    </ScalarVariable>
+    <ScalarVariable name="Iy" valueReference="29" causality="parameter" variability="fixed" initial="exact" description="Moment of inertia about the body y axis (Table I); must be > 0">
+      <Real unit="kg.m2" start="0.13282"/>
+    </ScalarVariable>
+    <ScalarVariable name="Iz" valueReference="30" causality="parameter" variability="fixed" initial="exact" description="Moment of inertia about the body z axis (Table I); must be > 0">
+      <Real unit="kg.m2" start="0.249039"/>
+    </ScalarVariable>
+    <ScalarVariable name="l1" valueReference="31" causality="parameter" variability="fixed" initial="exact" description="Arm length l1 of the front rotors in eq. (4) (Table I, Fig. 2); must be > 0">
+      <Real unit="m" start="0.275"/>
+    </ScalarVariable>
+    <ScalarVariable name="l2" valueReference="32" causality="parameter" variability="fixed" initial="exact" description="Arm length l2 of the front rotors in eq. (3) (Table I, Fig. 2); must be > 0">
+      <Real unit="m" start="0.42"/>
+    </ScalarVariable>
+    <ScalarVariable name="l3" valueReference="33" causality="parameter" variability="fixed" initial="exact" description="Arm length l3 of the tail rotor in eqs. (4), (5) (Table I, Fig. 2); must be > 0">
+      <Real unit="m" start="0.52"/>
+    </ScalarVariable>
+    <ScalarVariable name="pitch_limit" valueReference="34" causality="parameter" variability="fixed" initial="exact" description="Euler singularity guard: derivative evaluation with |theta| &gt;= pitch_limit returns fmi2Error; 0 &lt; pitch_limit &lt; pi/2 (default 89 deg)">
+      <Real unit="rad" displayUnit="deg" min="0" max="1.5707963267948966" start="1.5533430342749532"/>
+    </ScalarVariable>
+  </ModelVariables>
+
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="1" dependencies="1"/>
+      <Unknown index="2" dependencies="2"/>
+      <Unknown index="3" dependencies="3"/>
+      <Unknown index="4" dependencies="4"/>
+      <Unknown index="5" dependencies="5"/>
+      <Unknown index="6" dependencies="6"/>
+      <Unknown index="23" dependencies="13 14"/>
+      <Unknown index="24" dependencies="13 14 15 16"/>
+      <Unknown index="25" dependencies="15 16"/>
+      <Unknown index="26" dependencies="2 4 6"/>
+      <Unknown index="27" dependencies="1 2 5 6"/>
+      <Unknown index="28" dependencies="1 2 5 6"/>
+    </Outputs>
+    <Derivatives>
+      <Unknown index="7" dependencies="4"/>
+      <Unknown index="8" dependencies="5"/>
+      <Unknown index="9" dependencies="6"/>
+      <Unknown index="10" dependencies="1 2 4 5 6 13 14 15 16 17 18 19 20"/>
+      <Unknown index="11" dependencies="1 2 4 5 6 13 14 15 16 18 19 21"/>
+      <Unknown index="12" dependencies="1 2 4 5 6 13 14 15 16 18 19 22"/>
+    </Derivatives>
+    <InitialUnknowns>
+      <Unknown index="7" dependencies="4"/>
+      <Unknown index="8" dependencies="5"/>
+      <Unknown index="9" dependencies="6"/>
+      <Unknown index="10" dependencies="1 2 4 5 6 13 14 15 16 17 18 19 20 29 30 31 32 33 34"/>
+      <Unknown index="11" dependencies="1 2 4 5 6 13 14 15 16 18 19 21 29 30 31 32 33 34"/>
+      <Unknown index="12" dependencies="1 2 4 5 6 13 14 15 16 18 19 22 29 30 31 32 33 34"/>
+      <Unknown index="23" dependencies="13 14 33"/>
+      <Unknown index="24" dependencies="13 14 15 16 32 34"/>
+      <Unknown index="25" dependencies="15 16 34"/>
+      <Unknown index="26" dependencies="2 4 6"/>
+      <Unknown index="27" dependencies="1 2 5 6"/>
+      <Unknown index="28" dependencies="1 2 5 6"/>
+    </InitialUnknowns>
+  </ModelStructure>
+
+</fmiModelDescription>
