@@ -25,6 +25,7 @@ the ``math`` module: no numpy, one small tuple per step for the ring buffer.
 from __future__ import annotations
 
 import math
+from math import cos, sin, tanh
 
 from .allocation import torques_to_thrusts
 from .errors import (
@@ -181,10 +182,10 @@ class SmcTdeController:
                 f"t must advance by Ts = {Ts!r} per step: t = {t!r} after {self._t_prev!r}"
                 " (state untouched; call reset() after a gap)"
             )
-        sf = math.sin(phi)
-        cf = math.cos(phi)
-        st = math.sin(th)
-        ct = math.cos(th)
+        sf = sin(phi)
+        cf = cos(phi)
+        st = sin(th)
+        ct = cos(th)
         if -ctmin < ct < ctmin:
             raise EulerSingularityError(
                 f"|cos(theta)| = {abs(ct):.3g} < cos_theta_min = {ctmin!r} at theta = {th!r} rad:"
@@ -230,7 +231,6 @@ class SmcTdeController:
             sw2 = K2 if S2 > 0.0 else (-K2 if S2 < 0.0 else 0.0)
             sw3 = K3 if S3 > 0.0 else (-K3 if S3 < 0.0 else 0.0)
         elif mode == 2:
-            tanh = math.tanh
             sw1 = K1 * tanh(S1 * inv_phib)
             sw2 = K2 * tanh(S2 * inv_phib)
             sw3 = K3 * tanh(S3 * inv_phib)
