@@ -143,7 +143,7 @@ class SolverSpec(_Strict):
     """Integration of the FMU between samples: fixed-step RK4 (default) or adaptive scipy DOP853."""
 
     method: Literal["rk4", "scipy"] = "rk4"
-    substeps: Annotated[int, Field(ge=1, le=1000)] = 2
+    substeps: Annotated[int, Field(ge=1, le=1000)] = 1
     rtol: PositiveFloat = 1e-10
     atol: PositiveFloat = 1e-12
 

@@ -1,0 +1,91 @@
+"""`trirotor run`: exit codes, the terminal table and the files it writes."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.cli import main
+from harness.master import COLUMNS
+
+SHORT = """
+kind = "trirotor.scenario"
+name = "{name}"
+duration = 0.6
+Ts = 0.003
+[initial]
+phi = 0.1
+[controller]
+type = "smc_tde"
+[reference.psi]
+type = "sine"
+amplitude = 0.2
+frequency = 0.5
+[disturbance.h_theta]
+type = "sine"
+amplitude = 1.0
+frequency = 0.3
+[[criteria]]
+metric = "peak_torque"
+axis = "phi"
+max = {bound}
+"""
+
+
+def write(tmp_path: Path, name: str, bound: float) -> Path:
+    p = tmp_path / f"{name}.toml"
+    p.write_text(textwrap.dedent(SHORT.format(name=name, bound=bound)), encoding="utf-8")
+    return p
+
+
+def test_run_pass_writes_all_outputs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scen = write(tmp_path, "short_ok", 100.0)
+    out = tmp_path / "res"
+    assert main(["run", str(scen), "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "peak_torque" in text and "pass" in text and "PASS" in text
+    d = out / "short_ok"
+    header = (d / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert tuple(header) == COLUMNS
+    data = np.loadtxt(d / "timeseries.csv", delimiter=",", skiprows=1)
+    assert data.shape == (201, len(COLUMNS)) and data[-1, 0] == pytest.approx(0.6)
+    summary = json.loads((d / "metrics.json").read_text())
+    assert summary["status"] == "ok" and summary["passed"] is True
+    assert len(summary["fmu_sha256"]) == 64 and "fmpy" in summary["versions"]
+    assert summary["scenario_spec"]["reference"]["psi"]["amplitude"] == 0.2
+    assert summary["criteria"][0]["passed"] is True
+    for fig in ("disturbance", "angles", "tracking_error", "torques", "sliding_surface", "h_hat"):
+        assert (d / f"{fig}.png").stat().st_size > 1000
+        assert f"({fig}.png)" in (d / "report.md").read_text()
+
+
+def test_run_fail_exit_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    ok, bad = write(tmp_path, "a_ok", 100.0), write(tmp_path, "b_fail", 1e-6)
+    assert main(["run", str(ok), str(bad), "-o", str(tmp_path / "r"), "--no-figures"]) == 1
+    text = capsys.readouterr().out
+    assert "FAIL" in text
+    assert not list((tmp_path / "r" / "b_fail").glob("*.png"))
+    assert json.loads((tmp_path / "r" / "b_fail" / "metrics.json").read_text())["passed"] is False
+
+
+def test_duplicate_names_are_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    a = write(tmp_path, "same", 1.0)
+    b = tmp_path / "other.toml"
+    b.write_text(a.read_text())
+    assert main(["run", str(a), str(b), "-o", str(tmp_path / "r")]) == 2
+    assert "several scenarios are named same" in capsys.readouterr().err
+
+
+def test_missing_fmu_file_is_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    a = write(tmp_path, "x", 1.0)
+    assert main(["run", str(a), "--fmu", str(tmp_path / "none.fmu")]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_build_fmu_command(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["build-fmu"]) == 0
+    assert capsys.readouterr().out.strip().endswith("TriRotorAttitude.fmu")
