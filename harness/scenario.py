@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, 
 from harness.signals import SignalSpec
 
 SCENARIO_KIND = "trirotor.scenario"
+SWEEP_KIND = "trirotor.sweep"
 
 AXES = ("phi", "theta", "psi")
 STATE_NAMES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
@@ -275,7 +276,8 @@ def _suggest(word: str, choices: list[str] | None = None) -> str:
         if _VOCAB is None:
             _VOCAB = _vocabulary()
         choices = sorted(_VOCAB)
-    close = difflib.get_close_matches(str(word), choices, n=1, cutoff=0.6)
+    # A name that is valid elsewhere in the schema is no suggestion for itself.
+    close = difflib.get_close_matches(str(word), [c for c in choices if c != word], n=1, cutoff=0.6)
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
@@ -342,8 +344,14 @@ def read_toml(path: Path) -> dict[str, Any]:
 def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>") -> Scenario:
     """Validate a scenario dictionary; ``path`` is used for messages and for the default name."""
     path = Path(path)
-    if "kind" not in data:
+    kind = data.get("kind")
+    if kind is None:
         raise ScenarioError(path, [f"kind: missing; a scenario file starts with kind = \"{SCENARIO_KIND}\""])
+    if kind == SWEEP_KIND:
+        raise ScenarioError(path, [f"kind: this is a sweep file (kind = \"{SWEEP_KIND}\"); run it with "
+                                   "`trirotor sweep`"])
+    if kind != SCENARIO_KIND:
+        raise ScenarioError(path, [f"kind: expected \"{SCENARIO_KIND}\", got {kind!r}"])
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
@@ -379,9 +387,6 @@ def _declares_kind(path: Path, kind: str) -> bool:
         if stripped.replace(" ", "").replace("'", '"') == f'kind="{kind}"':
             return True
     return False
-
-
-SWEEP_KIND = "trirotor.sweep"
 
 
 def load_any(path: Path | str) -> tuple[str, Any]:
