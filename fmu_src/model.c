@@ -113,32 +113,35 @@ ModelStatus model_check_value(unsigned int vr, double value)
     }
 }
 
-/* Address of a stored variable, NULL for calculated ones. */
-static double *stored_variable(TriRotorModel *m, unsigned int vr)
+/* Where each stored variable lives inside TriRotorModel; NOT_STORED for calculated ones. */
+#define NOT_STORED ((size_t)-1)
+#define STATE_AT(i) (offsetof(TriRotorModel, x) + (i) * sizeof(double))
+#define F_AT(i) (offsetof(TriRotorModel, f) + (i) * sizeof(double))
+#define TAU_D_AT(i) (offsetof(TriRotorModel, tau_d) + (i) * sizeof(double))
+#define H_AT(i) (offsetof(TriRotorModel, h) + (i) * sizeof(double))
+
+static const size_t stored_offsets[VR_COUNT] = {
+    STATE_AT(0), STATE_AT(1), STATE_AT(2), STATE_AT(3), STATE_AT(4), STATE_AT(5),
+    NOT_STORED, NOT_STORED, NOT_STORED, NOT_STORED, NOT_STORED, NOT_STORED,
+    F_AT(0), F_AT(1), F_AT(2), offsetof(TriRotorModel, alpha),
+    TAU_D_AT(0), TAU_D_AT(1), TAU_D_AT(2),
+    H_AT(0), H_AT(1), H_AT(2),
+    NOT_STORED, NOT_STORED, NOT_STORED,
+    NOT_STORED, NOT_STORED, NOT_STORED,
+    offsetof(TriRotorModel, Ix), offsetof(TriRotorModel, Iy), offsetof(TriRotorModel, Iz),
+    offsetof(TriRotorModel, l1), offsetof(TriRotorModel, l2), offsetof(TriRotorModel, l3),
+    offsetof(TriRotorModel, pitch_limit)
+};
+
+static int is_stored(unsigned int vr)
 {
-    if (vr <= VR_PSI_DOT) {
-        return &m->x[vr];
-    }
-    switch (vr) {
-    case VR_F1: return &m->f[0];
-    case VR_F2: return &m->f[1];
-    case VR_F3: return &m->f[2];
-    case VR_ALPHA: return &m->alpha;
-    case VR_TAU_D_PHI: return &m->tau_d[0];
-    case VR_TAU_D_THETA: return &m->tau_d[1];
-    case VR_TAU_D_PSI: return &m->tau_d[2];
-    case VR_H_PHI: return &m->h[0];
-    case VR_H_THETA: return &m->h[1];
-    case VR_H_PSI: return &m->h[2];
-    case VR_IX: return &m->Ix;
-    case VR_IY: return &m->Iy;
-    case VR_IZ: return &m->Iz;
-    case VR_L1: return &m->l1;
-    case VR_L2: return &m->l2;
-    case VR_L3: return &m->l3;
-    case VR_PITCH_LIMIT: return &m->pitch_limit;
-    default: return NULL;
-    }
+    return model_is_valid_vr(vr) && stored_offsets[vr] != NOT_STORED;
+}
+
+static double stored_value(const TriRotorModel *m, unsigned int vr)
+{
+    const double *slot = (const double *)(const void *)((const char *)m + stored_offsets[vr]);
+    return *slot;
 }
 
 ModelStatus model_set_real(TriRotorModel *m, unsigned int vr, double value)
@@ -148,10 +151,10 @@ ModelStatus model_set_real(TriRotorModel *m, unsigned int vr, double value)
     if (status != MODEL_OK) {
         return status;
     }
-    slot = stored_variable(m, vr);
-    if (slot == NULL) {
+    if (!is_stored(vr)) {
         return MODEL_INVALID_VALUE; /* calculated variables cannot be stored */
     }
+    slot = (double *)(void *)((char *)m + stored_offsets[vr]);
     *slot = value;
     return MODEL_OK;
 }
@@ -183,8 +186,7 @@ ModelStatus model_get_real(const TriRotorModel *m, unsigned int vr, double *valu
         }
         return MODEL_OK;
     default:
-        /* the cast is safe: stored_variable only returns addresses inside *m */
-        *value = *stored_variable((TriRotorModel *)m, vr);
+        *value = stored_value(m, vr);
         return MODEL_OK;
     }
 }
@@ -193,13 +195,7 @@ int model_is_consistent(const TriRotorModel *m)
 {
     unsigned int vr;
     for (vr = 0; vr < (unsigned int)VR_COUNT; vr++) {
-        VariableKind kind = model_variable_kind(vr);
-        double value;
-        if (kind == VAR_DERIVATIVE || kind == VAR_OUTPUT) {
-            continue;
-        }
-        value = *stored_variable((TriRotorModel *)m, vr);
-        if (model_check_value(vr, value) != MODEL_OK) {
+        if (is_stored(vr) && model_check_value(vr, stored_value(m, vr)) != MODEL_OK) {
             return 0;
         }
     }
