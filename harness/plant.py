@@ -81,8 +81,10 @@ class PlantFMU:
         self.needs_completed_integrator_step = not _completed_step_not_needed(Path(unzipdir))
         self.log: collections.deque[str] = collections.deque(maxlen=64)
 
-        def _logger(env, instance, status, category, message):  # fmpy's proxy formats the varargs
-            text = message.decode("utf-8", "replace") if message else ""
+        # No fmpy logger proxy: it keeps one Python logger per process, so two instances' messages
+        # would mix. Our FMU pre-formats its messages and escapes a literal '%' as '%%'.
+        def _logger(env, instance, status, category, message):
+            text = message.decode("utf-8", "replace").replace("%%", "%") if message else ""
             cat = category.decode("utf-8", "replace") if category else ""
             self.log.append(f"[{cat}] {text}" if cat else text)
 
@@ -90,12 +92,6 @@ class PlantFMU:
         callbacks.logger = fmi2CallbackLoggerTYPE(_logger)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(callbacks))
-        except Exception:  # pragma: no cover - the proxy ships with fmpy's binary wheels
-            pass
         self._callbacks = callbacks  # keep the C callbacks alive as long as the instance
         self._logger_ref = _logger
 
@@ -115,13 +111,16 @@ class PlantFMU:
         self.f_get_states = dll.fmi2GetContinuousStates
         self.f_get_derivatives = dll.fmi2GetDerivatives
         self.f_completed_step = dll.fmi2CompletedIntegratorStep
+        self._used = False  # configured at least once: reset before the next configuration
         self._initialized = False
+        self._failed = False  # an FMI call failed: the instance is in Error until fmi2Reset
         self._closed = False
 
     # -- helpers -------------------------------------------------------------------------------
 
     def fail(self, what: str, status: int) -> FmuError:
         """Build an FmuError for a failed call, with the FMU's last log lines."""
+        self._failed = True
         tail = "; ".join(list(self.log)[-3:])
         return FmuError(f"{what} returned status {status}" + (f": {tail}" if tail else ""))
 
@@ -155,8 +154,11 @@ class PlantFMU:
         enter continuous-time mode at ``start_time`` [s]."""
         self.log.clear()
         dll = self.fmu.dll
-        if self._initialized:
+        if self._used:
             self._check("fmi2Reset", dll.fmi2Reset(self.c))
+        self._used = True
+        self._failed = False
+        self._initialized = False
         for name, value in params.items():
             self.set_reals([VR_PARAMS[name]], [value])
         self.set_reals(VR_STATES, list(x0))
@@ -180,7 +182,7 @@ class PlantFMU:
             return
         self._closed = True
         try:
-            if self._initialized:
+            if self._initialized and not self._failed:
                 self.fmu.dll.fmi2Terminate(self.c)
             self.fmu.freeInstance()
         finally:

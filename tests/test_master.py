@@ -190,3 +190,19 @@ def test_torque_mode_applies_torques_directly(sim: Simulator) -> None:
     assert res.status == "ok"
     assert np.all(np.isnan(res.column("f1")))
     assert max(abs(res.column(a)[-1]) for a in ("phi", "theta", "psi")) < 0.05
+
+
+def test_a_failed_run_does_not_spoil_the_next(sim: Simulator) -> None:
+    bad = sim.run(scenario(OPEN_LOOP.replace("[plant]", "[plant]\npitch_limit = 0.1")))
+    assert bad.status == "fmu-error"
+    good = sim.run(scenario(OPEN_LOOP))
+    assert good.status == "ok", good.message
+
+
+def test_two_simulators_keep_their_own_logs() -> None:
+    with Simulator() as a, Simulator() as b:
+        ra = a.run(scenario(OPEN_LOOP.replace("[plant]", "[plant]\npitch_limit = 0.1")))
+        rb = b.run(scenario(OPEN_LOOP))
+        assert ra.status == "fmu-error" and rb.status == "ok"
+        assert any("pitch" in line.lower() or "singular" in line.lower() for line in a.plant.log)
+        assert not any("singular" in line.lower() for line in b.plant.log)
