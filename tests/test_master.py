@@ -206,3 +206,30 @@ def test_two_simulators_keep_their_own_logs() -> None:
         assert ra.status == "fmu-error" and rb.status == "ok"
         assert any("pitch" in line.lower() or "singular" in line.lower() for line in a.plant.log)
         assert not any("singular" in line.lower() for line in b.plant.log)
+
+
+def test_table_reference_resolves_against_the_scenario_folder(sim: Simulator, tmp_path: Path) -> None:
+    (tmp_path / "data").mkdir()
+    t = np.arange(0, 2.001, 0.05)
+    rows = "\n".join(f"{a:.6f},{0.1 * np.sin(np.pi * a):.9f}" for a in t)
+    (tmp_path / "data" / "roll.csv").write_text("time,value\n" + rows + "\n")
+    p = tmp_path / "tab.toml"
+    p.write_text(textwrap.dedent("""
+        kind = "trirotor.scenario"
+        duration = 2.0
+        Ts = 0.003
+        [controller]
+        type = "smc_tde"
+        [reference.phi]
+        type = "table"
+        file = "data/roll.csv"
+        interpolation = "cubic"
+    """))
+    res = sim.run(load_scenario(p))
+    assert res.status == "ok", res.message
+    ref, tt = res.column("phi_ref"), res.column("time")
+    inside = tt <= 2.0  # the last sample, t = 2.001 s, is past the table: the end value holds
+    assert np.max(np.abs(ref - 0.1 * np.sin(np.pi * tt))[inside]) < 1e-6
+    assert ref[-1] == pytest.approx(0.1 * np.sin(np.pi * 2.0), abs=1e-9)
+    late = res.column("time") > 1.0
+    assert np.max(np.abs(res.column("phi") - ref)[late]) < 1e-3
