@@ -1,0 +1,592 @@
+"""Speed of the co-simulation master, side by side with fmpy.simulate_fmu, and of sweeps on Dask.
+
+    .venv/bin/python benchmarks/bench_master.py [--repeats 5] [--sweep-runs 24] [--no-sweep]
+                                                [--no-write]
+
+Measured in one run on one machine:
+
+1. our master (harness.master.Simulator) on scenarios/paper_tracking.toml (10 s simulated at
+   Ts = 3 ms, recording on): best of ``repeats``; the real-time factor is simulated time over wall
+   time (the run loop as RunResult.wall_time reports it, and sim.run end to end with the metrics);
+2. the same FMU and the same controller (controller.SmcTdeController) driven through
+   ``fmpy.simulate_fmu`` with a ``step_finished`` callback, as a user would first write it: read
+   the states in the callback, step the controller, set the thrust inputs; disturbances as fmpy
+   ``input=`` signals (sampled on the master's RK4 stage grid, interpolated by fmpy). The instance,
+   the model description and the extracted folder are reused across repeats (fmpy's
+   efficient_loops pattern), so only the simulation itself is timed. Solvers: CVode (fmpy's
+   default; its tolerance comes from the FMU's default experiment) and Euler with step_size = Ts;
+3. the cost of one sample broken down, each piece timed in isolation with the objects of run 1:
+   the raw FMU calls of a sample, the RK4 arithmetic and call glue around them (with a stub in
+   place of the FMU), the controller step, the signals (precomputed per run, per sample), the
+   recording of a row; and, outside the timed loop, the metrics;
+4. sweep throughput (runs per second) on a small sweep of paper_tracking with 1 and with 2 local
+   Dask workers (cluster start-up excluded, the FMU already loaded on each worker);
+5. evidence for a proposal to harness/master.py (not applied there): the FMU calls of a sample
+   without those that repeat what the FMU already holds.
+
+Prints a table with the date and the machine, and writes it to docs/benchmarks.md (--no-write to
+skip). Not a test: the numbers depend on the machine and its load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import copy
+import io
+import ctypes
+import datetime
+import gc
+import math
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from harness.fmu_build import ensure_fmu  # noqa: E402
+from harness.master import Simulator, make_controller  # noqa: E402
+from harness.plant import NX, VR_INPUTS, VR_TAU, VR_THRUST  # noqa: E402
+from harness.scenario import AXES, parse_scenario, read_toml  # noqa: E402
+from harness.signals import BuildContext  # noqa: E402
+
+SCENARIO = ROOT / "scenarios" / "paper_tracking.toml"
+TARGET_RTF = 100.0
+TARGET_VS_FMPY = 8.0
+TARGET_SCALING = 1.7
+
+
+def best_of(fn, repeats: int) -> tuple[float, object]:
+    best, out = math.inf, None
+    for _ in range(repeats):
+        gc.collect()
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+# --------------------------------------------------------------------------------------------
+# 1. our master
+# --------------------------------------------------------------------------------------------
+
+def bench_master(sim: Simulator, sc, repeats: int) -> dict:
+    loops, totals, res = [], [], None
+    for _ in range(repeats):
+        gc.collect()
+        t0 = time.perf_counter()
+        res = sim.run(sc)
+        totals.append(time.perf_counter() - t0)
+        loops.append(res.wall_time)
+    assert res.status == "ok", res.message
+    return {"loop": min(loops), "total": min(totals), "result": res}
+
+
+# --------------------------------------------------------------------------------------------
+# 2. fmpy.simulate_fmu with a step_finished callback
+# --------------------------------------------------------------------------------------------
+
+class FmpyPath:
+    """The same FMU and controller through fmpy.simulate_fmu (instance and folder reused)."""
+
+    def __init__(self, fmu_path: Path, sc):
+        from fmpy import extract, instantiate_fmu, read_model_description
+
+        self.sc = sc
+        self.tmp = tempfile.mkdtemp(prefix="bench-fmpy-")
+        self.unzipdir = extract(str(fmu_path), unzipdir=self.tmp)
+        self.md = read_model_description(fmu_path)
+        self.fmu = instantiate_fmu(self.unzipdir, self.md, fmi_type="ModelExchange")
+        ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + sc.Ts)
+        self.ref = {a: sc.reference[a].build(ctx) for a in AXES if a in sc.reference}
+        # Disturbances as an fmpy input signal on a Ts / 4 grid (linearly interpolated by fmpy).
+        t = np.arange(sc.n_samples * 4 + 1) * (sc.Ts / 4)
+        names = list(sc.disturbance)
+        sig = np.zeros(len(t), dtype=[("time", np.float64)] + [(n, np.float64) for n in names])
+        sig["time"] = t
+        for n in names:
+            sig[n] = sc.disturbance[n].build(ctx).sample(t)
+        self.input = sig
+        exp = self.md.defaultExperiment
+        self.tolerance = float(exp.tolerance) if exp is not None and exp.tolerance else 1e-5
+
+    def run(self, solver: str, per_sample: int = 1):
+        """One run; ``per_sample`` > 1 (Euler only): that many steps (and callbacks) per Ts, the
+        controller stepping on every ``per_sample``-th callback."""
+        from fmpy import simulate_fmu
+
+        sc, fmu = self.sc, self.fmu
+        Ts = sc.Ts
+        ctrl = make_controller(sc)
+        refs = [self.ref.get(a) for a in AXES]
+        zero = (0.0, 0.0, 0.0)
+
+        def reference(t):
+            d = [r.derivs(t) if r is not None else zero for r in refs]
+            return tuple(x[0] for x in d), tuple(x[1] for x in d), tuple(x[2] for x in d)
+
+        state_vr = list(range(NX))
+        thrust_vr = list(VR_THRUST)
+        rows = []
+        # The command for [0, Ts) from the initial state, as start values of the thrust inputs.
+        x0 = sc.initial.as_tuple()
+        tau = ctrl.step(0.0, x0[:3], x0[3:], *reference(0.0))
+        f = ctrl.thrusts
+        rows.append((0.0, *x0, *tau, *f))
+        p = sc.plant
+        start = {"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3,
+                 "alpha": p.alpha, "f1": f[0], "f2": f[1], "f3": f[2]}
+        start.update(dict(zip(("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot"), x0)))
+        calls = [0]
+
+        def step_finished(time_, recorder):
+            calls[0] += 1
+            if calls[0] % per_sample:
+                return True
+            x = fmu.getReal(state_vr)
+            t = calls[0] // per_sample * Ts
+            x1d, x2d, x2dd = reference(t)
+            tau = ctrl.step(t, x[:3], x[3:], x1d, x2d, x2dd)
+            f = ctrl.thrusts
+            fmu.setReal(thrust_vr, list(f))
+            rows.append((t, *x, *tau, *f))
+            return True
+
+        fmu.reset()
+        h = Ts / per_sample
+        kwargs = dict(step_size=h) if solver == "Euler" else {}
+        with contextlib.redirect_stdout(io.StringIO()):  # "missing input" notes for f1..f3, alpha
+            result = simulate_fmu(
+                self.unzipdir, start_time=0.0, stop_time=sc.n_samples * Ts, solver=solver,
+                output_interval=h, start_values=start, input=self.input,
+                output=["phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot"],
+                step_finished=step_finished, model_description=self.md, fmu_instance=fmu,
+                record_events=False, **kwargs)
+        return result[::per_sample], rows
+
+    def close(self) -> None:
+        import shutil
+
+        self.fmu.freeInstance()
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def max_tracking_error(sc, t: np.ndarray, angles: np.ndarray, t_from: float) -> float:
+    ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + sc.Ts)
+    sel = t >= t_from - 1e-9
+    err = 0.0
+    for i, a in enumerate(AXES):
+        ref = sc.reference[a].build(ctx).sample(t) if a in sc.reference else np.zeros_like(t)
+        err = max(err, float(np.max(np.abs(angles[sel, i] - ref[sel]))))
+    return err
+
+
+# --------------------------------------------------------------------------------------------
+# 3. one sample broken down
+# --------------------------------------------------------------------------------------------
+
+def _per_sample(fn, n: int, repeats: int) -> float:
+    best, _ = best_of(fn, repeats)
+    return best / n * 1e6
+
+
+def breakdown(sim: Simulator, sc, res, repeats: int) -> tuple[dict[str, float], dict[str, float]]:
+    """Microseconds per sample of each piece of the master's loop, timed in isolation; and of the
+    FMU calls as proposed (without the repeated ones)."""
+    N = sc.n_samples
+    m = sc.solver.substeps
+    hstep = sc.Ts / m
+    plant = sim.plant
+    out: dict[str, float] = {}
+
+    # (a) the raw FMU calls of one sample: 4 m derivative evaluations (SetTime, SetReal of the
+    # varying disturbances, SetContinuousStates, GetDerivatives, with the buffer copies), then
+    # SetReal(thrusts), GetReal(tau), SetTime, SetContinuousStates, CompletedIntegratorStep.
+    p = sc.plant
+    plant.configure({"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3},
+                    sc.initial.as_tuple(), {15: p.alpha}, 0.0)
+    c = plant.c
+    set_real, get_real = plant.f_set_real, plant.f_get_real
+    set_time, set_states = plant.f_set_time, plant.f_set_states
+    get_derivs, completed = plant.f_get_derivatives, plant.f_completed_step
+    nd = len(sc.disturbance)
+    dist_vr = plant.vr_array([VR_INPUTS[n] for n in sc.disturbance])
+    dist_buf = (ctypes.c_double * max(nd, 1))(*([0.1] * max(nd, 1)))
+    act_vr, act_buf = plant.vr_array(VR_THRUST), (ctypes.c_double * 3)(0.1, 0.2, 0.3)
+    tau_vr, tau_buf = plant.vr_array(VR_TAU), (ctypes.c_double * 3)()
+    xs, dx = (ctypes.c_double * NX)(), (ctypes.c_double * NX)()
+    e1, e2 = ctypes.c_int(0), ctypes.c_int(0)
+    r1, r2 = ctypes.byref(e1), ctypes.byref(e2)
+    state = [0.01, 0.02, 0.03, 0.0, 0.0, 0.0]
+    stages = 4 * m
+
+    def fmu_calls():
+        for k in range(N):
+            t = k * sc.Ts
+            for _ in range(stages):
+                if set_time(c, t) > 1:
+                    raise RuntimeError
+                if nd and set_real(c, dist_vr, nd, dist_buf) > 1:
+                    raise RuntimeError
+                xs[:] = state
+                if set_states(c, xs, NX) > 1:
+                    raise RuntimeError
+                if get_derivs(c, dx, NX) > 1:
+                    raise RuntimeError
+                dx[:]
+            if set_real(c, act_vr, 3, act_buf) > 1 or get_real(c, tau_vr, 3, tau_buf) > 1:
+                raise RuntimeError
+            set_time(c, t + sc.Ts)
+            xs[:] = state
+            set_states(c, xs, NX)
+            completed(c, 1, r1, r2)
+
+    out["FMU calls (raw ctypes, %d per sample)" % (stages * (4 if nd else 3) + 5)] = \
+        _per_sample(fmu_calls, N, repeats)
+
+    # Proposal: skip the calls that repeat what the FMU already holds. At a sample's first stage
+    # the time and the state were just set (after the previous interval) and the disturbances hold
+    # the previous interval's last stage value (the same time); the third stage reuses the
+    # second's disturbance values (the same midpoint time).
+    def fmu_calls_lean():
+        for k in range(N):
+            t = k * sc.Ts
+            for j in range(stages):
+                s4 = j % 4
+                if j == 0:
+                    pass
+                else:
+                    if set_time(c, t) > 1:
+                        raise RuntimeError
+                    if nd and s4 != 2 and set_real(c, dist_vr, nd, dist_buf) > 1:
+                        raise RuntimeError
+                    xs[:] = state
+                    if set_states(c, xs, NX) > 1:
+                        raise RuntimeError
+                if get_derivs(c, dx, NX) > 1:
+                    raise RuntimeError
+                dx[:]
+            if set_real(c, act_vr, 3, act_buf) > 1 or get_real(c, tau_vr, 3, tau_buf) > 1:
+                raise RuntimeError
+            set_time(c, t + sc.Ts)
+            xs[:] = state
+            set_states(c, xs, NX)
+            completed(c, 1, r1, r2)
+
+    n_lean = stages * (4 if nd else 3) + 5 - (3 if nd else 2) - (m if nd else 0)
+    proposal = {f"FMU calls without the repeated ones ({n_lean} per sample)":
+                _per_sample(fmu_calls_lean, N, repeats)}
+
+    # (b) the RK4 arithmetic and the Python glue (eval_derivs calls, lists), FMU stubbed out.
+    const = [0.1, -0.2, 0.3, 0.01, 0.02, -0.03]
+    stage_vals = [(0.1,) * max(nd, 1)] * (2 * m * N + 1)
+
+    def eval_stub(t, st, di):
+        if nd and di is not None:
+            dist_buf[:nd] = stage_vals[di]
+        return const[:]
+
+    def rk4():
+        x = state[:]
+        for k in range(N):
+            t = k * sc.Ts
+            base = 2 * m * k
+            for j in range(m):
+                t0 = t + j * hstep
+                i0 = base + 2 * j
+                k1 = eval_stub(t0, x, i0)
+                xa = [x[i] + 0.5 * hstep * k1[i] for i in range(NX)]
+                k2 = eval_stub(t0 + 0.5 * hstep, xa, i0 + 1)
+                xa = [x[i] + 0.5 * hstep * k2[i] for i in range(NX)]
+                k3 = eval_stub(t0 + 0.5 * hstep, xa, i0 + 1)
+                xa = [x[i] + hstep * k3[i] for i in range(NX)]
+                k4 = eval_stub(t0 + hstep, xa, i0 + 2)
+                h6 = hstep / 6.0
+                x = [x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) for i in range(NX)]
+            if not (abs(x[0]) <= 9 and abs(x[1]) <= 9 and abs(x[2]) <= 9 and abs(x[3]) <= 99
+                    and abs(x[4]) <= 99 and abs(x[5]) <= 99):
+                raise RuntimeError
+
+    out["RK4 arithmetic and glue (Python, FMU stubbed)"] = _per_sample(rk4, N, repeats)
+
+    # (c) the controller: step + thrust allocation, fed the recorded trajectory.
+    col = res.column
+    X = np.column_stack([col(n) for n in ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")])
+    ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + sc.Ts)
+    tg = np.arange(N + 1) * sc.Ts
+    R = np.zeros((3, 3, N + 1))
+    for i, a in enumerate(AXES):
+        if a in sc.reference:
+            R[:, i] = np.array(sc.reference[a].build(ctx).sample_derivs(tg))
+    x1s = [tuple(r) for r in X[:, :3].tolist()]
+    x2s = [tuple(r) for r in X[:, 3:].tolist()]
+    r0 = [tuple(r) for r in R[0].T.tolist()]
+    r1_ = [tuple(r) for r in R[1].T.tolist()]
+    r2_ = [tuple(r) for r in R[2].T.tolist()]
+    ctrl = make_controller(sc)
+
+    def controller():
+        ctrl.reset()
+        step = ctrl.step
+        for k in range(N + 1):
+            step(k * sc.Ts, x1s[k], x2s[k], r0[k], r1_[k], r2_[k])
+            ctrl.thrusts
+
+    out["controller (SmcTdeController.step + thrusts)"] = _per_sample(controller, N + 1, repeats)
+
+    # (d) the signals: what the master precomputes per run (reference value and derivatives on the
+    # sample grid, disturbances on the RK4 stage grid, finiteness check), per sample.
+    def signals():
+        ref = np.zeros((3, 3, N + 1))
+        for i, a in enumerate(AXES):
+            if a in sc.reference:
+                v, dv, ddv = sc.reference[a].build(ctx).sample_derivs(tg)
+                ref[0, i], ref[1, i], ref[2, i] = v, dv, ddv
+        list(zip(*ref[0].tolist())), list(zip(*ref[1].tolist())), list(zip(*ref[2].tolist()))
+        sigs = {n: s.build(ctx) for n, s in sc.disturbance.items()}
+        for s in sigs.values():
+            np.all(np.isfinite(s.sample(tg)))
+        st = np.arange(2 * m * N + 1) * (hstep / 2)
+        cols = [s.sample(st) for s in sigs.values()]
+        list(zip(*[c_.tolist() for c_ in cols]))
+        [tuple(r) for r in np.column_stack(cols)[:: 2 * m].tolist()]
+
+    out["signals (precomputed per run, per sample)"] = _per_sample(signals, N + 1, repeats)
+
+    # (e) recording: one 31-value row per sample, and the final array.
+    row_src = [tuple(r) for r in res.data.tolist()]
+
+    def recording():
+        rows = []
+        append = rows.append
+        for k in range(N + 1):
+            t, a0, a1, a2, a3, a4, a5 = row_src[k][:7]
+            x1d = x2d = h = hh = S = tau = f = (0.1, 0.2, 0.3)
+            append((t, a0, a1, a2, a3, a4, a5, *x1d, *tau, *f, *h, *h, *hh, *S, *x2d))
+        np.array(rows, dtype=float)
+
+    out["recording (row tuples + final array)"] = _per_sample(recording, N + 1, repeats)
+
+    from harness.metrics import compute_metrics, evaluate_criteria
+
+    def metrics():
+        evaluate_criteria(sc, compute_metrics(res), "ok")
+
+    out["metrics + criteria (after the loop; not in the RTF)"] = _per_sample(metrics, N + 1, repeats)
+    return out, proposal
+
+
+# --------------------------------------------------------------------------------------------
+# 4. sweep throughput
+# --------------------------------------------------------------------------------------------
+
+SWEEP = """\
+kind = "trirotor.sweep"
+name = "bench_sweep"
+base = "{base}"
+runs = {runs}
+seed = 1
+[[dimension]]
+path = "plant.Ix"
+uniform = {{ low = 0.7, high = 1.3 }}
+relative = true
+"""
+
+
+def bench_sweep(fmu: Path, runs: int, repeats: int = 2) -> dict[int, dict]:
+    """Runs per second with 1 and with 2 local workers: both clusters started (and the FMU loaded
+    on every worker) first, then the sweep run alternately on each, best of ``repeats``."""
+    from distributed import Client
+
+    from harness.plant import sha256_of
+    from harness.sweep import _local_cluster, load_sweep, plan_runs, run_sweep, worker_probe
+
+    import logging
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    out: dict[int, dict] = {}
+    clusters, clients = {}, {}
+    with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
+        path = Path(tmp) / "bench_sweep.toml"
+        path.write_text(SWEEP.format(base=SCENARIO.as_posix(), runs=runs))
+        sweep = load_sweep(path)
+        plans = plan_runs(sweep)
+        try:
+            for n in (1, 2):
+                clusters[n] = _local_cluster(n)
+                clients[n] = Client(clusters[n])
+                clients[n].run(worker_probe, str(fmu), sha256_of(fmu))
+            for rep in range(repeats):
+                for n in (1, 2):
+                    o = run_sweep(sweep, Path(tmp) / f"w{n}-{rep}", fmu, client=clients[n],
+                                  figures=False, progress=False, plans=plans)
+                    assert len(o.rows) == runs and all(r["status"] == "ok" for r in o.rows)
+                    if n not in out or o.wall_time < out[n]["wall"]:
+                        out[n] = {"wall": o.wall_time, "rate": runs / o.wall_time,
+                                  "mean_run": o.summary["mean_run_wall_time_s"]}
+        finally:
+            for n in clients:
+                clients[n].close()
+                clusters[n].close()
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        load = "load average %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:
+        load = "load average unknown"
+    return (f"{platform.platform()}, {cpu}, {os.cpu_count()} CPUs, Python "
+            f"{platform.python_version()}; {load} at the start")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--fmpy-repeats", type=int, default=2)
+    ap.add_argument("--sweep-runs", type=int, default=24)
+    ap.add_argument("--no-sweep", action="store_true")
+    ap.add_argument("--no-write", action="store_true")
+    args = ap.parse_args(argv)
+
+    fmu = ensure_fmu()
+    data = read_toml(SCENARIO)
+    sc = parse_scenario(data, SCENARIO)
+    lines: list[str] = []
+
+    def emit(s: str = "") -> None:
+        print(s, flush=True)
+        lines.append(s)
+
+    now = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+    emit(f"# bench_master: {now}")
+    emit(f"machine: {machine()}")
+    emit(f"scenario: {SCENARIO.relative_to(ROOT)}: {sc.duration:g} s at Ts = {sc.Ts:g} s "
+         f"({sc.n_samples} samples), RK4 with {sc.solver.substeps} substeps, recording on")
+    emit()
+
+    with Simulator(fmu) as sim:
+        m = bench_master(sim, sc, args.repeats)
+        res = m["result"]
+        t_sim = sc.n_samples * sc.Ts
+        rtf_loop = t_sim / m["loop"]
+        rtf_total = t_sim / m["total"]
+        # Reference solution for the integration error: the master with scipy's DOP853.
+        d = copy.deepcopy(data)
+        d["solver"] = {"method": "scipy", "rtol": 1e-10, "atol": 1e-12}
+        ref = sim.run(parse_scenario(d, SCENARIO))
+        assert ref.status == "ok", ref.message
+        A = ref.data[:, 1:4]
+
+        def state_error(angles: np.ndarray) -> float:
+            n = min(len(angles), len(A))
+            return float(np.max(np.abs(angles[:n] - A[:n])))
+
+        rows_out = [("our master, run loop (RunResult.wall_time), best of %d" % args.repeats,
+                     m["loop"], res.data[:, 1:4], res.column("time")),
+                    ("our master, sim.run end to end (with metrics)", m["total"], None, None)]
+        fp = FmpyPath(fmu, sc)
+        fm = {}
+        try:
+            for solver, n, label in (
+                    ("CVode", 1, f"fmpy.simulate_fmu + step_finished, CVode (rtol {fp.tolerance:g})"),
+                    ("Euler", 1, "fmpy.simulate_fmu + step_finished, Euler (h = Ts)"),
+                    ("Euler", 10, "  the same, Euler with h = Ts/10 (10 callbacks a sample)")):
+                wall, (r, _) = best_of(lambda: fp.run(solver, n), args.fmpy_repeats)
+                ang = np.column_stack([r[a] for a in AXES])
+                fm[(solver, n)] = wall
+                rows_out.append((label, wall, ang, r["time"]))
+        finally:
+            fp.close()
+
+        parts, proposal = breakdown(sim, sc, res, args.repeats)
+
+    per_sample = m["loop"] / (sc.n_samples + 1) * 1e6
+    w = 60
+    emit(f"{'path (10 s simulated)':<{w}} {'wall [s]':>8} {'x real time':>11} {'max|e| [rad]':>12} "
+         f"{'int. err [rad]':>14}")
+    for label, wall, ang, tt in rows_out:
+        if ang is None:
+            emit(f"{label:<{w}} {wall:8.3f} {t_sim / wall:11.1f}")
+            continue
+        e = max_tracking_error(sc, tt[: len(ang)], ang, sc.metrics.start_time)
+        emit(f"{label:<{w}} {wall:8.3f} {t_sim / wall:11.1f} {e:12.3g} {state_error(ang):14.2g}")
+    emit("  max|e|: largest tracking error from metrics.start_time on; int. err: largest angle "
+         "difference from a DOP853 (rtol 1e-10) solution of the same closed loop")
+    emit()
+    emit(f"one sample of our master broken down [us], each piece timed alone "
+         f"(measured: {per_sample:.1f} us/sample)")
+    total_parts = 0.0
+    for k, v in parts.items():
+        emit(f"  {k:<{w}} {v:8.2f}")
+        if not k.startswith("metrics"):
+            total_parts += v
+    emit(f"  {'sum of the loop pieces':<{w}} {total_parts:8.2f}")
+    for k, v in proposal.items():
+        emit(f"  {'proposal: ' + k:<{w}} {v:8.2f}")
+    emit()
+
+    sw = None
+    if not args.no_sweep:
+        sw = bench_sweep(fmu, args.sweep_runs)
+        emit(f"sweep throughput: {args.sweep_runs} runs of {SCENARIO.name} (plant.Ix drawn), "
+             "local Dask workers, start-up excluded")
+        for n, v in sw.items():
+            emit(f"  {n} worker{'s' if n > 1 else ' '}: {v['wall']:7.2f} s  {v['rate']:6.2f} runs/s  "
+                 f"(mean run {v['mean_run']:.3f} s)")
+        if sw[2]["mean_run"] > 1.3 * sw[1]["mean_run"]:
+            emit("  note: with 2 workers a run took %.1fx as long as with 1: the two worker processes "
+                 "did not get a core each (other load on the machine)" % (sw[2]["mean_run"] / sw[1]["mean_run"]))
+        emit()
+
+    emit("targets")
+    cv = fm[("CVode", 1)] / m["loop"]
+    eu = fm[("Euler", 1)] / m["loop"]
+    eu10 = fm[("Euler", 10)] / m["loop"]
+
+    def verdict(ok: bool) -> str:
+        return "met" if ok else "MISSED"
+
+    emit(f"  master >= {TARGET_RTF:g}x real time: {rtf_loop:.1f}x (end to end {rtf_total:.1f}x) "
+         f"-> {verdict(rtf_loop >= TARGET_RTF)}")
+    emit(f"  master >= {TARGET_VS_FMPY:g}x faster than simulate_fmu: {cv:.1f}x vs CVode "
+         f"-> {verdict(cv >= TARGET_VS_FMPY)}; {eu:.1f}x vs Euler h = Ts -> "
+         f"{verdict(eu >= TARGET_VS_FMPY)} ({eu10:.1f}x vs Euler h = Ts/10)")
+    if sw:
+        sc_ = sw[2]["rate"] / sw[1]["rate"]
+        emit(f"  2 workers >= {TARGET_SCALING:g}x the throughput of 1: {sc_:.2f}x -> "
+             f"{verdict(sc_ >= TARGET_SCALING)}")
+
+    if not args.no_write:
+        doc = ROOT / "docs" / "benchmarks.md"
+        text = doc.read_text() if doc.exists() else ""
+        marker = "<!-- latest bench_master table -->"
+        table = marker + "\n```\n" + "\n".join(lines) + "\n```\n" + marker.replace("latest", "end")
+        if marker in text and marker.replace("latest", "end") in text:
+            head = text.split(marker)[0]
+            tail = text.split(marker.replace("latest", "end"), 1)[1]
+            doc.write_text(head + table + tail)
+        else:
+            doc.write_text(text + ("\n" if text else "") + table + "\n")
+        print(f"\n(written to {doc.relative_to(ROOT)})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
