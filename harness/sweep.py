@@ -908,7 +908,11 @@ def run_sweep(
                 from distributed import Client
 
                 if scheduler:
-                    own_client = Client(scheduler, timeout="20s")
+                    try:
+                        own_client = Client(scheduler, timeout="20s")
+                    except OSError as exc:
+                        raise SweepRefused(f"cannot reach the Dask scheduler {scheduler}: {exc}") \
+                            from None
                 else:
                     cluster = _local_cluster(workers)
                     own_client = Client(cluster)
@@ -1086,9 +1090,13 @@ def format_summary(summary: dict[str, Any], outdir: Path | None = None) -> str:
 
             lines.append(f"   {col + ' ' + bound:<26} {100 * (c['pass_rate'] or 0):8.1f}% "
                          f"{g(st.get('p5'))} {g(st.get('p50'))} {g(st.get('p95'))} {g(worst)}")
+    crit_rates = {f"{c['metric']}.{c['axis']}": c["pass_rate"] for c in s["criteria"]}
     for w in s["worst_runs"]:
         if not w["runs"]:
             continue
+        col = w["criterion"].split()[0]
+        if crit_rates.get(col, 0.0) == 1.0:
+            continue  # every run met it; summary.json still lists its worst runs
         first, rest = w["runs"][0], w["runs"][1:]
         val = next((v for k, v in first.items() if k not in ("run_id", "status")), None)
         drawn = ", ".join(f"{k} = {_fmt(_num(v) if _num(v) is not None else v)}"
@@ -1212,7 +1220,7 @@ def main_sweep(args: argparse.Namespace) -> int:
     except RuntimeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BUILD
-    except OSError as exc:  # cannot reach the scheduler
+    except OSError as exc:  # the results folder cannot be written
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
