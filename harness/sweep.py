@@ -73,6 +73,7 @@ METRICS = (
 #: lost with its worker more often than Dask allows; such runs are redone by --resume).
 LOST = "worker-error"
 MAX_RUNS = 1_000_000
+PLAN_AT_LOAD = 10_000  # sweeps up to this size are planned (all draws validated) when loaded
 FORMAT_VERSION = 1
 
 _PATH_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[\d+\])*(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])*)*$")
@@ -235,6 +236,7 @@ class Sweep(_Strict):
     _base_data: dict = PrivateAttr(default_factory=dict)
     _base_scenario: Scenario | None = PrivateAttr(default=None)
     _defaults: dict | None = PrivateAttr(default=None)
+    _plans: list | None = PrivateAttr(default=None)
 
     @field_validator("name")
     @classmethod
@@ -532,6 +534,8 @@ def parse_sweep(data: dict[str, Any], path: Path | str = "<sweep>") -> Sweep:
                 break
     if problems:
         raise ScenarioError(path, problems)
+    if sweep.n_runs <= PLAN_AT_LOAD:  # every draw validated here too, so `trirotor check` sees it
+        sweep._plans = _plan(sweep)
     return sweep
 
 
@@ -582,7 +586,14 @@ class PlannedRun:
 
 
 def plan_runs(sweep: Sweep) -> list[PlannedRun]:
-    """All runs of the sweep, each validated with parse_scenario (ScenarioError on a bad draw)."""
+    """All runs of the sweep, each validated with parse_scenario (ScenarioError on a bad draw).
+    Sweeps of up to PLAN_AT_LOAD runs are planned once, when loaded."""
+    if sweep._plans is not None:
+        return sweep._plans
+    return _plan(sweep)
+
+
+def _plan(sweep: Sweep) -> list[PlannedRun]:
     grid = sweep.grid
     grid_idx = [i for i, d in enumerate(sweep.dimension) if d.is_grid]
     random_idx = [i for i, d in enumerate(sweep.dimension) if not d.is_grid]

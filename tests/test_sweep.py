@@ -235,8 +235,9 @@ def test_bad_sweep_files_exit_2_with_clear_errors(tmp_path, capsys, case):
     for part in expected:
         assert part in err, err
     assert not (tmp_path / "out").exists()  # nothing ran
-    with pytest.raises(ScenarioError):  # `trirotor check` sees the same file errors
-        load_any(path) if case != "bad draw" else plan_runs(load_sweep(path))
+    with pytest.raises(ScenarioError) as exc:  # `trirotor check` sees the same errors
+        load_any(path)
+    assert str(exc.value) == err.strip()
 
 
 def test_worker_simulator_is_cached_per_fmu(fmu):
