@@ -20,9 +20,7 @@ Measured in one run on one machine:
    place of the FMU), the controller step, the signals (precomputed per run, per sample), the
    recording of a row; and, outside the timed loop, the metrics;
 4. sweep throughput (runs per second) on a small sweep of paper_tracking with 1 and with 2 local
-   Dask workers (cluster start-up excluded, the FMU already loaded on each worker);
-5. evidence for a proposal to harness/master.py (not applied there): the FMU calls of a sample
-   without those that repeat what the FMU already holds.
+   Dask workers (cluster start-up excluded, the FMU already loaded on each worker).
 
 Prints a table with the date and the machine, and writes it to docs/benchmarks.md (--no-write to
 skip). Not a test: the numbers depend on the machine and its load.
@@ -196,119 +194,82 @@ def _per_sample(fn, n: int, repeats: int) -> float:
     return best / n * 1e6
 
 
-def breakdown(sim: Simulator, sc, res, repeats: int) -> tuple[dict[str, float], dict[str, float]]:
-    """Microseconds per sample of each piece of the master's loop, timed in isolation; and of the
-    FMU calls as proposed (without the repeated ones)."""
+def breakdown(sim: Simulator, sc, res, repeats: int) -> dict[str, float]:
+    """Microseconds per sample of each piece of the master's loop, timed in isolation."""
     N = sc.n_samples
     m = sc.solver.substeps
     hstep = sc.Ts / m
     plant = sim.plant
     out: dict[str, float] = {}
 
-    # (a) the raw FMU calls of one sample: 4 m derivative evaluations (SetTime, SetReal of the
-    # varying disturbances, SetContinuousStates, GetDerivatives, with the buffer copies), then
-    # SetReal(thrusts), GetReal(tau), SetTime, SetContinuousStates, CompletedIntegratorStep.
+    # (a) the raw FMU calls of one sample, in the master's pattern (harness/master.py): SetReal
+    # (thrusts), GetReal (tau), then per RK4 step: k1 SetContinuousStates + GetDerivatives (the
+    # FMU already holds the time and disturbances of k4 of the previous step), k2 and k4 SetTime +
+    # SetReal (varying disturbances) + SetContinuousStates + GetDerivatives, k3 (same time as k2)
+    # SetContinuousStates + GetDerivatives. Unchecked argtypes-free calls (PlantFMU.raw).
     p = sc.plant
     plant.configure({"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3},
                     sc.initial.as_tuple(), {15: p.alpha}, 0.0)
-    c = plant.c
-    set_real, get_real = plant.f_set_real, plant.f_get_real
-    set_time, set_states = plant.f_set_time, plant.f_set_states
-    get_derivs, completed = plant.f_get_derivatives, plant.f_completed_step
-    nd = len(sc.disturbance)
-    dist_vr = plant.vr_array([VR_INPUTS[n] for n in sc.disturbance])
+    raw, c = plant.raw, plant.c_ptr
+    set_real, get_real = raw.SetReal, raw.GetReal
+    set_time, set_states, get_derivs = raw.SetTime, raw.SetContinuousStates, raw.GetDerivatives
+    nd = sum(1 for s_ in sc.disturbance.values() if not s_.build(BuildContext(duration=1.0)).is_constant)
+    dist_vr = plant.vr_array([VR_INPUTS[n] for n in sc.disturbance][:nd])
     dist_buf = (ctypes.c_double * max(nd, 1))(*([0.1] * max(nd, 1)))
+    n3, nx, nd_arg, t_arg = ctypes.c_size_t(3), ctypes.c_size_t(NX), ctypes.c_size_t(nd), ctypes.c_double()
     act_vr, act_buf = plant.vr_array(VR_THRUST), (ctypes.c_double * 3)(0.1, 0.2, 0.3)
     tau_vr, tau_buf = plant.vr_array(VR_TAU), (ctypes.c_double * 3)()
     xs, dx = (ctypes.c_double * NX)(), (ctypes.c_double * NX)()
-    e1, e2 = ctypes.c_int(0), ctypes.c_int(0)
-    r1, r2 = ctypes.byref(e1), ctypes.byref(e2)
     state = [0.01, 0.02, 0.03, 0.0, 0.0, 0.0]
-    stages = 4 * m
+
+    def deriv(t, new_time):
+        if new_time:
+            t_arg.value = t
+            if set_time(c, t_arg) > 1:
+                raise RuntimeError
+            if nd and set_real(c, dist_vr, nd_arg, dist_buf) > 1:
+                raise RuntimeError
+        xs[:] = state
+        if set_states(c, xs, nx) > 1 or get_derivs(c, dx, nx) > 1:
+            raise RuntimeError
+        return dx[:]
 
     def fmu_calls():
         for k in range(N):
             t = k * sc.Ts
-            for _ in range(stages):
-                if set_time(c, t) > 1:
-                    raise RuntimeError
-                if nd and set_real(c, dist_vr, nd, dist_buf) > 1:
-                    raise RuntimeError
-                xs[:] = state
-                if set_states(c, xs, NX) > 1:
-                    raise RuntimeError
-                if get_derivs(c, dx, NX) > 1:
-                    raise RuntimeError
-                dx[:]
-            if set_real(c, act_vr, 3, act_buf) > 1 or get_real(c, tau_vr, 3, tau_buf) > 1:
+            if set_real(c, act_vr, n3, act_buf) > 1 or get_real(c, tau_vr, n3, tau_buf) > 1:
                 raise RuntimeError
-            set_time(c, t + sc.Ts)
-            xs[:] = state
-            set_states(c, xs, NX)
-            completed(c, 1, r1, r2)
+            for j in range(m):
+                t0 = t + j * hstep
+                deriv(t0, False)
+                deriv(t0 + hstep / 2, True)
+                deriv(t0 + hstep / 2, False)
+                deriv(t0 + hstep, True)
 
-    out["FMU calls (raw ctypes, %d per sample)" % (stages * (4 if nd else 3) + 5)] = \
+    n_calls = 2 + m * (8 + (2 if nd else 0) + 2)
+    out[f"FMU calls (raw ctypes, {n_calls} per sample, with the buffer copies)"] = \
         _per_sample(fmu_calls, N, repeats)
 
-    # Proposal: skip the calls that repeat what the FMU already holds. At a sample's first stage
-    # the time and the state were just set (after the previous interval) and the disturbances hold
-    # the previous interval's last stage value (the same time); the third stage reuses the
-    # second's disturbance values (the same midpoint time).
-    def fmu_calls_lean():
-        for k in range(N):
-            t = k * sc.Ts
-            for j in range(stages):
-                s4 = j % 4
-                if j == 0:
-                    pass
-                else:
-                    if set_time(c, t) > 1:
-                        raise RuntimeError
-                    if nd and s4 != 2 and set_real(c, dist_vr, nd, dist_buf) > 1:
-                        raise RuntimeError
-                    xs[:] = state
-                    if set_states(c, xs, NX) > 1:
-                        raise RuntimeError
-                if get_derivs(c, dx, NX) > 1:
-                    raise RuntimeError
-                dx[:]
-            if set_real(c, act_vr, 3, act_buf) > 1 or get_real(c, tau_vr, 3, tau_buf) > 1:
-                raise RuntimeError
-            set_time(c, t + sc.Ts)
-            xs[:] = state
-            set_states(c, xs, NX)
-            completed(c, 1, r1, r2)
-
-    n_lean = stages * (4 if nd else 3) + 5 - (3 if nd else 2) - (m if nd else 0)
-    proposal = {f"FMU calls without the repeated ones ({n_lean} per sample)":
-                _per_sample(fmu_calls_lean, N, repeats)}
-
-    # (b) the RK4 arithmetic and the Python glue (eval_derivs calls, lists), FMU stubbed out.
+    # (b) the RK4 arithmetic and the Python glue (list building, zip), FMU stubbed out.
     const = [0.1, -0.2, 0.3, 0.01, 0.02, -0.03]
-    stage_vals = [(0.1,) * max(nd, 1)] * (2 * m * N + 1)
 
-    def eval_stub(t, st, di):
-        if nd and di is not None:
-            dist_buf[:nd] = stage_vals[di]
+    def eval_stub(t, st, di, same=False):
         return const[:]
 
     def rk4():
         x = state[:]
+        h2, h6 = hstep / 2, hstep / 6.0
         for k in range(N):
             t = k * sc.Ts
             base = 2 * m * k
             for j in range(m):
                 t0 = t + j * hstep
                 i0 = base + 2 * j
-                k1 = eval_stub(t0, x, i0)
-                xa = [x[i] + 0.5 * hstep * k1[i] for i in range(NX)]
-                k2 = eval_stub(t0 + 0.5 * hstep, xa, i0 + 1)
-                xa = [x[i] + 0.5 * hstep * k2[i] for i in range(NX)]
-                k3 = eval_stub(t0 + 0.5 * hstep, xa, i0 + 1)
-                xa = [x[i] + hstep * k3[i] for i in range(NX)]
-                k4 = eval_stub(t0 + hstep, xa, i0 + 2)
-                h6 = hstep / 6.0
-                x = [x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) for i in range(NX)]
+                k1 = eval_stub(t0, x, i0, True)
+                k2 = eval_stub(t0 + h2, [a + h2 * b for a, b in zip(x, k1)], i0 + 1)
+                k3 = eval_stub(t0 + h2, [a + h2 * b for a, b in zip(x, k2)], i0 + 1, True)
+                k4 = eval_stub(t0 + hstep, [a + hstep * b for a, b in zip(x, k3)], i0 + 2)
+                x = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
             if not (abs(x[0]) <= 9 and abs(x[1]) <= 9 and abs(x[2]) <= 9 and abs(x[3]) <= 99
                     and abs(x[4]) <= 99 and abs(x[5]) <= 99):
                 raise RuntimeError
@@ -379,7 +340,7 @@ def breakdown(sim: Simulator, sc, res, repeats: int) -> tuple[dict[str, float], 
         evaluate_criteria(sc, compute_metrics(res), "ok")
 
     out["metrics + criteria (after the loop; not in the RTF)"] = _per_sample(metrics, N + 1, repeats)
-    return out, proposal
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -515,7 +476,7 @@ def main(argv=None) -> int:
         finally:
             fp.close()
 
-        parts, proposal = breakdown(sim, sc, res, args.repeats)
+        parts = breakdown(sim, sc, res, args.repeats)
 
     per_sample = m["loop"] / (sc.n_samples + 1) * 1e6
     w = 60
@@ -538,8 +499,6 @@ def main(argv=None) -> int:
         if not k.startswith("metrics"):
             total_parts += v
     emit(f"  {'sum of the loop pieces':<{w}} {total_parts:8.2f}")
-    for k, v in proposal.items():
-        emit(f"  {'proposal: ' + k:<{w}} {v:8.2f}")
     emit()
 
     sw = None

@@ -190,26 +190,30 @@ class Simulator:
         hi = math.inf if f_max is None else f_max
         nom = getattr(sc.controller, "nominal", None)
 
-        # Raw FMI calls with preallocated buffers.
-        c = plant.c
-        set_real, get_real = plant.f_set_real, plant.f_get_real
-        set_time, set_states = plant.f_set_time, plant.f_set_states
-        get_derivs, completed = plant.f_get_derivatives, plant.f_completed_step
-        get_states = plant.f_get_states
+        # Raw FMI calls (no argtypes) with preallocated ctypes arguments and buffers.
+        raw = plant.raw
+        c = plant.c_ptr
+        set_real, get_real = raw.SetReal, raw.GetReal
+        set_time, set_states = raw.SetTime, raw.SetContinuousStates
+        get_derivs, completed = raw.GetDerivatives, raw.CompletedIntegratorStep
+        n3, nx = ctypes.c_size_t(3), ctypes.c_size_t(NX)
+        t_arg = ctypes.c_double(0.0)
         act_vr = plant.vr_array(VR_THRUST if thrust_mode else VR_TAU_D)
         act_buf = (ctypes.c_double * 3)()
         tau_vr = plant.vr_array(VR_TAU)
         tau_buf = (ctypes.c_double * 3)()
         dist_vr = plant.vr_array([VR_INPUTS[n] for n in varying])
         nd = len(varying)
+        nd_arg = ctypes.c_size_t(nd)
         dist_buf = (ctypes.c_double * max(nd, 1))()
         xs = (ctypes.c_double * NX)()
         dx = (ctypes.c_double * NX)()
         enter_done = ctypes.c_int(0)
         terminate = ctypes.c_int(0)
         ref_enter, ref_term = ctypes.byref(enter_done), ctypes.byref(terminate)
+        completed_args = (c, ctypes.c_int(1), ref_enter, ref_term)
 
-        st = get_states(c, xs, NX)
+        st = raw.GetContinuousStates(c, xs, nx)
         if st > 1:
             raise plant.fail("fmi2GetContinuousStates", st)
         x = list(xs)
@@ -226,26 +230,28 @@ class Simulator:
             """Derivatives at (t, state); ``di`` indexes the precomputed disturbance values (None:
             dist_buf is already filled); ``same_time``: time and inputs are those of the last call."""
             if not same_time:
-                if set_time(c, t) > 1:
+                t_arg.value = t
+                if set_time(c, t_arg) > 1:
                     raise plant.fail(f"fmi2SetTime({t})", 3)
                 if nd:
                     if di is not None:
                         dist_buf[:nd] = stage_vals[di]
-                    st_ = set_real(c, dist_vr, nd, dist_buf)
+                    st_ = set_real(c, dist_vr, nd_arg, dist_buf)
                     if st_ > 1:
                         raise plant.fail("fmi2SetReal(disturbance)", st_)
             xs[:] = state
-            st_ = set_states(c, xs, NX)
+            st_ = set_states(c, xs, nx)
             if st_ > 1:
                 if not all(map(math.isfinite, state)):
                     raise _Diverged(f"the state became non-finite at t={t:.6g} s")
                 raise plant.fail(f"fmi2SetContinuousStates at t={t:.6g}", st_)
-            st_ = get_derivs(c, dx, NX)
+            st_ = get_derivs(c, dx, nx)
             if st_ > 1:
                 raise plant.fail(f"fmi2GetDerivatives at t={t:.6g}", st_)
             return dx[:]
 
         t = 0.0
+        fresh = False  # True once the FMU holds the time and inputs of the current stage
         for k in range(N + 1):
             t = k * Ts
             if not (abs(x[0]) <= max_angle and abs(x[1]) <= max_angle and abs(x[2]) <= max_angle
@@ -265,11 +271,11 @@ class Simulator:
             else:
                 f = (math.nan, math.nan, math.nan)
                 act_buf[0], act_buf[1], act_buf[2] = tau
-            st = set_real(c, act_vr, 3, act_buf)
+            st = set_real(c, act_vr, n3, act_buf)
             if st > 1:
                 raise plant.fail(f"fmi2SetReal(actuators) at t={t:.6g}", st)
             if thrust_mode:
-                st = get_real(c, tau_vr, 3, tau_buf)
+                st = get_real(c, tau_vr, n3, tau_buf)
                 if st > 1:
                     raise plant.fail("fmi2GetReal(tau)", st)
                 tau_applied = (tau_buf[0], tau_buf[1], tau_buf[2])
@@ -289,33 +295,36 @@ class Simulator:
                 for j in range(m):
                     t0 = t + j * hstep
                     i0 = base + 2 * j
-                    k1 = eval_derivs(t0, x, i0)
+                    # After the first stage of the run, the FMU already holds this stage's time and
+                    # disturbance values: the previous call was k4 of the previous step, same stage.
+                    k1 = eval_derivs(t0, x, i0, fresh)
+                    fresh = True
                     k2 = eval_derivs(t0 + h2, [a + h2 * b for a, b in zip(x, k1)], i0 + 1)
                     k3 = eval_derivs(t0 + h2, [a + h2 * b for a, b in zip(x, k2)], i0 + 1, True)
                     k4 = eval_derivs(t0 + hstep, [a + hstep * b for a, b in zip(x, k3)], i0 + 2)
                     x = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
                     if needs_completed:
-                        self._completed_step(t0 + hstep, x, xs, completed, ref_enter, ref_term)
+                        self._completed_step(t0 + hstep, x, completed_args)
             if use_scipy and needs_completed:
-                self._completed_step(t + Ts, x, xs, completed, ref_enter, ref_term)
+                self._completed_step(t + Ts, x, completed_args)
         if progress is not None:
             progress(1.0)
         return t
 
-    def _completed_step(self, t: float, x: list[float], xs, completed, ref_enter, ref_term) -> None:
+    def _completed_step(self, t: float, x: list[float], completed_args: tuple) -> None:
         """Hand the accepted state to the FMU and call fmi2CompletedIntegratorStep."""
         plant = self.plant
         if plant.f_set_time(plant.c, t) > 1:
             raise plant.fail(f"fmi2SetTime({t})", 3)
-        xs[:] = x
-        if plant.f_set_states(plant.c, xs, NX) > 1:
+        if plant.f_set_states(plant.c, (ctypes.c_double * NX)(*x), NX) > 1:
             raise _Diverged(f"non-finite or invalid state at t={t:.6g} s: " + "; ".join(list(plant.log)[-2:]))
-        st = completed(plant.c, 1, ref_enter, ref_term)
+        st = plant.raw.CompletedIntegratorStep(*completed_args)
         if st > 1:
             raise plant.fail("fmi2CompletedIntegratorStep", st)
-        if ref_term._obj.value:
+        enter_event_mode, terminate = (ref._obj.value for ref in completed_args[2:])
+        if terminate:
             raise plant.fail(f"the FMU requested termination at t={t:.6g} s", 0)
-        if ref_enter._obj.value:
+        if enter_event_mode:
             raise plant.fail(f"the FMU requested event mode at t={t:.6g} s, which this master does "
                              "not support (the tri-rotor plant has no events)", 0)
 

@@ -54,6 +54,21 @@ def sha256_of(path: Path) -> str:
     return h.hexdigest()
 
 
+class RawFmi2:
+    """The hot-path fmi2 functions without ctypes ``argtypes``: a call costs about 0.3 us instead of
+    0.6 us, but every argument must already be a ctypes object (c_void_p component, c_size_t counts,
+    c_double time, ctypes arrays). Each returns the fmi2Status as an int."""
+
+    NAMES = ("fmi2SetReal", "fmi2GetReal", "fmi2SetTime", "fmi2SetContinuousStates",
+             "fmi2GetContinuousStates", "fmi2GetDerivatives", "fmi2CompletedIntegratorStep")
+
+    def __init__(self, dll: ctypes.CDLL):
+        for name in self.NAMES:
+            fn = dll._FuncPtr((name, dll))  # a fresh pointer: the CDLL attribute carries argtypes
+            fn.restype = ctypes.c_int
+            setattr(self, name.removeprefix("fmi2"), fn)
+
+
 def _completed_step_not_needed(unzipdir: Path) -> bool:
     """The FMI 2.0 ModelExchange flag completedIntegratorStepNotNeeded (fmpy 0.3 does not parse it)."""
     import xml.etree.ElementTree as ET
@@ -111,6 +126,8 @@ class PlantFMU:
         self.f_get_states = dll.fmi2GetContinuousStates
         self.f_get_derivatives = dll.fmi2GetDerivatives
         self.f_completed_step = dll.fmi2CompletedIntegratorStep
+        self.raw = RawFmi2(dll)
+        self.c_ptr = ctypes.c_void_p(self.c)
         self._used = False  # configured at least once: reset before the next configuration
         self._initialized = False
         self._failed = False  # an FMI call failed: the instance is in Error until fmi2Reset

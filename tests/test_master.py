@@ -233,3 +233,16 @@ def test_table_reference_resolves_against_the_scenario_folder(sim: Simulator, tm
     assert ref[-1] == pytest.approx(0.1 * np.sin(np.pi * 2.0), abs=1e-9)
     late = res.column("time") > 1.0
     assert np.max(np.abs(res.column("phi") - ref)[late]) < 1e-3
+
+
+def test_completed_integrator_step_path_gives_the_same_result(sim: Simulator) -> None:
+    """An FMU that needs fmi2CompletedIntegratorStep gets it after every step; results unchanged."""
+    sc = load_scenario(ROOT / "scenarios" / "paper_tracking.toml").model_copy(update={"duration": 0.5})
+    plain = sim.run(sc)
+    sim.plant.needs_completed_integrator_step = True
+    try:
+        with_calls = sim.run(sc)
+    finally:
+        sim.plant.needs_completed_integrator_step = False
+    assert with_calls.status == "ok", with_calls.message
+    assert np.array_equal(plain.data, with_calls.data)
