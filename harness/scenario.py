@@ -76,8 +76,8 @@ class InitialState(_Strict):
         return tuple(getattr(self, n) for n in STATE_NAMES)
 
 
-class PlantSpec(_Strict):
-    """Plant parameter overrides; defaults are Table I. ``alpha`` [rad] is the plant's tail tilt input."""
+class _InertiaGeometry(_Strict):
+    """Inertias [kg m^2], arm lengths [m] and tail tilt [rad]; defaults are Table I and pi/6."""
 
     Ix: PositiveFloat = TABLE_I["Ix"]
     Iy: PositiveFloat = TABLE_I["Iy"]
@@ -86,20 +86,17 @@ class PlantSpec(_Strict):
     l2: PositiveFloat = TABLE_I["l2"]
     l3: PositiveFloat = TABLE_I["l3"]
     alpha: Annotated[float, Field(gt=0, lt=math.pi)] = DEFAULT_ALPHA
+
+
+class PlantSpec(_InertiaGeometry):
+    """Plant parameter overrides; defaults are Table I. ``alpha`` [rad] is the plant's tail tilt input."""
+
     pitch_limit: Annotated[float, Field(gt=0, lt=math.pi / 2)] | None = None
 
 
-class NominalModel(_Strict):
+class NominalModel(_InertiaGeometry):
     """The controller's own model of the plant. Defaults are Table I, *not* the plant overrides, so a
     scenario that changes the plant creates a model mismatch for the TDE to absorb."""
-
-    Ix: PositiveFloat = TABLE_I["Ix"]
-    Iy: PositiveFloat = TABLE_I["Iy"]
-    Iz: PositiveFloat = TABLE_I["Iz"]
-    l1: PositiveFloat = TABLE_I["l1"]
-    l2: PositiveFloat = TABLE_I["l2"]
-    l3: PositiveFloat = TABLE_I["l3"]
-    alpha: Annotated[float, Field(gt=0, lt=math.pi)] = DEFAULT_ALPHA
 
 
 class SmcTdeSpec(_Strict):
@@ -341,17 +338,28 @@ def read_toml(path: Path) -> dict[str, Any]:
         raise ScenarioError(path, [f"not UTF-8 text: {exc}"]) from None
 
 
+_KIND_HINTS = {
+    SCENARIO_KIND: "a scenario file; run it with `trirotor run`",
+    SWEEP_KIND: "a sweep file; run it with `trirotor sweep`",
+}
+
+
+def require_kind(data: dict[str, Any], path: Path, expected: str) -> None:
+    """Raise ScenarioError unless the file's top-level ``kind`` is ``expected``."""
+    kind = data.get("kind")
+    if kind == expected:
+        return
+    if kind is None:
+        raise ScenarioError(path, [f"kind: missing; the file must start with kind = \"{expected}\""])
+    if kind in _KIND_HINTS:
+        raise ScenarioError(path, [f"kind: this is {_KIND_HINTS[kind]}"])
+    raise ScenarioError(path, [f"kind: expected \"{expected}\", got {kind!r}"])
+
+
 def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>") -> Scenario:
     """Validate a scenario dictionary; ``path`` is used for messages and for the default name."""
     path = Path(path)
-    kind = data.get("kind")
-    if kind is None:
-        raise ScenarioError(path, [f"kind: missing; a scenario file starts with kind = \"{SCENARIO_KIND}\""])
-    if kind == SWEEP_KIND:
-        raise ScenarioError(path, [f"kind: this is a sweep file (kind = \"{SWEEP_KIND}\"); run it with "
-                                   "`trirotor sweep`"])
-    if kind != SCENARIO_KIND:
-        raise ScenarioError(path, [f"kind: expected \"{SCENARIO_KIND}\", got {kind!r}"])
+    require_kind(data, path, SCENARIO_KIND)
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:

@@ -59,16 +59,14 @@ from harness.scenario import (
     format_validation_error,
     parse_scenario,
     read_toml,
+    require_kind,
 )
 
-EXIT_PASS, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_BUILD = 0, 1, 2, 3
+from harness.cli import EXIT_BAD_INPUT, EXIT_BUILD, EXIT_FAIL, EXIT_PASS
+from harness.metrics import METRIC_UNITS
 
-#: Metric names in the order of the CSV columns (harness.metrics.METRIC_UNITS, duplicated so that
-#: importing this module stays cheap on the client).
-METRICS = (
-    "rms_error", "iae", "itae", "max_error", "final_error", "settling_time", "reaching_time",
-    "reaching_bound", "reaching_margin", "control_tv", "peak_torque", "h_error_rms",
-)
+#: Metric names in the order of the CSV columns.
+METRICS = tuple(METRIC_UNITS)
 #: Run statuses: those of RunResult, plus "error" (the task raised) and "worker-error" (the run was
 #: lost with its worker more often than Dask allows; such runs are redone by --resume).
 LOST = "worker-error"
@@ -492,10 +490,7 @@ def parse_sweep(data: dict[str, Any], path: Path | str = "<sweep>") -> Sweep:
     """Validate a sweep dict and its base scenario; every dimension is tried on the base (grid
     values, a typical draw) so that bad paths are found here. Raises ScenarioError."""
     path = Path(path)
-    if data.get("kind") != SWEEP_KIND:
-        if data.get("kind") == SCENARIO_KIND:
-            raise ScenarioError(path, ["kind: this is a scenario file; run it with `trirotor run`"])
-        raise ScenarioError(path, [f"kind: a sweep file starts with kind = \"{SWEEP_KIND}\""])
+    require_kind(data, path, SWEEP_KIND)
     try:
         sweep = Sweep.model_validate(data)
     except ValidationError as exc:
