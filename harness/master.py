@@ -17,9 +17,16 @@ from typing import Callable
 
 import numpy as np
 
-from controller import SmcTdeController, SmcTdeParams, thrusts_to_torques
+from controller import (
+    EulerSingularityError,
+    NonFiniteInputError,
+    NonFiniteOutputError,
+    SampleTimeError,
+    SmcTdeController,
+    thrusts_to_torques,
+)
 from harness.plant import NX, VR_ALPHA, VR_H, VR_INPUTS, VR_TAU, VR_TAU_D, VR_THRUST, FmuError, PlantFMU
-from harness.scenario import AXES, DISTURBANCE_INPUTS, NoControlSpec, Scenario
+from harness.scenario import AXES, DISTURBANCE_INPUTS, NoControlSpec, Scenario, smc_tde_params
 from harness.signals import BuildContext
 
 COLUMNS = (
@@ -31,7 +38,7 @@ COLUMNS = (
     "phi_dot_ref", "theta_dot_ref", "psi_dot_ref",
 )
 
-Status = str  # "ok" | "fmu-error" | "diverged" | "controller-error"
+Status = str  # "ok" | "fmu-error" | "diverged" | "controller-error" | "input-error"
 
 
 @dataclass
@@ -73,19 +80,15 @@ class _ZeroController:
 
 
 def make_controller(scenario: Scenario):
-    """Build the controller a scenario names (its parameters are validated by the controller)."""
-    spec = scenario.controller
-    if isinstance(spec, NoControlSpec):
+    """Build the controller a scenario names (its parameters were validated at load)."""
+    if isinstance(scenario.controller, NoControlSpec):
         return _ZeroController()
-    nom = spec.nominal
-    kwargs = dict(
-        lam=spec.lam, K=spec.K, Ts=scenario.Ts, L=spec.L if spec.L is not None else scenario.Ts,
-        Ix=nom.Ix, Iy=nom.Iy, Iz=nom.Iz, l1=nom.l1, l2=nom.l2, l3=nom.l3, alpha=nom.alpha,
-        switching=spec.switching, use_tde=spec.use_tde,
-    )
-    if spec.phi_b is not None:
-        kwargs["phi_b"] = spec.phi_b
-    return SmcTdeController(SmcTdeParams(**kwargs))
+    return SmcTdeController(smc_tde_params(scenario))
+
+
+# What the controller raises when it refuses a step (state untouched): the run ends with
+# status "controller-error". ParameterError cannot happen here: parse_scenario checked.
+CONTROLLER_ERRORS = (NonFiniteInputError, NonFiniteOutputError, EulerSingularityError, SampleTimeError)
 
 
 class Simulator:
@@ -120,7 +123,9 @@ class Simulator:
             status, message = "fmu-error", str(exc)
         except _Diverged as exc:
             status, message = "diverged", str(exc)
-        except ValueError as exc:  # the controller refuses non-finite or singular input
+        except _InputError as exc:
+            status, message = "input-error", str(exc)
+        except CONTROLLER_ERRORS as exc:  # the controller refused non-finite or singular input
             status, message = "controller-error", f"{type(exc).__name__}: {exc}"
         if rows:
             t_end = rows[-1][0]
@@ -157,13 +162,14 @@ class Simulator:
 
         # Disturbances: continuous-time signals on the stage grid t_i = i * hstep / 2.
         signals = {name: spec.build(ctx) for name, spec in sc.disturbance.items()}
-        for name, sig in signals.items():
-            if not np.all(np.isfinite(sig.sample(t_grid))):
-                raise ValueError(f"disturbance.{name} is not finite on the run's time grid")
         varying = [n for n in DISTURBANCE_INPUTS if n in signals and not signals[n].is_constant]
         constant_inputs = {VR_INPUTS[n]: signals[n].value(0.0) for n in signals if signals[n].is_constant}
         stage_t = np.arange(2 * m * N + 1) * (hstep / 2)
         dist_cols = {n: signals[n].sample(stage_t) if n in signals else None for n in DISTURBANCE_INPUTS}
+        for name, col in dist_cols.items():  # parse_scenario checked the samples; this, every stage
+            if col is not None and not np.all(np.isfinite(col)):
+                i = int(np.nonzero(~np.isfinite(col))[0][0])
+                raise _InputError(f"disturbance.{name} is not finite at t = {stage_t[i]:.6g} s")
         stage_vals = list(zip(*[dist_cols[n].tolist() for n in varying])) if varying else []
         # Disturbance values at the samples, for the record (columns in DISTURBANCE_INPUTS order).
         dist_at_samples = np.zeros((N + 1, len(DISTURBANCE_INPUTS)))
@@ -349,3 +355,7 @@ class Simulator:
 
 class _Diverged(RuntimeError):
     pass
+
+
+class _InputError(RuntimeError):
+    """An input signal is not finite where the integrator evaluates it."""

@@ -31,6 +31,11 @@ DEFAULT_ALPHA = math.pi / 6
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 
+# A run is recorded in memory (one 31-value row per sample) and its stage grid precomputed, so its
+# length is bounded: 1e6 samples is 50 min at Ts = 3 ms, about 1 GB of rows.
+MAX_SAMPLES = 1_000_000
+MAX_STAGE_STEPS = 4_000_000  # samples x RK4 substeps
+
 
 def _positive_vec3(value: Any) -> tuple[float, float, float]:
     """A positive number (broadcast to the three axes) or a list of three positive numbers."""
@@ -215,6 +220,17 @@ class Scenario(_Strict):
     def _consistent(self) -> "Scenario":
         if self.duration < self.Ts:
             raise ValueError(f"duration ({self.duration} s) is shorter than Ts ({self.Ts} s)")
+        n = math.ceil(self.duration / self.Ts - 1e-9)
+        if n > MAX_SAMPLES:
+            raise ValueError(f"duration/Ts = {n} samples (duration {self.duration:g} s, Ts {self.Ts:g} s) "
+                             f"is more than the {MAX_SAMPLES} a run may have")
+        if self.solver.method == "rk4" and n * self.solver.substeps > MAX_STAGE_STEPS:
+            raise ValueError(f"{n} samples x {self.solver.substeps} substeps is more than the "
+                             f"{MAX_STAGE_STEPS} integration steps a run may have")
+        if isinstance(self.controller, NoControlSpec) and (
+                self.actuation.f_min is not None or self.actuation.f_max is not None):
+            raise ValueError("actuation.f_min/f_max need a controller to allocate thrusts; "
+                             "controller.type = 'none' applies zero thrust")
         if isinstance(self.controller, SmcTdeSpec) and self.controller.L is not None:
             m = self.controller.L / self.Ts
             if round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):
@@ -367,7 +383,61 @@ def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>") -> Sce
     if not scenario.name:
         scenario = scenario.model_copy(update={"name": path.stem})
     scenario._base_dir = path.parent.resolve()
+    problems = _check_buildable(scenario)
+    if problems:
+        raise ScenarioError(path, problems)
     return scenario
+
+
+def smc_tde_params(scenario: Scenario):
+    """The controller.SmcTdeParams of a scenario's smc_tde controller (raises ParameterError)."""
+    from controller import SmcTdeParams
+
+    spec = scenario.controller
+    nom = spec.nominal
+    kwargs = dict(
+        lam=spec.lam, K=spec.K, Ts=scenario.Ts, L=spec.L if spec.L is not None else scenario.Ts,
+        Ix=nom.Ix, Iy=nom.Iy, Iz=nom.Iz, l1=nom.l1, l2=nom.l2, l3=nom.l3, alpha=nom.alpha,
+        switching=spec.switching, use_tde=spec.use_tde,
+    )
+    if spec.phi_b is not None:
+        kwargs["phi_b"] = spec.phi_b
+    return SmcTdeParams(**kwargs)
+
+
+def _check_buildable(sc: Scenario) -> list[str]:
+    """What validation alone cannot see: every signal builds (table files, noise horizons) and is
+    finite on the run's sample grid, with finite reference derivatives; the controller accepts its
+    parameters. Returns problems as ``field.path: message`` lines."""
+    import numpy as np
+
+    from controller import ParameterError
+    from harness.signals import BuildContext, SignalError
+
+    problems: list[str] = []
+    ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + sc.Ts)
+    t = np.arange(sc.n_samples + 1) * sc.Ts
+    for group, table in (("reference", sc.reference), ("disturbance", sc.disturbance)):
+        for name, spec in table.items():
+            try:
+                sig = spec.build(ctx)
+            except SignalError as exc:
+                problems.append(f"{group}.{name}: {exc}")
+                continue
+            with np.errstate(all="ignore"):
+                arrays = sig.sample_derivs(t) if group == "reference" else (sig.sample(t),)
+            for order, arr in enumerate(arrays):
+                bad = np.nonzero(~np.isfinite(arr))[0]
+                if len(bad):
+                    what = ("value", "first derivative", "second derivative")[order]
+                    problems.append(f"{group}.{name}: the {what} is not finite at t = {t[bad[0]]:g} s")
+                    break
+    if isinstance(sc.controller, SmcTdeSpec):
+        try:
+            smc_tde_params(sc)
+        except ParameterError as exc:
+            problems.append(f"controller: {exc}")
+    return problems
 
 
 def load_scenario(path: Path | str) -> Scenario:
@@ -388,11 +458,13 @@ def _declares_kind(path: Path, kind: str) -> bool:
         text = path.read_text(encoding="utf-8", errors="replace")
     except OSError:
         return False
+    # Textual, so that a file with a TOML syntax error is still recognised (and then reported).
+    pattern = re.compile(r"""^\s*kind\s*=\s*(["'])""" + re.escape(kind) + r"""\1\s*(#.*)?$""")
     for line in text.splitlines():
         stripped = line.strip()
         if stripped.startswith("["):
             return False  # the kind key lives in the top-level table, before any [table]
-        if stripped.replace(" ", "").replace("'", '"') == f'kind="{kind}"':
+        if pattern.match(line):
             return True
     return False
 

@@ -499,6 +499,8 @@ def parse_sweep(data: dict[str, Any], path: Path | str = "<sweep>") -> Sweep:
         sweep = sweep.model_copy(update={"name": path.stem})
     base_path = (path.parent / sweep.base).resolve() if not Path(sweep.base).is_absolute() \
         else Path(sweep.base)
+    if base_path.is_dir():
+        raise ScenarioError(path, [f"base: '{sweep.base}' is a directory, not a scenario file"])
     if not base_path.is_file():
         raise ScenarioError(path, [f"base: scenario file '{sweep.base}' not found (looked for {base_path})"])
     base_raw = read_toml(base_path)  # raises ScenarioError naming the base file

@@ -140,3 +140,42 @@ def test_run_command_bad_input_exit_2(tmp_path: Path, capsys: pytest.CaptureFixt
     with pytest.raises(SystemExit) as info:
         main(["frobnicate"])
     assert info.value.code == 2
+
+
+def test_signal_problems_are_found_at_load(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "nan.csv").write_text("time,value\n0,0\n1,nan\n")
+    cases = {
+        "missing": ('[reference.phi]\ntype = "table"\nfile = "nope.csv"\n', "reference.phi:", "nope.csv"),
+        "nan": ('[reference.theta]\ntype = "table"\nfile = "nan.csv"\n', "reference.theta:", "not finite"),
+        "noise": ('[disturbance.h_phi]\ntype = "noise"\nstd = 1.0\nseed = 1\nsample_time = 1e-12\n',
+                  "disturbance.h_phi:", "knots"),
+        "inf_derivative": ('[reference.psi]\ntype = "sine"\namplitude = 1e308\nfrequency = 1e10\n',
+                           "reference.psi: the first derivative is not finite", "t = 0"),
+    }
+    for name, (table, field, detail) in cases.items():
+        p = write(tmp_path, MINIMAL + table, f"{name}.toml")
+        lines = problems(p)
+        assert any(l.startswith(field) and detail in l for l in lines), (name, lines)
+        assert main(["check", str(p)]) == 2
+        assert main(["run", str(p), "-o", str(tmp_path / "out")]) == 2
+        err = capsys.readouterr().err
+        assert field in err and "Traceback" not in err
+
+
+def test_run_length_is_bounded(tmp_path: Path) -> None:
+    lines = problems(write(tmp_path, MINIMAL.replace("duration = 1.0", "duration = 1e9")))
+    assert any("samples" in l and "more than" in l for l in lines), lines
+    lines = problems(write(tmp_path, MINIMAL.replace("duration = 1.0", "duration = 2000.0")
+                           + "[solver]\nsubsteps = 10\n"))
+    assert any("substeps" in l for l in lines), lines
+
+
+def test_thrust_limits_need_a_controller(tmp_path: Path) -> None:
+    text = MINIMAL.replace('type = "smc_tde"', 'type = "none"') + "[actuation]\nf_min = 1.0\n"
+    assert any("need a controller" in l for l in problems(write(tmp_path, text)))
+
+
+def test_kind_line_may_carry_a_comment(tmp_path: Path) -> None:
+    p = write(tmp_path, MINIMAL.replace('kind = "trirotor.scenario"', "kind = 'trirotor.scenario'  # ours"))
+    assert is_scenario_file(p)
+    assert not is_scenario_file(write(tmp_path, 'kind = "trirotor.scenarios"\n', "other.toml"))
