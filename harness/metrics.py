@@ -9,7 +9,9 @@ Per axis (phi, theta, psi), with e = angle - reference [rad] taken from ``metric
   (in discrete time S only reaches a band of width ~K Ts around 0); ``reaching_bound`` [s]: eq (17),
   |S_i(0)| / (K_i - delta_i) with delta_i = L max |dh_i/dt| from the recorded h input (the TDE error
   bound of Theorem 3.1); ``reaching_margin`` [s] = reaching_bound + Ts - reaching_time (>= 0 means the
-  bound plus one sample was respected);
+  bound plus one sample was respected). The bound is only defined where the theorem's premise can be
+  checked from the scenario (see :func:`bound_17_applicability`): the paper's sign switching with
+  TDE, a nominal model equal to the plant, and h as the only uncertainty; elsewhere it is None;
 - ``control_tv`` [N m] = sum |u_k+1 - u_k| (total variation: the chattering measure), ``peak_torque``
   [N m] = max |u|, both of the torque applied to the plant;
 - ``h_error_rms`` [rad/s^2]: RMS of h - h_hat.
@@ -71,6 +73,31 @@ def reaching_time(t: np.ndarray, S: np.ndarray, K: float, Ts: float) -> float | 
     return float(t[idx[0]]) if len(idx) else None
 
 
+def bound_17_applicability(sc: Scenario) -> str | None:
+    """None when bound (17) applies to the scenario as computed here, else the reason it does not.
+
+    delta_i is taken from the injected h alone, so the bound holds only where h is the whole
+    uncertainty: any model mismatch, external torque or thrust saturation adds TDE error terms whose
+    Lipschitz constants the scenario does not state."""
+    ctrl = sc.controller
+    if not isinstance(ctrl, SmcTdeSpec):
+        return "no SMC+TDE controller"
+    if not ctrl.use_tde:
+        return "use_tde = false: the TDE error is h itself, not L dh/dt"
+    if ctrl.switching != "sign":
+        return f"switching = '{ctrl.switching}': a boundary layer gives up finite-time reaching"
+    p, n = sc.plant, ctrl.nominal
+    names = ("Ix", "Iy", "Iz") + (("l1", "l2", "l3", "alpha") if sc.actuation.mode == "thrust" else ())
+    differ = [k for k in names if getattr(p, k) != getattr(n, k)]
+    if differ:
+        return f"the nominal model differs from the plant ({', '.join(differ)}): delta_i is unknown"
+    if any(k.startswith("tau_d_") for k in sc.disturbance):
+        return "an external torque tau_d adds to the uncertainty: delta_i is unknown"
+    if sc.actuation.f_min is not None or sc.actuation.f_max is not None:
+        return "thrust limits can saturate the control: the theorem assumes none"
+    return None
+
+
 def compute_metrics(result: "RunResult") -> dict[str, Any]:
     """All metrics of a run, per axis: ``{"phi": {"rms_error": ..., ...}, ...}`` (None = undefined)."""
     sc: Scenario = result.scenario
@@ -82,6 +109,7 @@ def compute_metrics(result: "RunResult") -> dict[str, Any]:
     t = col("time")
     sel = t >= sc.metrics.start_time - 1e-12
     ctrl = sc.controller if isinstance(sc.controller, SmcTdeSpec) else None
+    bound_ok = bound_17_applicability(sc) is None
     K = list(ctrl.K) if ctrl else [math.nan] * 3
     L = (ctrl.L if ctrl and ctrl.L is not None else sc.Ts) if ctrl else math.nan
     for i, axis in enumerate(AXES):
@@ -101,7 +129,8 @@ def compute_metrics(result: "RunResult") -> dict[str, Any]:
             dh = np.gradient(h, t) if len(t) > 1 else np.zeros_like(h)
             delta = L * float(np.max(np.abs(dh))) if len(dh) else 0.0
             m["reaching_time"] = reaching_time(t, S, K[i], sc.Ts)
-            m["reaching_bound"] = abs(float(S[0])) / (K[i] - delta) if K[i] > delta else None
+            m["reaching_bound"] = (abs(float(S[0])) / (K[i] - delta)
+                                   if bound_ok and K[i] > delta else None)
             if m["reaching_time"] is not None and m["reaching_bound"] is not None:
                 m["reaching_margin"] = m["reaching_bound"] + sc.Ts - m["reaching_time"]
             else:

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from harness.master import COLUMNS, RunResult
-from harness.metrics import METRIC_UNITS, verdict_table
+from harness.metrics import METRIC_UNITS, bound_17_applicability, verdict_table
 from harness.scenario import AXES
 
 FIGURES = {
@@ -49,6 +49,7 @@ def result_summary(result: RunResult) -> dict[str, Any]:
         "real_time_factor": (result.t_end / result.wall_time) if result.wall_time > 0 else None,
         "metrics": result.metrics,
         "metric_units": METRIC_UNITS,
+        "reaching_bound_note": bound_17_applicability(sc) or "bound (17) applies",
         "criteria": [asdict(v) for v in result.verdicts],
         "scenario_spec": sc.model_dump(mode="json"),
         "fmu_sha256": result.fmu_sha256,
@@ -110,7 +111,9 @@ def write_report(result: RunResult, outdir: Path, figures: list[Path]) -> Path:
              f"- status: **{result.status}**" + (f" ({result.message})" if result.message else ""),
              f"- verdict: **{'PASS' if result.passed else 'FAIL'}**",
              f"- simulated {result.t_end:g} s at Ts = {sc.Ts:g} s in {result.wall_time:.3f} s wall time",
-             f"- FMU sha256: `{result.fmu_sha256}`", "", "## Criteria", "", "```",
+             f"- FMU sha256: `{result.fmu_sha256}`",
+             f"- reaching-time bound (17): {bound_17_applicability(sc) or 'applies'}",
+             "", "## Criteria", "", "```",
              verdict_table(result.verdicts, result.status, result.message), "```", "", "## Metrics", "",
              "| metric | unit | " + " | ".join(AXES) + " |", "|---|---|" + "---|" * len(AXES)]
     for name, unit in METRIC_UNITS.items():

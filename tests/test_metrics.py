@@ -23,3 +23,22 @@ def test_reaching_time_sign_change_and_band() -> None:
     S2 = -(1.0 - t)
     assert reaching_time(t, S2, K=1e-9, Ts=0.003) == pytest.approx(1.0, abs=0.0031)
     assert reaching_time(t, np.full_like(t, 5.0), K=2.0, Ts=0.003) is None
+
+
+def test_bound_17_applies_only_where_its_premise_is_known() -> None:
+    from pathlib import Path
+
+    from harness.metrics import bound_17_applicability
+    from harness.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    assert bound_17_applicability(load_scenario(root / "paper_tracking.toml")) is None
+    assert bound_17_applicability(load_scenario(root / "tde_delay_2Ts.toml")) is None
+    reasons = {name: bound_17_applicability(load_scenario(root / f"{name}.toml")) for name in (
+        "nominal_inertia_plus30", "constant_disturbance_torque", "smc_without_tde",
+        "tanh_boundary_layer", "fast_reference")}
+    assert "nominal model differs" in reasons["nominal_inertia_plus30"]
+    assert "tau_d" in reasons["constant_disturbance_torque"]
+    assert "use_tde = false" in reasons["smc_without_tde"]
+    assert "boundary layer" in reasons["tanh_boundary_layer"]
+    assert "thrust limits" in reasons["fast_reference"]
