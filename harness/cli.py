@@ -115,17 +115,30 @@ def cmd_run(args: argparse.Namespace) -> int:
     from harness.metrics import verdict_table
     from harness.report import write_outputs
 
-    all_passed = True
+    try:  # before any simulation: a bad -o is bad input, found at once
+        for sc in scenarios:
+            (args.output / sc.name).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"error: -o {args.output}: cannot create the results folder: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    all_passed, write_failed = True, False
     with Simulator(fmu) as sim:
         for sc in scenarios:
             print(f"== {sc.name}: {sc.duration:g} s at Ts = {sc.Ts:g} s", flush=True)
             result = sim.run(sc, progress=_progress(sc.name))
-            outdir = write_outputs(result, args.output / sc.name, figures=not args.no_figures)
+            try:
+                outdir = write_outputs(result, args.output / sc.name, figures=not args.no_figures)
+            except OSError as exc:
+                print(f"error: writing the results of {sc.name}: {exc}", file=sys.stderr)
+                outdir, write_failed = Path("(not written)"), True
             print(verdict_table(result.verdicts, result.status, result.message))
             rtf = result.t_end / result.wall_time if result.wall_time > 0 else float("inf")
             print(f"-> {'PASS' if result.passed else 'FAIL'}  ({result.wall_time:.2f} s wall, "
                   f"{rtf:.0f}x real time; results in {outdir})\n", flush=True)
             all_passed &= result.passed
+    if write_failed:
+        return EXIT_BAD_INPUT
     return EXIT_PASS if all_passed else EXIT_FAIL
 
 

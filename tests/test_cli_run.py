@@ -89,3 +89,12 @@ def test_missing_fmu_file_is_bad_input(tmp_path: Path, capsys: pytest.CaptureFix
 def test_build_fmu_command(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["build-fmu"]) == 0
     assert capsys.readouterr().out.strip().endswith("TriRotorAttitude.fmu")
+
+
+def test_output_that_is_a_file_is_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scen = write(tmp_path, "short_ok", 100.0)
+    blocker = tmp_path / "afile"
+    blocker.write_text("")
+    assert main(["run", str(scen), "-o", str(blocker)]) == 2
+    err = capsys.readouterr().err
+    assert "cannot create the results folder" in err and "Traceback" not in err
