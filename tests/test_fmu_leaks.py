@@ -86,6 +86,8 @@ VALGRIND = ["--leak-check=full", "--errors-for-leak-kinds=definite,indirect,poss
 def valgrind() -> str:
     path = shutil.which("valgrind")
     if path is None:
+        if os.environ.get("TRIROTOR_REQUIRE_LEAK_CHECK"):
+            pytest.fail("valgrind is not on PATH and TRIROTOR_REQUIRE_LEAK_CHECK is set (.ci/run sets it)")
         pytest.skip("valgrind is not on PATH (.ci/run installs it); the LeakSanitizer test covers leaks")
     return path
 
