@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, ValidationError, model_validator
 
+from controller import SmcTdeParams
 from harness.signals import SignalSpec
 
 SCENARIO_KIND = "trirotor.scenario"
@@ -25,9 +26,11 @@ AXES = ("phi", "theta", "psi")
 STATE_NAMES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
 DISTURBANCE_INPUTS = ("h_phi", "h_theta", "h_psi", "tau_d_phi", "tau_d_theta", "tau_d_psi")
 
-# Table I of the paper (kg m^2, m); the tail tilt alpha is not given there, pi/6 is our documented choice.
-TABLE_I = {"Ix": 0.111132, "Iy": 0.13282, "Iz": 0.249039, "l1": 0.275, "l2": 0.42, "l3": 0.52}
-DEFAULT_ALPHA = math.pi / 6
+# Table I of the paper (kg m^2, m), from the controller's defaults so that there is one copy in
+# Python; the tail tilt alpha is not given there, pi/6 is our documented choice.
+_PAPER = SmcTdeParams()
+TABLE_I = {name: getattr(_PAPER, name) for name in ("Ix", "Iy", "Iz", "l1", "l2", "l3")}
+DEFAULT_ALPHA = _PAPER.alpha
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 
