@@ -143,7 +143,8 @@ static const char *mode_name(unsigned int mode)
 /* Logging                                                                                    */
 /* ------------------------------------------------------------------------------------------ */
 
-/* Format, double every '%' and hand the text to the logger (if there is one). */
+/* Format, double every '%' (loggers treat the message as a format) and every '#' (FMI 2.0 section
+ * 2.1.5: '#' starts a variable reference such as #r12#), and hand the text to the logger. */
 static void emit(fmi2CallbackLogger logger, fmi2ComponentEnvironment environment, const char *name,
                  fmi2Status status, int category, const char *format, va_list args)
 {
@@ -156,8 +157,8 @@ static void emit(fmi2CallbackLogger logger, fmi2ComponentEnvironment environment
     }
     vsnprintf(text, sizeof(text), format, args);
     for (i = 0; text[i] != '\0' && j + 2 < sizeof(escaped); i++) {
-        if (text[i] == '%') {
-            escaped[j++] = '%';
+        if (text[i] == '%' || text[i] == '#') {
+            escaped[j++] = text[i];
         }
         escaped[j++] = text[i];
     }
@@ -191,6 +192,16 @@ static void log_debug(const Instance *inst, fmi2Status status, int category, con
     va_start(args, format);
     emit(inst->logger, inst->environment, inst->name, status, category, format, args);
     va_end(args);
+}
+
+/* Log a warning (always: fmi2Warning promises a log message) and return fmi2Warning. */
+static fmi2Status warn(const Instance *inst, const char *format, ...)
+{
+    va_list args;
+    va_start(args, format);
+    emit(inst->logger, inst->environment, inst->name, fmi2Warning, CAT_WARNING, format, args);
+    va_end(args);
+    return fmi2Warning;
 }
 
 /* Log an error (always), put the instance into Error mode and return fmi2Error. */
@@ -291,9 +302,8 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
             }
         }
         if (!found) {
-            status = fmi2Warning;
-            log_debug(inst, fmi2Warning, CAT_WARNING,
-                      "fmi2SetDebugLogging: unknown log category \"%s\" ignored.", categories[i]);
+            status = warn(inst, "fmi2SetDebugLogging: unknown log category \"%s\" ignored.",
+                          categories[i]);
         }
     }
     return status;

@@ -156,25 +156,25 @@
 
     <!-- index 29..35: fixed parameters (Table I, plus the singularity guard) -->
     <ScalarVariable name="Ix" valueReference="28" causality="parameter" variability="fixed" initial="exact" description="Moment of inertia about the body x axis (Table I); must be > 0">
-      <Real unit="kg.m2" start="0.111132"/>
+      <Real unit="kg.m2" min="1e-12" start="0.111132"/>
     </ScalarVariable>
     <ScalarVariable name="Iy" valueReference="29" causality="parameter" variability="fixed" initial="exact" description="Moment of inertia about the body y axis (Table I); must be > 0">
-      <Real unit="kg.m2" start="0.13282"/>
+      <Real unit="kg.m2" min="1e-12" start="0.13282"/>
     </ScalarVariable>
     <ScalarVariable name="Iz" valueReference="30" causality="parameter" variability="fixed" initial="exact" description="Moment of inertia about the body z axis (Table I); must be > 0">
-      <Real unit="kg.m2" start="0.249039"/>
+      <Real unit="kg.m2" min="1e-12" start="0.249039"/>
     </ScalarVariable>
     <ScalarVariable name="l1" valueReference="31" causality="parameter" variability="fixed" initial="exact" description="Arm length l1 of the front rotors in eq. (4) (Table I, Fig. 2); must be > 0">
-      <Real unit="m" start="0.275"/>
+      <Real unit="m" min="1e-12" start="0.275"/>
     </ScalarVariable>
     <ScalarVariable name="l2" valueReference="32" causality="parameter" variability="fixed" initial="exact" description="Arm length l2 of the front rotors in eq. (3) (Table I, Fig. 2); must be > 0">
-      <Real unit="m" start="0.42"/>
+      <Real unit="m" min="1e-12" start="0.42"/>
     </ScalarVariable>
     <ScalarVariable name="l3" valueReference="33" causality="parameter" variability="fixed" initial="exact" description="Arm length l3 of the tail rotor in eqs. (4), (5) (Table I, Fig. 2); must be > 0">
-      <Real unit="m" start="0.52"/>
+      <Real unit="m" min="1e-12" start="0.52"/>
     </ScalarVariable>
     <ScalarVariable name="pitch_limit" valueReference="34" causality="parameter" variability="fixed" initial="exact" description="Euler singularity guard: derivative evaluation with |theta| &gt;= pitch_limit returns fmi2Error; 0 &lt; pitch_limit &lt; pi/2 (default 89 deg)">
-      <Real unit="rad" displayUnit="deg" min="0" max="1.5707963267948966" start="1.5533430342749532"/>
+      <Real unit="rad" displayUnit="deg" min="1e-6" max="1.5707963" start="1.5533430342749532"/>
     </ScalarVariable>
   </ModelVariables>
 
@@ -206,8 +206,8 @@
       <Unknown index="8" dependencies="5"/>
       <Unknown index="9" dependencies="6"/>
       <Unknown index="10" dependencies="1 2 4 5 6 13 14 15 16 17 18 19 20 29 30 31 32 33 34"/>
-      <Unknown index="11" dependencies="1 2 4 5 6 13 14 15 16 18 19 21 29 30 31 32 33 34"/>
-      <Unknown index="12" dependencies="1 2 4 5 6 13 14 15 16 18 19 22 29 30 31 32 33 34"/>
+      <Unknown index="11" dependencies="1 2 4 5 6 13 14 15 16 18 19 21 29 30 31 32 34"/>
+      <Unknown index="12" dependencies="1 2 4 5 6 13 14 15 16 18 19 22 29 30 31 32 34"/>
       <Unknown index="23" dependencies="13 14 33"/>
       <Unknown index="24" dependencies="13 14 15 16 32 34"/>
       <Unknown index="25" dependencies="15 16 34"/>

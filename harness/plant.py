@@ -97,9 +97,9 @@ class PlantFMU:
         self.log: collections.deque[str] = collections.deque(maxlen=64)
 
         # No fmpy logger proxy: it keeps one Python logger per process, so two instances' messages
-        # would mix. Our FMU pre-formats its messages and escapes a literal '%' as '%%'.
+        # would mix. Our FMU pre-formats its messages and escapes a literal '%' as '%%' and '#' as '##'.
         def _logger(env, instance, status, category, message):
-            text = message.decode("utf-8", "replace").replace("%%", "%") if message else ""
+            text = message.decode("utf-8", "replace").replace("%%", "%").replace("##", "#") if message else ""
             cat = category.decode("utf-8", "replace") if category else ""
             self.log.append(f"[{cat}] {text}" if cat else text)
 

@@ -437,6 +437,21 @@ def test_unknown_log_category_is_a_warning(inst):
     assert inst.call("fmi2SetDebugLogging", 1, 1, None) == ERROR
 
 
+def test_a_warning_is_logged_even_with_logging_off(inst):
+    """fmi2Warning promises a log message (FMI 2.0 section 2.1.3), whatever the categories."""
+    cats = (ctypes.c_char_p * 1)(b"bogus")
+    assert inst.call("fmi2SetDebugLogging", 0, 1, cats) == WARNING
+    assert inst.callbacks.records and inst.callbacks.records[-1][2] == WARNING
+    assert "bogus" in inst.callbacks.messages[-1]
+
+
+def test_hash_and_percent_are_escaped_in_messages(inst):
+    """Loggers read the message as a format ('%') and '#' starts a variable reference (2.1.5)."""
+    cats = (ctypes.c_char_p * 1)(b"no#such%category")
+    assert inst.call("fmi2SetDebugLogging", 1, 1, cats) == WARNING
+    assert "no##such%category" in inst.callbacks.messages[-1]  # the helper already undoes "%%"
+
+
 def test_logging_on_at_instantiation():
     with H.Instance("verbose", logging_on=True) as i:
         i.to_continuous_time()

@@ -104,6 +104,28 @@ def test_only_fmi2_symbols_exported():
     assert symbols == EXPECTED_SYMBOLS
 
 
+def test_shipped_sources_honour_fmi2_function_prefix(tmp_path):
+    """A tool that compiles the sources with FMI2_FUNCTION_PREFIX (source FMU, static linking,
+    FMI 2.0 section 2.1.1) gets <prefix>fmi2... names and no plain fmi2 symbol."""
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("nm (binutils) is not on PATH")
+    with zipfile.ZipFile(H.built_fmu()) as z:
+        z.extractall(tmp_path)
+    src = tmp_path / "sources"
+    objs = []
+    for c_file in sorted(src.glob("*.c")):
+        obj = tmp_path / (c_file.stem + ".o")
+        subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+                        "-DFMI2_FUNCTION_PREFIX=TriRotorAttitude_", f"-I{src}", "-c", str(c_file),
+                        "-o", str(obj)], check=True, capture_output=True, text=True)
+        objs.append(str(obj))
+    out = subprocess.run([nm, "--defined-only", *objs], capture_output=True, text=True, check=True).stdout
+    defined = {line.split()[-1] for line in out.splitlines() if " T " in line}
+    assert {f"TriRotorAttitude_{name}" for name in EXPECTED_SYMBOLS} <= defined
+    assert not {name for name in defined if name.startswith("fmi2")}
+
+
 def test_second_build_is_skipped_and_force_rebuilds(tmp_path):
     first = build_fmu(tmp_path)
     stamp_time = first.stat().st_mtime_ns

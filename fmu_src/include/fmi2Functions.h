@@ -144,26 +144,36 @@ extern "C" {
 
 
 /*
-Export FMI2 API functions on Windows and under GCC. 
-This definition has been changed to always export the symbols.
+Export and naming of the FMI2 API functions (FMI 2.0 section 2.1.1), as in the standard's header:
+fmpy's copy of this header had been changed to ignore FMI2_FUNCTION_PREFIX; that is restored here.
+Without FMI2_FUNCTION_PREFIX (a shared library FMU) the functions keep their plain names and are
+exported; with it (a tool compiling the shipped sources, or linking statically) every function is
+named <prefix><function> and nothing is exported by default.
 */
-#if defined _WIN32 || defined __CYGWIN__
-    /* Note: both gcc & MSVC on Windows support this syntax. */
-    #define FMI2_Export __declspec(dllexport)
-#else
-    #if __GNUC__ >= 4
-    #define FMI2_Export __attribute__ ((visibility ("default")))
+#if !defined(FMI2_Export)
+    #if !defined(FMI2_FUNCTION_PREFIX)
+        #if defined _WIN32 || defined __CYGWIN__
+            /* Note: both gcc & MSVC on Windows support this syntax. */
+            #define FMI2_Export __declspec(dllexport)
+        #else
+            #if __GNUC__ >= 4
+                #define FMI2_Export __attribute__ ((visibility ("default")))
+            #else
+                #define FMI2_Export
+            #endif
+        #endif
     #else
-    #define FMI2_Export
+        #define FMI2_Export
     #endif
 #endif
 
-
-/* 
-Macro to construct the real function name.
-This definition has been changed to add no prefix.
-*/
-#define fmi2FullName(name) name
+#if defined(FMI2_FUNCTION_PREFIX)
+    #define fmi2Paste(a,b)     a ## b
+    #define fmi2PasteB(a,b)    fmi2Paste(a,b)
+    #define fmi2FullName(name) fmi2PasteB(FMI2_FUNCTION_PREFIX, name)
+#else
+    #define fmi2FullName(name) name
+#endif
 
 
 /***************************************************
