@@ -130,7 +130,7 @@ ControllerSpec = Annotated[Union[SmcTdeSpec, NoControlSpec], Field(discriminator
 
 
 class ActuationSpec(_Strict):
-    """How commands reach the plant: rotor thrusts through allocation (7) or body torques (tau_d inputs)."""
+    """How commands reach the plant: rotor thrusts through the allocation (inverse of (6)) or body torques (tau_d inputs)."""
 
     mode: Literal["thrust", "torque"] = "thrust"
     f_min: float | None = Field(None, description="lower thrust limit [N]")
