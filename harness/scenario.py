@@ -8,6 +8,7 @@ are in rad. See ``docs/scenarios.md`` for a field-by-field description.
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 import re
 import tomllib
@@ -297,6 +298,16 @@ def _suggest(word: str, choices: list[str] | None = None) -> str:
     return f" (did you mean '{close[0]}'?)" if close else ""
 
 
+@functools.cache
+def _union_tags() -> frozenset[str]:
+    """The ``type`` tags of the discriminated unions (signals, controllers), read off the models."""
+    tags: set[str] = set()
+    for union in (SignalSpec, ControllerSpec):
+        for model in _models_in(union):
+            tags.update(getattr(model.model_fields["type"].annotation, "__args__", ()))
+    return frozenset(tags)
+
+
 def _loc_str(loc: tuple[Any, ...]) -> str:
     parts: list[str] = []
     for item in loc:
@@ -305,9 +316,8 @@ def _loc_str(loc: tuple[Any, ...]) -> str:
         elif item in ("[key]",):
             continue
         else:
-            # Union members show up in loc under their class/tag name; they are noise to a user.
-            if parts and item in ("constant", "step", "ramp", "sine", "square", "chirp", "sum", "table",
-                                  "noise", "smc_tde", "none") and not str(parts[-1]).startswith("["):
+            # Union members show up in loc under their tag name; they are noise to a user.
+            if parts and item in _union_tags() and not str(parts[-1]).startswith("["):
                 continue
             parts.append(("." if parts else "") + str(item))
     return "".join(parts) or "(top level)"
