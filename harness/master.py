@@ -214,10 +214,8 @@ class Simulator:
         dist_buf = (ctypes.c_double * max(nd, 1))()
         xs = (ctypes.c_double * NX)()
         dx = (ctypes.c_double * NX)()
-        enter_done = ctypes.c_int(0)
-        terminate = ctypes.c_int(0)
-        ref_enter, ref_term = ctypes.byref(enter_done), ctypes.byref(terminate)
-        completed_args = (c, ctypes.c_int(1), ref_enter, ref_term)
+        event_flags = (ctypes.c_int(0), ctypes.c_int(0))  # enterEventMode, terminateSimulation
+        completed_args = (c, ctypes.c_int(1), *map(ctypes.byref, event_flags))
 
         st = raw.GetContinuousStates(c, xs, nx)
         if st > 1:
@@ -310,14 +308,14 @@ class Simulator:
                     k4 = eval_derivs(t0 + hstep, [a + hstep * b for a, b in zip(x, k3)], i0 + 2)
                     x = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
                     if needs_completed:
-                        self._completed_step(t0 + hstep, x, completed_args)
+                        self._completed_step(t0 + hstep, x, completed_args, event_flags)
             if use_scipy and needs_completed:
-                self._completed_step(t + Ts, x, completed_args)
+                self._completed_step(t + Ts, x, completed_args, event_flags)
         if progress is not None:
             progress(1.0)
         return t
 
-    def _completed_step(self, t: float, x: list[float], completed_args: tuple) -> None:
+    def _completed_step(self, t: float, x: list[float], completed_args: tuple, event_flags: tuple) -> None:
         """Hand the accepted state to the FMU and call fmi2CompletedIntegratorStep."""
         plant = self.plant
         if plant.f_set_time(plant.c, t) > 1:
@@ -327,7 +325,7 @@ class Simulator:
         st = plant.raw.CompletedIntegratorStep(*completed_args)
         if st > 1:
             raise plant.fail("fmi2CompletedIntegratorStep", st)
-        enter_event_mode, terminate = (ref._obj.value for ref in completed_args[2:])
+        enter_event_mode, terminate = (flag.value for flag in event_flags)
         if terminate:
             raise plant.fail(f"the FMU requested termination at t={t:.6g} s", 0)
         if enter_event_mode:
