@@ -1,0 +1,51 @@
+"""Results are pinned: every shipped scenario's recorded columns equal the reference traces bit for bit.
+
+The references in tests/reference/ were recorded by tests/reference/record.py. A change that must move
+them re-records them and says which columns changed, and why, in its commit.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.master import COLUMNS, Simulator
+from harness.scenario import is_scenario_file, load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCES = ROOT / "tests" / "reference"
+SCENARIOS = sorted(p for p in (ROOT / "scenarios").glob("*.toml") if is_scenario_file(p))
+
+
+@pytest.fixture(scope="module")
+def sim():
+    with Simulator() as s:
+        yield s
+
+
+def test_every_shipped_scenario_has_a_reference() -> None:
+    assert SCENARIOS, "no shipped scenarios found"
+    missing = [p.stem for p in SCENARIOS if not (REFERENCES / f"{p.stem}.npz").is_file()]
+    assert not missing, f"no pinned reference for {missing}: run tests/reference/record.py"
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_recorded_columns_are_bit_identical(sim: Simulator, path: Path) -> None:
+    ref = np.load(REFERENCES / f"{path.stem}.npz")
+    res = sim.run(load_scenario(path))
+    assert res.status == str(ref["status"]), res.message
+    for i, name in enumerate(COLUMNS):
+        if name not in ref.files:
+            continue  # a column added after the references were recorded
+        got, want = res.data[:, i], ref[name]
+        assert got.shape == want.shape, f"{name}: {got.shape} samples, pinned {want.shape}"
+        same = (got == want) | (np.isnan(got) & np.isnan(want))
+        if not same.all():
+            k = int(np.nonzero(~same)[0][0])
+            diff = np.nanmax(np.abs(got - want))
+            pytest.fail(f"{name} differs from the pinned trace first at sample {k} "
+                        f"(t = {res.data[k, 0]:.6g} s): {got[k]!r} != {want[k]!r}; max |diff| {diff:.3g}")
+    missing = [name for name in ref.files if name != "status" and name not in COLUMNS]
+    assert not missing, f"pinned columns no longer recorded: {missing}"
