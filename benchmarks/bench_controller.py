@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402  (baseline only; the controller does not use numpy)
 
-from controller import SmcTdeController, SmcTdeParams  # noqa: E402
+from trirotor_control import SmcTdeController, SmcTdeParams  # noqa: E402
 
 
 class NaiveNumpySmcTde:

@@ -5,10 +5,10 @@
 
 Measured in one run on one machine:
 
-1. our master (harness.master.Simulator) on scenarios/paper_tracking.toml (10 s simulated at
+1. our master (trirotor.master.Simulator) on scenarios/paper_tracking.toml (10 s simulated at
    Ts = 3 ms, recording on): best of ``repeats``; the real-time factor is simulated time over wall
    time (the run loop as RunResult.wall_time reports it, and sim.run end to end with the metrics);
-2. the same FMU and the same controller (controller.SmcTdeController) driven through
+2. the same FMU and the same controller (trirotor_control.SmcTdeController) driven through
    ``fmpy.simulate_fmu`` with a ``step_finished`` callback, as a user would first write it: read
    the states in the callback, step the controller, set the thrust inputs; disturbances as fmpy
    ``input=`` signals (sampled on the master's RK4 stage grid, interpolated by fmpy). The instance,
@@ -48,11 +48,11 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from harness.fmu_build import ensure_fmu  # noqa: E402
-from harness.master import Simulator, make_controller  # noqa: E402
-from harness.plant import NX, VR_INPUTS, VR_TAU, VR_THRUST  # noqa: E402
-from harness.scenario import AXES, parse_scenario, read_toml  # noqa: E402
-from harness.signals import BuildContext  # noqa: E402
+from trirotor.fmu_build import ensure_fmu  # noqa: E402
+from trirotor.master import Simulator, make_controller  # noqa: E402
+from trirotor.plant import NX, VR_INPUTS, VR_TAU, VR_THRUST  # noqa: E402
+from trirotor.scenario import AXES, parse_scenario, read_toml  # noqa: E402
+from trirotor.signals import BuildContext  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "paper_tracking.toml"
 TARGET_RTF = 100.0
@@ -334,7 +334,7 @@ def breakdown(sim: Simulator, sc, res, repeats: int) -> dict[str, float]:
 
     out["recording (row tuples + final array)"] = _per_sample(recording, N + 1, repeats)
 
-    from harness.metrics import compute_metrics, evaluate_criteria
+    from trirotor.metrics import compute_metrics, evaluate_criteria
 
     def metrics():
         evaluate_criteria(sc, compute_metrics(res), "ok")
@@ -365,8 +365,8 @@ def bench_sweep(fmu: Path, runs: int, repeats: int = 2) -> dict[int, dict]:
     on every worker) first, then the sweep run alternately on each, best of ``repeats``."""
     from distributed import Client
 
-    from harness.plant import sha256_of
-    from harness.sweep import _local_cluster, load_sweep, plan_runs, run_sweep, worker_probe
+    from trirotor.plant import sha256_of
+    from trirotor.sweep import _local_cluster, load_sweep, plan_runs, run_sweep, worker_probe
 
     import logging
 

@@ -2,13 +2,15 @@
 
 Pure Python (``math`` only); imports neither fmpy nor the harness.
 
-    >>> from controller import SmcTdeParams, SmcTdeController
+    >>> from trirotor_control import SmcTdeParams, SmcTdeController
     >>> ctl = SmcTdeController(SmcTdeParams())          # the paper's gains, Table I
     >>> tau = ctl.step(0.0, (0.1, 0.0, 0.0), (0.0, 0.0, 0.0),
     ...                (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
 See docs/controller.md for the API, units, timing and error policy.
 """
+
+__version__ = "0.2.0"
 
 from .allocation import thrusts_to_torques, torques_to_thrusts
 from .errors import (
@@ -24,6 +26,7 @@ from .smc_tde import SmcTdeController
 from .theory import gain_condition, reaching_time_bound, tde_error_bound
 
 __all__ = [
+    "__version__",
     "SmcTdeParams",
     "SmcTdeController",
     "SWITCHING_MODES",

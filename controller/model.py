@@ -1,7 +1,7 @@
 """Nominal attitude model of eqs. (1), (2), (8), written out in closed form.
 
 These readable reference functions define exactly what the fast inline code in
-:mod:`controller.smc_tde` computes; tests compare both against an independent
+:mod:`trirotor_control.smc_tde` computes; tests compare both against an independent
 numpy derivation.
 
 Notation: x1 = Theta = (phi, theta, psi) [rad], x2 = Theta' [rad/s],

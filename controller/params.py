@@ -49,7 +49,7 @@ def _vec3_positive(name: str, v) -> tuple[float, float, float]:
 
 @dataclass(frozen=True)
 class SmcTdeParams:
-    """Gains, sampling and nominal model of :class:`controller.SmcTdeController`.
+    """Gains, sampling and nominal model of :class:`trirotor_control.SmcTdeController`.
 
     Defaults are the paper's section IV / Table I.
 

@@ -13,7 +13,7 @@ window, (x2_k - x2_{k-n}) / L, mixes n different torques with only u_{k-n}
 subtracted and makes the closed loop diverge (see docs/controller.md).)
 
 with g^-1 = J W and -g^-1 f = N(x) = J W' x2 + (W x2) x (J W x2) (see
-:mod:`controller.model`), i.e. the torque is evaluated as
+:mod:`trirotor_control.model`), i.e. the torque is evaluated as
 
     u = J W w + N(x),   w = x2d' - lam e' - h_hat - K sw(S),
 

@@ -1,5 +1,5 @@
-"""``python -m harness`` is the ``trirotor`` command."""
+"""``python -m trirotor`` is the ``trirotor`` command."""
 
-from harness.cli import main
+from trirotor.cli import main
 
 raise SystemExit(main())

@@ -65,13 +65,13 @@ def _fmu_path(arg: Path | None) -> Path:
         if not arg.is_file():
             raise FileNotFoundError(f"--fmu {arg}: no such file")
         return arg
-    from harness.fmu_build import ensure_fmu
+    from trirotor.fmu_build import ensure_fmu
 
     return ensure_fmu()
 
 
 def cmd_check(files: Sequence[Path]) -> int:
-    from harness.scenario import ScenarioError, load_any
+    from trirotor.scenario import ScenarioError, load_any
 
     bad = 0
     for f in files:
@@ -85,7 +85,7 @@ def cmd_check(files: Sequence[Path]) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from harness.scenario import ScenarioError, load_scenario
+    from trirotor.scenario import ScenarioError, load_scenario
 
     scenarios, errors = [], []
     for f in args.scenarios:
@@ -111,9 +111,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"error: could not build the FMU: {exc}", file=sys.stderr)
         return EXIT_BUILD
 
-    from harness.master import Simulator
-    from harness.metrics import verdict_table
-    from harness.report import write_outputs
+    from trirotor.master import Simulator
+    from trirotor.metrics import verdict_table
+    from trirotor.report import write_outputs
 
     try:  # before any simulation: a bad -o is bad input, found at once
         for sc in scenarios:
@@ -143,7 +143,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from harness.fmu_build import build_fmu
+    from trirotor.fmu_build import build_fmu
 
     try:
         path = build_fmu(args.output_dir, force=args.force)
@@ -155,7 +155,7 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from harness.sweep import main_sweep
+    from trirotor.sweep import main_sweep
 
     return main_sweep(args)
 

@@ -11,7 +11,7 @@ every file under ``fmu_src/``, of this module and of the compiler command line. 
 zip's comment, so FMU and stamp can never disagree. The zip is written to a temporary file and
 renamed into place, so a process reading the FMU never sees half a file.
 
-This module deliberately imports nothing from the rest of ``harness``.
+This module deliberately imports nothing from the rest of ``trirotor``.
 """
 
 from __future__ import annotations

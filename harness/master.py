@@ -17,7 +17,7 @@ from typing import Callable
 
 import numpy as np
 
-from controller import (
+from trirotor_control import (
     EulerSingularityError,
     NonFiniteInputError,
     NonFiniteOutputError,
@@ -25,9 +25,9 @@ from controller import (
     SmcTdeController,
     thrusts_to_torques,
 )
-from harness.plant import NX, VR_ALPHA, VR_H, VR_INPUTS, VR_TAU, VR_TAU_D, VR_THRUST, FmuError, PlantFMU
-from harness.scenario import AXES, DISTURBANCE_INPUTS, NoControlSpec, Scenario, smc_tde_params
-from harness.signals import BuildContext
+from trirotor.plant import NX, VR_ALPHA, VR_H, VR_INPUTS, VR_TAU, VR_TAU_D, VR_THRUST, FmuError, PlantFMU
+from trirotor.scenario import AXES, DISTURBANCE_INPUTS, NoControlSpec, Scenario, smc_tde_params
+from trirotor.signals import BuildContext
 
 COLUMNS = (
     "time", "phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot",
@@ -96,7 +96,7 @@ class Simulator:
 
     def __init__(self, fmu_path: Path | str | None = None):
         if fmu_path is None:
-            from harness.fmu_build import ensure_fmu
+            from trirotor.fmu_build import ensure_fmu
 
             fmu_path = ensure_fmu()
         self.plant = PlantFMU(fmu_path)
@@ -132,7 +132,7 @@ class Simulator:
         data = np.array(rows, dtype=float) if rows else np.empty((0, len(COLUMNS)))
         result = RunResult(scenario, status, message, t_end, data, self.plant.sha256,
                            _time.perf_counter() - wall0)
-        from harness.metrics import compute_metrics, evaluate_criteria
+        from trirotor.metrics import compute_metrics, evaluate_criteria
 
         result.metrics = compute_metrics(result)
         result.verdicts = evaluate_criteria(scenario, result.metrics, status)

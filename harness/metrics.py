@@ -26,10 +26,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from harness.scenario import AXES, Scenario, SmcTdeSpec
+from trirotor.scenario import AXES, Scenario, SmcTdeSpec
 
 if TYPE_CHECKING:
-    from harness.master import RunResult
+    from trirotor.master import RunResult
 
 METRIC_UNITS = {
     "rms_error": "rad", "iae": "rad s", "itae": "rad s^2", "max_error": "rad", "final_error": "rad",

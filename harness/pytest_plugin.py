@@ -22,7 +22,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 
 def pytest_collect_file(parent: pytest.Collector, file_path: Path):
-    from harness.scenario import is_scenario_file
+    from trirotor.scenario import is_scenario_file
 
     if file_path.suffix == ".toml" and is_scenario_file(file_path):
         return ScenarioFile.from_parent(parent, path=file_path)
@@ -37,7 +37,7 @@ class _Shared:
     @classmethod
     def get(cls, config: pytest.Config):
         if cls.sim is None:
-            from harness.master import Simulator
+            from trirotor.master import Simulator
 
             fmu = config.getoption("trirotor_fmu")
             cls.sim = Simulator(Path(fmu) if fmu else None)
@@ -62,8 +62,8 @@ class ScenarioFailed(Exception):
 
 class ScenarioItem(pytest.Item):
     def runtest(self) -> None:
-        from harness.metrics import verdict_table
-        from harness.scenario import ScenarioError, load_scenario
+        from trirotor.metrics import verdict_table
+        from trirotor.scenario import ScenarioError, load_scenario
 
         try:
             scenario = load_scenario(self.path)
@@ -72,7 +72,7 @@ class ScenarioItem(pytest.Item):
         result = _Shared.get(self.config).run(scenario)
         outdir = self.config.getoption("trirotor_results")
         if outdir:
-            from harness.report import write_outputs
+            from trirotor.report import write_outputs
 
             write_outputs(result, Path(outdir) / scenario.name)
         self.user_properties.append(("status", result.status))

@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from harness.master import COLUMNS, RunResult
-from harness.metrics import METRIC_UNITS, bound_17_applicability, verdict_table
-from harness.scenario import AXES
+from trirotor.master import COLUMNS, RunResult
+from trirotor.metrics import METRIC_UNITS, bound_17_applicability, verdict_table
+from trirotor.scenario import AXES
 
 FIGURES = {
     "disturbance": "Applied disturbance on each axis (cf. the paper's Fig. 4)",

@@ -17,8 +17,8 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, ValidationError, model_validator
 
-from controller import SmcTdeParams
-from harness.signals import SignalSpec
+from trirotor_control import SmcTdeParams
+from trirotor.signals import SignalSpec
 
 SCENARIO_KIND = "trirotor.scenario"
 SWEEP_KIND = "trirotor.sweep"
@@ -403,8 +403,8 @@ def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>") -> Sce
 
 
 def smc_tde_params(scenario: Scenario):
-    """The controller.SmcTdeParams of a scenario's smc_tde controller (raises ParameterError)."""
-    from controller import SmcTdeParams
+    """The trirotor_control.SmcTdeParams of a scenario's smc_tde controller (raises ParameterError)."""
+    from trirotor_control import SmcTdeParams
 
     spec = scenario.controller
     nom = spec.nominal
@@ -424,8 +424,8 @@ def _check_buildable(sc: Scenario) -> list[str]:
     parameters. Returns problems as ``field.path: message`` lines."""
     import numpy as np
 
-    from controller import ParameterError
-    from harness.signals import BuildContext, SignalError
+    from trirotor_control import ParameterError
+    from trirotor.signals import BuildContext, SignalError
 
     problems: list[str] = []
     ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + sc.Ts)
@@ -487,7 +487,7 @@ def load_any(path: Path | str) -> tuple[str, Any]:
     path = Path(path)
     data = read_toml(path)
     if data.get("kind") == SWEEP_KIND:
-        from harness.sweep import parse_sweep
+        from trirotor.sweep import parse_sweep
 
         return "sweep", parse_sweep(data, path)
     return "scenario", parse_scenario(data, path)

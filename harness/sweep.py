@@ -12,7 +12,7 @@ Determinism: every run's draws come from its own child of ``numpy.random.SeedSeq
 scenarios, and therefore the same results, with one worker or many.
 
 Execution: one task per run. Only paths, dicts and numbers cross process boundaries; each worker
-process keeps one :class:`harness.master.Simulator` per FMU (path, sha256) and reuses it (the
+process keeps one :class:`trirotor.master.Simulator` per FMU (path, sha256) and reuses it (the
 Simulator resets the FMU instance at every run). Results stream to ``runs.csv`` as they arrive
 (flushed per row), so an interrupted sweep loses nothing and ``--resume`` redoes only what is
 missing; a worker killed mid-run is replaced by Dask and its task rescheduled.
@@ -50,7 +50,7 @@ from pydantic import (
     model_validator,
 )
 
-from harness.scenario import (
+from trirotor.scenario import (
     AXES,
     SCENARIO_KIND,
     SWEEP_KIND,
@@ -62,8 +62,8 @@ from harness.scenario import (
     require_kind,
 )
 
-from harness.cli import EXIT_BAD_INPUT, EXIT_BUILD, EXIT_FAIL, EXIT_PASS
-from harness.metrics import METRIC_UNITS
+from trirotor.cli import EXIT_BAD_INPUT, EXIT_BUILD, EXIT_FAIL, EXIT_PASS
+from trirotor.metrics import METRIC_UNITS
 
 #: Metric names in the order of the CSV columns.
 METRICS = tuple(METRIC_UNITS)
@@ -655,7 +655,7 @@ def worker_simulator(fmu_path: str, fmu_sha: str):
     key = (fmu_path, fmu_sha)
     sim = _SIMULATORS.get(key)
     if sim is None:
-        from harness.master import Simulator
+        from trirotor.master import Simulator
 
         for old in [k for k in _SIMULATORS if k[0] == fmu_path]:  # the file was rebuilt
             _SIMULATORS.pop(old).close()
@@ -896,7 +896,7 @@ def run_sweep(
     ``task`` replaces :func:`run_task` (same signature; for tests). Raises SweepRefused and
     ScenarioError on bad input, RuntimeError when the workers cannot run the FMU.
     """
-    from harness.plant import sha256_of
+    from trirotor.plant import sha256_of
 
     fmu = Path(fmu).resolve()
     sha = sha256_of(fmu)
@@ -1210,7 +1210,7 @@ def main_sweep(args: argparse.Namespace) -> int:
         fmu = Path(args.fmu)
     else:
         try:
-            from harness.fmu_build import ensure_fmu
+            from trirotor.fmu_build import ensure_fmu
 
             fmu = ensure_fmu()
         except Exception as exc:  # FmuBuildError and compiler problems

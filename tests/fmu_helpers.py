@@ -27,7 +27,7 @@ from fmpy.fmi2 import (
 )
 from fmpy import calloc, free
 
-from harness.fmu_build import build_fmu
+from trirotor.fmu_build import build_fmu
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 GUID = "{d522ec3b-47d6-48dc-b413-c16f01d79cd1}"

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.cli import main
-from harness.master import COLUMNS
+from trirotor.cli import main
+from trirotor.master import COLUMNS
 
 SHORT = """
 kind = "trirotor.scenario"

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from controller import (
+from trirotor_control import (
     EulerSingularityError,
     NonFiniteInputError,
     NonFiniteOutputError,
@@ -291,8 +291,7 @@ def test_import_controller_without_fmpy_or_harness():
     code = textwrap.dedent(
         f"""
         import sys
-        sys.path.insert(0, {str(REPO)!r})
-        BLOCKED = ("fmpy", "harness")
+        BLOCKED = ("fmpy", "trirotor")
         class Block:
             def find_spec(self, name, path=None, target=None):
                 if name.split(".")[0] in BLOCKED:
@@ -302,15 +301,15 @@ def test_import_controller_without_fmpy_or_harness():
         for m in list(sys.modules):
             if m.split(".")[0] in BLOCKED:
                 del sys.modules[m]
-        import controller
-        from controller import SmcTdeController, SmcTdeParams
+        import trirotor_control
+        from trirotor_control import SmcTdeController, SmcTdeParams
         c = SmcTdeController(SmcTdeParams())
         z = (0.0, 0.0, 0.0)
         u = c.step(0.0, (0.1, 0.2, 0.3), z, z, z, z)
         assert all(isinstance(x, float) for x in u)
         bad = [m for m in sys.modules if m.split(".")[0] in BLOCKED + ("numpy",)]
         assert not bad, bad
-        assert controller.__file__.startswith({str(REPO / 'controller')!r}), controller.__file__
+        assert trirotor_control.__file__.startswith({str(REPO / 'controller')!r}), trirotor_control.__file__
         print("ok")
         """
     )

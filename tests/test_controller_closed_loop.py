@@ -20,7 +20,7 @@ from collections import deque
 import numpy as np
 import pytest
 
-from controller import SmcTdeController, SmcTdeParams, reaching_time_bound
+from trirotor_control import SmcTdeController, SmcTdeParams, reaching_time_bound
 
 TS = 0.003
 X0 = (-0.4363, 0.3142, 0.3491)  # section IV initial angles [rad]
@@ -42,7 +42,7 @@ def _solve3(A, b):
 
 
 def plant_accel(ang, rate, tau, J, h):
-    """Theta'' of eq. (1) + h for inertia J (independent of controller.model)."""
+    """Theta'' of eq. (1) + h for inertia J (independent of trirotor_control.model)."""
     phi, the = ang[0], ang[1]
     dphi, dthe, _ = rate
     sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(the), math.cos(the)

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from controller import (
+from trirotor_control import (
     SmcTdeController,
     SmcTdeParams,
     euler_matrix,
@@ -29,7 +29,7 @@ from controller import (
     thrusts_to_torques,
     torques_to_thrusts,
 )
-from controller.allocation import allocation_matrix, paper_eq7_matrix
+from trirotor_control.allocation import allocation_matrix, paper_eq7_matrix
 
 J_NOM = (0.111132, 0.13282, 0.249039)
 

@@ -16,8 +16,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import fmu_helpers as H  # noqa: E402
 
-from harness import fmu_build  # noqa: E402
-from harness.fmu_build import FmuBuildError, build_fmu  # noqa: E402
+from trirotor import fmu_build  # noqa: E402
+from trirotor.fmu_build import FmuBuildError, build_fmu  # noqa: E402
 
 EXPECTED_SYMBOLS = {
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.master import COLUMNS, Simulator
-from harness.scenario import load_scenario, parse_scenario
-from harness.signals import BuildContext
+from trirotor.master import COLUMNS, Simulator
+from trirotor.scenario import load_scenario, parse_scenario
+from trirotor.signals import BuildContext
 
 ROOT = Path(__file__).resolve().parents[1]
 REQUIRED_COLUMNS = (

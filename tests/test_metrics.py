@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.metrics import reaching_time, settling_time
+from trirotor.metrics import reaching_time, settling_time
 
 
 def test_settling_time() -> None:
@@ -28,8 +28,8 @@ def test_reaching_time_sign_change_and_band() -> None:
 def test_bound_17_applies_only_where_its_premise_is_known() -> None:
     from pathlib import Path
 
-    from harness.metrics import bound_17_applicability
-    from harness.scenario import load_scenario
+    from trirotor.metrics import bound_17_applicability
+    from trirotor.scenario import load_scenario
 
     root = Path(__file__).resolve().parents[1] / "scenarios"
     assert bound_17_applicability(load_scenario(root / "paper_tracking.toml")) is None

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from harness.cli import main
-from harness.scenario import ScenarioError, is_scenario_file, load_any, load_scenario
+from trirotor.cli import main
+from trirotor.scenario import ScenarioError, is_scenario_file, load_any, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 MINIMAL = """

@@ -1,8 +1,8 @@
-"""Tests for harness.signals: closed forms, finite differences, scalar/vector agreement, tables,
+"""Tests for trirotor.signals: closed forms, finite differences, scalar/vector agreement, tables,
 noise determinism and spec validation.
 
 Micro-benchmark (by hand, never asserted):
-    .venv/bin/python -m timeit -s "from harness.signals import parse_signal, BuildContext; \
+    .venv/bin/python -m timeit -s "from trirotor.signals import parse_signal, BuildContext; \
 s = parse_signal({'type': 'sine', 'amplitude': 0.17, 'frequency': 0.5}).build(BuildContext()); \
 f = s.value" "f(1.234)"
 """
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from harness.signals import (
+from trirotor.signals import (
     BuildContext,
     ChirpSpec,
     ConstantSpec,

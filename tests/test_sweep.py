@@ -1,4 +1,4 @@
-"""Sweeps (harness.sweep): the file schema and its errors, client-side draws, and sweeps run end to
+"""Sweeps (trirotor.sweep): the file schema and its errors, client-side draws, and sweeps run end to
 end on local Dask clusters (streamed results, resume, failing runs, determinism across worker
 counts, a killed worker)."""
 
@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from harness.cli import main
-from harness.scenario import ScenarioError, load_any
-from harness.sweep import (
+from trirotor.cli import main
+from trirotor.scenario import ScenarioError, load_any
+from trirotor.sweep import (
     LOST,
     load_sweep,
     parse_sweep,
@@ -103,13 +103,13 @@ def comparable(rows: list[dict[str, str]]) -> list[dict[str, str]]:
 
 @pytest.fixture(scope="module")
 def fmu() -> Path:
-    from harness.fmu_build import ensure_fmu
+    from trirotor.fmu_build import ensure_fmu
 
     return ensure_fmu()
 
 
 def _client(n: int):
-    from harness.sweep import _local_cluster
+    from trirotor.sweep import _local_cluster
 
     from distributed import Client
 
@@ -241,7 +241,7 @@ def test_bad_sweep_files_exit_2_with_clear_errors(tmp_path, capsys, case):
 
 
 def test_worker_simulator_is_cached_per_fmu(fmu):
-    from harness.plant import sha256_of
+    from trirotor.plant import sha256_of
 
     sha = sha256_of(fmu)
     assert worker_simulator(str(fmu), sha) is worker_simulator(str(fmu), sha)
@@ -250,7 +250,7 @@ def test_worker_simulator_is_cached_per_fmu(fmu):
 
 
 def test_run_task_records_errors_instead_of_raising(fmu):
-    from harness.plant import sha256_of
+    from trirotor.plant import sha256_of
 
     res = run_task(str(fmu), sha256_of(fmu), {"kind": "trirotor.scenario"}, "x.toml", 3)
     assert res["run_id"] == 3 and res["status"] == "error" and not res["passed"]

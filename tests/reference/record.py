@@ -17,8 +17,8 @@ HERE = Path(__file__).resolve().parent
 
 
 def main() -> int:
-    from harness.master import COLUMNS, Simulator
-    from harness.scenario import is_scenario_file, load_scenario
+    from trirotor.master import COLUMNS, Simulator
+    from trirotor.scenario import is_scenario_file, load_scenario
 
     with Simulator() as sim:
         for path in sorted((ROOT / "scenarios").glob("*.toml")):
