@@ -13,12 +13,23 @@ reference, the FMU input's unit for a disturbance).
 Derivative convention: ``derivs(t)`` returns ``(value, first, second)`` time derivatives. Where a
 signal is only piecewise smooth, the derivatives are those of the piece that starts at ``t``
 (right derivatives); Dirac impulses at jumps or kinks are ignored.
+
+Bad input is a :class:`SignalError` (a ``ValueError``) naming what is wrong, never another
+exception: ``build`` maps every failure, and checks that value and both derivatives are finite
+over the horizon ``[0, BuildContext.duration]`` (where the master evaluates them), so the hot-path
+closures need no checks of their own. Resources are bounded per scenario: one
+:class:`BuildContext` carries a budget of noise knots and table rows shared by all its signals,
+and table files have a size limit.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import math
+import os
+import stat
+from array import array
 from bisect import bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,10 +40,14 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, model_validator
 
 __all__ = [
+    "DEFAULT_MAX_KNOTS",
+    "DEFAULT_MAX_TABLE_BYTES",
     "BuildContext",
     "ChirpSpec",
     "ConstantSpec",
     "NoiseSpec",
+    "OneMinusCosineSpec",
+    "PulseSpec",
     "RampSpec",
     "Signal",
     "SignalError",
@@ -43,16 +58,29 @@ __all__ = [
     "SumSpec",
     "TableSpec",
     "parse_signal",
-    "zero_signal",
 ]
 
 _TWO_PI = 2.0 * math.pi
-#: Upper bound on the knots a noise signal may allocate (duration / sample_time).
-MAX_NOISE_KNOTS = 50_000_000
+#: Default budget of noise knots plus table rows for all the signals of one scenario (one context).
+DEFAULT_MAX_KNOTS = 2_000_000
+#: Default size limit of one table file [bytes].
+DEFAULT_MAX_TABLE_BYTES = 20_000_000
+_ORDER_NAMES = ("value", "first derivative", "second derivative")
 
 
 class SignalError(ValueError):
-    """A signal cannot be built (bad table file, missing horizon, ...)."""
+    """A signal cannot be built: bad table file, over a limit, not finite on the horizon, ..."""
+
+
+def _num(x: float) -> str:
+    """A number as a user reads it (``1e+308``, ``0.15``), never ``np.float64(...)``."""
+    return repr(float(x))
+
+
+def _count(n: float) -> str:
+    if not n < math.inf:
+        return "unboundedly many"
+    return str(int(n)) if n < 1e15 else f"{n:.3g}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,18 +88,49 @@ class BuildContext:
     """What a spec needs from the scenario to build its signal.
 
     ``base_dir``: folder of the scenario file; relative table paths are resolved against it.
-    ``duration``: simulated horizon [s]; noise knots are generated over ``[0, duration]``.
+    ``duration``: simulated horizon [s]; noise knots are generated over ``[0, duration]``, and
+    value and derivatives are checked finite over it.
+    ``max_knots``: budget of noise knots plus table rows for *all* signals built with this
+    context (one context per scenario check or run); ``max_table_bytes``: size limit of one table
+    file [bytes]. Over either limit, ``build`` raises :class:`SignalError` naming the limit.
     """
 
     base_dir: Path = field(default_factory=lambda: Path("."))
     duration: float = 0.0
+    max_knots: int = DEFAULT_MAX_KNOTS
+    max_table_bytes: int = DEFAULT_MAX_TABLE_BYTES
+    _used: list[int] = field(default_factory=lambda: [0], init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "base_dir", Path(self.base_dir))
-        d = float(self.duration)
+        try:
+            d = float(self.duration)
+        except (TypeError, ValueError):
+            d = math.nan
         if not math.isfinite(d) or d < 0.0:
             raise SignalError(f"BuildContext.duration must be finite and >= 0 s, got {self.duration!r}")
         object.__setattr__(self, "duration", d)
+        for name in ("max_knots", "max_table_bytes"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise SignalError(f"BuildContext.{name} must be an int >= 0, got {v!r}")
+
+    @property
+    def knots_used(self) -> int:
+        """Noise knots and table rows charged to this context so far."""
+        return self._used[0]
+
+    def charge(self, n: float, what: str, *, at_least: bool = False) -> None:
+        """Take ``n`` knots/rows from the budget, or raise SignalError naming the limit."""
+        used = self._used[0]
+        if not n <= self.max_knots - used:
+            more = "at least " if at_least else ""
+            others = f", with {used} already taken by its other signals" if used else ""
+            raise SignalError(
+                f"{what} needs {more}{_count(n)} knots/rows, more than the limit of {self.max_knots} noise "
+                f"knots and table rows per scenario{others}"
+            )
+        self._used[0] = used + int(n)
 
 
 # --------------------------------------------------------------------------------------------
@@ -82,6 +141,8 @@ ScalarFn = Callable[[float], float]
 DerivsFn = Callable[[float], tuple[float, float, float]]
 ArrayFn = Callable[[np.ndarray], np.ndarray]
 ArrayDerivsFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+Bounds = tuple[float, float, float]
+_NO_BOUNDS: Bounds = (math.inf, math.inf, math.inf)
 
 
 class Signal:
@@ -96,10 +157,11 @@ class Signal:
     - ``sample_derivs(t: ndarray) -> (v, dv, ddv)`` arrays
 
     ``is_constant`` is True for a constant signal (and a sum of constants), so a master may set
-    it once and skip it afterwards.
+    it once and skip it afterwards. ``bounds`` are upper bounds of ``|value|``, ``|d/dt|`` and
+    ``|d2/dt2|`` over the build horizon ``[0, duration]`` (finite for a built signal).
     """
 
-    __slots__ = ("value", "derivs", "sample", "sample_derivs", "is_constant", "kind")
+    __slots__ = ("value", "derivs", "sample", "sample_derivs", "is_constant", "kind", "bounds")
 
     value: ScalarFn
     derivs: DerivsFn
@@ -107,6 +169,7 @@ class Signal:
     sample_derivs: ArrayDerivsFn
     is_constant: bool
     kind: str
+    bounds: Bounds
 
     def __init__(
         self,
@@ -117,6 +180,7 @@ class Signal:
         *,
         is_constant: bool = False,
         kind: str = "",
+        bounds: Bounds = _NO_BOUNDS,
     ) -> None:
         self.value = value
         self.derivs = derivs
@@ -124,6 +188,7 @@ class Signal:
         self.sample_derivs = sample_derivs
         self.is_constant = is_constant
         self.kind = kind
+        self.bounds = bounds
 
     def __repr__(self) -> str:
         return f"Signal(kind={self.kind!r}, is_constant={self.is_constant})"
@@ -131,6 +196,13 @@ class Signal:
 
 def _as_array(t: Any) -> np.ndarray:
     return np.asarray(t, dtype=np.float64)
+
+
+def _mag(*xs: float) -> float:
+    """max |x|; inf when any x is nan (a bound that cannot be trusted)."""
+    if any(x != x for x in xs):
+        return math.inf
+    return max(abs(x) for x in xs)
 
 
 def _constant(c: float, kind: str = "constant") -> Signal:
@@ -150,44 +222,83 @@ def _constant(c: float, kind: str = "constant") -> Signal:
         shape = np.shape(t)
         return np.full(shape, c, dtype=np.float64), np.zeros(shape), np.zeros(shape)
 
-    return Signal(value, derivs, sample, sample_derivs, is_constant=True, kind=kind)
+    return Signal(value, derivs, sample, sample_derivs, is_constant=True, kind=kind, bounds=(_mag(c), 0.0, 0.0))
 
 
-def zero_signal() -> Signal:
-    """The constant 0 signal (is_constant True)."""
-    return _constant(0.0)
+def _not_finite_message(sig: Signal, horizon: float, order: int) -> str:
+    """Where a signal whose bound is not finite actually is not finite (probed on a grid)."""
+    t = np.linspace(0.0, horizon, 2001) if horizon > 0.0 else np.zeros(1)
+    arr = sig.sample_derivs(t)[order]
+    bad = np.flatnonzero(~np.isfinite(arr))
+    what = _ORDER_NAMES[order]
+    if bad.size:
+        return f"the {what} is not finite at t = {float(t[bad[0]]):g} s ({sig.kind} signal)"
+    return (f"the {what} can exceed the largest double (about 1.8e308) between t = 0 and {horizon:g} s "
+            f"({sig.kind} signal)")
+
+
+def _check_finite(sig: Signal, ctx: BuildContext) -> Signal:
+    for order, b in enumerate(sig.bounds):
+        if not b < math.inf:  # also nan
+            raise SignalError(_not_finite_message(sig, ctx.duration, order))
+    return sig
 
 
 # --------------------------------------------------------------------------------------------
 # Spec models
 # --------------------------------------------------------------------------------------------
 
-_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False)
+# strict: a number is a TOML number (an int is accepted where a float is meant), never a string or
+# a bool; a bool is a bool.
+_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
 _V = "in the signal's unit (rad for attitude references, the FMU input's unit for disturbances)"
 
 
-class ConstantSpec(BaseModel):
-    """A constant value."""
+class _SignalModel(BaseModel):
+    """Base of the spec models: ``build`` maps every failure to SignalError and checks that the
+    built signal is finite over the horizon; subclasses implement ``_build``."""
 
     model_config = _CONFIG
+
+    def build(self, ctx: BuildContext) -> Signal:
+        """Build the evaluable signal (raises SignalError on any failure, never another exception)."""
+        kind = getattr(self, "type", "signal")
+        try:
+            with np.errstate(all="ignore"):  # non-finite results are found below, not warned about
+                return _check_finite(self._build(ctx), ctx)
+        except SignalError:
+            raise
+        except RecursionError:
+            raise SignalError(f"{kind} signal: nested too deeply") from None
+        except MemoryError:
+            raise SignalError(f"{kind} signal: not enough memory to build it") from None
+        except (ArithmeticError, ValueError, OSError) as exc:
+            raise SignalError(f"{kind} signal cannot be built: {type(exc).__name__}: {exc}") from None
+
+    def _build(self, ctx: BuildContext) -> Signal:
+        raise NotImplementedError
+
+
+class ConstantSpec(_SignalModel):
+    """A constant value."""
+
     type: Literal["constant"] = "constant"
     value: float = Field(description=f"Constant value, {_V}.")
 
-    def build(self, ctx: BuildContext) -> Signal:
+    def _build(self, ctx: BuildContext) -> Signal:
         return _constant(self.value)
 
 
-class StepSpec(BaseModel):
+class StepSpec(_SignalModel):
     """``initial`` for t < time, ``final`` for t >= time. Derivatives 0 (the Dirac is ignored)."""
 
-    model_config = _CONFIG
     type: Literal["step"] = "step"
     time: float = Field(description="Step time [s]; the value is `final` from this instant on.")
     initial: float = Field(0.0, description=f"Value before the step, {_V}.")
     final: float = Field(description=f"Value from the step time on, {_V}.")
 
-    def build(self, ctx: BuildContext) -> Signal:
+    def _build(self, ctx: BuildContext) -> Signal:
         t0, a, b = self.time, self.initial, self.final
         ta, tb = (a, 0.0, 0.0), (b, 0.0, 0.0)
 
@@ -205,13 +316,12 @@ class StepSpec(BaseModel):
             t = _as_array(t)
             return np.where(t >= t0, b, a), np.zeros(t.shape), np.zeros(t.shape)
 
-        return Signal(value, derivs, sample, sample_derivs, kind="step")
+        return Signal(value, derivs, sample, sample_derivs, kind="step", bounds=(_mag(a, b), 0.0, 0.0))
 
 
-class RampSpec(BaseModel):
+class RampSpec(_SignalModel):
     """``initial`` until ``start``, then rising at ``slope``; holds from ``stop`` on (if given)."""
 
-    model_config = _CONFIG
     type: Literal["ramp"] = "ramp"
     slope: float = Field(description="Rate of change while ramping [signal unit/s] (rad/s for an angle).")
     start: float = Field(0.0, description="Time the ramp starts [s].")
@@ -226,7 +336,7 @@ class RampSpec(BaseModel):
             raise ValueError(f"ramp stop ({self.stop} s) must be greater than start ({self.start} s)")
         return self
 
-    def build(self, ctx: BuildContext) -> Signal:
+    def _build(self, ctx: BuildContext) -> Signal:
         k, t0, y0 = self.slope, self.start, self.initial
         t1 = math.inf if self.stop is None else self.stop
         y1 = y0 + k * (t1 - t0) if self.stop is not None else math.inf
@@ -257,20 +367,22 @@ class RampSpec(BaseModel):
             on = (t >= t0) & (t < t1)
             return sample(t), np.where(on, k, 0.0), np.zeros(t.shape)
 
-        return Signal(value, derivs, sample, sample_derivs, kind="ramp")
+        h = ctx.duration
+        corners = [0.0, h] + [x for x in (t0, t1) if 0.0 <= x <= h]
+        return Signal(value, derivs, sample, sample_derivs, kind="ramp",
+                      bounds=(_mag(*(value(x) for x in corners)), abs(k), 0.0))
 
 
-class SineSpec(BaseModel):
+class SineSpec(_SignalModel):
     """``offset + amplitude * sin(2 pi frequency t + phase)``; exact derivatives."""
 
-    model_config = _CONFIG
     type: Literal["sine"] = "sine"
     amplitude: float = Field(description=f"Amplitude, {_V}.")
     frequency: float = Field(ge=0.0, description="Frequency [Hz] (>= 0); sin(pi t) is 0.5 Hz.")
     phase: float = Field(0.0, description="Phase at t = 0 [rad].")
     offset: float = Field(0.0, description=f"Mean value, {_V}.")
 
-    def build(self, ctx: BuildContext) -> Signal:
+    def _build(self, ctx: BuildContext) -> Signal:
         a, ph, off = self.amplitude, self.phase, self.offset
         w = _TWO_PI * self.frequency
         aw, maw2 = a * w, -a * w * w
@@ -292,15 +404,15 @@ class SineSpec(BaseModel):
             s = np.sin(x)
             return off + a * s, aw * np.cos(x), maw2 * s
 
-        return Signal(value, derivs, sample, sample_derivs, kind="sine")
+        vb = abs(off) + abs(a) if math.isfinite(w * ctx.duration + abs(ph)) else math.inf
+        return Signal(value, derivs, sample, sample_derivs, kind="sine", bounds=(vb, _mag(aw), _mag(maw2)))
 
 
-class SquareSpec(BaseModel):
+class SquareSpec(_SignalModel):
     """``offset + amplitude`` for the first ``duty`` fraction of each period, ``offset - amplitude``
     for the rest. Cycle position is ``frac(frequency t + phase / 2 pi)``, so with duty 0.5 it has the
     sign of the sine of the same frequency and phase. Derivatives 0 (Diracs ignored)."""
 
-    model_config = _CONFIG
     type: Literal["square"] = "square"
     amplitude: float = Field(description=f"Half peak-to-peak, {_V}.")
     frequency: float = Field(gt=0.0, description="Frequency [Hz] (> 0).")
@@ -308,7 +420,7 @@ class SquareSpec(BaseModel):
     offset: float = Field(0.0, description=f"Mid level, {_V}.")
     phase: float = Field(0.0, description="Phase at t = 0 [rad] (2 pi is one period).")
 
-    def build(self, ctx: BuildContext) -> Signal:
+    def _build(self, ctx: BuildContext) -> Signal:
         f, d = self.frequency, self.duty
         p = self.phase / _TWO_PI
         hi, lo = self.offset + self.amplitude, self.offset - self.amplitude
@@ -327,10 +439,11 @@ class SquareSpec(BaseModel):
             v = sample(t)
             return v, np.zeros(v.shape), np.zeros(v.shape)
 
-        return Signal(value, derivs, sample, sample_derivs, kind="square")
+        vb = _mag(hi, lo) if math.isfinite(f * ctx.duration + abs(p)) else math.inf
+        return Signal(value, derivs, sample, sample_derivs, kind="square", bounds=(vb, 0.0, 0.0))
 
 
-class ChirpSpec(BaseModel):
+class ChirpSpec(_SignalModel):
     """Linear frequency sweep from ``f0`` at t = 0 to ``f1`` at t = ``duration``.
 
     Phase ``theta(t) = phase + 2 pi (f0 t + (f1 - f0) t^2 / (2 duration))`` on [0, duration];
@@ -339,7 +452,6 @@ class ChirpSpec(BaseModel):
     derivative jumps at 0 and ``duration``, where the sweep rate switches on and off).
     """
 
-    model_config = _CONFIG
     type: Literal["chirp"] = "chirp"
     amplitude: float = Field(description=f"Amplitude, {_V}.")
     f0: float = Field(ge=0.0, description="Start frequency [Hz] (>= 0), at t = 0.")
@@ -348,7 +460,7 @@ class ChirpSpec(BaseModel):
     phase: float = Field(0.0, description="Phase at t = 0 [rad].")
     offset: float = Field(0.0, description=f"Mean value, {_V}.")
 
-    def build(self, ctx: BuildContext) -> Signal:
+    def _build(self, ctx: BuildContext) -> Signal:
         a, off, ph, T = self.amplitude, self.offset, self.phase, self.duration
         w0, w1 = _TWO_PI * self.f0, _TWO_PI * self.f1
         r = (w1 - w0) / T  # sweep rate [rad/s^2]
@@ -392,19 +504,115 @@ class ChirpSpec(BaseModel):
             s, c = np.sin(x), np.cos(x)
             return off + a * s, a * wd * c, a * (rr * c - wd * wd * s)
 
-        return Signal(value, derivs, sample, sample_derivs, kind="chirp")
+        h = ctx.duration
+        tm = min(h, T)
+        phases = (ph + (w0 + hr * tm) * tm, ph_end + w1 * max(h - T, 0.0))
+        vb = abs(off) + abs(a) if all(math.isfinite(x) for x in phases) else math.inf
+        wmax = max(w0, w1)
+        bounds = (vb, _mag(a * wmax), _mag(abs(a) * (abs(r) + wmax * wmax)))
+        return Signal(value, derivs, sample, sample_derivs, kind="chirp", bounds=bounds)
 
 
-class SumSpec(BaseModel):
+class PulseSpec(_SignalModel):
+    """Rectangular pulse: ``amplitude`` on ``[start, start + duration)``, 0 elsewhere.
+    Derivatives 0 (the Diracs at the edges are ignored, as for ``step``)."""
+
+    type: Literal["pulse"] = "pulse"
+    start: float = Field(description="Time the pulse starts [s]; the value is `amplitude` from this instant on.")
+    duration: float = Field(gt=0.0, description="Pulse length [s] (> 0); the value is 0 again from start + duration.")
+    amplitude: float = Field(description=f"Pulse height, {_V}.")
+
+    def _build(self, ctx: BuildContext) -> Signal:
+        t0, a = self.start, self.amplitude
+        t1 = _gust_end(t0, self.duration, "pulse")
+        on, off = (a, 0.0, 0.0), (0.0, 0.0, 0.0)
+
+        def value(t: float) -> float:
+            return a if t0 <= t < t1 else 0.0
+
+        def derivs(t: float) -> tuple[float, float, float]:
+            return on if t0 <= t < t1 else off
+
+        def sample(t: Any) -> np.ndarray:
+            t = _as_array(t)
+            return np.where((t >= t0) & (t < t1), a, 0.0)
+
+        def sample_derivs(t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            v = sample(t)
+            return v, np.zeros(v.shape), np.zeros(v.shape)
+
+        return Signal(value, derivs, sample, sample_derivs, kind="pulse", bounds=(abs(a), 0.0, 0.0))
+
+
+class OneMinusCosineSpec(_SignalModel):
+    """Discrete "1-cos" gust: ``amplitude / 2 (1 - cos(2 pi (t - start) / duration))`` on
+    ``[start, start + duration]``, 0 elsewhere. Value and first derivative are continuous; exact
+    derivatives ``A pi / T sin(.)`` and ``A 2 pi^2 / T^2 cos(.)`` (the second jumps at both ends;
+    right derivatives, as everywhere)."""
+
+    type: Literal["1-cos"] = "1-cos"
+    start: float = Field(description="Time the gust starts [s].")
+    duration: float = Field(gt=0.0, description="Gust length T [s] (> 0); the peak is at start + T/2.")
+    amplitude: float = Field(description=f"Peak value A, {_V}.")
+
+    def _build(self, ctx: BuildContext) -> Signal:
+        t0 = self.start
+        t1 = _gust_end(t0, self.duration, "1-cos")
+        w = _TWO_PI / self.duration
+        h = 0.5 * self.amplitude
+        hw, hw2 = h * w, h * w * w
+        zero = (0.0, 0.0, 0.0)
+        sin, cos = math.sin, math.cos
+
+        def value(t: float) -> float:
+            if t0 <= t < t1:
+                return h * (1.0 - cos(w * (t - t0)))
+            return 0.0
+
+        def derivs(t: float) -> tuple[float, float, float]:
+            if t0 <= t < t1:
+                x = w * (t - t0)
+                c = cos(x)
+                return (h * (1.0 - c), hw * sin(x), hw2 * c)
+            return zero
+
+        def sample(t: Any) -> np.ndarray:
+            t = _as_array(t)
+            return np.where((t >= t0) & (t < t1), h * (1.0 - np.cos(w * (t - t0))), 0.0)
+
+        def sample_derivs(t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            t = _as_array(t)
+            inside = (t >= t0) & (t < t1)
+            x = w * (t - t0)
+            c = np.cos(x)
+            return (np.where(inside, h * (1.0 - c), 0.0), np.where(inside, hw * np.sin(x), 0.0),
+                    np.where(inside, hw2 * c, 0.0))
+
+        bounds = (_mag(self.amplitude), _mag(hw), _mag(hw2))
+        return Signal(value, derivs, sample, sample_derivs, kind="1-cos", bounds=bounds)
+
+
+def _gust_end(start: float, duration: float, kind: str) -> float:
+    end = start + duration
+    if not end > start:
+        raise SignalError(f"{kind} signal: start {_num(start)} s + duration {_num(duration)} s does not end after "
+                          "the start in double precision (duration too small for this start time)")
+    return end
+
+
+class SumSpec(_SignalModel):
     """Sum of other signals (any types, nested sums allowed). Derivatives are sums."""
 
-    model_config = _CONFIG
     type: Literal["sum"] = "sum"
     terms: list[SignalSpec] = Field(min_length=1, description="Signals to add (at least one), same unit.")
 
-    def build(self, ctx: BuildContext) -> Signal:
+    def _build(self, ctx: BuildContext) -> Signal:
         built = [term.build(ctx) for term in self.terms]
-        const = math.fsum(s.value(0.0) for s in built if s.is_constant)
+        try:
+            const = math.fsum(s.value(0.0) for s in built if s.is_constant)
+        except OverflowError:
+            raise SignalError("the value is not finite at t = 0 s (sum signal: its constant terms add up "
+                              "to more than the largest double, about 1.8e308)") from None
         live = [s for s in built if not s.is_constant]
         if not live:
             return _constant(const, kind="sum")
@@ -472,17 +680,31 @@ class SumSpec(BaseModel):
                 c += z
             return a, b, c
 
-        return Signal(value, derivs, sample, sample_derivs, kind="sum")
+        bounds = tuple(sum(x) for x in zip(  # plain floats: inf, not OverflowError
+            (abs(const), 0.0, 0.0), *(s.bounds for s in live)))
+        return Signal(value, derivs, sample, sample_derivs, kind="sum", bounds=bounds)
 
 
 # --------------------------------------------------------------------------------------------
 # Knot-based signals: table and noise
 # --------------------------------------------------------------------------------------------
 
+#: Names segment i (knots i and i + 1) of a knot-based signal for messages; -1 names the whole source.
+SegmentName = Callable[[int], str]
 
-def _linear_signal(ts: np.ndarray, vs: np.ndarray, kind: str) -> Signal:
+
+def _slopes(ts: np.ndarray, vs: np.ndarray, segment: SegmentName) -> np.ndarray:
+    """Segment slopes [unit/s]; a non-finite one (values too large for their time step) is an error."""
+    slopes = np.diff(vs) / np.diff(ts)
+    bad = np.flatnonzero(~np.isfinite(slopes))
+    if bad.size:
+        raise SignalError(f"{segment(int(bad[0]))}: the slope (value change / time step) is not finite")
+    return slopes
+
+
+def _linear_signal(ts: np.ndarray, vs: np.ndarray, kind: str, segment: SegmentName) -> Signal:
     """Piecewise linear through the knots, end values held outside. Derivative: segment slope."""
-    slopes_a = np.diff(vs) / np.diff(ts)
+    slopes_a = _slopes(ts, vs, segment)
     tl, vl, kl = ts.tolist(), vs.tolist(), slopes_a.tolist()
     t_first, t_last, v_first, v_last = tl[0], tl[-1], vl[0], vl[-1]
     first, last = (v_first, 0.0, 0.0), (v_last, 0.0, 0.0)
@@ -514,10 +736,11 @@ def _linear_signal(ts: np.ndarray, vs: np.ndarray, kind: str) -> Signal:
         inside = (t >= t_first) & (t < t_last)
         return np.interp(t, ts, vs), np.where(inside, slopes_a[i], 0.0), np.zeros(t.shape)
 
-    return Signal(value, derivs, sample, sample_derivs, kind=kind)
+    bounds = (float(np.max(np.abs(vs))), float(np.max(np.abs(slopes_a))), 0.0)
+    return Signal(value, derivs, sample, sample_derivs, kind=kind, bounds=bounds)
 
 
-def _zoh_signal(ts: np.ndarray, vs: np.ndarray, kind: str) -> Signal:
+def _zoh_signal(ts: np.ndarray, vs: np.ndarray, kind: str, segment: SegmentName) -> Signal:
     """Each knot value held until the next knot; first value before, last value after."""
     tl, vl = ts.tolist(), vs.tolist()
     v_first = vl[0]
@@ -540,15 +763,27 @@ def _zoh_signal(ts: np.ndarray, vs: np.ndarray, kind: str) -> Signal:
         v = sample(t)
         return v, np.zeros(v.shape), np.zeros(v.shape)
 
-    return Signal(value, derivs, sample, sample_derivs, kind=kind)
+    return Signal(value, derivs, sample, sample_derivs, kind=kind, bounds=(float(np.max(np.abs(vs))), 0.0, 0.0))
 
 
-def _cubic_signal(ts: np.ndarray, vs: np.ndarray, kind: str) -> Signal:
-    """scipy CubicSpline (not-a-knot), evaluated by Horner on its piecewise coefficients."""
-    from scipy.interpolate import CubicSpline
+def _ppoly_bounds(ts: np.ndarray, c: np.ndarray, name: str, segment: SegmentName) -> Bounds:
+    """Bounds of a piecewise cubic and its derivatives, per segment (|c3| h^3 + ... ), or an error
+    naming the first segment where it is not finite."""
+    h = np.diff(ts)
+    a3, a2, a1, a0 = np.abs(c)
+    per_order = (((a3 * h + a2) * h + a1) * h + a0, (3.0 * a3 * h + 2.0 * a2) * h + a1, 6.0 * a3 * h + 2.0 * a2)
+    for order, b in enumerate(per_order):
+        bad = np.flatnonzero(~np.isfinite(b))
+        if bad.size:
+            raise SignalError(f"{segment(int(bad[0]))}: the {name} interpolation's {_ORDER_NAMES[order]} is not "
+                              "finite (values too large for their time steps)")
+    return float(np.max(per_order[0])), float(np.max(per_order[1])), float(np.max(per_order[2]))
 
-    cs = CubicSpline(ts, vs, bc_type="not-a-knot", extrapolate=False)
-    c = np.ascontiguousarray(cs.c)  # shape (4, n-1): c[0] dx^3 + c[1] dx^2 + c[2] dx + c[3]
+
+def _ppoly_signal(ts: np.ndarray, vs: np.ndarray, c: np.ndarray, kind: str, bounds: Bounds) -> Signal:
+    """A piecewise cubic with coefficients ``c`` (scipy PPoly layout, shape (4, n-1): c[0] dx^3 +
+    c[1] dx^2 + c[2] dx + c[3]), evaluated by Horner; end values held outside."""
+    c = np.ascontiguousarray(c)
     c3a, c2a, c1a, c0a = c[0], c[1], c[2], c[3]
     c3, c2, c1, c0 = c3a.tolist(), c2a.tolist(), c1a.tolist(), c0a.tolist()
     tl = ts.tolist()
@@ -601,85 +836,180 @@ def _cubic_signal(ts: np.ndarray, vs: np.ndarray, kind: str) -> Signal:
     def sample_derivs(t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return _eval(t, True)
 
-    return Signal(value, derivs, sample, sample_derivs, kind=kind)
+    return Signal(value, derivs, sample, sample_derivs, kind=kind, bounds=bounds)
 
 
-_INTERPOLATORS = {"linear": _linear_signal, "zoh": _zoh_signal, "cubic": _cubic_signal}
+def _spline_signal(ts: np.ndarray, vs: np.ndarray, kind: str, segment: SegmentName, method: str) -> Signal:
+    """scipy CubicSpline (not-a-knot, C2) or PchipInterpolator (shape-preserving, C1)."""
+    from scipy.interpolate import CubicSpline, PchipInterpolator
 
-
-def _read_table(path: Path, time_column: str, value_column: str) -> tuple[np.ndarray, np.ndarray]:
-    """Read and validate two columns of a CSV file with a header row."""
-    if not path.is_file():
-        raise SignalError(f"table file {path}: not found")
+    _slopes(ts, vs, segment)  # scipy divides by the time steps too; say where it would overflow
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise SignalError(f"table file {path}: cannot be read: {exc}") from exc
-    # Drop fully blank lines but keep the file's line numbers for messages.
-    numbered = [(n, row) for n, row in enumerate(rows, start=1) if any(cell.strip() for cell in row)]
-    if not numbered:
-        raise SignalError(f"table file {path}: empty (a header row is required)")
-    header_line, header = numbered[0]
-    names = [cell.strip() for cell in header]
-    for col in (time_column, value_column):
+        if method == "cubic":
+            pp = CubicSpline(ts, vs, bc_type="not-a-knot", extrapolate=False)
+        else:
+            pp = PchipInterpolator(ts, vs, extrapolate=False)
+    except ValueError as exc:  # scipy's own checks; its messages do not quote the data
+        raise SignalError(f"{segment(-1)}: {method} interpolation failed: {exc}") from None
+    return _ppoly_signal(ts, vs, pp.c, kind, _ppoly_bounds(ts, pp.c, method, segment))
+
+
+def _cubic_signal(ts: np.ndarray, vs: np.ndarray, kind: str, segment: SegmentName) -> Signal:
+    return _spline_signal(ts, vs, kind, segment, "cubic")
+
+
+def _pchip_signal(ts: np.ndarray, vs: np.ndarray, kind: str, segment: SegmentName) -> Signal:
+    return _spline_signal(ts, vs, kind, segment, "pchip")
+
+
+_INTERPOLATORS = {"linear": _linear_signal, "zoh": _zoh_signal, "cubic": _cubic_signal, "pchip": _pchip_signal}
+
+
+def _os_reason(exc: OSError) -> str:
+    return exc.strerror or type(exc).__name__
+
+
+def _read_bounded(path: Path, limit: int) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes. A FIFO, device, socket or directory
+    is refused before it is opened (a FIFO would block); the open is non-blocking in case the path
+    is swapped after the check, and the read stops at limit + 1 bytes (files in /proc report size 0)."""
+    where = f"table file {path}"
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise SignalError(f"{where}: not found") from None
+    except ValueError:  # a NUL character in the name
+        raise SignalError(f"table file {str(path)!r}: not a valid file name") from None
+    except OSError as exc:  # permission, symlink loop, name too long, ...
+        raise SignalError(f"{where}: cannot be read ({_os_reason(exc)})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise SignalError(f"{where}: is a directory, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise SignalError(f"{where}: not a regular file (a FIFO, socket or device); a table must be a plain file")
+    too_big = f"{where}: larger than the limit of {limit} bytes per table file"
+    if st.st_size > limit:
+        raise SignalError(f"{too_big} ({st.st_size} bytes)")
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags)
+        with os.fdopen(fd, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                raise SignalError(f"{where}: not a regular file")
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise SignalError(f"{where}: cannot be read ({_os_reason(exc)})") from None
+    if len(data) > limit:
+        raise SignalError(too_big)
+    return data
+
+
+def _decode(data: bytes, where: str) -> str:
+    try:
+        return data.decode("utf-8-sig")  # a leading BOM is not part of the first column's name
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise SignalError(f"{where}, line {line}: not UTF-8 text") from None
+
+
+def _read_table(path: Path, time_column: str, value_column: str,
+                ctx: BuildContext) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """Read and validate two columns of a CSV file with a header row; returns times, values and
+    the file's line number of each row. Messages name the file, line and column and never quote
+    the file's content (the path could be a file of secrets)."""
+    where = f"table file {path}"
+    reader = csv.reader(io.StringIO(_decode(_read_bounded(path, ctx.max_table_bytes), where), newline=""))
+    left = ctx.max_knots - ctx.knots_used
+    ts, vs, lines = array("d"), array("d"), array("q")
+    cols: tuple[tuple[str, int, array], ...] = ()
+    try:
+        for row in reader:
+            if not any(cell.strip() for cell in row):
+                continue  # blank lines are skipped; line numbers stay the file's
+            line = reader.line_num
+            if not cols:
+                cols = _header_columns(row, (time_column, value_column), (ts, vs), f"{where}, line {line}")
+                continue
+            if len(ts) >= left:
+                ctx.charge(len(ts) + 1, where, at_least=True)
+            for col, idx, dest in cols:
+                dest.append(_cell(row, idx, f"{where}, line {line}, column {col!r}"))
+            if lines and not ts[-1] > ts[-2]:
+                raise SignalError(f"{where}, line {line}, column {time_column!r}: not greater than the time on "
+                                  f"line {lines[-1]} (times must be strictly increasing)")
+            if lines and not math.isfinite(ts[-1] - ts[-2]):
+                raise SignalError(f"{where}, line {line}, column {time_column!r}: the step from the time on line "
+                                  f"{lines[-1]} is too large for a double")
+            lines.append(line)
+    except csv.Error as exc:  # the csv module's messages do not quote the data
+        raise SignalError(f"{where}, line {reader.line_num}: not valid CSV ({exc})") from None
+    if not cols:
+        raise SignalError(f"{where}: empty (a header row is required)")
+    if len(ts) < 2:
+        raise SignalError(f"{where}: needs at least 2 data rows, has {len(ts)}")
+    ctx.charge(len(ts), where)
+    return np.frombuffer(ts, dtype=np.float64).copy(), np.frombuffer(vs, dtype=np.float64).copy(), lines.tolist()
+
+
+def _header_columns(row: list[str], wanted: tuple[str, str], dests: tuple[array, array],
+                    where: str) -> tuple[tuple[str, int, array], ...]:
+    names = [cell.strip() for cell in row]
+    for col in wanted:
         if col not in names:
-            raise SignalError(
-                f"table file {path}, line {header_line}: column {col!r} not in header {names}"
-            )
-    it, iv = names.index(time_column), names.index(value_column)
-    data = numbered[1:]
-    if len(data) < 2:
-        raise SignalError(f"table file {path}: needs at least 2 data rows, has {len(data)}")
-    ts = np.empty(len(data))
-    vs = np.empty(len(data))
-    for k, (line, row) in enumerate(data):
-        for col, idx, dest in ((time_column, it, ts), (value_column, iv, vs)):
-            cell = row[idx].strip() if idx < len(row) else ""
-            try:
-                x = float(cell)
-            except ValueError:
-                raise SignalError(
-                    f"table file {path}, line {line}, column {col!r}: not a number: {cell!r}"
-                ) from None
-            if not math.isfinite(x):
-                raise SignalError(f"table file {path}, line {line}, column {col!r}: not finite: {cell!r}")
-            dest[k] = x
-        if k > 0 and not ts[k] > ts[k - 1]:
-            raise SignalError(
-                f"table file {path}, line {line}, column {time_column!r}: time {ts[k]!r} is not greater "
-                f"than the previous time {ts[k - 1]!r} (times must be strictly increasing)"
-            )
-    return ts, vs
+            raise SignalError(f"{where}: column {col!r} not in header ({len(names)} columns)")
+    return tuple((col, names.index(col), dest) for col, dest in zip(wanted, dests))
 
 
-class TableSpec(BaseModel):
+def _cell(row: list[str], idx: int, where: str) -> float:
+    if idx >= len(row):
+        raise SignalError(f"{where}: missing (the row has {len(row)} cells)")
+    cell = row[idx].strip()
+    try:
+        x = float(cell)
+    except ValueError:
+        raise SignalError(f"{where}: not a number" + (" (empty cell)" if not cell else "")) from None
+    if not math.isfinite(x):
+        raise SignalError(f"{where}: not finite")
+    return x
+
+
+class TableSpec(_SignalModel):
     """Samples from a CSV file (header row required), interpolated; end values held outside.
 
-    Derivatives: linear -> segment slope and 0; zoh -> 0 and 0; cubic -> exact spline derivatives
-    (recommended for references, since it is C2).
+    Derivatives: linear -> segment slope and 0; zoh -> 0 and 0; cubic, pchip -> exact derivatives
+    of the piecewise cubic. cubic (C2) is for smooth data; pchip (C1, shape-preserving: no
+    overshoot, flat stays flat) for piecewise-flat or monotone data such as step-like references.
     """
 
-    model_config = _CONFIG
     type: Literal["table"] = "table"
     file: str = Field(description="CSV file path; a relative path is resolved against the scenario file's folder.")
     time_column: str = Field("time", description="Header name of the time column [s].")
     value_column: str = Field("value", description=f"Header name of the value column, {_V}.")
-    interpolation: Literal["linear", "zoh", "cubic"] = Field(
-        "linear", description="linear, zoh (zero-order hold) or cubic (not-a-knot cubic spline)."
+    interpolation: Literal["linear", "zoh", "cubic", "pchip"] = Field(
+        "linear",
+        description="linear, zoh (zero-order hold), cubic (not-a-knot cubic spline, C2) or pchip "
+        "(shape-preserving piecewise cubic, C1, no overshoot).",
     )
     extrapolation: Literal["hold"] = Field("hold", description="Outside the table the end values are held.")
 
     def resolve(self, ctx: BuildContext) -> Path:
-        p = Path(self.file).expanduser()
+        """The table file's path: a relative ``file`` is taken from the scenario's folder."""
+        try:
+            p = Path(self.file).expanduser()
+        except RuntimeError:  # "~user" with no such user / no home directory
+            raise SignalError(f"table file {self.file!r}: its home directory cannot be determined") from None
         return p if p.is_absolute() else ctx.base_dir / p
 
-    def build(self, ctx: BuildContext) -> Signal:
-        ts, vs = _read_table(self.resolve(ctx), self.time_column, self.value_column)
-        return _INTERPOLATORS[self.interpolation](ts, vs, f"table/{self.interpolation}")
+    def _build(self, ctx: BuildContext) -> Signal:
+        path = self.resolve(ctx)
+        ts, vs, lines = _read_table(path, self.time_column, self.value_column, ctx)
+
+        def segment(i: int) -> str:
+            return f"table file {path}" + (f", lines {lines[i]}-{lines[i + 1]}" if i >= 0 else "")
+
+        return _INTERPOLATORS[self.interpolation](ts, vs, f"table/{self.interpolation}", segment)
 
 
-class NoiseSpec(BaseModel):
+class NoiseSpec(_SignalModel):
     """Seeded Gaussian noise, a deterministic function of t.
 
     Knot k at t_k = k * sample_time (k = 0 .. ceil(duration / sample_time) + 1, one spare knot past
@@ -687,10 +1017,10 @@ class NoiseSpec(BaseModel):
     ``mean + std * z_k`` with ``z = numpy.random.default_rng(seed).standard_normal(n)``; the knots
     cover the whole horizon and are generated at build time. Between knots: linear (default,
     Lipschitz) or zoh; outside: end values held. Derivatives: linear -> segment slope and 0;
-    zoh -> 0 and 0. Noise is a disturbance, not meant as a reference.
+    zoh -> 0 and 0. Noise is a disturbance, not meant as a reference. Its knots count against the
+    context's budget (``BuildContext.max_knots``).
     """
 
-    model_config = _CONFIG
     type: Literal["noise"] = "noise"
     std: float = Field(ge=0.0, description=f"Standard deviation, {_V}.")
     mean: float = Field(0.0, description=f"Mean, {_V}.")
@@ -698,25 +1028,31 @@ class NoiseSpec(BaseModel):
     sample_time: float = Field(gt=0.0, description="Knot spacing [s] (> 0).")
     interpolation: Literal["linear", "zoh"] = Field("linear", description="linear (default) or zoh between knots.")
 
-    def build(self, ctx: BuildContext) -> Signal:
+    def _build(self, ctx: BuildContext) -> Signal:
         if not ctx.duration > 0.0:
             raise SignalError("noise signal needs the run duration (BuildContext.duration > 0 s)")
-        n_float = math.ceil(ctx.duration / self.sample_time) + 2
-        if n_float > MAX_NOISE_KNOTS:
-            raise SignalError(
-                f"noise signal: {n_float} knots (duration {ctx.duration} s / sample_time "
-                f"{self.sample_time} s) exceeds {MAX_NOISE_KNOTS}"
-            )
-        n = int(n_float)
+        ratio = ctx.duration / self.sample_time  # may be inf for a tiny sample_time
+        what = (f"noise signal (duration {ctx.duration:g} s / sample_time {self.sample_time:g} s)")
+        ctx.charge(ratio + 2.0 if ratio > 1e15 else math.ceil(ratio) + 2, what)
+        n = math.ceil(ratio) + 2
         ts = np.arange(n, dtype=np.float64) * self.sample_time
         z = np.random.default_rng(self.seed).standard_normal(n)
         vs = self.mean + self.std * z
+        bad = np.flatnonzero(~np.isfinite(vs))
+        if bad.size:
+            raise SignalError(f"noise signal: mean + std * z is not finite at knot {int(bad[0])} (std or mean "
+                              "too large for a double)")
+
+        def segment(i: int) -> str:
+            return "noise signal" + (f", knots {i}-{i + 1} (t = {ts[i]:g} .. {ts[i + 1]:g} s)" if i >= 0 else "")
+
         maker = _linear_signal if self.interpolation == "linear" else _zoh_signal
-        return maker(ts, vs, f"noise/{self.interpolation}")
+        return maker(ts, vs, f"noise/{self.interpolation}", segment)
 
 
 SignalSpec = Annotated[
-    Union[ConstantSpec, StepSpec, RampSpec, SineSpec, SquareSpec, ChirpSpec, SumSpec, TableSpec, NoiseSpec],
+    Union[ConstantSpec, StepSpec, RampSpec, SineSpec, SquareSpec, ChirpSpec, PulseSpec, OneMinusCosineSpec,
+          SumSpec, TableSpec, NoiseSpec],
     Field(discriminator="type"),
 ]
 """Any signal spec; the ``type`` field selects the model."""
@@ -727,5 +1063,6 @@ _ADAPTER: TypeAdapter[Any] = TypeAdapter(SignalSpec)
 
 
 def parse_signal(data: dict[str, Any]) -> Any:
-    """Validate a raw dict (one TOML table) into the matching spec model."""
+    """Validate a raw dict (one TOML table) into the matching spec model (pydantic ValidationError
+    on bad input)."""
     return _ADAPTER.validate_python(data)

@@ -30,7 +30,6 @@ from trirotor.signals import (
     SumSpec,
     TableSpec,
     parse_signal,
-    zero_signal,
 )
 
 CTX = BuildContext(base_dir=Path("."), duration=10.0)
@@ -82,7 +81,7 @@ def check_exact_vector(sig: Signal, times) -> None:
 GRID = np.linspace(-1.0, 12.0, 1301)
 
 
-# ------------------------------------------------------------------------------ constant/zero
+# ------------------------------------------------------------------------------ constant
 
 
 def test_constant():
@@ -92,12 +91,6 @@ def test_constant():
     assert s.derivs(-2.0) == (0.3, 0.0, 0.0)
     check_exact_vector(s, GRID)
     assert s.sample(np.zeros((2, 3))).shape == (2, 3)
-
-
-def test_zero_signal():
-    z = zero_signal()
-    assert z.is_constant and z.value(1.0) == 0.0 and z.derivs(1.0) == (0.0, 0.0, 0.0)
-    assert z.sample(GRID).tolist() == [0.0] * GRID.size
 
 
 # ------------------------------------------------------------------------------ step / ramp
