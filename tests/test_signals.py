@@ -1,5 +1,6 @@
 """Tests for trirotor.signals: closed forms, finite differences, scalar/vector agreement, tables,
-noise determinism and spec validation.
+noise determinism, spec validation, and bad input (one test per class of failure: exceptions and
+non-finite results while building, strict values, the per-scenario budget, table file safety).
 
 Micro-benchmark (by hand, never asserted):
     .venv/bin/python -m timeit -s "from trirotor.signals import parse_signal, BuildContext; \
@@ -32,11 +33,9 @@ from trirotor.signals import (
     parse_signal,
 )
 
-CTX = BuildContext(base_dir=Path("."), duration=10.0)
-
-
-def build(data: dict, ctx: BuildContext = CTX) -> Signal:
-    return parse_signal(data).build(ctx)
+def build(data: dict, ctx: BuildContext | None = None) -> Signal:
+    """Build with a fresh 10 s context unless one is given (a context's knot budget is shared)."""
+    return parse_signal(data).build(ctx if ctx is not None else BuildContext(base_dir=Path("."), duration=10.0))
 
 
 def fd(sig: Signal, t: float, h: float = 1e-5) -> tuple[float, float]:
@@ -214,6 +213,78 @@ def test_chirp_derivs_value_consistency_downward_sweep():
     check_vector(s, GRID)
 
 
+# ------------------------------------------------------------------------------ pulse / 1-cos gusts
+
+
+def test_pulse_known_answers():
+    s = build({"type": "pulse", "start": 2.0, "duration": 1.5, "amplitude": -0.4})
+    assert not s.is_constant
+    assert [s.value(t) for t in [0.0, 1.999, 2.0, 3.0, 3.4999, 3.5, 9.0]] == [0.0, 0.0, -0.4, -0.4, -0.4, 0.0, 0.0]
+    assert s.derivs(2.0) == (-0.4, 0.0, 0.0) and s.derivs(3.5) == (0.0, 0.0, 0.0)
+    check_fd(s, [1.0, 2.7, 5.0], tol1=0.0, tol2=0.0)  # flat between the edges
+    check_exact_vector(s, np.concatenate([GRID, [2.0, 3.5]]))
+    assert s.bounds == (0.4, 0.0, 0.0)
+
+
+def one_minus_cos(t: float, a: float, t0: float, T: float) -> tuple[float, float, float]:
+    """Closed form of the 1-cos gust and its right derivatives."""
+    if not t0 <= t < t0 + T:
+        return 0.0, 0.0, 0.0
+    w = 2 * math.pi / T
+    x = w * (t - t0)
+    return a / 2 * (1 - math.cos(x)), a / 2 * w * math.sin(x), a / 2 * w * w * math.cos(x)
+
+
+def test_one_minus_cosine_known_answers():
+    a, t0, T = 0.3, 1.0, 2.5
+    s = build({"type": "1-cos", "start": t0, "duration": T, "amplitude": a})
+    assert s.value(t0 + T / 2) == pytest.approx(a, abs=1e-15)  # the peak
+    assert s.value(t0) == 0.0 and s.value(t0 + T) == 0.0 and s.value(0.5) == 0.0 and s.value(8.0) == 0.0
+    assert s.value(t0 + T / 4) == pytest.approx(a / 2, abs=1e-15)
+    for t in [0.0, 1.0, 1.3, 2.25, 3.0, 3.49, 3.5, 6.0]:
+        v, d1, d2 = s.derivs(t)
+        ev, e1, e2 = one_minus_cos(t, a, t0, T)
+        assert v == pytest.approx(ev, abs=1e-15)
+        assert d1 == pytest.approx(e1, abs=1e-14)
+        assert d2 == pytest.approx(e2, abs=1e-14)
+    # right derivatives at the ends: the second derivative jumps to A w^2 / 2 at the start, to 0 at the end
+    assert s.derivs(t0)[2] == pytest.approx(a / 2 * (2 * math.pi / T) ** 2, rel=1e-15)
+    assert s.derivs(t0 + T) == (0.0, 0.0, 0.0)
+    check_fd(s, [0.5, 1.2, 2.0, 2.25, 3.1, 5.0])
+    check_vector(s, np.concatenate([GRID, [t0, t0 + T]]))
+    w = 2 * math.pi / T
+    assert s.bounds == pytest.approx((a, a / 2 * w, a / 2 * w * w), rel=1e-15)
+
+
+def test_one_minus_cosine_first_derivative_is_continuous():
+    s = build({"type": "1-cos", "start": 0.5, "duration": 1.0, "amplitude": 2.0})
+    for edge in (0.5, 1.5):
+        assert s.value(edge - 1e-9) == pytest.approx(s.value(edge), abs=1e-12)
+        assert s.derivs(edge - 1e-9)[1] == pytest.approx(s.derivs(edge)[1], abs=1e-7)
+
+
+def test_gusts_from_toml_type_names():
+    import tomllib
+
+    doc = tomllib.loads('g = {type = "1-cos", start = 1, duration = 2, amplitude = 0.1}\n'
+                        'p = {type = "pulse", start = 1, duration = 2, amplitude = 0.1}\n')
+    assert type(parse_signal(doc["g"])).__name__ == "OneMinusCosineSpec"
+    assert type(parse_signal(doc["p"])).__name__ == "PulseSpec"
+
+
+@pytest.mark.parametrize("kind", ["pulse", "1-cos"])
+@pytest.mark.parametrize("bad", [{"duration": 0.0}, {"duration": -1.0}, {"amplitude": "0.1"}, {"start": True}])
+def test_gust_validation(kind, bad):
+    with pytest.raises(ValidationError):
+        parse_signal({"type": kind, "start": 1.0, "duration": 1.0, "amplitude": 0.1, **bad})
+
+
+@pytest.mark.parametrize("kind", ["pulse", "1-cos"])
+def test_gust_too_short_for_its_start_time(kind):
+    with pytest.raises(SignalError, match="duration too small"):
+        build({"type": kind, "start": 1e20, "duration": 1e-10, "amplitude": 0.1})
+
+
 # ------------------------------------------------------------------------------ sum
 
 
@@ -323,6 +394,40 @@ def test_table_cubic_matches_scipy(tmp_path):
     assert s.derivs(-2.0) == (0.0, 0.0, 0.0) and s.derivs(5.0) == (3.0, 0.0, 0.0)
     check_fd(s, [0.3, 1.5, 2.8, 3.7])
     check_exact_vector(s, np.concatenate([GRID, [0.0, 1.0, 2.0, 4.0]]))
+
+
+def test_table_pchip_matches_scipy(tmp_path):
+    from scipy.interpolate import PchipInterpolator
+
+    write_csv(tmp_path / "ref.csv", TABLE)
+    s = build({"type": "table", "file": "ref.csv", "interpolation": "pchip"}, BuildContext(tmp_path, 10.0))
+    pc = PchipInterpolator([0, 1, 2, 4], [0, 2, 1, 3])
+    for t in [0.0, 0.3, 1.0, 1.7, 2.2, 3.9]:
+        v, d1, d2 = s.derivs(t)
+        assert v == pytest.approx(float(pc(t)), abs=1e-12)
+        assert d1 == pytest.approx(float(pc(t, 1)), abs=1e-12)
+        assert d2 == pytest.approx(float(pc(t, 2)), abs=1e-12)
+    assert [s.value(t) for t in (0.0, 1.0, 2.0)] == [0.0, 2.0, 1.0]
+    assert s.derivs(-2.0) == (0.0, 0.0, 0.0) and s.derivs(5.0) == (3.0, 0.0, 0.0)
+    check_fd(s, [0.3, 1.5, 2.8, 3.7])
+    check_exact_vector(s, np.concatenate([GRID, [0.0, 1.0, 2.0, 4.0]]))
+
+
+PLATEAU = "time,value\n0,0\n1,0\n2,0.15\n4,0.15\n5,0\n6,0\n"  # a flat 0.15 rad plateau
+
+
+def test_table_pchip_does_not_overshoot_a_plateau(tmp_path):
+    write_csv(tmp_path / "p.csv", PLATEAU)
+    ctx = BuildContext(tmp_path, 10.0)
+    t = np.linspace(-1.0, 7.0, 80001)
+    cubic = build({"type": "table", "file": "p.csv", "interpolation": "cubic"}, ctx).sample(t)
+    assert cubic.max() > 0.2 and cubic.min() < -0.03  # the overshoot that pchip exists to avoid
+    s = build({"type": "table", "file": "p.csv", "interpolation": "pchip"}, ctx)
+    v, dv, _ = s.sample_derivs(t)
+    assert v.max() == 0.15 and v.min() == 0.0
+    flat = (t >= 2.0) & (t <= 4.0) | (t <= 1.0) | (t >= 5.0)
+    assert np.all(v[flat & (t >= 2.0) & (t <= 4.0)] == 0.15) and np.all(dv[flat] == 0.0)
+    assert np.all(np.diff(v[(t >= 1.0) & (t <= 2.0)]) >= 0.0)  # monotone where the data is
 
 
 def test_table_columns_and_absolute_path(tmp_path):
@@ -508,6 +613,8 @@ def test_derivs_value_matches_value_everywhere():
         {"type": "square", "amplitude": 0.2, "frequency": 1.3},
         {"type": "chirp", "amplitude": 0.2, "f0": 0.1, "f1": 3.0, "duration": 6.0},
         {"type": "noise", "std": 0.2, "seed": 3, "sample_time": 0.05},
+        {"type": "pulse", "start": 1.0, "duration": 2.0, "amplitude": 0.3},
+        {"type": "1-cos", "start": 1.0, "duration": 2.0, "amplitude": 0.3},
     ]
     for d in specs:
         s = build(d)
