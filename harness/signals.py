@@ -368,6 +368,9 @@ class RampSpec(_SignalModel):
             return sample(t), np.where(on, k, 0.0), np.zeros(t.shape)
 
         h = ctx.duration
+        if not math.isfinite(y1) and self.stop is not None:  # held from stop on, even past the horizon
+            raise SignalError(f"the value is not finite at t = {t1:g} s (ramp signal: initial + slope (stop - start) "
+                              "is more than the largest double, about 1.8e308)")
         corners = [0.0, h] + [x for x in (t0, t1) if 0.0 <= x <= h]
         return Signal(value, derivs, sample, sample_derivs, kind="ramp",
                       bounds=(_mag(*(value(x) for x in corners)), abs(k), 0.0))
@@ -439,8 +442,10 @@ class SquareSpec(_SignalModel):
             v = sample(t)
             return v, np.zeros(v.shape), np.zeros(v.shape)
 
-        vb = _mag(hi, lo) if math.isfinite(f * ctx.duration + abs(p)) else math.inf
-        return Signal(value, derivs, sample, sample_derivs, kind="square", bounds=(vb, 0.0, 0.0))
+        if not math.isfinite(f * ctx.duration + abs(p)):  # the cycle position would be nan: always low
+            raise SignalError(f"square signal: frequency x t + phase / 2 pi is not finite by t = {ctx.duration:g} s "
+                              "(frequency too large)")
+        return Signal(value, derivs, sample, sample_derivs, kind="square", bounds=(_mag(hi, lo), 0.0, 0.0))
 
 
 class ChirpSpec(_SignalModel):

@@ -11,6 +11,9 @@ f = s.value" "f(1.234)"
 from __future__ import annotations
 
 import math
+import os
+import re
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +21,8 @@ import pytest
 from pydantic import ValidationError
 
 from trirotor.signals import (
+    DEFAULT_MAX_KNOTS,
+    DEFAULT_MAX_TABLE_BYTES,
     BuildContext,
     ChirpSpec,
     ConstantSpec,
@@ -620,3 +625,289 @@ def test_derivs_value_matches_value_everywhere():
         s = build(d)
         for t in GRID.tolist():
             assert s.derivs(t)[0] == s.value(t), (d["type"], t)
+
+
+# ------------------------------------------------------------------------------ bad input, by class
+# Every failure while building is a SignalError naming what is wrong; a built signal is finite, with
+# finite derivatives, over [0, duration]; no numpy/scipy warning reaches the user.
+
+HOSTILE_NUMBERS = [
+    # (spec, words the message must contain): numbers that overflow only once combined
+    ({"type": "sum", "terms": [{"type": "constant", "value": 1.7e308}, {"type": "constant", "value": 1.7e308}]},
+     ["value is not finite", "t = 0 s"]),
+    ({"type": "sine", "amplitude": 1e308, "frequency": 1e10}, ["first derivative is not finite", "t = 0 s"]),
+    ({"type": "sine", "amplitude": 1.0, "frequency": 1e307}, ["value is not finite", "sine"]),
+    ({"type": "sine", "amplitude": 1e200, "frequency": 1e60}, ["second derivative is not finite"]),
+    ({"type": "square", "amplitude": 1.0, "frequency": 1e308}, ["square signal", "frequency too large"]),
+    ({"type": "ramp", "slope": 1e308, "start": -1e308}, ["value is not finite", "ramp"]),
+    ({"type": "ramp", "slope": 1e300, "start": 0.0, "stop": 1e10}, ["value is not finite", "ramp"]),
+    ({"type": "chirp", "amplitude": 1.0, "f0": 0.0, "f1": 1.0, "duration": 5e-324}, ["not finite", "chirp"]),
+    ({"type": "chirp", "amplitude": 1e300, "f0": 1e10, "f1": 1.0, "duration": 1.0}, ["derivative", "chirp"]),
+    ({"type": "1-cos", "start": 0.0, "duration": 1e-160, "amplitude": 1.0}, ["second derivative", "1-cos"]),
+    ({"type": "sum", "terms": [{"type": "sine", "amplitude": 1e308, "frequency": 0.1},
+                               {"type": "sine", "amplitude": 1e308, "frequency": 0.1}]}, ["value", "sum"]),
+    ({"type": "noise", "std": 1e308, "seed": 1, "sample_time": 0.1}, ["noise", "not finite"]),
+    ({"type": "noise", "std": 1.0, "seed": 1, "sample_time": 5e-324}, ["noise", "knots", "2000000"]),
+]
+
+
+@pytest.mark.filterwarnings("error")  # a RuntimeWarning would fail the test
+@pytest.mark.parametrize("data, words", HOSTILE_NUMBERS)
+def test_overflowing_numbers_are_signal_errors(data, words):
+    """Class: arithmetic on valid, finite numbers overflows (an exception or a silent inf/nan)."""
+    spec = parse_signal(data)  # valid input: every number is finite
+    with pytest.raises(SignalError) as exc:
+        spec.build(BuildContext(duration=10.0))
+    msg = str(exc.value)
+    for w in words:
+        assert w in msg, msg
+    assert "np.float64" not in msg and "Traceback" not in msg
+
+
+HOSTILE_TABLES = [
+    ("time,value\n0,1e308\n1,-1e308\n2,1e308\n3,0\n", "lines 2-3: the slope"),
+    ("time,value\n0,1e300\n1e-300,0\n", "lines 2-3: the slope"),
+    ("time,value\n-1e308,0\n1e308,1\n", "line 3, column 'time': the step"),
+    ("time,value\n0,1e308\n1,1e308\n2,-1e308\n", "lines 3-4: the slope"),
+]
+
+
+@pytest.mark.filterwarnings("error")
+@pytest.mark.parametrize("interp", ["linear", "cubic", "pchip"])
+@pytest.mark.parametrize("text, where", HOSTILE_TABLES)
+def test_overflowing_tables_are_signal_errors(tmp_path, interp, text, where):
+    """Class: a table of finite numbers whose interpolation overflows (scipy used to raise)."""
+    write_csv(tmp_path / "big.csv", text)
+    with pytest.raises(SignalError, match=re.escape(f"big.csv, {where}")):
+        build({"type": "table", "file": "big.csv", "interpolation": interp}, BuildContext(tmp_path, 10.0))
+
+
+def test_huge_values_that_fit_still_build(tmp_path):
+    # 1e308 is a double: a zoh table and a flat cubic of such values are fine
+    write_csv(tmp_path / "t.csv", "time,value\n0,1e308\n1,-1e308\n2,1e308\n")
+    assert build({"type": "table", "file": "t.csv", "interpolation": "zoh"}, BuildContext(tmp_path, 3.0)).value(1.5) == -1e308
+    write_csv(tmp_path / "f.csv", "time,value\n0,1e308\n1,1e308\n2,1e308\n")
+    s = build({"type": "table", "file": "f.csv", "interpolation": "cubic"}, BuildContext(tmp_path, 3.0))
+    assert s.value(0.5) == 1e308
+    assert build({"type": "constant", "value": 1.7e308}).value(0.0) == 1.7e308
+
+
+BOUNDED_SPECS = [
+    {"type": "constant", "value": -0.3},
+    {"type": "step", "time": 1.0, "initial": 0.5, "final": -2.0},
+    {"type": "ramp", "slope": -0.7, "start": 1.0},
+    {"type": "ramp", "slope": 0.7, "start": -2.0, "stop": 4.0, "initial": 1.0},
+    {"type": "sine", "amplitude": 0.2, "frequency": 1.3, "phase": 0.1, "offset": 0.4},
+    {"type": "square", "amplitude": 0.2, "frequency": 1.3, "offset": -1.0},
+    {"type": "chirp", "amplitude": 0.2, "f0": 3.0, "f1": 0.1, "duration": 6.0, "offset": 0.1},
+    {"type": "chirp", "amplitude": 0.2, "f0": 0.1, "f1": 3.0, "duration": 20.0},
+    {"type": "pulse", "start": 1.0, "duration": 2.0, "amplitude": -0.3},
+    {"type": "1-cos", "start": 1.0, "duration": 0.4, "amplitude": 0.3},
+    {"type": "noise", "std": 0.2, "seed": 3, "sample_time": 0.05},
+    {"type": "sum", "terms": [{"type": "constant", "value": 1.0}, {"type": "sine", "amplitude": 2.0, "frequency": 0.3},
+                              {"type": "ramp", "slope": 0.1}]},
+]
+
+
+@pytest.mark.parametrize("data", BOUNDED_SPECS, ids=lambda d: d["type"])
+def test_bounds_hold_over_the_horizon(data):
+    """The bounds that make a built signal finite are true bounds of value and derivatives."""
+    s = build(data)
+    t = np.linspace(0.0, 10.0, 20001)
+    for arr, b in zip(s.sample_derivs(t), s.bounds):
+        assert math.isfinite(b) and np.max(np.abs(arr)) <= b * (1 + 1e-12) + 1e-300
+
+
+def test_any_exception_while_building_is_a_signal_error(tmp_path, monkeypatch):
+    """Class: an exception from a library (numpy, scipy) escapes build(). It becomes a SignalError."""
+
+    def boom(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(np.random, "default_rng", boom)
+    with pytest.raises(SignalError, match="noise signal: not enough memory"):
+        build({"type": "noise", "std": 0.1, "seed": 1, "sample_time": 0.1})
+    import scipy.interpolate
+
+    def bad_spline(*args, **kwargs):
+        raise ValueError("scipy says no")
+
+    monkeypatch.setattr(scipy.interpolate, "CubicSpline", bad_spline)
+    write_csv(tmp_path / "t.csv", TABLE)
+    with pytest.raises(SignalError, match=r"t\.csv: cubic interpolation failed: scipy says no"):
+        build({"type": "table", "file": "t.csv", "interpolation": "cubic"}, BuildContext(tmp_path, 1.0))
+
+    def overflow(*args, **kwargs):
+        raise OverflowError("cannot convert float infinity to integer")
+
+    monkeypatch.setattr(math, "ceil", overflow)
+    with pytest.raises(SignalError, match="noise signal cannot be built: OverflowError: cannot convert"):
+        build({"type": "noise", "std": 0.1, "seed": 1, "sample_time": 0.1})
+
+
+def test_messages_show_plain_numbers():
+    with pytest.raises(SignalError) as exc:
+        build({"type": "pulse", "start": 1e20, "duration": 1e-10, "amplitude": 0.1})
+    assert "start 1e+20 s + duration 1e-10 s" in str(exc.value)
+
+
+# ------------------------------------------------------------------------------ strict values
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        {"type": "sine", "amplitude": "0.3", "frequency": 1.0},
+        {"type": "sine", "amplitude": True, "frequency": 1.0},
+        {"type": "constant", "value": "1"},
+        {"type": "constant", "value": False},
+        {"type": "step", "time": "1", "final": 1.0},
+        {"type": "noise", "std": 0.1, "seed": 1.0, "sample_time": 0.1},  # a float is not an int seed
+        {"type": "noise", "std": 0.1, "seed": "1", "sample_time": 0.1},
+        {"type": "noise", "std": 0.1, "seed": True, "sample_time": 0.1},
+        {"type": "table", "file": 1},
+        {"type": "table", "file": "x.csv", "time_column": 0},
+        {"type": "1-cos", "start": 0.0, "duration": "2", "amplitude": 0.1},
+    ],
+)
+def test_no_lax_coercion(data):
+    with pytest.raises(ValidationError):
+        parse_signal(data)
+
+
+def test_int_where_a_float_is_meant_is_accepted():
+    spec = parse_signal({"type": "sine", "amplitude": 1, "frequency": 2})
+    assert spec.amplitude == 1.0 and isinstance(spec.amplitude, float)
+
+
+# ------------------------------------------------------------------------------ bounded resources
+
+
+def test_budget_is_per_context_not_per_signal():
+    noise_spec = parse_signal({"type": "noise", "std": 0.1, "seed": 1, "sample_time": 0.01})  # 1002 knots
+    ctx = BuildContext(duration=10.0, max_knots=2500)
+    noise_spec.build(ctx)
+    noise_spec.build(ctx)
+    assert ctx.knots_used == 2004
+    with pytest.raises(SignalError, match=r"1002 knots/rows, more than the limit of 2500 .* per scenario, "
+                                          r"with 2004 already taken"):
+        noise_spec.build(ctx)
+    noise_spec.build(BuildContext(duration=10.0, max_knots=2500))  # a fresh scenario, a fresh budget
+
+
+def test_table_rows_count_against_the_budget(tmp_path):
+    write_csv(tmp_path / "t.csv", "time,value\n" + "".join(f"{k},{k}\n" for k in range(100)))
+    ctx = BuildContext(tmp_path, 1.0, max_knots=150)
+    build({"type": "table", "file": "t.csv"}, ctx)
+    assert ctx.knots_used == 100
+    with pytest.raises(SignalError, match=r"t\.csv needs at least 51 knots/rows, more than the limit of 150"):
+        build({"type": "table", "file": "t.csv"}, ctx)
+    with pytest.raises(SignalError, match="noise signal.*limit of 150"):
+        build({"type": "noise", "std": 0.1, "seed": 1, "sample_time": 0.01}, ctx)
+
+
+def test_default_limits():
+    ctx = BuildContext(Path("."), 1.0)  # positional and keyword construction as before
+    assert ctx == BuildContext(base_dir=Path("."), duration=1.0)
+    assert ctx.max_knots == DEFAULT_MAX_KNOTS == 2_000_000
+    assert ctx.max_table_bytes == DEFAULT_MAX_TABLE_BYTES == 20_000_000
+    for bad in ({"max_knots": -1}, {"max_knots": 1.5}, {"max_table_bytes": True}):
+        with pytest.raises(SignalError, match="BuildContext.max_"):
+            BuildContext(**bad)
+
+
+def test_table_file_size_limit(tmp_path):
+    write_csv(tmp_path / "t.csv", TABLE)
+    size = (tmp_path / "t.csv").stat().st_size
+    build({"type": "table", "file": "t.csv"}, BuildContext(tmp_path, 1.0, max_table_bytes=size))
+    with pytest.raises(SignalError, match=rf"t\.csv: larger than the limit of {size - 1} bytes per table file"):
+        build({"type": "table", "file": "t.csv"}, BuildContext(tmp_path, 1.0, max_table_bytes=size - 1))
+
+
+# ------------------------------------------------------------------------------ table files
+
+
+SECRET = "hunter2-s3cr3t"
+
+
+@pytest.mark.parametrize(
+    "text, where",
+    [
+        (f"{SECRET},value\n0,1\n1,2\n", "line 1: column 'time' not in header (2 columns)"),
+        (f"time,value\n0,1\n1,{SECRET}\n", "line 3, column 'value': not a number"),
+        (f"time,value\n{SECRET}=1,1\n1,2\n", "line 2, column 'time': not a number"),
+        ("time,value\n0,1\n5,2\n3,3\n", "line 4, column 'time': not greater than the time on line 3"),
+        (f"time,value\n0,1\n1,{SECRET}\0\n", "line 3, column 'value': not a number"),
+        (f'time,value\n0,1\n1,"{SECRET * 10_000}"\n', "line 3: not valid CSV (field larger than field limit"),
+        ("time,value\n0,1\n1\n", "line 3, column 'value': missing (the row has 1 cells)"),
+    ],
+)
+def test_table_messages_never_quote_the_file(tmp_path, text, where):
+    write_csv(tmp_path / "t.csv", text)
+    with pytest.raises(SignalError) as exc:
+        build({"type": "table", "file": "t.csv"}, BuildContext(tmp_path, 1.0))
+    msg = str(exc.value)
+    assert f"t.csv, {where}" in msg
+    assert SECRET not in msg and "5" not in msg.replace(str(tmp_path), "")
+
+
+def test_table_pointing_at_the_environment(monkeypatch):
+    environ = Path("/proc/self/environ")
+    if not environ.exists():
+        pytest.skip("no /proc")
+    with pytest.raises(SignalError) as exc:
+        build({"type": "table", "file": str(environ)})
+    msg = str(exc.value)
+    assert msg.startswith("table file /proc/self/environ")
+    for value in os.environ.values():
+        assert len(value) < 4 or value not in msg.replace("/proc/self/environ", "")
+
+
+def test_table_not_utf8_names_the_line(tmp_path):
+    (tmp_path / "t.csv").write_bytes(b"time,value\n0,1\n1,\xff2\n")
+    with pytest.raises(SignalError, match=r"t\.csv, line 3: not UTF-8 text$"):
+        build({"type": "table", "file": "t.csv"}, BuildContext(tmp_path, 1.0))
+
+
+def test_table_with_a_byte_order_mark(tmp_path):
+    (tmp_path / "t.csv").write_bytes("\ufefftime,value\n0,1\n1,2\n".encode())
+    assert build({"type": "table", "file": "t.csv"}, BuildContext(tmp_path, 1.0)).value(0.5) == 1.5
+
+
+def build_in_thread(data: dict, ctx: BuildContext, timeout: float = 10.0) -> BaseException | None:
+    """Build in a thread so that a hang fails the test instead of stalling the suite."""
+    result: list[BaseException | None] = []
+
+    def target() -> None:
+        try:
+            build(data, ctx)
+            result.append(None)
+        except BaseException as exc:  # noqa: BLE001 - handed to the test
+            result.append(exc)
+
+    th = threading.Thread(target=target, daemon=True)
+    th.start()
+    th.join(timeout)
+    assert result, "build() hung"
+    return result[0]
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs")
+def test_table_fifo_is_refused_without_hanging(tmp_path):
+    os.mkfifo(tmp_path / "fifo.csv")
+    exc = build_in_thread({"type": "table", "file": "fifo.csv"}, BuildContext(tmp_path, 1.0))
+    assert isinstance(exc, SignalError) and "fifo.csv: not a regular file" in str(exc)
+
+
+def test_table_unreadable_paths(tmp_path):
+    (tmp_path / "dir.csv").mkdir()
+    os.symlink(tmp_path / "loop.csv", tmp_path / "loop.csv")
+    cases = {"dir.csv": "is a directory", "loop.csv": "cannot be read (", "a\0b.csv": "not a valid file name"}
+    if os.geteuid() != 0:  # root reads anything
+        write_csv(tmp_path / "locked.csv", TABLE)
+        (tmp_path / "locked.csv").chmod(0)
+        cases["locked.csv"] = "cannot be read (Permission denied)"
+    for name, what in cases.items():
+        with pytest.raises(SignalError) as exc:
+            build({"type": "table", "file": name}, BuildContext(tmp_path, 1.0))
+        assert name.replace("\0", "\\x00") in str(exc.value) and what in str(exc.value), str(exc.value)
