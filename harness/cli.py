@@ -1,17 +1,24 @@
 """The ``trirotor`` command line: run and check scenario files, build the FMU, run sweeps.
 
-Exit codes: 0 all criteria passed, 1 some criteria failed (or a run ended early), 2 bad input
-(an invalid scenario or sweep file, a bad argument), 3 the FMU could not be built or loaded.
+Exit codes (trirotor.errors): 0 all criteria passed, 1 some criteria failed (or a run ended early),
+2 bad input (an invalid scenario or sweep file, a bad argument), 3 the FMU could not be built or
+loaded, 4 results could not be written, 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
 
-EXIT_PASS, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_BUILD = 0, 1, 2, 3
+from trirotor.errors import (
+    EXIT_BAD_INPUT, EXIT_BUILD, EXIT_FAIL, EXIT_INTERRUPTED, EXIT_PASS, EXIT_WRITE, TrirotorError,
+)
+
+# Kept importable from here for scripts written against earlier versions.
+__all__ = ["EXIT_BAD_INPUT", "EXIT_BUILD", "EXIT_FAIL", "EXIT_PASS", "EXIT_WRITE", "main"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -60,18 +67,19 @@ def _progress(name: str):
     return show
 
 
-def _fmu_path(arg: Path | None) -> Path:
-    if arg is not None:
-        if not arg.is_file():
-            raise FileNotFoundError(f"--fmu {arg}: no such file")
-        return arg
-    from trirotor.fmu_build import ensure_fmu
+class _FileErrors(TrirotorError):
+    """Several files' ScenarioErrors at once (each line names its file)."""
 
-    return ensure_fmu()
+    prefix = ""
+
+
+def _error(message: str) -> None:
+    print(f"error: {message}", file=sys.stderr)
 
 
 def cmd_check(files: Sequence[Path]) -> int:
-    from trirotor.scenario import ScenarioError, load_any
+    from trirotor.scenario import ScenarioError
+    from trirotor.sweep_spec import load_any
 
     bad = 0
     for f in files:
@@ -84,53 +92,50 @@ def cmd_check(files: Sequence[Path]) -> int:
     return EXIT_BAD_INPUT if bad else EXIT_PASS
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def _load_scenarios(paths: Sequence[Path]) -> list:
     from trirotor.scenario import ScenarioError, load_scenario
 
     scenarios, errors = [], []
-    for f in args.scenarios:
+    for f in paths:
         try:
             scenarios.append(load_scenario(f))
         except ScenarioError as exc:
             errors.append(str(exc))
     if errors:
-        print("\n".join(errors), file=sys.stderr)
-        return EXIT_BAD_INPUT
+        raise _FileErrors("\n".join(errors))
     names = [s.name for s in scenarios]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
-        print(f"error: several scenarios are named {', '.join(dup)}; their results would overwrite "
-              "each other (give each a distinct 'name')", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    try:
-        fmu = _fmu_path(args.fmu)
-    except FileNotFoundError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except Exception as exc:  # FmuBuildError and compiler problems
-        print(f"error: could not build the FMU: {exc}", file=sys.stderr)
-        return EXIT_BUILD
+        raise TrirotorError(f"several scenarios are named {', '.join(dup)}; their results would "
+                            "overwrite each other (give each a distinct 'name')")
+    return scenarios
 
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from trirotor.evaluate import evaluate
     from trirotor.master import Simulator
     from trirotor.metrics import verdict_table
+    from trirotor.plant import resolve_fmu
     from trirotor.report import write_outputs
 
+    scenarios = _load_scenarios(args.scenarios)
+    fmu = resolve_fmu(args.fmu)
     try:  # before any simulation: a bad -o is bad input, found at once
         for sc in scenarios:
             (args.output / sc.name).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        print(f"error: -o {args.output}: cannot create the results folder: {exc}", file=sys.stderr)
+        _error(f"-o {args.output}: cannot create the results folder: {exc}")
         return EXIT_BAD_INPUT
 
     all_passed, write_failed = True, False
     with Simulator(fmu) as sim:
         for sc in scenarios:
             print(f"== {sc.name}: {sc.duration:g} s at Ts = {sc.Ts:g} s", flush=True)
-            result = sim.run(sc, progress=_progress(sc.name))
+            result = evaluate(sim, sc, progress=_progress(sc.name))
             try:
                 outdir = write_outputs(result, args.output / sc.name, figures=not args.no_figures)
             except OSError as exc:
-                print(f"error: writing the results of {sc.name}: {exc}", file=sys.stderr)
+                _error(f"writing the results of {sc.name}: {exc}")
                 outdir, write_failed = Path("(not written)"), True
             print(verdict_table(result.verdicts, result.status, result.message))
             rtf = result.t_end / result.wall_time if result.wall_time > 0 else float("inf")
@@ -138,7 +143,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                   f"{rtf:.0f}x real time; results in {outdir})\n", flush=True)
             all_passed &= result.passed
     if write_failed:
-        return EXIT_BAD_INPUT
+        return EXIT_WRITE
     return EXIT_PASS if all_passed else EXIT_FAIL
 
 
@@ -147,35 +152,58 @@ def cmd_build(args: argparse.Namespace) -> int:
 
     try:
         path = build_fmu(args.output_dir, force=args.force)
-    except Exception as exc:
-        print(f"error: could not build the FMU: {exc}", file=sys.stderr)
+    except Exception as exc:  # noqa: BLE001 - FmuBuildError, a missing compiler, an unwritable folder
+        _error(f"could not build the FMU: {exc}")
         return EXIT_BUILD
     print(path)
     return EXIT_PASS
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from trirotor.sweep import main_sweep
+    """``trirotor sweep``: 0 all runs passed, 1 some failed, 2 bad input, 3 FMU problem."""
+    from trirotor.plant import resolve_fmu
+    from trirotor.sweep_report import format_summary
+    from trirotor.sweep_run import run_sweep
+    from trirotor.sweep_spec import load_sweep, plan_runs
 
-    return main_sweep(args)
+    sweep = load_sweep(args.sweep)
+    plans = plan_runs(sweep)
+    if args.workers is not None and args.workers < 1:
+        raise TrirotorError("--workers must be >= 1")
+    fmu = resolve_fmu(args.fmu)
+    outdir = Path(args.output) / sweep.name
+    where = args.scheduler or f"{args.workers or os.cpu_count()} local workers"
+    print(f"== sweep {sweep.name}: {sweep.n_runs} runs of {sweep.base_path.name} on {where}", flush=True)
+    try:
+        outcome = run_sweep(sweep, outdir, fmu, scheduler=args.scheduler, workers=args.workers,
+                            resume=args.resume, plans=plans)
+    except RuntimeError as exc:
+        _error(str(exc))
+        return EXIT_BUILD
+    except OSError as exc:  # the results folder cannot be written
+        _error(str(exc))
+        return EXIT_WRITE
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: finished runs are in {outdir / 'runs.csv'}; continue with --resume",
+              file=sys.stderr)
+        raise
+    print(format_summary(outcome.summary, outdir))
+    return EXIT_PASS if outcome.all_passed else EXIT_FAIL
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``trirotor`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
+    commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files), "build-fmu": cmd_build,
+                "sweep": cmd_sweep}
     try:
-        if args.command == "run":
-            return cmd_run(args)
-        if args.command == "check":
-            return cmd_check(args.files)
-        if args.command == "build-fmu":
-            return cmd_build(args)
-        if args.command == "sweep":
-            return cmd_sweep(args)
+        return commands[args.command](args)
+    except TrirotorError as exc:  # every error that carries its exit code; the message says it all
+        print(f"{exc.prefix}{exc}", file=sys.stderr)
+        return exc.exit_code
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
-    return EXIT_BAD_INPUT
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

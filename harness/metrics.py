@@ -22,20 +22,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from trirotor.scenario import AXES, Scenario, SmcTdeSpec
+from trirotor_control import reaching_time_bound
+from trirotor.master import Trajectory
+from trirotor.scenario import AXES, METRIC_UNITS, Scenario, SmcTdeSpec, tde_delay
 
-if TYPE_CHECKING:
-    from trirotor.master import RunResult
-
-METRIC_UNITS = {
-    "rms_error": "rad", "iae": "rad s", "itae": "rad s^2", "max_error": "rad", "final_error": "rad",
-    "settling_time": "s", "reaching_time": "s", "reaching_bound": "s", "reaching_margin": "s",
-    "control_tv": "N m", "peak_torque": "N m", "h_error_rms": "rad/s^2",
-}
+__all__ = ["METRIC_UNITS", "Verdict", "compute_metrics", "evaluate_criteria", "verdict_table",
+           "bound_17_applicability", "reaching_time", "settling_time"]
 
 
 def _finite_or_none(v: float | None) -> float | None:
@@ -98,7 +94,15 @@ def bound_17_applicability(sc: Scenario) -> str | None:
     return None
 
 
-def compute_metrics(result: "RunResult") -> dict[str, Any]:
+def _bound_17(S0: float, K: float, delta: float) -> float | None:
+    """Eq. (17) on one axis, None where the gain condition (16) fails (no finite-time guarantee)."""
+    try:
+        return reaching_time_bound(S0, K, delta)[0]
+    except ValueError:
+        return None
+
+
+def compute_metrics(result: Trajectory) -> dict[str, Any]:
     """All metrics of a run, per axis: ``{"phi": {"rms_error": ..., ...}, ...}`` (None = undefined)."""
     sc: Scenario = result.scenario
     data = result.data
@@ -111,7 +115,7 @@ def compute_metrics(result: "RunResult") -> dict[str, Any]:
     ctrl = sc.controller if isinstance(sc.controller, SmcTdeSpec) else None
     bound_ok = bound_17_applicability(sc) is None
     K = list(ctrl.K) if ctrl else [math.nan] * 3
-    L = (ctrl.L if ctrl and ctrl.L is not None else sc.Ts) if ctrl else math.nan
+    L = tde_delay(sc) if ctrl else math.nan
     for i, axis in enumerate(AXES):
         e = col(axis) - col(f"{axis}_ref")
         es, ts = e[sel], t[sel]
@@ -129,8 +133,7 @@ def compute_metrics(result: "RunResult") -> dict[str, Any]:
             dh = np.gradient(h, t) if len(t) > 1 else np.zeros_like(h)
             delta = L * float(np.max(np.abs(dh))) if len(dh) else 0.0
             m["reaching_time"] = reaching_time(t, S, K[i], sc.Ts)
-            m["reaching_bound"] = (abs(float(S[0])) / (K[i] - delta)
-                                   if bound_ok and K[i] > delta else None)
+            m["reaching_bound"] = _bound_17(float(S[0]), K[i], delta) if bound_ok else None
             if m["reaching_time"] is not None and m["reaching_bound"] is not None:
                 m["reaching_margin"] = m["reaching_bound"] + sc.Ts - m["reaching_time"]
             else:

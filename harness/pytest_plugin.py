@@ -69,7 +69,9 @@ class ScenarioItem(pytest.Item):
             scenario = load_scenario(self.path)
         except ScenarioError as exc:
             raise ScenarioFailed(f"invalid scenario file:\n{exc}") from None
-        result = _Shared.get(self.config).run(scenario)
+        from trirotor.evaluate import evaluate
+
+        result = evaluate(_Shared.get(self.config), scenario)
         outdir = self.config.getoption("trirotor_results")
         if outdir:
             from trirotor.report import write_outputs

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from trirotor.master import COLUMNS, RunResult
+from trirotor.evaluate import RunResult
 from trirotor.metrics import METRIC_UNITS, bound_17_applicability, verdict_table
 from trirotor.scenario import AXES
 
@@ -59,7 +59,7 @@ def result_summary(result: RunResult) -> dict[str, Any]:
 
 def write_timeseries(result: RunResult, path: Path) -> None:
     """One row per sample t_k; u_k (torques, thrusts) is what is applied on [t_k, t_k+Ts)."""
-    np.savetxt(path, result.data, delimiter=",", header=",".join(COLUMNS), comments="", fmt="%.10g")
+    np.savetxt(path, result.data, delimiter=",", header=",".join(result.columns), comments="", fmt="%.10g")
 
 
 def write_figures(result: RunResult, outdir: Path) -> list[Path]:

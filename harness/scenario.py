@@ -7,7 +7,6 @@ are in rad. See ``docs/scenarios.md`` for a field-by-field description.
 
 from __future__ import annotations
 
-import difflib
 import functools
 import math
 import re
@@ -15,9 +14,12 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, PlainValidator, PrivateAttr, ValidationError, model_validator
+from pydantic import BaseModel, Field, PlainValidator, PrivateAttr, ValidationError, field_validator, model_validator
 
-from trirotor_control import SmcTdeParams
+from trirotor_control import ParameterError, SmcTdeParams
+from trirotor.errors import BadInput
+from trirotor.plugins import PluginError, check_controller_class
+from trirotor.schema import StrictModel, check_folder_name, did_you_mean
 from trirotor.signals import SignalSpec
 
 SCENARIO_KIND = "trirotor.scenario"
@@ -34,6 +36,13 @@ TABLE_I = {name: getattr(_PAPER, name) for name in ("Ix", "Iy", "Iz", "l1", "l2"
 DEFAULT_ALPHA = _PAPER.alpha
 
 PositiveFloat = Annotated[float, Field(gt=0)]
+
+#: Every metric a criterion can name, with its unit (harness/metrics.py computes them).
+METRIC_UNITS = {
+    "rms_error": "rad", "iae": "rad s", "itae": "rad s^2", "max_error": "rad", "final_error": "rad",
+    "settling_time": "s", "reaching_time": "s", "reaching_bound": "s", "reaching_margin": "s",
+    "control_tv": "N m", "peak_torque": "N m", "h_error_rms": "rad/s^2",
+}
 
 # A run is recorded in memory (one 31-value row per sample) and its stage grid precomputed, so its
 # length is bounded: 1e6 samples is 50 min at Ts = 3 ms, about 1 GB of rows.
@@ -58,8 +67,10 @@ def _positive_vec3(value: Any) -> tuple[float, float, float]:
 PositiveVec3 = Annotated[Any, PlainValidator(_positive_vec3)]
 
 
-class ScenarioError(ValueError):
+class ScenarioError(BadInput, ValueError):
     """A scenario (or sweep) file is unreadable or invalid; ``str()`` is the user-facing message."""
+
+    prefix = ""
 
     def __init__(self, path: Path | str, problems: list[str]):
         self.path = Path(path)
@@ -67,8 +78,7 @@ class ScenarioError(ValueError):
         super().__init__("\n".join(f"{self.path}: {p}" for p in problems))
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+_Strict = StrictModel
 
 
 class InitialState(_Strict):
@@ -127,7 +137,18 @@ class NoControlSpec(_Strict):
     type: Literal["none"]
 
 
-ControllerSpec = Annotated[Union[SmcTdeSpec, NoControlSpec], Field(discriminator="type")]
+class PythonControllerSpec(_Strict):
+    """A controller class written by a user (docs/controllers.md): ``class = "package.module:Name"``,
+    imported from the scenario's folder or from installed packages, built with ``params`` as keyword
+    arguments (and ``Ts``). ``nominal`` is the geometry the harness allocates a torque command with."""
+
+    type: Literal["python"]
+    class_: str = Field(alias="class", description="'package.module:ClassName'")
+    params: dict[str, Any] = {}
+    nominal: NominalModel = NominalModel()
+
+
+ControllerSpec = Annotated[Union[SmcTdeSpec, NoControlSpec, PythonControllerSpec], Field(discriminator="type")]
 
 
 class ActuationSpec(_Strict):
@@ -169,10 +190,7 @@ class BoundsSpec(_Strict):
     max_abs_rate: PositiveFloat = 100.0
 
 
-MetricName = Literal[
-    "rms_error", "iae", "itae", "max_error", "settling_time", "reaching_time", "reaching_margin",
-    "control_tv", "peak_torque", "h_error_rms", "final_error",
-]
+MetricName = Literal[tuple(m for m in METRIC_UNITS if m != "reaching_bound")]  # type: ignore[valid-type]
 
 
 class Criterion(_Strict):
@@ -188,6 +206,8 @@ class Criterion(_Strict):
     def _has_bound(self) -> "Criterion":
         if self.max is None and self.min is None:
             raise ValueError("a criterion needs 'max' or 'min'")
+        if self.max is not None and self.min is not None and self.min > self.max:
+            raise ValueError(f"min ({self.min:g}) is greater than max ({self.max:g}): no value can pass")
         return self
 
 
@@ -220,6 +240,11 @@ class Scenario(_Strict):
         """Folder that relative paths in this scenario (table files) are resolved against."""
         return self._base_dir
 
+    @field_validator("name")
+    @classmethod
+    def _folder_name(cls, v: str) -> str:
+        return check_folder_name(v) if v else v
+
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":
         if self.duration < self.Ts:
@@ -231,7 +256,7 @@ class Scenario(_Strict):
         if self.solver.method == "rk4" and n * self.solver.substeps > MAX_STAGE_STEPS:
             raise ValueError(f"{n} samples x {self.solver.substeps} substeps is more than the "
                              f"{MAX_STAGE_STEPS} integration steps a run may have")
-        if isinstance(self.controller, NoControlSpec) and (
+        if not isinstance(self.controller, (SmcTdeSpec, PythonControllerSpec)) and (
                 self.actuation.f_min is not None or self.actuation.f_max is not None):
             raise ValueError("actuation.f_min/f_max need a controller to allocate thrusts; "
                              "controller.type = 'none' applies zero thrust")
@@ -284,18 +309,9 @@ def _models_in(annotation: Any) -> list[type[BaseModel]]:
     return out
 
 
-_VOCAB: set[str] | None = None
-
-
-def _suggest(word: str, choices: list[str] | None = None) -> str:
-    global _VOCAB
-    if choices is None:
-        if _VOCAB is None:
-            _VOCAB = _vocabulary()
-        choices = sorted(_VOCAB)
-    # A name that is valid elsewhere in the schema is no suggestion for itself.
-    close = difflib.get_close_matches(str(word), [c for c in choices if c != word], n=1, cutoff=0.6)
-    return f" (did you mean '{close[0]}'?)" if close else ""
+@functools.cache
+def _scenario_vocabulary() -> frozenset[str]:
+    return frozenset(_vocabulary())
 
 
 @functools.cache
@@ -323,8 +339,10 @@ def _loc_str(loc: tuple[Any, ...]) -> str:
     return "".join(parts) or "(top level)"
 
 
-def format_validation_error(err: ValidationError) -> list[str]:
-    """Turn a pydantic error into lines of the form ``field.path: what is wrong (did you mean ...)``."""
+def format_validation_error(err: ValidationError, vocabulary: frozenset[str] | None = None) -> list[str]:
+    """Turn a pydantic error into lines of the form ``field.path: what is wrong (did you mean ...)``.
+    ``vocabulary``: the field names to suggest from (default: the scenario schema's)."""
+    words = _scenario_vocabulary() if vocabulary is None else vocabulary
     lines: list[str] = []
     for e in err.errors(include_url=False):
         loc = tuple(e.get("loc", ()))
@@ -332,24 +350,31 @@ def format_validation_error(err: ValidationError) -> list[str]:
         msg = e.get("msg", "invalid")
         if kind == "extra_forbidden":
             bad = loc[-1] if loc else "?"
-            lines.append(f"{_loc_str(loc)}: unknown field '{bad}'{_suggest(str(bad))}")
-        elif kind == "literal_error" and "[key]" in loc:
+            lines.append(f"{_loc_str(loc)}: unknown field '{bad}'{did_you_mean(bad, words)}")
+        elif kind == "literal_error":
             bad = e.get("input")
             expected = re.findall(r"'([^']*)'", str(e.get("ctx", {}).get("expected", "")))
-            lines.append(f"{_loc_str(loc[:-1])}: unknown name '{bad}'{_suggest(str(bad), expected)}; "
-                         f"expected one of {', '.join(expected)}")
+            hint = did_you_mean(bad, expected) if isinstance(bad, str) else ""
+            if "[key]" in loc:
+                lines.append(f"{_loc_str(loc[:-1])}: unknown name '{bad}'{hint}; "
+                             f"expected one of {', '.join(expected)}")
+            else:
+                lines.append(f"{_loc_str(loc)}: {_plain(msg)}{hint}")
         elif kind == "union_tag_invalid":
             bad = e.get("input", {}).get("type") if isinstance(e.get("input"), dict) else None
             expected = re.findall(r"'([^']*)'", str(e.get("ctx", {}).get("expected_tags", "")))
-            hint = _suggest(str(bad), expected) if bad is not None else ""
+            hint = did_you_mean(bad, expected) if bad is not None else ""
             lines.append(f"{_loc_str(loc)}.type: unknown type '{bad}'{hint}; expected one of "
                          f"{', '.join(expected)}")
         elif kind == "missing":
             lines.append(f"{_loc_str(loc)}: required field is missing")
         else:
-            msg = msg.removeprefix("Value error, ").removeprefix("Assertion failed, ")
-            lines.append(f"{_loc_str(loc)}: {msg}")
+            lines.append(f"{_loc_str(loc)}: {_plain(msg)}")
     return lines
+
+
+def _plain(msg: str) -> str:
+    return msg.removeprefix("Value error, ").removeprefix("Assertion failed, ")
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -394,6 +419,10 @@ def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>") -> Sce
     except ValidationError as exc:
         raise ScenarioError(path, format_validation_error(exc)) from None
     if not scenario.name:
+        try:
+            check_folder_name(path.stem)
+        except ValueError as exc:
+            raise ScenarioError(path, [f"name: not given, and the file name cannot be used instead: {exc}"]) from None
         scenario = scenario.model_copy(update={"name": path.stem})
     scenario._base_dir = path.parent.resolve()
     problems = _check_buildable(scenario)
@@ -402,14 +431,18 @@ def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>") -> Sce
     return scenario
 
 
-def smc_tde_params(scenario: Scenario):
-    """The trirotor_control.SmcTdeParams of a scenario's smc_tde controller (raises ParameterError)."""
-    from trirotor_control import SmcTdeParams
+def tde_delay(scenario: Scenario) -> float:
+    """The TDE delay L [s] of a scenario's smc_tde controller: ``controller.L``, default Ts."""
+    L = getattr(scenario.controller, "L", None)
+    return scenario.Ts if L is None else L
 
+
+def smc_tde_params(scenario: Scenario) -> SmcTdeParams:
+    """The trirotor_control.SmcTdeParams of a scenario's smc_tde controller (raises ParameterError)."""
     spec = scenario.controller
     nom = spec.nominal
     kwargs = dict(
-        lam=spec.lam, K=spec.K, Ts=scenario.Ts, L=spec.L if spec.L is not None else scenario.Ts,
+        lam=spec.lam, K=spec.K, Ts=scenario.Ts, L=tde_delay(scenario),
         Ix=nom.Ix, Iy=nom.Iy, Iz=nom.Iz, l1=nom.l1, l2=nom.l2, l3=nom.l3, alpha=nom.alpha,
         switching=spec.switching, use_tde=spec.use_tde,
     )
@@ -424,7 +457,6 @@ def _check_buildable(sc: Scenario) -> list[str]:
     parameters. Returns problems as ``field.path: message`` lines."""
     import numpy as np
 
-    from trirotor_control import ParameterError
     from trirotor.signals import BuildContext, SignalError
 
     problems: list[str] = []
@@ -445,12 +477,24 @@ def _check_buildable(sc: Scenario) -> list[str]:
                     what = ("value", "first derivative", "second derivative")[order]
                     problems.append(f"{group}.{name}: the {what} is not finite at t = {t[bad[0]]:g} s")
                     break
+    problems += _check_controller(sc)
+    return problems
+
+
+def _check_controller(sc: Scenario) -> list[str]:
+    """The controller can be built: SMC+TDE parameters, or a plugin class that imports, satisfies
+    the protocol and accepts its params."""
     if isinstance(sc.controller, SmcTdeSpec):
         try:
             smc_tde_params(sc)
         except ParameterError as exc:
-            problems.append(f"controller: {exc}")
-    return problems
+            return [f"controller: {exc}"]
+    elif isinstance(sc.controller, PythonControllerSpec):
+        try:
+            check_controller_class(sc.controller.class_, sc.controller.params, sc.Ts, sc.base_dir)
+        except PluginError as exc:
+            return [f"controller.{exc.field}: {exc}"]
+    return []
 
 
 def load_scenario(path: Path | str) -> Scenario:
@@ -480,14 +524,3 @@ def _declares_kind(path: Path, kind: str) -> bool:
         if pattern.match(line):
             return True
     return False
-
-
-def load_any(path: Path | str) -> tuple[str, Any]:
-    """Load a scenario or a sweep file, by its ``kind``; returns ("scenario"|"sweep", the object)."""
-    path = Path(path)
-    data = read_toml(path)
-    if data.get("kind") == SWEEP_KIND:
-        from trirotor.sweep import parse_sweep
-
-        return "sweep", parse_sweep(data, path)
-    return "scenario", parse_scenario(data, path)

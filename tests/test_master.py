@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import ctypes
 import textwrap
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from trirotor.evaluate import evaluate
 from trirotor.master import COLUMNS, Simulator
 from trirotor.scenario import load_scenario, parse_scenario
 from trirotor.signals import BuildContext
@@ -96,18 +96,13 @@ def test_time_varying_disturbance_against_scipy(sim: Simulator) -> None:
     assert res.status == "ok", res.message
     h = sc.disturbance["h_phi"].build(BuildContext(duration=3.0))
     plant = sim.plant
-    plant.configure({}, sc.initial.as_tuple(), {15: 0.6, 19: 0.0, 21: -0.3, 17: 0.02})
+    plant.configure({}, sc.initial.as_tuple(), {"alpha": 0.6, "h_phi": 0.0, "h_psi": -0.3, "tau_d_theta": 0.02})
 
     # States go through fmi2SetContinuousStates in continuous-time mode, as in any ME solver.
-    xs, dx = (ctypes.c_double * 6)(), (ctypes.c_double * 6)()
-
     def rhs_me(t, x):
-        plant.f_set_time(plant.c, t)
-        plant.set_reals([19], [h.value(t)])
-        xs[:] = list(x)
-        assert plant.f_set_states(plant.c, xs, 6) == 0
-        assert plant.f_get_derivatives(plant.c, dx, 6) == 0
-        return list(dx)
+        plant.set_time(t)
+        plant.set_reals(["h_phi"], [h.value(t)])
+        return plant.derivatives_at(list(x))
 
     sol = solve_ivp(rhs_me, (0.0, 2.0), list(sc.initial.as_tuple()), method="DOP853", rtol=1e-12,
                     atol=1e-12, t_eval=res.column("time"))
@@ -130,7 +125,7 @@ def test_rk4_default_within_1e_6_of_adaptive(sim: Simulator, name: str) -> None:
 @pytest.mark.parametrize("name", ["paper_stabilization", "paper_tracking"])
 def test_paper_scenarios_pass_and_respect_bound_17(sim: Simulator, name: str) -> None:
     sc = load_scenario(ROOT / "scenarios" / f"{name}.toml")
-    res = sim.run(sc)
+    res = evaluate(sim, sc)
     assert res.status == "ok", res.message
     assert res.passed, [v for v in res.verdicts if not v.passed]
     for axis in ("phi", "theta", "psi"):
@@ -148,9 +143,10 @@ def test_reset_between_runs_gives_identical_results(sim: Simulator) -> None:
 
 def test_fmu_error_status_carries_the_fmu_message(sim: Simulator) -> None:
     sc = scenario(OPEN_LOOP.replace("[plant]", "[plant]\npitch_limit = 0.25"))
-    res = sim.run(sc)
+    res = evaluate(sim, sc)
     assert res.status == "fmu-error"
     assert "pitch" in res.message.lower() or "singular" in res.message.lower(), res.message
+    assert "fmi2Error (3)" in res.message, res.message  # the status the call really returned
     assert not res.passed
 
 

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from trirotor.cli import main
-from trirotor.scenario import ScenarioError, is_scenario_file, load_any, load_scenario
+from trirotor.scenario import ScenarioError, is_scenario_file, load_scenario
+from trirotor.sweep_spec import load_any
 
 ROOT = Path(__file__).resolve().parents[1]
 MINIMAL = """

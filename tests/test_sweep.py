@@ -15,17 +15,12 @@ from pathlib import Path
 import pytest
 
 from trirotor.cli import main
-from trirotor.scenario import ScenarioError, load_any
-from trirotor.sweep import (
-    LOST,
-    load_sweep,
-    parse_sweep,
-    plan_runs,
-    read_runs,
-    run_sweep,
-    run_task,
-    worker_simulator,
-)
+from fmpy.util import sha256_checksum as sha256_of
+
+from trirotor.scenario import ScenarioError
+from trirotor.sweep_report import read_runs
+from trirotor.sweep_run import run_sweep, run_task, worker_simulator
+from trirotor.sweep_spec import LOST, load_any, load_sweep, parse_sweep, plan_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -109,7 +104,7 @@ def fmu() -> Path:
 
 
 def _client(n: int):
-    from trirotor.sweep import _local_cluster
+    from trirotor.sweep_run import _local_cluster
 
     from distributed import Client
 
@@ -241,7 +236,6 @@ def test_bad_sweep_files_exit_2_with_clear_errors(tmp_path, capsys, case):
 
 
 def test_worker_simulator_is_cached_per_fmu(fmu):
-    from trirotor.plant import sha256_of
 
     sha = sha256_of(fmu)
     assert worker_simulator(str(fmu), sha) is worker_simulator(str(fmu), sha)
@@ -250,7 +244,6 @@ def test_worker_simulator_is_cached_per_fmu(fmu):
 
 
 def test_run_task_records_errors_instead_of_raising(fmu):
-    from trirotor.plant import sha256_of
 
     res = run_task(str(fmu), sha256_of(fmu), {"kind": "trirotor.scenario"}, "x.toml", 3)
     assert res["run_id"] == 3 and res["status"] == "error" and not res["passed"]

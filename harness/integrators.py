@@ -1,0 +1,92 @@
+"""Integrators of the plant between two samples, behind one interface: ``advance(k, t, x) -> x``.
+
+``advance`` takes the state x(t_k) at t = t_k = k Ts (a list of 6 floats) and returns x(t_k + Ts),
+with the actuator inputs the FMU holds (set by the sample loop) and the disturbance inputs at each
+stage. Implementations:
+
+- :class:`Rk4`: classic fixed-step RK4 with ``substeps`` equal steps per Ts (the default);
+- :class:`Adaptive`: scipy's DOP853 with the scenario's rtol/atol, for checking.
+
+A third, the FMU's own Co-Simulation step, plugs in the same way.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Protocol, Sequence
+
+from trirotor.plant import NonFiniteState
+from trirotor.schedule import InputSchedule
+
+Derivs = Callable[..., list[float]]
+Completed = Callable[[float, Sequence[float]], None]
+
+
+class Integrator(Protocol):
+    def advance(self, k: int, t: float, x: list[float]) -> list[float]: ...
+
+
+class Rk4:
+    """Fixed-step RK4, ``m`` steps of h = Ts/m per sample interval.
+
+    Stage times and disturbance values come from the schedule's stage grid t_i = i h/2. After the
+    first stage of a run, the FMU already holds the time and disturbances of each step's first
+    stage (the previous call was the last stage of the previous step, at the same time), and the
+    third stage shares the second's time: neither is set again (14 instead of 21 FMI calls a sample).
+    """
+
+    def __init__(self, derivs: Derivs, Ts: float, m: int, schedule: InputSchedule,
+                 completed: Completed | None = None) -> None:
+        self.advance = self._make(derivs, Ts, m, schedule.stage_values if schedule.varying else None,
+                                  completed)
+
+    @staticmethod
+    def _make(derivs: Derivs, Ts: float, m: int, stages, completed: Completed | None):
+        h = Ts / m
+        h2, h6 = 0.5 * h, h / 6.0
+        fresh = [False]  # True once the FMU holds the time and inputs of the current stage
+
+        def advance(k: int, t: float, x: list[float]) -> list[float]:
+            # The hot path: one call per sample, written out for speed (same operations, same
+            # order as the textbook RK4, so results do not depend on how it is written).
+            base = 2 * m * k
+            for j in range(m):
+                t0 = t + j * h
+                i0 = base + 2 * j
+                k1 = derivs(t0, x, stages[i0] if stages else None, fresh[0])
+                fresh[0] = True
+                s1 = stages[i0 + 1] if stages else None
+                k2 = derivs(t0 + h2, [a + h2 * b for a, b in zip(x, k1)], s1)
+                k3 = derivs(t0 + h2, [a + h2 * b for a, b in zip(x, k2)], s1, True)
+                k4 = derivs(t0 + h, [a + h * b for a, b in zip(x, k3)], stages[i0 + 2] if stages else None)
+                x = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+                if completed is not None:
+                    completed(t0 + h, x)
+            return x
+
+        return advance
+
+
+class Adaptive:
+    """scipy's DOP853 over each sample interval, disturbances evaluated exactly at each stage."""
+
+    def __init__(self, derivs: Derivs, Ts: float, schedule: InputSchedule, rtol: float, atol: float,
+                 completed: Completed | None = None) -> None:
+        self._derivs, self._Ts, self._rtol, self._atol = derivs, Ts, rtol, atol
+        self._signals = [schedule.signals[n] for n in schedule.varying]
+        self._completed = completed
+
+    def advance(self, k: int, t: float, x: list[float]) -> list[float]:
+        from scipy.integrate import solve_ivp
+
+        sigs, derivs = self._signals, self._derivs
+
+        def rhs(tt: float, y) -> list[float]:
+            return derivs(tt, y.tolist(), tuple(s.value(tt) for s in sigs))
+
+        sol = solve_ivp(rhs, (t, t + self._Ts), x, method="DOP853", rtol=self._rtol, atol=self._atol)
+        if not sol.success:
+            raise NonFiniteState(f"scipy integration failed at t={t:.6g} s: {sol.message}")
+        x = [float(v) for v in sol.y[:, -1]]
+        if self._completed is not None:
+            self._completed(t + self._Ts, x)
+        return x
