@@ -239,11 +239,11 @@ class SmcTdeBoundaryLayer(SmcTde):
     Inside |S| < phi_b the switching term is the linear K S / phi_b, so S' = -(K / phi_b) S + eps:
     no chattering, but only convergence to |S| <~ phi_b |eps| / K instead of finite-time reaching
     (the paper's introduction). ``switching`` may be "sat" or "tanh". Defaults (tuned, see
-    docs/baselines.md): lam = 10, K = 2 (the paper's), phi_b = 0.02 rad/s.
+    docs/baselines.md): lam = 100, K = 2 (the paper's), phi_b = 0.02 rad/s.
     """
 
     telemetry = ("S", "h_hat")
-    _DEFAULTS = dict(lam=10.0, K=2.0, switching="sat", phi_b=0.02, use_tde=True)
+    _DEFAULTS = dict(lam=100.0, K=2.0, switching="sat", phi_b=0.02, use_tde=True)
 
     def _check_fixed(self, kw: dict) -> None:
         if kw["switching"] not in ("sat", "tanh"):
@@ -259,12 +259,12 @@ class ClassicalSmc(SmcTde):
     dominate the whole uncertainty). ``switching`` "sign" (14), "sat" or "tanh" with ``phi_b``
     (boundary layer); with a layer, |S| settles at about phi_b |h| / K. Parameters as
     :class:`SmcTde` except ``use_tde`` (always False) and ``L`` (unused). Defaults (tuned for the
-    paper's tracking case, whose |h| <= 3 rad/s^2, see docs/baselines.md): lam = 10, K = 4,
-    switching "sat", phi_b = 0.04 rad/s.
+    paper's tracking case, whose |h| <= 3 rad/s^2, see docs/baselines.md): lam = 100, K = 6,
+    switching "sat", phi_b = 0.06 rad/s.
     """
 
     telemetry = ("S",)
-    _DEFAULTS = dict(lam=10.0, K=4.0, switching="sat", phi_b=0.04, use_tde=False)
+    _DEFAULTS = dict(lam=100.0, K=6.0, switching="sat", phi_b=0.06, use_tde=False)
 
     def _check_fixed(self, kw: dict) -> None:
         if kw["use_tde"] is not False:
@@ -307,8 +307,9 @@ class CascadedPid:
     (None: no clamp), ``k_aw`` [1/s] (0: no back-calculation), ``rate_max`` [rad/s] (None: no
     limit; PX4's MC_*RATE_MAX default is 220 deg/s), ``tau_max`` [N m] (None: no limit),
     ``feedforward`` (bool: a_ff on/off), ``Ix``, ``Iy``, ``Iz`` [kg m^2], ``cos_theta_min``,
-    ``time_tolerance``. Defaults: tuned on the paper's tracking case (docs/baselines.md).
-    Telemetry: ``e`` (Euler, [rad]) and ``i_term`` (body x, y, z recorded as _phi, _theta, _psi,
+    ``time_tolerance``. Defaults (tuned on the paper's tracking case, docs/baselines.md):
+    Kp_angle = Kp_rate = 100, Ki_rate = 8000, Kd_rate = 0.05, d_cutoff = 30 Hz, i_limit = 20,
+    k_aw = 20, rate_max = 3.84 (220 deg/s), no tau_max, feedforward on. Telemetry: ``e`` (Euler, [rad]) and ``i_term`` (body x, y, z recorded as _phi, _theta, _psi,
     [rad/s^2]).
     """
 
@@ -319,10 +320,10 @@ class CascadedPid:
         self,
         *,
         Ts: float,
-        Kp_angle=20.0,
-        Kp_rate=80.0,
-        Ki_rate=800.0,
-        Kd_rate=0.0,
+        Kp_angle=100.0,
+        Kp_rate=100.0,
+        Ki_rate=8000.0,
+        Kd_rate=0.05,
         d_cutoff: float | None = 30.0,
         i_limit=20.0,
         k_aw=20.0,
@@ -466,7 +467,8 @@ class SuperTwistingTde:
     3 values > 0), ``L`` [s] (integer multiple of Ts, default Ts), ``use_tde`` (False: h_hat = 0,
     super-twisting alone), ``Ix``, ``Iy``, ``Iz`` [kg m^2], ``cos_theta_min``, ``time_tolerance``.
     h_hat uses the applied torque (:meth:`report_applied`) like SmcTdeController, with the same
-    timing (docs/controller.md). Defaults: tuned on the paper's tracking case (docs/baselines.md).
+    timing (docs/controller.md). Defaults (tuned on the paper's tracking case, docs/baselines.md):
+    lam = 100, k1 = 2, k2 = 1.
     """
 
     output = "torque"
@@ -476,8 +478,8 @@ class SuperTwistingTde:
         self,
         *,
         Ts: float,
-        lam=10.0,
-        k1=1.0,
+        lam=100.0,
+        k1=2.0,
         k2=1.0,
         L: float | None = None,
         use_tde: bool = True,
