@@ -1,13 +1,15 @@
 """Speed of the co-simulation master, side by side with fmpy.simulate_fmu, and of sweeps on Dask.
 
     .venv/bin/python benchmarks/bench_master.py [--repeats 5] [--sweep-runs 24] [--no-sweep]
-                                                [--no-write]
+                                                [--baseline REV] [--fmu PATH] [--no-write]
 
 Measured in one run on one machine:
 
 1. our master (trirotor.master.Simulator) on scenarios/paper_tracking.toml (10 s simulated at
    Ts = 3 ms, recording on): best of ``repeats``; the real-time factor is simulated time over wall
-   time (the run loop as RunResult.wall_time reports it, and sim.run end to end with the metrics);
+   time (the run loop as Trajectory.wall_time reports it, and evaluate() end to end with the
+   metrics). With ``--baseline REV`` the same measurement of the master at git revision REV, on
+   the same FMU file, in alternation with ours (each in a fresh process), for a before/after table;
 2. the same FMU and the same controller (trirotor_control.SmcTdeController) driven through
    ``fmpy.simulate_fmu`` with a ``step_finished`` callback, as a user would first write it: read
    the states in the callback, step the controller, set the thrust inputs; disturbances as fmpy
@@ -15,10 +17,12 @@ Measured in one run on one machine:
    the model description and the extracted folder are reused across repeats (fmpy's
    efficient_loops pattern), so only the simulation itself is timed. Solvers: CVode (fmpy's
    default; its tolerance comes from the FMU's default experiment) and Euler with step_size = Ts;
-3. the cost of one sample broken down, each piece timed in isolation with the objects of run 1:
-   the raw FMU calls of a sample, the RK4 arithmetic and call glue around them (with a stub in
-   place of the FMU), the controller step, the signals (precomputed per run, per sample), the
-   recording of a row; and, outside the timed loop, the metrics;
+3. the cost of one sample broken down, each piece being the master's own part timed alone: the
+   plant I/O closures (PlantFMU.derivative_function, real_setter, real_getter) called in the
+   loop's pattern, the integrator (integrators.Rk4.advance) with a stub in place of the FMU, the
+   controller in the loop (controllers.make_controller: step and allocation), the input schedule
+   (schedule.build_schedule, per run, per sample), the recording of a row; and, outside the timed
+   loop, the metrics (evaluate.judge);
 4. sweep throughput (runs per second) on a small sweep of paper_tracking with 1 and with 2 local
    Dask workers (cluster start-up excluded, the FMU already loaded on each worker).
 
@@ -31,15 +35,18 @@ from __future__ import annotations
 import argparse
 import contextlib
 import copy
-import io
-import ctypes
 import datetime
 import gc
+import io
+import json
 import math
 import os
 import platform
+import subprocess
 import sys
+import tarfile
 import tempfile
+import textwrap
 import time
 from pathlib import Path
 
@@ -48,10 +55,13 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from trirotor.fmu_build import ensure_fmu  # noqa: E402
-from trirotor.master import Simulator, make_controller  # noqa: E402
-from trirotor.plant import NX, VR_INPUTS, VR_TAU, VR_THRUST  # noqa: E402
+from trirotor.controllers import make_controller  # noqa: E402
+from trirotor.evaluate import evaluate, judge  # noqa: E402
+from trirotor.integrators import Rk4  # noqa: E402
+from trirotor.master import Simulator  # noqa: E402
+from trirotor.plant import STATES, THRUSTS, TORQUES, resolve_fmu  # noqa: E402
 from trirotor.scenario import AXES, parse_scenario, read_toml  # noqa: E402
+from trirotor.schedule import build_schedule  # noqa: E402
 from trirotor.signals import BuildContext  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "paper_tracking.toml"
@@ -79,7 +89,7 @@ def bench_master(sim: Simulator, sc, repeats: int) -> dict:
     for _ in range(repeats):
         gc.collect()
         t0 = time.perf_counter()
-        res = sim.run(sc)
+        res = evaluate(sim, sc)
         totals.append(time.perf_counter() - t0)
         loops.append(res.wall_time)
     assert res.status == "ok", res.message
@@ -129,13 +139,14 @@ class FmpyPath:
             d = [r.derivs(t) if r is not None else zero for r in refs]
             return tuple(x[0] for x in d), tuple(x[1] for x in d), tuple(x[2] for x in d)
 
-        state_vr = list(range(NX))
-        thrust_vr = list(VR_THRUST)
+        vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        state_vr = [vr[n] for n in STATES]
+        thrust_vr = [vr[n] for n in THRUSTS]
         rows = []
         # The command for [0, Ts) from the initial state, as start values of the thrust inputs.
         x0 = sc.initial.as_tuple()
         tau = ctrl.step(0.0, x0[:3], x0[3:], *reference(0.0))
-        f = ctrl.thrusts
+        f = ctrl.allocate(tau)
         rows.append((0.0, *x0, *tau, *f))
         p = sc.plant
         start = {"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3,
@@ -151,7 +162,7 @@ class FmpyPath:
             t = calls[0] // per_sample * Ts
             x1d, x2d, x2dd = reference(t)
             tau = ctrl.step(t, x[:3], x[3:], x1d, x2d, x2dd)
-            f = ctrl.thrusts
+            f = ctrl.allocate(tau)
             fmu.setReal(thrust_vr, list(f))
             rows.append((t, *x, *tau, *f))
             return True
@@ -195,152 +206,146 @@ def _per_sample(fn, n: int, repeats: int) -> float:
 
 
 def breakdown(sim: Simulator, sc, res, repeats: int) -> dict[str, float]:
-    """Microseconds per sample of each piece of the master's loop, timed in isolation."""
-    N = sc.n_samples
-    m = sc.solver.substeps
-    hstep = sc.Ts / m
+    """Microseconds per sample of each part of the master's loop, each the master's own code timed alone."""
+    N, m = sc.n_samples, sc.solver.substeps
+    h = sc.Ts / m
     plant = sim.plant
     out: dict[str, float] = {}
+    schedule = build_schedule(sc, m)
 
-    # (a) the raw FMU calls of one sample, in the master's pattern (harness/master.py): SetReal
-    # (thrusts), GetReal (tau), then per RK4 step: k1 SetContinuousStates + GetDerivatives (the
-    # FMU already holds the time and disturbances of k4 of the previous step), k2 and k4 SetTime +
-    # SetReal (varying disturbances) + SetContinuousStates + GetDerivatives, k3 (same time as k2)
-    # SetContinuousStates + GetDerivatives. Unchecked argtypes-free calls (PlantFMU.raw).
+    # (a) the plant I/O closures in the loop's pattern: thrusts set and torques read once a sample,
+    # then per RK4 step four derivative calls (k1 and k3 without setting time or disturbances).
     p = sc.plant
     plant.configure({"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3},
-                    sc.initial.as_tuple(), {15: p.alpha}, 0.0)
-    raw, c = plant.raw, plant.c_ptr
-    set_real, get_real = raw.SetReal, raw.GetReal
-    set_time, set_states, get_derivs = raw.SetTime, raw.SetContinuousStates, raw.GetDerivatives
-    nd = sum(1 for s_ in sc.disturbance.values() if not s_.build(BuildContext(duration=1.0)).is_constant)
-    dist_vr = plant.vr_array([VR_INPUTS[n] for n in sc.disturbance][:nd])
-    dist_buf = (ctypes.c_double * max(nd, 1))(*([0.1] * max(nd, 1)))
-    n3, nx, nd_arg, t_arg = ctypes.c_size_t(3), ctypes.c_size_t(NX), ctypes.c_size_t(nd), ctypes.c_double()
-    act_vr, act_buf = plant.vr_array(VR_THRUST), (ctypes.c_double * 3)(0.1, 0.2, 0.3)
-    tau_vr, tau_buf = plant.vr_array(VR_TAU), (ctypes.c_double * 3)()
-    xs, dx = (ctypes.c_double * NX)(), (ctypes.c_double * NX)()
+                    sc.initial.as_tuple(), {"alpha": p.alpha, **schedule.constant}, 0.0)
+    derivs = plant.derivative_function(schedule.varying)
+    set_f, get_tau = plant.real_setter(THRUSTS), plant.real_getter(TORQUES)
+    stages = schedule.stage_values or [None] * (2 * m * N + 1)
     state = [0.01, 0.02, 0.03, 0.0, 0.0, 0.0]
+    f = (0.1, 0.2, 0.3)
 
-    def deriv(t, new_time):
-        if new_time:
-            t_arg.value = t
-            if set_time(c, t_arg) > 1:
-                raise RuntimeError
-            if nd and set_real(c, dist_vr, nd_arg, dist_buf) > 1:
-                raise RuntimeError
-        xs[:] = state
-        if set_states(c, xs, nx) > 1 or get_derivs(c, dx, nx) > 1:
-            raise RuntimeError
-        return dx[:]
-
-    def fmu_calls():
+    def plant_io():
         for k in range(N):
             t = k * sc.Ts
-            if set_real(c, act_vr, n3, act_buf) > 1 or get_real(c, tau_vr, n3, tau_buf) > 1:
-                raise RuntimeError
+            set_f(t, f)
+            get_tau()
             for j in range(m):
-                t0 = t + j * hstep
-                deriv(t0, False)
-                deriv(t0 + hstep / 2, True)
-                deriv(t0 + hstep / 2, False)
-                deriv(t0 + hstep, True)
+                t0, i0 = t + j * h, 2 * (m * k + j)
+                derivs(t0, state, stages[i0], True)
+                derivs(t0 + h / 2, state, stages[i0 + 1])
+                derivs(t0 + h / 2, state, stages[i0 + 1], True)
+                derivs(t0 + h, state, stages[i0 + 2])
 
-    n_calls = 2 + m * (8 + (2 if nd else 0) + 2)
-    out[f"FMU calls (raw ctypes, {n_calls} per sample, with the buffer copies)"] = \
-        _per_sample(fmu_calls, N, repeats)
+    n_calls = 2 + m * (10 + (2 if schedule.varying else 0))
+    out[f"plant I/O: FMU calls through PlantFMU's closures ({n_calls} a sample)"] = _per_sample(plant_io, N, repeats)
 
-    # (b) the RK4 arithmetic and the Python glue (list building, zip), FMU stubbed out.
+    # (b) the integrator's own arithmetic and glue: integrators.Rk4 with the FMU stubbed out.
     const = [0.1, -0.2, 0.3, 0.01, 0.02, -0.03]
-
-    def eval_stub(t, st, di, same=False):
-        return const[:]
+    advance = Rk4(lambda t, x, v, same=False: const[:], sc.Ts, m, schedule).advance
 
     def rk4():
         x = state[:]
-        h2, h6 = hstep / 2, hstep / 6.0
         for k in range(N):
-            t = k * sc.Ts
-            base = 2 * m * k
-            for j in range(m):
-                t0 = t + j * hstep
-                i0 = base + 2 * j
-                k1 = eval_stub(t0, x, i0, True)
-                k2 = eval_stub(t0 + h2, [a + h2 * b for a, b in zip(x, k1)], i0 + 1)
-                k3 = eval_stub(t0 + h2, [a + h2 * b for a, b in zip(x, k2)], i0 + 1, True)
-                k4 = eval_stub(t0 + hstep, [a + hstep * b for a, b in zip(x, k3)], i0 + 2)
-                x = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
-            if not (abs(x[0]) <= 9 and abs(x[1]) <= 9 and abs(x[2]) <= 9 and abs(x[3]) <= 99
-                    and abs(x[4]) <= 99 and abs(x[5]) <= 99):
-                raise RuntimeError
+            x = advance(k, k * sc.Ts, x)
 
-    out["RK4 arithmetic and glue (Python, FMU stubbed)"] = _per_sample(rk4, N, repeats)
+    out["integrator: Rk4.advance, FMU stubbed"] = _per_sample(rk4, N, repeats)
 
-    # (c) the controller: step + thrust allocation, fed the recorded trajectory.
-    col = res.column
-    X = np.column_stack([col(n) for n in ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")])
-    ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + sc.Ts)
-    tg = np.arange(N + 1) * sc.Ts
-    R = np.zeros((3, 3, N + 1))
-    for i, a in enumerate(AXES):
-        if a in sc.reference:
-            R[:, i] = np.array(sc.reference[a].build(ctx).sample_derivs(tg))
-    x1s = [tuple(r) for r in X[:, :3].tolist()]
-    x2s = [tuple(r) for r in X[:, 3:].tolist()]
-    r0 = [tuple(r) for r in R[0].T.tolist()]
-    r1_ = [tuple(r) for r in R[1].T.tolist()]
-    r2_ = [tuple(r) for r in R[2].T.tolist()]
+    # (c) the controller in the loop (step + allocation), fed the recorded trajectory.
+    X = [tuple(r) for r in np.column_stack([res.column(n) for n in STATES]).tolist()]
     ctrl = make_controller(sc)
 
     def controller():
-        ctrl.reset()
-        step = ctrl.step
+        ctrl.impl.reset()
+        step, allocate = ctrl.step, ctrl.allocate
         for k in range(N + 1):
-            step(k * sc.Ts, x1s[k], x2s[k], r0[k], r1_[k], r2_[k])
-            ctrl.thrusts
+            allocate(step(k * sc.Ts, X[k][:3], X[k][3:], schedule.x1d[k], schedule.x2d[k], schedule.x2d_dot[k]))
+            ctrl.telemetry()
 
-    out["controller (SmcTdeController.step + thrusts)"] = _per_sample(controller, N + 1, repeats)
+    out["controller: step + allocation + telemetry (controllers.LoopController)"] = \
+        _per_sample(controller, N + 1, repeats)
 
-    # (d) the signals: what the master precomputes per run (reference value and derivatives on the
-    # sample grid, disturbances on the RK4 stage grid, finiteness check), per sample.
-    def signals():
-        ref = np.zeros((3, 3, N + 1))
-        for i, a in enumerate(AXES):
-            if a in sc.reference:
-                v, dv, ddv = sc.reference[a].build(ctx).sample_derivs(tg)
-                ref[0, i], ref[1, i], ref[2, i] = v, dv, ddv
-        list(zip(*ref[0].tolist())), list(zip(*ref[1].tolist())), list(zip(*ref[2].tolist()))
-        sigs = {n: s.build(ctx) for n, s in sc.disturbance.items()}
-        for s in sigs.values():
-            np.all(np.isfinite(s.sample(tg)))
-        st = np.arange(2 * m * N + 1) * (hstep / 2)
-        cols = [s.sample(st) for s in sigs.values()]
-        list(zip(*[c_.tolist() for c_ in cols]))
-        [tuple(r) for r in np.column_stack(cols)[:: 2 * m].tolist()]
+    # (d) the input schedule, built once per run: per sample.
+    out["input schedule: schedule.build_schedule (per run, per sample)"] = \
+        _per_sample(lambda: build_schedule(sc, m), N + 1, repeats)
 
-    out["signals (precomputed per run, per sample)"] = _per_sample(signals, N + 1, repeats)
-
-    # (e) recording: one 31-value row per sample, and the final array.
+    # (e) recording: the loop's row of 31 values, and the final array.
     row_src = [tuple(r) for r in res.data.tolist()]
 
     def recording():
         rows = []
         append = rows.append
         for k in range(N + 1):
-            t, a0, a1, a2, a3, a4, a5 = row_src[k][:7]
-            x1d = x2d = h = hh = S = tau = f = (0.1, 0.2, 0.3)
-            append((t, a0, a1, a2, a3, a4, a5, *x1d, *tau, *f, *h, *h, *hh, *S, *x2d))
+            x1d = tau = f3 = (0.1, 0.2, 0.3)
+            append((row_src[k][0], *X[k], *x1d, *tau, *f3, *schedule.at_samples[k], *row_src[k][22:28], *x1d))
         np.array(rows, dtype=float)
 
     out["recording (row tuples + final array)"] = _per_sample(recording, N + 1, repeats)
-
-    from trirotor.metrics import compute_metrics, evaluate_criteria
-
-    def metrics():
-        evaluate_criteria(sc, compute_metrics(res), "ok")
-
-    out["metrics + criteria (after the loop; not in the RTF)"] = _per_sample(metrics, N + 1, repeats)
+    out["metrics + criteria: evaluate.judge (after the loop; not in the RTF)"] = \
+        _per_sample(lambda: judge(res), N + 1, repeats)
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# 1b. the master at another revision, side by side
+# --------------------------------------------------------------------------------------------
+
+_DRIVER = textwrap.dedent("""
+    import gc, json, sys, time
+    from trirotor.master import Simulator
+    from trirotor.scenario import load_scenario
+    try:
+        from trirotor.evaluate import evaluate
+    except ImportError:  # before the restructure, Simulator.run computed the metrics itself
+        def evaluate(sim, sc):
+            return sim.run(sc)
+    fmu, scenario, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    with Simulator(fmu) as sim:
+        sc = load_scenario(scenario)
+        loops, totals = [], []
+        for _ in range(repeats):
+            gc.collect()
+            t0 = time.perf_counter()
+            res = evaluate(sim, sc)
+            totals.append(time.perf_counter() - t0)
+            loops.append(res.wall_time)
+        assert res.status == "ok", res.message
+    print(json.dumps({"loop": min(loops), "total": min(totals), "file": sys.modules["trirotor.master"].__file__}))
+""")
+
+
+def _tree_at(rev: str, dest: Path) -> Path:
+    """The harness and controller of git revision ``rev`` under ``dest``, importable as trirotor and
+    trirotor_control (symlinks in ``dest/path``; before the rename they were harness and controller)."""
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "harness", "controller"],
+                          check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(data)) as tf:
+        tf.extractall(dest / "src", filter="data")
+    shim = dest / "path"
+    shim.mkdir()
+    for name, folder in (("trirotor", "harness"), ("trirotor_control", "controller"),
+                         ("harness", "harness"), ("controller", "controller")):
+        (shim / name).symlink_to(dest / "src" / folder)
+    return shim
+
+
+def bench_revisions(fmu: Path, rev: str, repeats: int, rounds: int = 3) -> dict[str, dict]:
+    """Our master and the one at ``rev``, each in a fresh process, alternated ``rounds`` times."""
+    best: dict[str, dict] = {}
+    with tempfile.TemporaryDirectory(prefix="bench-rev-") as tmp:
+        paths = {"this tree": None, rev: _tree_at(rev, Path(tmp))}
+        for _ in range(rounds):
+            for label, shim in paths.items():
+                env = dict(os.environ)
+                if shim is not None:
+                    env["PYTHONPATH"] = str(shim)  # PathFinder comes before the editable finder
+                r = subprocess.run([sys.executable, "-c", _DRIVER, str(fmu), str(SCENARIO), str(repeats)],
+                                   env=env, capture_output=True, text=True, check=True)
+                got = json.loads(r.stdout.strip().splitlines()[-1])
+                if shim is not None and not got["file"].startswith(tmp):
+                    raise RuntimeError(f"the baseline imported {got['file']}, not revision {rev}")
+                if label not in best or got["loop"] < best[label]["loop"]:
+                    best[label] = got
+    return best
 
 
 # --------------------------------------------------------------------------------------------
@@ -365,8 +370,10 @@ def bench_sweep(fmu: Path, runs: int, repeats: int = 2) -> dict[int, dict]:
     on every worker) first, then the sweep run alternately on each, best of ``repeats``."""
     from distributed import Client
 
-    from trirotor.plant import sha256_of
-    from trirotor.sweep import _local_cluster, load_sweep, plan_runs, run_sweep, worker_probe
+    from fmpy.util import sha256_checksum as sha256_of
+
+    from trirotor.sweep_run import _local_cluster, run_sweep, worker_probe
+    from trirotor.sweep_spec import load_sweep, plan_runs
 
     import logging
 
@@ -424,9 +431,12 @@ def main(argv=None) -> int:
     ap.add_argument("--sweep-runs", type=int, default=24)
     ap.add_argument("--no-sweep", action="store_true")
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--baseline", default=None, metavar="REV",
+                    help="also measure the master at this git revision (before/after table)")
+    ap.add_argument("--fmu", type=Path, default=None, help="plant FMU (default: build ours)")
     args = ap.parse_args(argv)
 
-    fmu = ensure_fmu()
+    fmu = resolve_fmu(args.fmu)
     data = read_toml(SCENARIO)
     sc = parse_scenario(data, SCENARIO)
     lines: list[str] = []
@@ -459,9 +469,9 @@ def main(argv=None) -> int:
             n = min(len(angles), len(A))
             return float(np.max(np.abs(angles[:n] - A[:n])))
 
-        rows_out = [("our master, run loop (RunResult.wall_time), best of %d" % args.repeats,
+        rows_out = [("our master, run loop (Trajectory.wall_time), best of %d" % args.repeats,
                      m["loop"], res.data[:, 1:4], res.column("time")),
-                    ("our master, sim.run end to end (with metrics)", m["total"], None, None)]
+                    ("our master, evaluate() end to end (with metrics)", m["total"], None, None)]
         fp = FmpyPath(fmu, sc)
         fm = {}
         try:
@@ -479,7 +489,7 @@ def main(argv=None) -> int:
         parts = breakdown(sim, sc, res, args.repeats)
 
     per_sample = m["loop"] / (sc.n_samples + 1) * 1e6
-    w = 60
+    w = 72
     emit(f"{'path (10 s simulated)':<{w}} {'wall [s]':>8} {'x real time':>11} {'max|e| [rad]':>12} "
          f"{'int. err [rad]':>14}")
     for label, wall, ang, tt in rows_out:
@@ -500,6 +510,16 @@ def main(argv=None) -> int:
             total_parts += v
     emit(f"  {'sum of the loop pieces':<{w}} {total_parts:8.2f}")
     emit()
+
+    if args.baseline:
+        revs = bench_revisions(fmu, args.baseline, args.repeats)
+        emit(f"before/after: the master of this tree and of revision {args.baseline}, same FMU, each in "
+             "fresh processes, alternated 3 times, best of %d runs each" % args.repeats)
+        emit(f"  {'revision':<24} {'loop [s]':>9} {'x real time':>11} {'end to end [s]':>15} {'x real time':>11}")
+        for label, v in revs.items():
+            emit(f"  {label:<24} {v['loop']:9.3f} {t_sim / v['loop']:11.1f} {v['total']:15.3f} "
+                 f"{t_sim / v['total']:11.1f}")
+        emit()
 
     sw = None
     if not args.no_sweep:

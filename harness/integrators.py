@@ -43,22 +43,29 @@ class Rk4:
     def _make(derivs: Derivs, Ts: float, m: int, stages, completed: Completed | None):
         h = Ts / m
         h2, h6 = 0.5 * h, h / 6.0
-        fresh = [False]  # True once the FMU holds the time and inputs of the current stage
+        no_stages = [None] * 3
+        fresh = False  # True once the FMU holds the time and inputs of the current stage
 
         def advance(k: int, t: float, x: list[float]) -> list[float]:
-            # The hot path: one call per sample, written out for speed (same operations, same
-            # order as the textbook RK4, so results do not depend on how it is written).
-            base = 2 * m * k
+            # The hot path, called once a sample: the six state components are written out
+            # (the same operations in the same order as x + h/2 k1 ... per component).
+            nonlocal fresh
             for j in range(m):
                 t0 = t + j * h
-                i0 = base + 2 * j
-                k1 = derivs(t0, x, stages[i0] if stages else None, fresh[0])
-                fresh[0] = True
-                s1 = stages[i0 + 1] if stages else None
-                k2 = derivs(t0 + h2, [a + h2 * b for a, b in zip(x, k1)], s1)
-                k3 = derivs(t0 + h2, [a + h2 * b for a, b in zip(x, k2)], s1, True)
-                k4 = derivs(t0 + h, [a + h * b for a, b in zip(x, k3)], stages[i0 + 2] if stages else None)
-                x = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+                i0 = 2 * (m * k + j)
+                s0, s1, s2 = stages[i0:i0 + 3] if stages else no_stages
+                x0, x1, x2, x3, x4, x5 = x
+                a0, a1, a2, a3, a4, a5 = derivs(t0, x, s0, fresh)
+                fresh = True
+                b0, b1, b2, b3, b4, b5 = derivs(t0 + h2, [x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2,
+                                                               x3 + h2 * a3, x4 + h2 * a4, x5 + h2 * a5], s1)
+                c0, c1, c2, c3, c4, c5 = derivs(t0 + h2, [x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2,
+                                                          x3 + h2 * b3, x4 + h2 * b4, x5 + h2 * b5], s1, True)
+                d0, d1, d2, d3, d4, d5 = derivs(t0 + h, [x0 + h * c0, x1 + h * c1, x2 + h * c2,
+                                                         x3 + h * c3, x4 + h * c4, x5 + h * c5], s2)
+                x = [x0 + h6 * (a0 + 2.0 * (b0 + c0) + d0), x1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
+                     x2 + h6 * (a2 + 2.0 * (b2 + c2) + d2), x3 + h6 * (a3 + 2.0 * (b3 + c3) + d3),
+                     x4 + h6 * (a4 + 2.0 * (b4 + c4) + d4), x5 + h6 * (a5 + 2.0 * (b5 + c5) + d5)]
                 if completed is not None:
                     completed(t0 + h, x)
             return x
