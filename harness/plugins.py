@@ -124,6 +124,7 @@ def build_controller(ref: str, params: dict[str, Any], Ts: float, base_dir: Path
         raise PluginError("class", f"{ref}(...) raised {type(exc).__name__}: {exc}") from None
 
 
-def check_controller_class(ref: str, params: dict[str, Any], Ts: float, base_dir: Path) -> None:
-    """Raise PluginError unless the plugin imports, satisfies the protocol and accepts ``params``."""
-    build_controller(ref, params, Ts, base_dir)
+def check_controller_class(ref: str, params: dict[str, Any], Ts: float, base_dir: Path) -> Any:
+    """The plugin built once (PluginError unless it imports, satisfies the protocol and accepts
+    ``params``)."""
+    return build_controller(ref, params, Ts, base_dir)

@@ -491,9 +491,12 @@ def _check_controller(sc: Scenario) -> list[str]:
             return [f"controller: {exc}"]
     elif isinstance(sc.controller, PythonControllerSpec):
         try:
-            check_controller_class(sc.controller.class_, sc.controller.params, sc.Ts, sc.base_dir)
+            impl = check_controller_class(sc.controller.class_, sc.controller.params, sc.Ts, sc.base_dir)
         except PluginError as exc:
             return [f"controller.{exc.field}: {exc}"]
+        if getattr(impl, "output", "torque") == "thrust" and sc.actuation.mode == "torque":
+            return [f"controller.class: {sc.controller.class_} returns thrusts (output = 'thrust'); "
+                    "it needs actuation.mode = 'thrust'"]
     return []
 
 
