@@ -8,7 +8,6 @@ loaded, 4 results could not be written, 130 interrupted.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -42,13 +41,9 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("build-fmu", help="build build/TriRotorAttitude.fmu from fmu_src/")
     b.add_argument("--force", action="store_true", help="rebuild even when the sources are unchanged")
     b.add_argument("-o", "--output-dir", type=Path, default=None, help="build folder (default: build)")
-    s = sub.add_parser("sweep", help="run a Monte Carlo / parameter sweep on Dask")
-    s.add_argument("sweep", type=Path, metavar="SWEEP")
-    s.add_argument("-o", "--output", type=Path, default=Path("results"))
-    s.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://HOST:PORT)")
-    s.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
-    s.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
-    s.add_argument("--fmu", type=Path, default=None, help="use this FMU instead of building ours")
+    from trirotor.sweep_run import add_sweep_arguments
+
+    add_sweep_arguments(sub.add_parser("sweep", help="run a Monte Carlo / parameter sweep on Dask"))
     return p
 
 
@@ -159,41 +154,11 @@ def cmd_build(args: argparse.Namespace) -> int:
     return EXIT_PASS
 
 
-def cmd_sweep(args: argparse.Namespace) -> int:
-    """``trirotor sweep``: 0 all runs passed, 1 some failed, 2 bad input, 3 FMU problem."""
-    from trirotor.plant import resolve_fmu
-    from trirotor.sweep_report import format_summary
-    from trirotor.sweep_run import run_sweep
-    from trirotor.sweep_spec import load_sweep, plan_runs
-
-    sweep = load_sweep(args.sweep)
-    plans = plan_runs(sweep)
-    if args.workers is not None and args.workers < 1:
-        raise TrirotorError("--workers must be >= 1")
-    fmu = resolve_fmu(args.fmu)
-    outdir = Path(args.output) / sweep.name
-    where = args.scheduler or f"{args.workers or os.cpu_count()} local workers"
-    print(f"== sweep {sweep.name}: {sweep.n_runs} runs of {sweep.base_path.name} on {where}", flush=True)
-    try:
-        outcome = run_sweep(sweep, outdir, fmu, scheduler=args.scheduler, workers=args.workers,
-                            resume=args.resume, plans=plans)
-    except RuntimeError as exc:
-        _error(str(exc))
-        return EXIT_BUILD
-    except OSError as exc:  # the results folder cannot be written
-        _error(str(exc))
-        return EXIT_WRITE
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: finished runs are in {outdir / 'runs.csv'}; continue with --resume",
-              file=sys.stderr)
-        raise
-    print(format_summary(outcome.summary, outdir))
-    return EXIT_PASS if outcome.all_passed else EXIT_FAIL
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``trirotor`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
+    from trirotor.sweep_run import cmd_sweep
+
     commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files), "build-fmu": cmd_build,
                 "sweep": cmd_sweep}
     try:

@@ -9,6 +9,7 @@ missing; a worker killed mid-run is replaced by Dask and its task rescheduled.
 
 from __future__ import annotations
 
+import argparse
 import atexit
 import json
 import os
@@ -20,12 +21,13 @@ from typing import Any, Callable
 
 from fmpy.util import sha256_checksum
 
-from trirotor.errors import BadInput
+from trirotor.errors import EXIT_BUILD, EXIT_FAIL, EXIT_PASS, EXIT_WRITE, BadInput, TrirotorError
+from trirotor.plant import resolve_fmu
 from trirotor.evaluate import evaluate
 from trirotor.master import Simulator
 from trirotor.scenario import parse_scenario
-from trirotor.sweep_report import RunsWriter, run_row, read_runs, summarize, write_figures
-from trirotor.sweep_spec import LOST, PlannedRun, Sweep, plan_runs
+from trirotor.sweep_report import RunsWriter, format_summary, read_runs, run_row, summarize, write_figures
+from trirotor.sweep_spec import LOST, PlannedRun, Sweep, load_sweep, plan_runs
 
 # --------------------------------------------------------------------------------------------
 # The worker side
@@ -295,3 +297,44 @@ def _execute(client, sweep: Sweep, todo: list[PlannedRun], writer: RunsWriter, f
     except BaseException:
         client.cancel(futures)
         raise
+
+
+# --------------------------------------------------------------------------------------------
+# The command
+# --------------------------------------------------------------------------------------------
+
+def add_sweep_arguments(s: argparse.ArgumentParser) -> None:
+    """The arguments of ``trirotor sweep`` (the parser lives in trirotor.cli)."""
+    s.add_argument("sweep", type=Path, metavar="SWEEP")
+    s.add_argument("-o", "--output", type=Path, default=Path("results"))
+    s.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://HOST:PORT)")
+    s.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
+    s.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
+    s.add_argument("--fmu", type=Path, default=None, help="use this FMU instead of building ours")
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``trirotor sweep``: 0 all runs passed, 1 some failed, 2 bad input, 3 FMU problem."""
+    sweep = load_sweep(args.sweep)
+    plans = plan_runs(sweep)
+    if args.workers is not None and args.workers < 1:
+        raise TrirotorError("--workers must be >= 1")
+    fmu = resolve_fmu(args.fmu)
+    outdir = Path(args.output) / sweep.name
+    where = args.scheduler or f"{args.workers or os.cpu_count()} local workers"
+    print(f"== sweep {sweep.name}: {sweep.n_runs} runs of {sweep.base_path.name} on {where}", flush=True)
+    try:
+        outcome = run_sweep(sweep, outdir, fmu, scheduler=args.scheduler, workers=args.workers,
+                            resume=args.resume, plans=plans)
+    except RuntimeError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BUILD
+    except OSError as exc:  # the results folder cannot be written
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_WRITE
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: finished runs are in {outdir / 'runs.csv'}; continue with --resume",
+              file=sys.stderr)
+        raise
+    print(format_summary(outcome.summary, outdir))
+    return EXIT_PASS if outcome.all_passed else EXIT_FAIL
