@@ -937,7 +937,10 @@ def _read_table(path: Path, time_column: str, value_column: str,
             if len(ts) >= left:
                 ctx.charge(len(ts) + 1, where, at_least=True)
             for col, idx, dest in cols:
-                dest.append(_cell(row, idx, f"{where}, line {line}, column {col!r}"))
+                try:
+                    dest.append(_cell(row, idx))
+                except _BadCell as bad:  # the message is built only for the failing cell
+                    raise SignalError(f"{where}, line {line}, column {col!r}: {bad}") from None
             if lines and not ts[-1] > ts[-2]:
                 raise SignalError(f"{where}, line {line}, column {time_column!r}: not greater than the time on "
                                   f"line {lines[-1]} (times must be strictly increasing)")
@@ -964,16 +967,20 @@ def _header_columns(row: list[str], wanted: tuple[str, str], dests: tuple[array,
     return tuple((col, names.index(col), dest) for col, dest in zip(wanted, dests))
 
 
-def _cell(row: list[str], idx: int, where: str) -> float:
+class _BadCell(Exception):
+    """What is wrong with one cell (never its content)."""
+
+
+def _cell(row: list[str], idx: int) -> float:
     if idx >= len(row):
-        raise SignalError(f"{where}: missing (the row has {len(row)} cells)")
-    cell = row[idx].strip()
+        raise _BadCell(f"missing (the row has {len(row)} cells)")
+    cell = row[idx]
     try:
-        x = float(cell)
+        x = float(cell)  # float() ignores surrounding whitespace
     except ValueError:
-        raise SignalError(f"{where}: not a number" + (" (empty cell)" if not cell else "")) from None
+        raise _BadCell("not a number" + (" (empty cell)" if not cell.strip() else "")) from None
     if not math.isfinite(x):
-        raise SignalError(f"{where}: not finite")
+        raise _BadCell("not finite")
     return x
 
 
