@@ -135,7 +135,8 @@ class CSmcTdeController:
         Where the shared library is built and cached (default: ``default_build_dir()``).
     """
 
-    __slots__ = ("_p", "_lib", "_mem", "_in", "_tau", "_res", "_step", "_report", "library_path")
+    __slots__ = ("_p", "_lib", "_mem", "_in", "_tau", "_f", "_res", "_step", "_report", "_thrusts",
+                 "library_path")
 
     def __init__(self, params: SmcTdeParams | None = None, *, time_tolerance: float | None = 1e-3,
                  build_dir: Path | str | None = None) -> None:
@@ -164,7 +165,9 @@ class CSmcTdeController:
         self._res = (ctypes.c_double * 15).from_address(lib.smc_tde_last(self._mem))  # a view into _mem
         self._in = (ctypes.c_double * 16)()
         self._tau = (ctypes.c_double * 3)()
+        self._f = (ctypes.c_double * 3)()
         self._step = lib.smc_tde_step_packed
+        self._thrusts = lib.smc_tde_thrusts
         self._report = lib.smc_tde_report_applied
         self.library_path = Path(lib._name)
 
@@ -210,9 +213,8 @@ class CSmcTdeController:
     @property
     def thrusts(self) -> tuple[float, float, float]:
         """(f1, f2, f3) [N] of the last command via the exact inverse of eq. (6)."""
-        out = (ctypes.c_double * 3)()
-        self._lib.smc_tde_thrusts(self._mem, out)
-        return _VEC3.unpack_from(out)
+        self._thrusts(self._mem, self._f)  # read every step by the master in thrust mode
+        return _VEC3.unpack_from(self._f)
 
     def report_applied(self, tau_applied) -> None:
         """Tell the TDE which torque was actually applied after the LAST step (see SmcTdeController)."""
