@@ -239,11 +239,11 @@ class SmcTdeBoundaryLayer(SmcTde):
     Inside |S| < phi_b the switching term is the linear K S / phi_b, so S' = -(K / phi_b) S + eps:
     no chattering, but only convergence to |S| <~ phi_b |eps| / K instead of finite-time reaching
     (the paper's introduction). ``switching`` may be "sat" or "tanh". Defaults (tuned, see
-    docs/baselines.md): lam = 100, K = 2 (the paper's), phi_b = 0.02 rad/s.
+    docs/baselines.md): lam = 10, K = 2 (the paper's), phi_b = 0.02 rad/s.
     """
 
     telemetry = ("S", "h_hat")
-    _DEFAULTS = dict(lam=100.0, K=2.0, switching="sat", phi_b=0.02, use_tde=True)
+    _DEFAULTS = dict(lam=10.0, K=2.0, switching="sat", phi_b=0.02, use_tde=True)
 
     def _check_fixed(self, kw: dict) -> None:
         if kw["switching"] not in ("sat", "tanh"):
@@ -308,8 +308,9 @@ class CascadedPid:
     limit; PX4's MC_*RATE_MAX default is 220 deg/s), ``tau_max`` [N m] (None: no limit),
     ``feedforward`` (bool: a_ff on/off), ``Ix``, ``Iy``, ``Iz`` [kg m^2], ``cos_theta_min``,
     ``time_tolerance``. Defaults (tuned on the paper's tracking case, docs/baselines.md):
-    Kp_angle = Kp_rate = 100, Ki_rate = 8000, Kd_rate = 0.05, d_cutoff = 30 Hz, i_limit = 20,
-    k_aw = 20, rate_max = 3.84 (220 deg/s), no tau_max, feedforward on. Telemetry: ``e`` (Euler, [rad]) and ``i_term`` (body x, y, z recorded as _phi, _theta, _psi,
+    Kp_angle = 50, Kp_rate = 100, Ki_rate = 8000, Kd_rate = 0.05, d_cutoff = 30 Hz, i_limit = 20,
+    k_aw = 20, rate_max = 3.84 (220 deg/s), tau_max = (0.8, 1.0, 4.5) N m (just under the paper
+    controller's peak torques on its tracking case; set the vehicle's own), feedforward on. Telemetry: ``e`` (Euler, [rad]) and ``i_term`` (body x, y, z recorded as _phi, _theta, _psi,
     [rad/s^2]).
     """
 
@@ -320,7 +321,7 @@ class CascadedPid:
         self,
         *,
         Ts: float,
-        Kp_angle=100.0,
+        Kp_angle=50.0,
         Kp_rate=100.0,
         Ki_rate=8000.0,
         Kd_rate=0.05,
@@ -328,7 +329,7 @@ class CascadedPid:
         i_limit=20.0,
         k_aw=20.0,
         rate_max=3.84,
-        tau_max=None,
+        tau_max=(0.8, 1.0, 4.5),
         feedforward: bool = True,
         Ix: float = _IX,
         Iy: float = _IY,
@@ -468,7 +469,7 @@ class SuperTwistingTde:
     super-twisting alone), ``Ix``, ``Iy``, ``Iz`` [kg m^2], ``cos_theta_min``, ``time_tolerance``.
     h_hat uses the applied torque (:meth:`report_applied`) like SmcTdeController, with the same
     timing (docs/controller.md). Defaults (tuned on the paper's tracking case, docs/baselines.md):
-    lam = 100, k1 = 2, k2 = 1.
+    lam = 10, k1 = 2, k2 = 5.
     """
 
     output = "torque"
@@ -478,9 +479,9 @@ class SuperTwistingTde:
         self,
         *,
         Ts: float,
-        lam=100.0,
+        lam=10.0,
         k1=2.0,
-        k2=1.0,
+        k2=5.0,
         L: float | None = None,
         use_tde: bool = True,
         Ix: float = _IX,

@@ -495,11 +495,16 @@ def test_defaults_tolerate_inertia_mismatch(cls, scale):
 #   C1 chattering: every axis's control TV <= that of the paper's SMC+TDE at its gains on this case;
 #   C2 model error: with the plant's inertias x0.7 and x1.3 the loop stays bounded and max |e| <= 5 mrad
 #      for t >= 2 s (the scenario's settling band);
+#   C4 actuator authority: every axis's peak |torque| <= 1.1 x that of the paper's SMC+TDE on this case
+#      (0.82, 1.08, 4.57 N m; the start, where the reference moves and the vehicle is at rest, sets
+#      it). The cascade may use its own output limit for this, as autopilots do (tau_max in its grid);
 #   C3 sample rate: every linear loop gain the grid offers (lam, Kp_rate, Kp_angle, K/phi_b, and the
 #      PI zero Ki_rate/Kp_rate) is at most
 #      omega_s / 20 = 2 pi / (20 Ts) = 104.7 rad/s (sample at >= 20x the loop bandwidth); the grids stay
 #      inside it, so C3 is their bounds.
 OMEGA_MAX = 2 * math.pi / (20 * TS)
+PEAK_SLACK = 1.1
+PID_TAU_MAX = (0.8, 1.0, 4.5)  # [N m], just under the paper controller's peaks (C4)
 
 GRIDS: dict[str, tuple[type, list[dict]]] = {
     # The paper's law with sign switching, lam and K re-tuned: a reference row only; SmcTde's
@@ -509,7 +514,7 @@ GRIDS: dict[str, tuple[type, list[dict]]] = {
     ]),
     "ClassicalSmc": (ClassicalSmc, [
         dict(lam=lam, K=K, switching=sw, phi_b=(K / kb if sw == "sat" else None))
-        for lam in (10.0, 25.0, 50.0, 100.0) for K in (3.5, 4.0, 6.0)
+        for lam in (10.0, 25.0, 50.0, 100.0) for K in (3.5, 4.0, 6.0, 8.0, 12.0)
         for sw, kb in [("sign", None), ("sat", 25.0), ("sat", 50.0), ("sat", 100.0)]
     ]),
     "SmcTdeBoundaryLayer": (SmcTdeBoundaryLayer, [
@@ -517,7 +522,7 @@ GRIDS: dict[str, tuple[type, list[dict]]] = {
         for lam in (10.0, 25.0, 50.0, 100.0) for K in (2.0, 1.0, 0.5) for kb in (25.0, 50.0, 100.0)
     ]),
     "CascadedPid": (CascadedPid, [
-        dict(Kp_rate=kr, Kp_angle=kr * fa, Ki_rate=kr * kr * fi, Kd_rate=kd)
+        dict(Kp_rate=kr, Kp_angle=kr * fa, Ki_rate=kr * kr * fi, Kd_rate=kd, tau_max=PID_TAU_MAX)
         for kr in (25.0, 50.0, 100.0) for fa in (0.25, 0.5, 1.0) for fi in (0.1, 0.2, 0.4, 0.8)
         for kd in (0.0, 0.05)
     ]),
@@ -528,12 +533,12 @@ GRIDS: dict[str, tuple[type, list[dict]]] = {
 }
 
 
-def evaluate(cls, params: dict, tv_budget=None) -> dict:
+def evaluate(cls, params: dict, tv_budget=None, peak_budget=None) -> dict:
     """Cost and constraints of one gain set (see the comment above)."""
     r = simulate(cls(Ts=TS, **params))
     out = dict(params=params, diverged=r.diverged)
     if r.diverged:
-        return dict(out, cost=math.inf, ok=False)
+        return dict(out, cost=math.inf, ok=False, violated=("run",))
     out.update(cost=float(np.max(r.rms())), rms=r.rms(), max_err=r.max_err(), tv=r.tv(),
                settling=r.settling(), peak=np.max(np.abs(r.u), axis=0))
     worst = 0.0
@@ -542,24 +547,28 @@ def evaluate(cls, params: dict, tv_budget=None) -> dict:
         worst = max(worst, math.inf if rr.diverged else float(np.max(rr.max_err())))
     out["mismatch_max_err"] = worst
     c1 = tv_budget is None or bool(np.all(out["tv"] <= tv_budget))
-    out["ok"] = c1 and worst <= 0.005
+    c4 = peak_budget is None or bool(np.all(out["peak"] <= PEAK_SLACK * peak_budget))
+    out["violated"] = tuple(n for n, good in (("C1", c1), ("C2", worst <= 0.005), ("C4", c4)) if not good)
+    out["ok"] = not out["violated"]
     return out
 
 
-def paper_tv_budget() -> np.ndarray:
-    return simulate(SmcTde(Ts=TS)).tv()
+def paper_budgets() -> tuple[np.ndarray, np.ndarray]:
+    """(TV, peak |torque|) per axis of the paper's SMC+TDE on the case: the C1 and C4 budgets."""
+    r = simulate(SmcTde(Ts=TS))
+    return r.tv(), np.max(np.abs(r.u), axis=0)
 
 
 def _evaluate_packed(args):
-    name, params, budget = args
-    return evaluate(GRIDS[name][0], params, budget)
+    name, params, budgets = args
+    return evaluate(GRIDS[name][0], params, *budgets)
 
 
 def tune(name: str, budget=None, workers: int = 2) -> list[dict]:
     """All grid points of one baseline, best (feasible, lowest cost) first."""
     from concurrent.futures import ProcessPoolExecutor
 
-    budget = paper_tv_budget() if budget is None else budget
+    budget = paper_budgets() if budget is None else budget
     jobs = [(name, p, budget) for p in GRIDS[name][1]]
     with ProcessPoolExecutor(workers) as ex:
         rows = list(ex.map(_evaluate_packed, jobs))
@@ -567,33 +576,36 @@ def tune(name: str, budget=None, workers: int = 2) -> list[dict]:
 
 
 def _rank(r: dict):
-    """Feasible first, then cost to 3 significant digits, then the smaller mismatch error (grid order
-    breaks what is left: the grids list the paper's values first)."""
+    """Fewest violated constraints first (0: feasible), then cost to 3 significant digits, then the
+    smaller mismatch error (grid order breaks what is left: the grids list the paper's values first)."""
     cost = float(f"{r['cost']:.3g}") if math.isfinite(r["cost"]) else math.inf
-    return (not r["ok"], cost, r.get("mismatch_max_err", math.inf))
+    return (len(r["violated"]), cost, r.get("mismatch_max_err", math.inf))
 
 
 def _fmt_params(p: dict) -> str:
-    return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in p.items() if v is not None)
+    return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in p.items()
+                     if v is not None and k != "tau_max")
 
 
 def _print_tuning(names) -> None:
-    budget = paper_tv_budget()
-    print(f"TV budget (paper SMC+TDE, lam=10, K=2, sign): {np.round(budget, 1).tolist()} N m")
+    budget = paper_budgets()
+    print(f"Budgets (paper SMC+TDE, lam=10, K=2, sign): TV {np.round(budget[0], 1).tolist()} N m, "
+          f"peak {np.round(budget[1], 3).tolist()} N m")
     for name in names:
         rows = tune(name, budget)
         feasible = sum(r["ok"] for r in rows)
-        print(f"\n### {name}: {len(rows)} grid points, {feasible} meet C1-C2; best 5 and worst feasible\n")
-        print("| params | max RMS e [rad] | max abs e [rad] | TV [N m] | mismatch max e [rad] | ok |")
-        print("|---|---|---|---|---|---|")
+        print(f"\n### {name}: {len(rows)} grid points, {feasible} meet C1, C2, C4; best 5 and worst feasible\n")
+        print("| params | max RMS e [rad] | max abs e [rad] | TV [N m] | peak [N m] | mismatch max e [rad] | violated |")
+        print("|---|---|---|---|---|---|---|")
         shown = rows[:5] + ([r for r in rows if r["ok"]][-1:] if feasible > 5 else [])
         for r in shown:
             if r["diverged"]:
-                print(f"| {_fmt_params(r['params'])} | diverged | | | | no |")
+                print(f"| {_fmt_params(r['params'])} | diverged | | | | | run |")
                 continue
             print(f"| {_fmt_params(r['params'])} | {r['cost']:.3g} | {np.max(r['max_err']):.3g} | "
-                  f"{', '.join(f'{v:.0f}' for v in r['tv'])} | {r['mismatch_max_err']:.3g} | "
-                  f"{'yes' if r['ok'] else 'no'} |")
+                  f"{', '.join(f'{v:.0f}' for v in r['tv'])} | {', '.join(f'{v:.2f}' for v in r['peak'])} | "
+                  f"{r['mismatch_max_err']:.3g} | "
+                  f"{', '.join(r['violated']) or 'none'} |")
 
 
 if __name__ == "__main__":
