@@ -2,18 +2,20 @@
 
 Exit codes (trirotor.errors): 0 all criteria passed, 1 some criteria failed (or a run ended early),
 2 bad input (an invalid scenario or sweep file, a bad argument), 3 the FMU could not be built or
-loaded, 4 results could not be written, 130 interrupted.
+loaded, 4 results could not be written, 70 internal error, 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
 
 from trirotor.errors import (
-    EXIT_BAD_INPUT, EXIT_BUILD, EXIT_FAIL, EXIT_INTERRUPTED, EXIT_PASS, EXIT_WRITE, TrirotorError,
+    EXIT_BAD_INPUT, EXIT_BUILD, EXIT_FAIL, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_PASS, EXIT_WRITE, TrirotorError,
+    WriteError,
 )
 
 # Kept importable from here for scripts written against earlier versions.
@@ -106,37 +108,49 @@ def _load_scenarios(paths: Sequence[Path]) -> list:
     return scenarios
 
 
+def _results_root(output: Path) -> None:
+    """The folder given with -o exists (created) and is a folder: found before anything runs."""
+    if output.exists() and not output.is_dir():
+        raise TrirotorError(f"-o {output}: cannot create the results folder: it is a file")
+    try:
+        output.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise WriteError(f"-o {output}: cannot create the results folder: {exc}") from None
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from trirotor.evaluate import evaluate
     from trirotor.master import Simulator
     from trirotor.metrics import verdict_table
     from trirotor.plant import resolve_fmu
-    from trirotor.report import write_outputs
+    from trirotor.report import ResultsFolder, write_outputs
 
     scenarios = _load_scenarios(args.scenarios)
     fmu = resolve_fmu(args.fmu)
-    try:  # before any simulation: a bad -o is bad input, found at once
-        for sc in scenarios:
-            (args.output / sc.name).mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        _error(f"-o {args.output}: cannot create the results folder: {exc}")
-        return EXIT_BAD_INPUT
-
+    _results_root(args.output)
+    folders = [ResultsFolder(args.output / sc.name) for sc in scenarios]
     all_passed, write_failed = True, False
-    with Simulator(fmu) as sim:
-        for sc in scenarios:
-            print(f"== {sc.name}: {sc.duration:g} s at Ts = {sc.Ts:g} s", flush=True)
-            result = evaluate(sim, sc, progress=_progress(sc.name))
-            try:
-                outdir = write_outputs(result, args.output / sc.name, figures=not args.no_figures)
-            except OSError as exc:
-                _error(f"writing the results of {sc.name}: {exc}")
-                outdir, write_failed = Path("(not written)"), True
-            print(verdict_table(result.verdicts, result.status, result.message))
-            rtf = result.t_end / result.wall_time if result.wall_time > 0 else float("inf")
-            print(f"-> {'PASS' if result.passed else 'FAIL'}  ({result.wall_time:.2f} s wall, "
-                  f"{rtf:.0f}x real time; results in {outdir})\n", flush=True)
-            all_passed &= result.passed
+    try:
+        for folder in folders:  # a second process on the same results refuses before anything runs
+            folder.acquire()
+        with Simulator(fmu) as sim:
+            for sc, folder in zip(scenarios, folders):
+                print(f"== {sc.name}: {sc.duration:g} s at Ts = {sc.Ts:g} s", flush=True)
+                folder.retire()  # while this run is on, the old result does not look current
+                result = evaluate(sim, sc, progress=_progress(sc.name))
+                try:
+                    outdir = write_outputs(result, folder.outdir, figures=not args.no_figures, folder=folder)
+                except WriteError as exc:
+                    _error(str(exc))
+                    outdir, write_failed = Path("(not written)"), True
+                print(verdict_table(result.verdicts, result.status, result.message))
+                rtf = result.t_end / result.wall_time if result.wall_time > 0 else float("inf")
+                print(f"-> {'PASS' if result.passed else 'FAIL'}  ({result.wall_time:.2f} s wall, "
+                      f"{rtf:.0f}x real time; results in {outdir})\n", flush=True)
+                all_passed &= result.passed
+    finally:
+        for folder in folders:
+            folder.release()
     if write_failed:
         return EXIT_WRITE
     return EXIT_PASS if all_passed else EXIT_FAIL
@@ -169,6 +183,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - a bug of ours: said briefly, the traceback on demand
+        if os.environ.get("TRIROTOR_DEBUG"):
+            raise
+        print(f"internal error: {type(exc).__name__}: {exc}\n(a bug in trirotor, not in your input; "
+              "TRIROTOR_DEBUG=1 shows the traceback)", file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

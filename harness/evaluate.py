@@ -8,6 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
+import numpy as np
+
 from trirotor.master import Simulator, Trajectory
 from trirotor.metrics import Verdict, compute_metrics, evaluate_criteria
 from trirotor.scenario import Scenario
@@ -28,7 +30,8 @@ class RunResult(Trajectory):
 
 def judge(trajectory: Trajectory) -> RunResult:
     """The metrics and verdicts of a finished (or ended) run."""
-    metrics = compute_metrics(trajectory)
+    with np.errstate(all="ignore"):  # undefined metrics are None, not RuntimeWarnings
+        metrics = compute_metrics(trajectory)
     verdicts = evaluate_criteria(trajectory.scenario, metrics, trajectory.status)
     base = {f.name: getattr(trajectory, f.name) for f in fields(Trajectory)}
     return RunResult(**base, metrics=metrics, verdicts=verdicts)

@@ -24,7 +24,7 @@ from trirotor_control import thrusts_to_torques
 from trirotor.controllers import ControllerFailed, LoopController, make_controller
 from trirotor.integrators import Adaptive, Rk4
 from trirotor.plant import (
-    EXTERNAL_TORQUES, THRUSTS, TORQUES, FmuError, NonFiniteState, PlantFMU, resolve_fmu,
+    EXTERNAL_TORQUES, THRUSTS, TORQUES, FmuError, NonFiniteState, PlantFMU, open_plant, resolve_fmu,
 )
 from trirotor.plugins import PluginError
 from trirotor.schedule import InputError, InputSchedule, build_schedule
@@ -38,6 +38,28 @@ COLUMNS = (
     "h_hat_phi", "h_hat_theta", "h_hat_psi", "S_phi", "S_theta", "S_psi",
     "phi_dot_ref", "theta_dot_ref", "psi_dot_ref",
 )
+
+def _axes(fmt: str, unit: str, what: str) -> dict[str, tuple[str, str]]:
+    return {fmt.format(a): (unit, what.format(a)) for a in ("phi", "theta", "psi")}
+
+
+#: Unit and description of every column of COLUMNS (timeseries.json documents them for users).
+COLUMN_INFO: dict[str, tuple[str, str]] = {
+    "time": ("s", "sample time t_k = k Ts"),
+    **_axes("{}", "rad", "Euler angle {} measured at t_k"),
+    **_axes("{}_dot", "rad/s", "Euler-angle rate of {} at t_k"),
+    **_axes("{}_ref", "rad", "reference angle of {}"),
+    **_axes("tau_{}", "N m", "body torque on {} applied on [t_k, t_k+1) (after allocation and limits)"),
+    "f1": ("N", "thrust of rotor 1 applied on [t_k, t_k+1) (empty in torque actuation)"),
+    "f2": ("N", "thrust of rotor 2 applied on [t_k, t_k+1) (empty in torque actuation)"),
+    "f3": ("N", "thrust of the tail rotor applied on [t_k, t_k+1) (empty in torque actuation)"),
+    **_axes("h_{}", "rad/s^2", "lumped disturbance h injected on {} (eq. (8)) at t_k"),
+    **_axes("tau_d_{}", "N m", "external disturbance torque on {} at t_k"),
+    **_axes("h_hat_{}", "rad/s^2", "the controller's estimate of h on {} (empty: the controller has none)"),
+    **_axes("S_{}", "rad/s", "sliding variable S on {}, eq. (9) (empty: the controller has none)"),
+    **_axes("{}_dot_ref", "rad/s", "reference rate of {}"),
+}
+assert tuple(COLUMN_INFO) == tuple(sorted(COLUMN_INFO, key=COLUMNS.index))
 
 Status = str  # "ok" | "fmu-error" | "diverged" | "controller-error" | "input-error"
 _NAN3 = (math.nan, math.nan, math.nan)
@@ -106,7 +128,7 @@ class Simulator:
     """Runs scenarios on one FMU instance; reuse it for many runs (the instance is reset between)."""
 
     def __init__(self, fmu_path: Path | str | None = None):
-        self.plant = PlantFMU(resolve_fmu(fmu_path))
+        self.plant = open_plant(resolve_fmu(fmu_path))
 
     def close(self) -> None:
         self.plant.close()

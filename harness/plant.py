@@ -13,6 +13,7 @@ from __future__ import annotations
 import collections
 import ctypes
 import math
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -77,6 +78,21 @@ def resolve_fmu(path: Path | str | None = None) -> Path:
         return ensure_fmu()
     except Exception as exc:  # FmuBuildError, a missing compiler, an unwritable build folder
         raise FmuUnavailable(f"could not build the FMU: {exc}") from None
+
+
+def open_plant(path: Path | str, instance_name: str = "plant") -> "PlantFMU":
+    """Load and instantiate the plant FMU at ``path``; any failure (not a zip, a truncated or
+    corrupted archive, a binary that does not load, a model description that is not ours) is
+    FmuUnavailable (exit 3) with the file and the reason, never a traceback."""
+    cwd = os.getcwd()
+    try:
+        return PlantFMU(path, instance_name)
+    except Exception as exc:  # noqa: BLE001 - zipfile, XML, ctypes and fmpy errors alike
+        raise FmuUnavailable(f"cannot load the FMU {path}: {type(exc).__name__}: {exc}") from None
+    finally:
+        # fmpy changes into the binary's folder to load it and stays there when loading fails;
+        # that folder is removed with the extracted files.
+        os.chdir(cwd)
 
 
 def status_text(status: int) -> str:

@@ -22,10 +22,16 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 
 def pytest_collect_file(parent: pytest.Collector, file_path: Path):
-    from trirotor.scenario import is_scenario_file
+    from trirotor.scenario import is_scenario_file, scenario_file_problem
 
-    if file_path.suffix == ".toml" and is_scenario_file(file_path):
+    if file_path.suffix != ".toml":
+        return None
+    if is_scenario_file(file_path):
         return ScenarioFile.from_parent(parent, path=file_path)
+    problem = scenario_file_problem(file_path)
+    if problem is not None and problem.startswith("cannot read"):
+        # It may well be a scenario: a silent skip would be a false green.
+        return UnreadableFile.from_parent(parent, path=file_path, problem=problem)
     return None
 
 
@@ -54,6 +60,30 @@ class _Shared:
 class ScenarioFile(pytest.File):
     def collect(self):
         yield ScenarioItem.from_parent(self, name=self.path.stem)
+
+
+class UnreadableFile(pytest.File):
+    def __init__(self, *, problem: str, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.problem = problem
+
+    def collect(self):
+        yield UnreadableItem.from_parent(self, name=self.path.stem, problem=self.problem)
+
+
+class UnreadableItem(pytest.Item):
+    def __init__(self, *, problem: str, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.problem = problem
+
+    def runtest(self) -> None:
+        raise ScenarioFailed(f"{self.path}: {self.problem}; a scenario file cannot be checked unread")
+
+    def repr_failure(self, excinfo, style=None):
+        return str(excinfo.value)
+
+    def reportinfo(self):
+        return self.path, 0, f"unreadable .toml: {self.path.name}"
 
 
 class ScenarioFailed(Exception):

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import platform
+import shutil
+import time
 from dataclasses import asdict
 from importlib import metadata
 from pathlib import Path
@@ -11,7 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from trirotor.errors import BadInput, WriteError
 from trirotor.evaluate import RunResult
+from trirotor.master import COLUMN_INFO
 from trirotor.metrics import METRIC_UNITS, bound_17_applicability, verdict_table
 from trirotor.scenario import AXES
 
@@ -58,8 +64,28 @@ def result_summary(result: RunResult) -> dict[str, Any]:
 
 
 def write_timeseries(result: RunResult, path: Path) -> None:
-    """One row per sample t_k; u_k (torques, thrusts) is what is applied on [t_k, t_k+Ts)."""
-    np.savetxt(path, result.data, delimiter=",", header=",".join(result.columns), comments="", fmt="%.10g")
+    """One row per sample t_k; u_k (torques, thrusts) is what is applied on [t_k, t_k+Ts).
+
+    Numbers are written in Python's shortest round-trip form (``repr``), so that they read back as
+    the very same doubles and a run can be replayed sample by sample from the file; an empty cell
+    means no data (a quantity the controller does not have). ``timeseries.json`` beside it gives
+    every column's unit and description."""
+    lines = [",".join(result.columns)]
+    for row in result.data.tolist():
+        lines.append(",".join("" if v != v else repr(v) for v in row))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    path.with_suffix(".json").write_text(json.dumps(timeseries_columns(result), indent=2) + "\n", encoding="utf-8")
+
+
+def timeseries_columns(result: RunResult) -> dict[str, Any]:
+    """The sidecar of timeseries.csv: format, and unit and description per column."""
+    cols = []
+    for name in result.columns:
+        unit, what = COLUMN_INFO.get(name, ("(the controller's)", "telemetry declared by the controller"))
+        cols.append({"name": name, "unit": unit, "description": what})
+    return {"file": "timeseries.csv", "rows": "one per sample t_k = k Ts",
+            "numbers": "shortest round-trip decimal form: they read back as the same doubles",
+            "empty cell": "no data", "columns": cols}
 
 
 def write_figures(result: RunResult, outdir: Path) -> list[Path]:
@@ -130,11 +156,134 @@ def write_report(result: RunResult, outdir: Path, figures: list[Path]) -> Path:
     return path
 
 
-def write_outputs(result: RunResult, outdir: Path, figures: bool = True) -> Path:
-    """Write everything for one run into ``outdir`` (created); returns the folder."""
-    outdir.mkdir(parents=True, exist_ok=True)
-    write_timeseries(result, outdir / "timeseries.csv")
-    (outdir / "metrics.json").write_text(json.dumps(result_summary(result), indent=2), encoding="utf-8")
-    figs = write_figures(result, outdir) if figures and result.data.shape[0] > 1 else []
-    write_report(result, outdir, figs)
+def write_outputs(result: RunResult, outdir: Path, figures: bool = True,
+                  folder: "ResultsFolder | None" = None) -> Path:
+    """Write everything for one run into ``outdir`` atomically (see :class:`ResultsFolder`): the
+    files go to ``<outdir>.partial`` and the folder is renamed into place once complete. ``folder``:
+    the ResultsFolder of ``outdir`` when the caller already holds its lock. Raises WriteError
+    (exit 4) when the disk refuses, BadInput when another process holds the lock. Returns ``outdir``."""
+    with contextlib.nullcontext(folder) if folder is not None else ResultsFolder(outdir) as folder:
+        stage = folder.stage()
+        try:
+            write_timeseries(result, stage / "timeseries.csv")
+            (stage / "metrics.json").write_text(json.dumps(result_summary(result), indent=2), encoding="utf-8")
+            figs = write_figures(result, stage) if figures and result.data.shape[0] > 1 else []
+            write_report(result, stage, figs)
+        except OSError as exc:
+            raise WriteError(f"cannot write the results of {result.scenario.name} to {stage}: {exc}") from None
+        folder.commit()
     return outdir
+
+
+class ResultsFolder:
+    """One run's results folder ``<parent>/<name>``, written so that it is never half done:
+
+    - ``<name>.lock`` holds the writer's pid while it works: a second process refuses (BadInput)
+      unless that pid is gone (a stale lock is taken over);
+    - :meth:`retire` renames an existing ``<name>`` to ``<name>.previous`` before the run starts, so
+      that an interrupted run never leaves the old result looking current;
+    - the new files go to ``<name>.partial``; :meth:`commit` renames it to ``<name>`` and removes
+      ``<name>.previous``. Interrupted: ``<name>.partial`` and ``<name>.previous`` stay, named as what
+      they are.
+    """
+
+    def __init__(self, outdir: Path) -> None:
+        self.outdir = Path(outdir)
+        self.lock = self.outdir.with_name(self.outdir.name + ".lock")
+        self.partial = self.outdir.with_name(self.outdir.name + ".partial")
+        self.previous = self.outdir.with_name(self.outdir.name + ".previous")
+        self._held = False
+
+    def __enter__(self) -> "ResultsFolder":
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+    def acquire(self) -> None:
+        """Take the lock (idempotent for this object)."""
+        if self._held:
+            return
+        try:
+            self.outdir.parent.mkdir(parents=True, exist_ok=True)
+            self._create_lock()
+        except FileExistsError:
+            owner = _lock_owner(self.lock)
+            if (owner is not None and _alive(owner)) or (owner is None and _young(self.lock)):
+                raise BadInput(f"{self.outdir}: another trirotor process (pid {owner}) is writing these "
+                               f"results ({self.lock} exists); wait for it or choose another -o") from None
+            self.lock.unlink(missing_ok=True)  # stale: its owner is gone
+            self._create_lock()
+        except OSError as exc:
+            raise WriteError(f"cannot write to {self.outdir.parent}: {exc}") from None
+        self._held = True
+
+    def _create_lock(self) -> None:
+        fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"{os.getpid()}\n")
+
+    def release(self) -> None:
+        if self._held:
+            self.lock.unlink(missing_ok=True)
+            self._held = False
+
+    def retire(self) -> None:
+        """Mark an existing result as not current: ``<name>`` -> ``<name>.previous``."""
+        if self.outdir.exists():
+            try:
+                _remove(self.previous)
+                os.replace(self.outdir, self.previous)
+            except OSError as exc:
+                raise WriteError(f"cannot move the previous results {self.outdir} aside: {exc}") from None
+
+    def stage(self) -> Path:
+        """A fresh, empty ``<name>.partial`` to write into."""
+        try:
+            _remove(self.partial)
+            self.partial.mkdir(parents=True)
+        except OSError as exc:
+            raise WriteError(f"cannot create {self.partial}: {exc}") from None
+        return self.partial
+
+    def commit(self) -> None:
+        """``<name>.partial`` becomes ``<name>``; the previous result is removed."""
+        try:
+            self.retire()
+            os.replace(self.partial, self.outdir)
+            _remove(self.previous)
+        except OSError as exc:
+            raise WriteError(f"cannot move {self.partial} into place: {exc}") from None
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    elif path.exists() or path.is_symlink():
+        path.unlink()
+
+
+def _lock_owner(lock: Path) -> int | None:
+    try:
+        return int(lock.read_text().strip())
+    except (OSError, ValueError):
+        return None
+
+
+def _young(lock: Path, seconds: float = 10.0) -> bool:
+    """A lock file without a pid yet may be being written right now."""
+    try:
+        return time.time() - lock.stat().st_mtime < seconds
+    except OSError:
+        return False
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

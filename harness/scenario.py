@@ -19,7 +19,7 @@ from pydantic import BaseModel, Field, PlainValidator, PrivateAttr, ValidationEr
 from trirotor_control import ParameterError, SmcTdeParams
 from trirotor.errors import BadInput
 from trirotor.plugins import PluginError, check_controller_class
-from trirotor.schema import StrictModel, check_folder_name, did_you_mean
+from trirotor.schema import MAX_FILE_BYTES, FileProblem, StrictModel, check_folder_name, did_you_mean, read_text_file
 from trirotor.signals import SignalSpec
 
 SCENARIO_KIND = "trirotor.scenario"
@@ -380,16 +380,15 @@ def _plain(msg: str) -> str:
 def read_toml(path: Path) -> dict[str, Any]:
     """Read a TOML file, raising ScenarioError with the file name and the parser's line/column."""
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ScenarioError(path, ["file not found"]) from None
-    except IsADirectoryError:
-        raise ScenarioError(path, ["is a directory, not a scenario file"]) from None
+        text = read_text_file(path)
+    except FileProblem as exc:
+        raise ScenarioError(path, [str(exc)]) from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(path, [f"TOML syntax error: {exc}"]) from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(path, [f"not UTF-8 text: {exc}"]) from None
+    except RecursionError:
+        raise ScenarioError(path, ["TOML syntax error: arrays or tables nested too deeply"]) from None
 
 
 _KIND_HINTS = {
@@ -507,20 +506,49 @@ def load_scenario(path: Path | str) -> Scenario:
 
 
 def is_scenario_file(path: Path) -> bool:
-    """True when a .toml file declares ``kind = "trirotor.scenario"`` (cheap textual check)."""
+    """True when a .toml file declares ``kind = "trirotor.scenario"``: read as TOML, or, when it does
+    not parse, by its text, so that a file with a syntax error is still recognised (and reported).
+    A file that cannot be read at all is not recognised (see :func:`scenario_file_problem`)."""
     return _declares_kind(path, SCENARIO_KIND)
+
+
+def scenario_file_problem(path: Path) -> str | None:
+    """Why a ``.toml`` file cannot even be examined (unreadable, not a regular file), else None."""
+    if path.suffix != ".toml":
+        return None
+    try:
+        _sniff_text(path)
+    except FileProblem as exc:
+        return str(exc)
+    return None
+
+
+def _sniff_text(path: Path) -> str:
+    """The file's text for recognising its kind: UTF-16 decoded too (loading it then says why not)."""
+    try:
+        return read_text_file(path)
+    except FileProblem as exc:
+        why = str(exc)
+        encoding = "utf-16" if "UTF-16" in why else "utf-8" if "UTF-8" in why or "limited to" in why else None
+        if encoding is None:
+            raise
+    with open(path, "rb") as fh:  # a regular file: its head is enough to recognise the kind
+        return fh.read(64 * 1024).decode(encoding, errors="replace")
 
 
 def _declares_kind(path: Path, kind: str) -> bool:
     if path.suffix != ".toml":
         return False
     try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError:
+        text = _sniff_text(path)
+    except (FileProblem, OSError):
         return False
-    # Textual, so that a file with a TOML syntax error is still recognised (and then reported).
-    pattern = re.compile(r"""^\s*kind\s*=\s*(["'])""" + re.escape(kind) + r"""\1\s*(#.*)?$""")
-    for line in text.splitlines():
+    try:
+        return tomllib.loads(text).get("kind") == kind
+    except (tomllib.TOMLDecodeError, RecursionError):
+        pass
+    pattern = re.compile(r"""^\s*(kind|"kind"|'kind')\s*=\s*(["'])""" + re.escape(kind) + r"""\2\s*(#.*)?$""")
+    for line in text.lstrip("\ufeff").splitlines():
         stripped = line.strip()
         if stripped.startswith("["):
             return False  # the kind key lives in the top-level table, before any [table]
