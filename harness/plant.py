@@ -348,6 +348,19 @@ class PlantFMU:
 
         return completed
 
+    def native_handles(self) -> dict[str, int]:
+        """Addresses for a compiled engine that calls this instance itself: ``component`` (the
+        fmi2Component) and each fmi2 function of the loaded library, by its standard name."""
+        names = ("fmi2SetReal", "fmi2GetReal", "fmi2SetTime", "fmi2SetContinuousStates",
+                 "fmi2GetContinuousStates", "fmi2GetDerivatives", "fmi2CompletedIntegratorStep")
+        out = {name: ctypes.cast(getattr(self.fmu.dll, name), ctypes.c_void_p).value for name in names}
+        out["component"] = self._c
+        return out
+
+    def value_reference(self, name: str) -> int:
+        """The value reference of a variable, by name."""
+        return self.vr[name]
+
     # -- end -------------------------------------------------------------------------------------
 
     def close(self) -> None:
