@@ -27,6 +27,7 @@ from .theory import gain_condition, reaching_time_bound, tde_error_bound
 
 __all__ = [
     "__version__",
+    "CSmcTdeController",
     "SmcTdeParams",
     "SmcTdeController",
     "SWITCHING_MODES",
@@ -46,3 +47,13 @@ __all__ = [
     "nonlinear_torque",
     "f_and_g",
 ]
+
+
+def __getattr__(name: str):
+    # The C binding is loaded on first use only: importing the package stays free of ctypes and
+    # never starts a compiler.
+    if name == "CSmcTdeController":
+        from .c_binding import CSmcTdeController
+
+        return CSmcTdeController
+    raise AttributeError(f"module 'trirotor_control' has no attribute {name!r}")

@@ -15,12 +15,21 @@ from operator import attrgetter
 from typing import Any, Callable
 
 from trirotor_control import SmcTdeController, torques_to_thrusts
+from trirotor_control._build import CBuildError
+from trirotor_control.c_binding import CSmcTdeController
+from trirotor.errors import EXIT_BUILD, TrirotorError
 from trirotor.plugins import build_controller
 from trirotor.scenario import AXES, NoControlSpec, PythonControllerSpec, Scenario, SmcTdeSpec, smc_tde_params
 
 _NAN3 = (math.nan, math.nan, math.nan)
 #: Telemetry with columns of their own in every run (timeseries.csv); others are appended.
 BUILTIN_TELEMETRY = ("h_hat", "S")
+
+
+class ControllerBuildFailed(TrirotorError):
+    """The C controller library could not be compiled (exit code 3, like the FMU)."""
+
+    exit_code = EXIT_BUILD
 
 
 class ControllerFailed(RuntimeError):
@@ -97,6 +106,11 @@ def _extra_reader(impl: Any, names: tuple[str, ...]) -> Callable[[], tuple[float
 def _implementation(sc: Scenario) -> tuple[Any, tuple[str, ...]]:
     spec = sc.controller
     if isinstance(spec, SmcTdeSpec):
+        if spec.implementation == "c":
+            try:  # compiled once into the build folder, then loaded from the cache
+                return CSmcTdeController(smc_tde_params(sc)), BUILTIN_TELEMETRY
+            except CBuildError as exc:
+                raise ControllerBuildFailed(f"could not build the C controller: {exc}") from None
         return SmcTdeController(smc_tde_params(sc)), BUILTIN_TELEMETRY
     if isinstance(spec, NoControlSpec):
         return _ZeroController(), ()

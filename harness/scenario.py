@@ -128,6 +128,8 @@ class SmcTdeSpec(_Strict):
     switching: Literal["sign", "sat", "tanh"] = "sign"
     phi_b: PositiveFloat | None = Field(None, description="boundary layer width for sat/tanh")
     use_tde: bool = True
+    implementation: Literal["python", "c"] = Field(
+        "python", description="python: trirotor_control.SmcTdeController; c: the C library (controller/c)")
     nominal: NominalModel = NominalModel()
 
 

@@ -49,3 +49,21 @@ def test_recorded_columns_are_bit_identical(sim: Simulator, path: Path) -> None:
                         f"(t = {res.data[k, 0]:.6g} s): {got[k]!r} != {want[k]!r}; max |diff| {diff:.3g}")
     missing = [name for name in ref.files if name != "status" and name not in COLUMNS]
     assert not missing, f"pinned columns no longer recorded: {missing}"
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_the_c_controller_in_the_loop_gives_the_pinned_columns(sim: Simulator, path: Path) -> None:
+    """[controller] implementation = "c": the C library in the loop, every recorded column equal to
+    the Python controller's pinned trace to 1e-12 relative (bit for bit on this platform)."""
+    sc = load_scenario(path)
+    if getattr(sc.controller, "implementation", None) is None:
+        pytest.skip("not an smc_tde controller")
+    sc = sc.model_copy(update={"controller": sc.controller.model_copy(update={"implementation": "c"})})
+    ref = np.load(REFERENCES / f"{path.stem}.npz")
+    res = sim.run(sc)
+    assert res.status == str(ref["status"]), res.message
+    for i, name in enumerate(COLUMNS):
+        got, want = res.data[:, i], ref[name]
+        scale = np.maximum(np.abs(want), 1e-300)
+        rel = np.nanmax(np.abs(got - want) / scale) if np.isfinite(want).any() else 0.0
+        assert np.array_equal(np.isnan(got), np.isnan(want)) and rel <= 1e-12, (name, rel)
