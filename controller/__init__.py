@@ -20,7 +20,7 @@ from .errors import (
     ParameterError,
     SampleTimeError,
 )
-from .model import euler_matrix, euler_matrix_dot, euler_matrix_inv, f_and_g, nonlinear_torque
+from .model import body_to_euler_rates, euler_to_body_rates, euler_matrix, euler_matrix_dot, euler_matrix_inv, f_and_g, nonlinear_torque
 from .params import SWITCHING_MODES, SmcTdeParams
 from .smc_tde import SmcTdeController
 from .theory import gain_condition, reaching_time_bound, tde_error_bound
@@ -42,6 +42,8 @@ __all__ = [
     "gain_condition",
     "tde_error_bound",
     "euler_matrix",
+    "body_to_euler_rates",
+    "euler_to_body_rates",
     "euler_matrix_dot",
     "euler_matrix_inv",
     "nonlinear_torque",

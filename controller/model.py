@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 
 __all__ = [
+    "body_to_euler_rates",
+    "euler_to_body_rates",
     "euler_matrix",
     "euler_matrix_dot",
     "euler_matrix_inv",
@@ -56,6 +58,24 @@ def euler_matrix_inv(phi: float, theta: float) -> Mat3:
     ct = math.cos(theta)
     tt = math.tan(theta)
     return ((1.0, sf * tt, cf * tt), (0.0, cf, -sf), (0.0, sf / ct, cf / ct))
+
+
+def body_to_euler_rates(phi: float, theta: float, pqr) -> Vec3:
+    """Gyro body rates (p, q, r) [rad/s] -> Euler-angle rates Theta' = W^-1 omega [rad/s], as an
+    autopilot converts them with its own angle estimate (phi, theta) [rad]; singular at cos(theta) = 0."""
+    p, q, r = pqr
+    sf, cf = math.sin(phi), math.cos(phi)
+    ct = math.cos(theta)
+    tt = math.tan(theta)
+    return (p + (sf * q + cf * r) * tt, cf * q - sf * r, (sf * q + cf * r) / ct)
+
+
+def euler_to_body_rates(phi: float, theta: float, euler_rates) -> Vec3:
+    """Euler-angle rates [rad/s] -> body rates omega = W Theta' (p, q, r) [rad/s], eq. (2)."""
+    dphi, dtheta, dpsi = euler_rates
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    return (dphi - st * dpsi, cf * dtheta + ct * sf * dpsi, -sf * dtheta + ct * cf * dpsi)
 
 
 def nonlinear_torque(x1, x2, Ix: float, Iy: float, Iz: float) -> Vec3:

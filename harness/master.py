@@ -29,6 +29,7 @@ from trirotor.plant import (
 from trirotor.plugins import PluginError
 from trirotor.schedule import InputError, InputSchedule, build_schedule
 from trirotor.scenario import Scenario
+from trirotor.sensors import MEASURED_COLUMNS, make_sensors
 
 COLUMNS = (
     "time", "phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot",
@@ -148,7 +149,7 @@ class Simulator:
         status, message = "ok", ""
         try:
             ctrl = make_controller(scenario)
-            columns = COLUMNS + ctrl.extra_columns
+            columns = COLUMNS + ctrl.extra_columns + (() if scenario.sensors.ideal else MEASURED_COLUMNS)
             self._loop(scenario, ctrl, rows, progress)
         except FmuError as exc:
             status, message = "fmu-error", str(exc)
@@ -192,6 +193,7 @@ class Simulator:
         sched, integrator, actuate = self._setup(sc, ctrl)
         x1d_k, x2d_k, x2dd_k, dist_k = sched.x1d, sched.x2d, sched.x2d_dot, sched.at_samples
         step, telemetry, extra, advance = ctrl.step, ctrl.telemetry, ctrl.extra, integrator.advance
+        measure = make_sensors(sc)
         max_angle, max_rate = sc.bounds.max_abs_angle, sc.bounds.max_abs_rate
         N, Ts, append = sc.n_samples, sc.Ts, rows.append
         every = max(1, (N + 1) // 50)
@@ -203,7 +205,11 @@ class Simulator:
                 raise Diverged(f"state left the bounds at t={t:.6g} s: " + ", ".join(f"{v:.4g}" for v in x))
             x1d = x1d_k[k]
             try:
-                u = step(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), x1d, x2d_k[k], x2dd_k[k])
+                if measure is None:  # ideal sensors: the controller sees the state itself
+                    u = step(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), x1d, x2d_k[k], x2dd_k[k])
+                else:
+                    y1, y2 = measure(k, x)
+                    u = step(t, y1, y2, x1d, x2d_k[k], x2dd_k[k])
             except Exception as exc:  # noqa: BLE001 - any failure of the controller ends the run
                 raise ControllerFailed(f"{type(exc).__name__}: {exc} (t = {t:.6g} s)") from None
             chk = u[0] + u[1] + u[2]
@@ -211,7 +217,9 @@ class Simulator:
                 raise ControllerFailed(f"step returned a non-finite command {tuple(u)!r} (t = {t:.6g} s)")
             tau, f = actuate(t, u)
             row = (t, *x, *x1d, *tau, *f, *dist_k[k], *telemetry(), *x2d_k[k])
-            append(row + extra() if extra is not None else row)
+            if extra is not None:
+                row += extra()
+            append(row if measure is None else row + y1 + y2)
             if progress is not None and k % every == 0:
                 progress(k / N if N else 1.0)
             if k == N:

@@ -67,6 +67,24 @@ def _positive_vec3(value: Any) -> tuple[float, float, float]:
 PositiveVec3 = Annotated[Any, PlainValidator(_positive_vec3)]
 
 
+def _vec3_of(kind: str, ok) -> Any:
+    def check(value: Any) -> tuple[float, float, float]:
+        items = [value] * 3 if isinstance(value, (int, float)) and not isinstance(value, bool) else value
+        if not isinstance(items, (list, tuple)) or len(items) != 3:
+            raise ValueError(f"must be {kind} or a list of 3, got {value!r}")
+        for i, v in enumerate(items):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not ok(v):
+                where = f"[{i}] " if isinstance(value, (list, tuple)) else ""
+                raise ValueError(f"{where}must be {kind}, got {v!r}")
+        return (float(items[0]), float(items[1]), float(items[2]))
+
+    return Annotated[Any, PlainValidator(check)]
+
+
+NonNegativeVec3 = _vec3_of("a finite number >= 0", lambda v: v >= 0)
+RealVec3 = _vec3_of("a finite number", lambda v: True)
+
+
 class ScenarioError(BadInput, ValueError):
     """A scenario (or sweep) file is unreadable or invalid; ``str()`` is the user-facing message."""
 
@@ -192,6 +210,31 @@ class BoundsSpec(_Strict):
     max_abs_rate: PositiveFloat = 100.0
 
 
+class SensorsSpec(_Strict):
+    """What the controller measures: per axis (a number or a list of 3), noise (standard deviation,
+    white, one draw per sample), a constant bias, quantization (step), and a delay in samples; with
+    ``gyro = true`` the rates are measured as body rates p, q, r and converted to Euler rates with the
+    measured angles, as an autopilot does. Defaults: ideal sensors (the paper's)."""
+
+    angle_noise: NonNegativeVec3 = (0.0, 0.0, 0.0)
+    rate_noise: NonNegativeVec3 = (0.0, 0.0, 0.0)
+    angle_bias: RealVec3 = (0.0, 0.0, 0.0)
+    rate_bias: RealVec3 = (0.0, 0.0, 0.0)
+    angle_quantization: NonNegativeVec3 = (0.0, 0.0, 0.0)
+    rate_quantization: NonNegativeVec3 = (0.0, 0.0, 0.0)
+    delay: Annotated[int, Field(ge=0, le=1000)] = 0
+    gyro: bool = False
+    seed: Annotated[int, Field(ge=0)] = 0
+
+    @property
+    def ideal(self) -> bool:
+        """True when the controller sees the plant's state exactly (the defaults)."""
+        zero = (0.0, 0.0, 0.0)
+        return (self.delay == 0 and not self.gyro and all(
+            getattr(self, n) == zero for n in ("angle_noise", "rate_noise", "angle_bias", "rate_bias",
+                                               "angle_quantization", "rate_quantization")))
+
+
 MetricName = Literal[tuple(m for m in METRIC_UNITS if m != "reaching_bound")]  # type: ignore[valid-type]
 
 
@@ -232,6 +275,7 @@ class Scenario(_Strict):
     solver: SolverSpec = SolverSpec()
     metrics: MetricsSpec = MetricsSpec()
     bounds: BoundsSpec = BoundsSpec()
+    sensors: SensorsSpec = SensorsSpec()
     criteria: list[Criterion] = []
 
     # Folder of the scenario file: relative table paths resolve against it.
