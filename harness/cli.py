@@ -31,6 +31,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="trirotor", description=__doc__.split("\n")[0])
+    p.add_argument("--version", action="version", version=_version())
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="co-simulate scenario files and check their criteria")
     r.add_argument("scenarios", nargs="+", type=Path, metavar="SCENARIO")
@@ -40,6 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fmu", type=Path, default=None, help="use this FMU instead of building ours")
     c = sub.add_parser("check", help="validate scenario (or sweep) files without running them")
     c.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    ls = sub.add_parser("list", help="what a scenario can name: metrics, signals or controllers")
+    ls.add_argument("what", choices=("metrics", "signals", "controllers"))
     b = sub.add_parser("build-fmu", help="build build/TriRotorAttitude.fmu from fmu_src/")
     b.add_argument("--force", action="store_true", help="rebuild even when the sources are unchanged")
     b.add_argument("-o", "--output-dir", type=Path, default=None, help="build folder (default: build)")
@@ -70,6 +73,39 @@ class _FileErrors(TrirotorError):
     prefix = ""
 
 
+def _version() -> str:
+    from importlib import metadata
+
+    def v(dist: str) -> str:
+        try:
+            return metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            return "not installed"
+
+    return (f"trirotor {v('trirotor')} (trirotor-control {v('trirotor-control')}, fmpy {v('fmpy')}, "
+            f"Python {sys.version.split()[0]})")
+
+
+def cmd_list(what: str) -> int:
+    """One line per metric (unit, meaning), signal type or controller type."""
+    from trirotor.scenario import METRIC_INFO, ControllerSpec, _models_in
+    from trirotor.signals import SignalSpec
+
+    if what == "metrics":
+        for name, (unit, text) in METRIC_INFO.items():
+            print(f"{name:<16} [{unit}] {text}")
+        return EXIT_PASS
+    union = SignalSpec if what == "signals" else ControllerSpec
+    for model in dict.fromkeys(_models_in(union)):
+        tag = model.model_fields["type"].annotation.__args__[0]
+        paragraph = (model.__doc__ or "").strip().split("\n\n")[0]
+        print(f"{tag:<10} {' '.join(line.strip() for line in paragraph.splitlines())}")
+    if what == "controllers":
+        print("           shipped plugin classes (type = \"python\"): trirotor_control.baselines:"
+              "SmcTde, SmcTdeBoundaryLayer, ClassicalSmc, CascadedPid, SuperTwistingTde")
+    return EXIT_PASS
+
+
 def _error(message: str) -> None:
     print(f"error: {message}", file=sys.stderr)
 
@@ -90,16 +126,21 @@ def cmd_check(files: Sequence[Path]) -> int:
 
 
 def _load_scenarios(paths: Sequence[Path]) -> list:
-    from trirotor.scenario import ScenarioError, load_scenario
+    from trirotor.scenario import SWEEP_KIND, ScenarioError, _declares_kind, load_scenario
 
     scenarios, errors = [], []
     for f in paths:
+        if _declares_kind(f, SWEEP_KIND):  # `trirotor run scenarios/*.toml` runs the scenarios
+            print(f"note: {f} is a sweep file, skipped (run it with `trirotor sweep {f}`)", file=sys.stderr)
+            continue
         try:
             scenarios.append(load_scenario(f))
         except ScenarioError as exc:
             errors.append(str(exc))
     if errors:
         raise _FileErrors("\n".join(errors))
+    if not scenarios:
+        raise TrirotorError("no scenario file among the arguments")
     names = [s.name for s in scenarios]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -129,7 +170,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     fmu = resolve_fmu(args.fmu)
     _results_root(args.output)
     folders = [ResultsFolder(args.output / sc.name) for sc in scenarios]
-    all_passed, write_failed = True, False
+    errors = 0
+    outcomes: list[int] = []
     try:
         for folder in folders:  # a second process on the same results refuses before anything runs
             folder.acquire()
@@ -138,22 +180,25 @@ def cmd_run(args: argparse.Namespace) -> int:
                 print(f"== {sc.name}: {sc.duration:g} s at Ts = {sc.Ts:g} s", flush=True)
                 folder.retire()  # while this run is on, the old result does not look current
                 result = evaluate(sim, sc, progress=_progress(sc.name))
+                code = EXIT_PASS if result.passed else EXIT_FAIL
                 try:
                     outdir = write_outputs(result, folder.outdir, figures=not args.no_figures, folder=folder)
                 except WriteError as exc:
                     _error(str(exc))
-                    outdir, write_failed = Path("(not written)"), True
+                    outdir, code = Path("(not written)"), EXIT_WRITE
                 print(verdict_table(result.verdicts, result.status, result.message))
                 rtf = result.t_end / result.wall_time if result.wall_time > 0 else float("inf")
                 print(f"-> {'PASS' if result.passed else 'FAIL'}  ({result.wall_time:.2f} s wall, "
                       f"{rtf:.0f}x real time; results in {outdir})\n", flush=True)
-                all_passed &= result.passed
+                outcomes.append(code)
+                errors += result.status != "ok"
     finally:
         for folder in folders:
             folder.release()
-    if write_failed:
-        return EXIT_WRITE
-    return EXIT_PASS if all_passed else EXIT_FAIL
+    passed = outcomes.count(EXIT_PASS)
+    print(f"{len(outcomes)} scenarios: {passed} passed, {len(outcomes) - passed - errors} failed, "
+          f"{errors} errors (runs that ended early)" + (", results not written for some" if EXIT_WRITE in outcomes else ""))
+    return max(outcomes)
 
 
 def cmd_build(args: argparse.Namespace) -> int:
@@ -174,7 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from trirotor.sweep_run import cmd_sweep
 
     commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files), "build-fmu": cmd_build,
-                "sweep": cmd_sweep}
+                "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what)}
     try:
         return commands[args.command](args)
     except TrirotorError as exc:  # every error that carries its exit code; the message says it all
@@ -183,6 +228,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # `trirotor list metrics | head`: the reader left, nothing is wrong
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_PASS
     except Exception as exc:  # noqa: BLE001 - a bug of ours: said briefly, the traceback on demand
         if os.environ.get("TRIROTOR_DEBUG"):
             raise

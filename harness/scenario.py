@@ -37,12 +37,23 @@ DEFAULT_ALPHA = _PAPER.alpha
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 
-#: Every metric a criterion can name, with its unit (harness/metrics.py computes them).
-METRIC_UNITS = {
-    "rms_error": "rad", "iae": "rad s", "itae": "rad s^2", "max_error": "rad", "final_error": "rad",
-    "settling_time": "s", "reaching_time": "s", "reaching_bound": "s", "reaching_margin": "s",
-    "control_tv": "N m", "peak_torque": "N m", "h_error_rms": "rad/s^2",
+#: Every metric a run reports: unit and one line of description (harness/metrics.py computes them;
+#: all but reaching_bound can be a criterion).
+METRIC_INFO = {
+    "rms_error": ("rad", "RMS of the tracking error e = angle - reference from metrics.start_time"),
+    "iae": ("rad s", "integral of |e| dt from metrics.start_time"),
+    "itae": ("rad s^2", "integral of t |e| dt from metrics.start_time"),
+    "max_error": ("rad", "largest |e| from metrics.start_time"),
+    "final_error": ("rad", "|e| at the last sample"),
+    "settling_time": ("s", "time after which |e| stays within metrics.settling_band"),
+    "reaching_time": ("s", "first sample where the sliding variable S reached zero (SMC controllers)"),
+    "reaching_bound": ("s", "the reaching-time bound (17) where its premise holds"),
+    "reaching_margin": ("s", "reaching_bound + Ts - reaching_time (>= 0: the bound held)"),
+    "control_tv": ("N m", "total variation of the applied torque, sum |u_k+1 - u_k| (chattering)"),
+    "peak_torque": ("N m", "largest |applied torque|"),
+    "h_error_rms": ("rad/s^2", "RMS of the disturbance estimate's error (controllers with h_hat)"),
 }
+METRIC_UNITS = {name: unit for name, (unit, _) in METRIC_INFO.items()}
 
 # A run is recorded in memory (one 31-value row per sample) and its stage grid precomputed, so its
 # length is bounded: 1e6 samples is 50 min at Ts = 3 ms, about 1 GB of rows.

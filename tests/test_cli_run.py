@@ -98,3 +98,37 @@ def test_output_that_is_a_file_is_bad_input(tmp_path: Path, capsys: pytest.Captu
     assert main(["run", str(scen), "-o", str(blocker)]) == 2
     err = capsys.readouterr().err
     assert "cannot create the results folder" in err and "Traceback" not in err
+
+
+def test_several_runs_end_with_one_summary_line_and_the_worst_exit_code(tmp_path: Path, capsys) -> None:
+    ok, bad = write(tmp_path, "a_ok", 100.0), write(tmp_path, "b_fail", 1e-6)
+    assert main(["run", str(ok), str(bad), "-o", str(tmp_path / "r"), "--no-figures"]) == 1
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last == "2 scenarios: 1 passed, 1 failed, 0 errors (runs that ended early)"
+
+
+def test_run_skips_sweep_files_with_a_note(tmp_path: Path, capsys) -> None:
+    ok = write(tmp_path, "a_ok", 100.0)
+    sweep = tmp_path / "sw.toml"
+    sweep.write_text('kind = "trirotor.sweep"\nbase = "a_ok.toml"\n[[dimension]]\npath = "plant.Ix"\nvalues = [0.1]\n')
+    assert main(["run", str(ok), str(sweep), "-o", str(tmp_path / "r"), "--no-figures"]) == 0
+    assert f"note: {sweep} is a sweep file, skipped" in capsys.readouterr().err
+    assert main(["run", str(sweep), "-o", str(tmp_path / "r")]) == 2
+    assert "no scenario file among the arguments" in capsys.readouterr().err
+
+
+def test_version_and_list(capsys) -> None:
+    with pytest.raises(SystemExit) as ex:
+        main(["--version"])
+    assert ex.value.code == 0 and capsys.readouterr().out.startswith("trirotor 0.2.0 (trirotor-control 0.2.0")
+    from trirotor.scenario import METRIC_UNITS
+
+    assert main(["list", "metrics"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [ln.split()[0] for ln in lines] == list(METRIC_UNITS)
+    assert main(["list", "signals"]) == 0
+    tags = [ln.split()[0] for ln in capsys.readouterr().out.strip().splitlines()]
+    assert {"sine", "table", "pulse", "1-cos"} <= set(tags) and len(tags) == len(set(tags))
+    assert main(["list", "controllers"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("smc_tde") and "\npython " in out and "trirotor_control.baselines:SmcTde" in out
