@@ -2,14 +2,16 @@
  * Per-model configuration of the TriRotorAttitude FMU.
  *
  * The value references below are part of the FMU's public interface: the harness and
- * modelDescription.xml hard-code them. Never renumber; only append.
+ * modelDescription.xml (FMI 2.0) and modelDescription-fmi3.xml (FMI 3.0) hard-code them.
+ * Never renumber; only append.
  */
 #ifndef TRIROTOR_CONFIG_H
 #define TRIROTOR_CONFIG_H
 
 #define MODEL_IDENTIFIER_STRING "TriRotorAttitude"
 
-/* Must equal the guid attribute of modelDescription.xml (the build checks it). */
+/* Must equal the guid attribute of modelDescription.xml and the instantiationToken of
+ * modelDescription-fmi3.xml (the build checks both). */
 #define MODEL_GUID "{d522ec3b-47d6-48dc-b413-c16f01d79cd1}"
 
 /* Number of continuous states and of event indicators. */
@@ -57,7 +59,14 @@ typedef enum {
     VR_L2 = 32,
     VR_L3 = 33,
     VR_PITCH_LIMIT = 34,
-    VR_COUNT = 35
+    /* numerical parameter of the Co-Simulation interfaces (appended in version 2 of the FMU) */
+    VR_CS_MAX_STEP = 35,
+    /* the independent variable (FMI 3.0 requires one; declared in both versions) */
+    VR_TIME = 36,
+    VR_COUNT = 37
 } ValueReference;
+
+/* Inputs in value-reference order (f1 .. h_psi): the ones fmi2SetRealInputDerivatives accepts. */
+#define MODEL_NU 10
 
 #endif /* TRIROTOR_CONFIG_H */

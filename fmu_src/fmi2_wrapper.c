@@ -1,266 +1,140 @@
 /*
- * FMI 2.0 Model Exchange wrapper around the tri-rotor attitude model (model.h).
+ * FMI 2.0 wrapper (Model Exchange and Co-Simulation) around the tri-rotor attitude model.
  *
- * Everything FMI lives here: the instance, the call-sequence state machine, argument checks,
- * logging and FMU-state snapshots. The physics stays in model.c, so an FMI 3.0 or
- * Co-Simulation wrapper can be added next to this file without touching it.
- *
- * Rules kept throughout:
- *  - every function checks its instance and the mode it is called in (a bit mask per function);
- *    a call outside its modes returns fmi2Error and logs "Illegal call sequence";
- *  - every fmi2Error moves the instance to the Error mode (FMI 2.0, section 2.1.3), from which
- *    only getters, fmi2SetFMUstate, fmi2Reset and fmi2FreeInstance lead on;
- *  - messages are formatted here and handed to the logger pre-formatted ('%' doubled, because
- *    the FMI logger treats the message as a format string); errors are always logged.
+ * Only what is FMI 2.0 lives here: the exported functions, the modes each may be called in
+ * (a mask per function and interface), the argument translation and the fmi2CallbackLogger
+ * adapter. Instances, statuses, logging, FMU states, partial derivatives and the Co-Simulation
+ * step are shared with the FMI 3.0 wrapper (instance.c, cosim.c); the physics is model.c.
  */
-#include <math.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
 
 #include "config.h"
+#include "instance.h"
 #include "model.h"
 
 /* ------------------------------------------------------------------------------------------ */
-/* Modes of an instance (one bit each) and the modes every function may be called in.         */
+/* Modes each function may be called in (FMI 2.0 sections 3.2.3 and 4.2.4)                    */
 /* ------------------------------------------------------------------------------------------ */
 
-enum {
-    MODE_INSTANTIATED = 1 << 0,
-    MODE_INITIALIZATION = 1 << 1,
-    MODE_EVENT = 1 << 2,
-    MODE_CONTINUOUS_TIME = 1 << 3,
-    MODE_TERMINATED = 1 << 4,
-    MODE_ERROR = 1 << 5
-};
+#define ME_READ (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED | MODE_ERROR)
+#define CS_READ (MODE_INITIALIZATION | MODE_STEP | MODE_STEP_FAILED | MODE_TERMINATED | MODE_ERROR)
 
-#define MODES_ANY (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME \
-                   | MODE_TERMINATED | MODE_ERROR)
-#define MODES_READ (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED \
-                    | MODE_ERROR)
+/* Two masks per function: Model Exchange (ME_) and Co-Simulation (CS_); 0: never. */
+#define ME_SetDebugLogging MODES_ANY
+#define CS_SetDebugLogging MODES_ANY
+#define ME_SetupExperiment MODE_INSTANTIATED
+#define CS_SetupExperiment MODE_INSTANTIATED
+#define ME_EnterInitializationMode MODE_INSTANTIATED
+#define CS_EnterInitializationMode MODE_INSTANTIATED
+#define ME_ExitInitializationMode MODE_INITIALIZATION
+#define CS_ExitInitializationMode MODE_INITIALIZATION
+#define ME_Terminate (MODE_EVENT | MODE_CONTINUOUS_TIME)
+#define CS_Terminate (MODE_STEP | MODE_STEP_FAILED)
+#define ME_Reset MODES_ANY
+#define CS_Reset MODES_ANY
+#define ME_GetReal ME_READ
+#define CS_GetReal CS_READ
+#define ME_SetReal (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME)
+#define CS_SetReal (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP)
+#define ME_SetOther (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT)
+#define CS_SetOther (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP)
+#define ME_FMUstate MODES_ANY
+#define CS_FMUstate MODES_ANY
+#define ME_GetDirectionalDerivative ME_READ
+#define CS_GetDirectionalDerivative CS_READ
+/* Model Exchange only */
+#define ME_EnterEventMode (MODE_EVENT | MODE_CONTINUOUS_TIME)
+#define CS_EnterEventMode 0u
+#define ME_NewDiscreteStates MODE_EVENT
+#define CS_NewDiscreteStates 0u
+#define ME_EnterContinuousTimeMode MODE_EVENT
+#define CS_EnterContinuousTimeMode 0u
+#define ME_CompletedIntegratorStep MODE_CONTINUOUS_TIME
+#define CS_CompletedIntegratorStep 0u
+#define ME_SetTime (MODE_EVENT | MODE_CONTINUOUS_TIME)
+#define CS_SetTime 0u
+#define ME_SetContinuousStates MODE_CONTINUOUS_TIME
+#define CS_SetContinuousStates 0u
+#define ME_GetDerivatives (MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED | MODE_ERROR)
+#define CS_GetDerivatives 0u
+#define ME_GetEventIndicators ME_READ
+#define CS_GetEventIndicators 0u
+#define ME_GetContinuousStates ME_READ
+#define CS_GetContinuousStates 0u
+#define ME_GetNominalsOfContinuousStates (MODE_INSTANTIATED | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED | MODE_ERROR)
+#define CS_GetNominalsOfContinuousStates 0u
+/* Co-Simulation only (stepInProgress never happens: no asynchronous steps, so CancelStep never fits) */
+#define ME_SetRealInputDerivatives 0u
+#define CS_SetRealInputDerivatives (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP)
+#define ME_GetRealOutputDerivatives 0u
+#define CS_GetRealOutputDerivatives (MODE_STEP | MODE_STEP_FAILED | MODE_TERMINATED | MODE_ERROR)
+#define ME_DoStep 0u
+#define CS_DoStep MODE_STEP
+#define ME_CancelStep 0u
+#define CS_CancelStep 0u
+#define ME_GetStatus 0u
+#define CS_GetStatus (MODE_STEP | MODE_STEP_FAILED | MODE_TERMINATED)
+#define ME_GetRealStatus 0u
+#define CS_GetRealStatus CS_GetStatus
+#define ME_GetIntegerStatus 0u
+#define CS_GetIntegerStatus CS_GetStatus
+#define ME_GetBooleanStatus 0u
+#define CS_GetBooleanStatus CS_GetStatus
+#define ME_GetStringStatus 0u
+#define CS_GetStringStatus CS_GetStatus
 
-#define ALLOWED_SetDebugLogging MODES_ANY
-#define ALLOWED_SetupExperiment MODE_INSTANTIATED
-#define ALLOWED_EnterInitializationMode MODE_INSTANTIATED
-#define ALLOWED_ExitInitializationMode MODE_INITIALIZATION
-#define ALLOWED_Terminate (MODE_EVENT | MODE_CONTINUOUS_TIME)
-#define ALLOWED_Reset MODES_ANY
-#define ALLOWED_GetReal MODES_READ
-#define ALLOWED_GetInteger MODES_READ
-#define ALLOWED_GetBoolean MODES_READ
-#define ALLOWED_GetString MODES_READ
-#define ALLOWED_SetReal (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME)
-#define ALLOWED_SetInteger (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT)
-#define ALLOWED_SetBoolean ALLOWED_SetInteger
-#define ALLOWED_SetString ALLOWED_SetInteger
-#define ALLOWED_GetFMUstate MODES_ANY
-#define ALLOWED_SetFMUstate MODES_ANY
-#define ALLOWED_FreeFMUstate MODES_ANY
-#define ALLOWED_SerializedFMUstateSize MODES_ANY
-#define ALLOWED_SerializeFMUstate MODES_ANY
-#define ALLOWED_DeSerializeFMUstate MODES_ANY
-#define ALLOWED_GetDirectionalDerivative MODES_READ
-#define ALLOWED_EnterEventMode (MODE_EVENT | MODE_CONTINUOUS_TIME)
-#define ALLOWED_NewDiscreteStates MODE_EVENT
-#define ALLOWED_EnterContinuousTimeMode MODE_EVENT
-#define ALLOWED_CompletedIntegratorStep MODE_CONTINUOUS_TIME
-#define ALLOWED_SetTime (MODE_EVENT | MODE_CONTINUOUS_TIME)
-#define ALLOWED_SetContinuousStates MODE_CONTINUOUS_TIME
-#define ALLOWED_GetDerivatives (MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED | MODE_ERROR)
-#define ALLOWED_GetEventIndicators MODES_READ
-#define ALLOWED_GetContinuousStates MODES_READ
-#define ALLOWED_GetNominalsOfContinuousStates (MODE_INSTANTIATED | MODE_EVENT | MODE_CONTINUOUS_TIME \
-                                               | MODE_TERMINATED | MODE_ERROR)
-
-/* Modes in which a variable of each kind may be set with fmi2SetReal. */
-#define SETTABLE_BEFORE_INIT (MODE_INSTANTIATED | MODE_INITIALIZATION)
-#define SETTABLE_INPUT (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME)
-
-/* ------------------------------------------------------------------------------------------ */
-/* Log categories, in the order of <LogCategories> in modelDescription.xml.                   */
-/* ------------------------------------------------------------------------------------------ */
-
-enum {
-    CAT_EVENTS,
-    CAT_WARNING,
-    CAT_DISCARD,
-    CAT_ERROR,
-    CAT_FATAL,
-    CAT_ALL,
-    CAT_COUNT
-};
-
-static const char *const category_names[CAT_COUNT] = {
-    "logEvents", "logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"
-};
-
-/* ------------------------------------------------------------------------------------------ */
-/* Instance and FMU-state snapshot                                                            */
-/* ------------------------------------------------------------------------------------------ */
-
-#define INSTANCE_MAGIC 0x54524931u /* "TRI1" */
-#define SNAPSHOT_MAGIC 0x54525331u /* "TRS1" */
-#define SNAPSHOT_VERSION 1u
-
-typedef struct {
-    unsigned int magic;
-    char *name;
-    fmi2CallbackLogger logger;
-    fmi2ComponentEnvironment environment;
-    int category_on[CAT_COUNT];
-    unsigned int mode;
-    double time;
-    TriRotorModel model;
-} Instance;
-
-/* No padding: 4 x 4 bytes, then doubles only. Serialized byte for byte (same binary only). */
-typedef struct {
-    unsigned int magic;
-    unsigned int version;
-    unsigned int mode;
-    unsigned int reserved;
-    double time;
-    TriRotorModel model;
-} Snapshot;
-
-static const char *mode_name(unsigned int mode)
-{
-    switch (mode) {
-    case MODE_INSTANTIATED: return "Instantiated";
-    case MODE_INITIALIZATION: return "Initialization Mode";
-    case MODE_EVENT: return "Event Mode";
-    case MODE_CONTINUOUS_TIME: return "Continuous-Time Mode";
-    case MODE_TERMINATED: return "Terminated";
-    case MODE_ERROR: return "Error";
-    default: return "an unknown mode";
-    }
-}
-
-/* ------------------------------------------------------------------------------------------ */
-/* Logging                                                                                    */
-/* ------------------------------------------------------------------------------------------ */
-
-/* Format, double every '%' (loggers treat the message as a format) and every '#' (FMI 2.0 section
- * 2.1.5: '#' starts a variable reference such as #r12#), and hand the text to the logger. */
-static void emit(fmi2CallbackLogger logger, fmi2ComponentEnvironment environment, const char *name,
-                 fmi2Status status, int category, const char *format, va_list args)
-{
-    char text[1024];
-    char escaped[2 * sizeof(text)];
-    size_t i, j = 0;
-
-    if (logger == NULL) {
-        return;
-    }
-    vsnprintf(text, sizeof(text), format, args);
-    for (i = 0; text[i] != '\0' && j + 2 < sizeof(escaped); i++) {
-        if (text[i] == '%' || text[i] == '#') {
-            escaped[j++] = text[i];
-        }
-        escaped[j++] = text[i];
-    }
-    escaped[j] = '\0';
-    logger(environment, name, status, category_names[category], escaped);
-}
-
-/* Log from outside an instance (fmi2Instantiate failures): always, as an error. */
-static void log_instantiate_error(const fmi2CallbackFunctions *functions, const char *name,
-                                  const char *format, ...)
-{
-    va_list args;
-    va_start(args, format);
-    emit(functions->logger, functions->componentEnvironment, name != NULL ? name : "",
-         fmi2Error, CAT_ERROR, format, args);
-    va_end(args);
-}
-
-static int category_enabled(const Instance *inst, int category)
-{
-    return inst->category_on[category] || inst->category_on[CAT_ALL];
-}
-
-/* Debug log in a category, shown only when that category (or logAll) is on. */
-static void log_debug(const Instance *inst, fmi2Status status, int category, const char *format, ...)
-{
-    va_list args;
-    if (!category_enabled(inst, category)) {
-        return;
-    }
-    va_start(args, format);
-    emit(inst->logger, inst->environment, inst->name, status, category, format, args);
-    va_end(args);
-}
-
-/* Log a warning (always: fmi2Warning promises a log message) and return fmi2Warning. */
-static fmi2Status warn(const Instance *inst, const char *format, ...)
-{
-    va_list args;
-    va_start(args, format);
-    emit(inst->logger, inst->environment, inst->name, fmi2Warning, CAT_WARNING, format, args);
-    va_end(args);
-    return fmi2Warning;
-}
-
-/* Log an error (always), put the instance into Error mode and return fmi2Error. */
-static fmi2Status fail(Instance *inst, const char *format, ...)
-{
-    va_list args;
-    va_start(args, format);
-    emit(inst->logger, inst->environment, inst->name, fmi2Error, CAT_ERROR, format, args);
-    va_end(args);
-    inst->mode = MODE_ERROR;
-    return fmi2Error;
-}
-
-/* ------------------------------------------------------------------------------------------ */
-/* Entry checks                                                                               */
-/* ------------------------------------------------------------------------------------------ */
-
-static Instance *as_instance(fmi2Component c)
-{
-    Instance *inst = (Instance *)c;
-    if (inst == NULL || inst->magic != INSTANCE_MAGIC) {
-        return NULL;
-    }
-    return inst;
-}
+#define MASK(inst, me, cs) ((inst)->d.interface_type == INTERFACE_ME ? (unsigned int)(me) : (unsigned int)(cs))
 
 /* Every instance function starts with this: a NULL or foreign component cannot even be logged
  * to, so it just returns fmi2Error; a call outside the allowed modes is an illegal sequence. */
-#define ENTER(function, allowed)                                                               \
-    Instance *inst = as_instance(c);                                                           \
+#define ENTER(function)                                                                        \
+    Instance *inst = inst_from(c);                                                             \
     if (inst == NULL) {                                                                        \
         return fmi2Error;                                                                      \
     }                                                                                          \
-    if (!(inst->mode & (allowed))) {                                                           \
-        return fail(inst, "fmi2" #function ": Illegal call sequence: not allowed in %s.",     \
-                    mode_name(inst->mode));                                                    \
+    if (inst_check_mode(inst, "fmi2" #function, MASK(inst, ME_##function, CS_##function)) != STATUS_OK) { \
+        return fmi2Error;                                                                      \
     }
 
-#define REQUIRE_POINTER(function, pointer)                                                     \
-    if ((pointer) == NULL) {                                                                   \
-        return fail(inst, "fmi2" #function ": argument %s must not be NULL.", #pointer);       \
+/* The same, for a function of one interface only: the wrong interface is an error first. */
+#define ENTER_ONLY(function, interface_type)                                                   \
+    Instance *inst = inst_from(c);                                                             \
+    if (inst == NULL) {                                                                        \
+        return fmi2Error;                                                                      \
+    }                                                                                          \
+    if (inst_check_interface(inst, "fmi2" #function, interface_type) != STATUS_OK) {           \
+        return fmi2Error;                                                                      \
+    }                                                                                          \
+    if (inst_check_mode(inst, "fmi2" #function, MASK(inst, ME_##function, CS_##function)) != STATUS_OK) { \
+        return fmi2Error;                                                                      \
     }
 
-#define REQUIRE_COUNT(function, what, given, expected)                                         \
-    if ((given) != (expected)) {                                                               \
-        return fail(inst, "fmi2" #function ": %s = %lu, but this model has %lu.", what,        \
-                    (unsigned long)(given), (unsigned long)(expected));                         \
+#define ENTER_WITH(function, masks)                                                            \
+    Instance *inst = inst_from(c);                                                             \
+    if (inst == NULL) {                                                                        \
+        return fmi2Error;                                                                      \
+    }                                                                                          \
+    if (inst_check_mode(inst, "fmi2" #function, MASK(inst, ME_##masks, CS_##masks)) != STATUS_OK) {         \
+        return fmi2Error;                                                                      \
     }
 
-static fmi2Status fail_singular(Instance *inst, const char *function)
+#define RETURN(status) return (fmi2Status)(status)
+
+/* ------------------------------------------------------------------------------------------ */
+/* Logger adapter                                                                              */
+/* ------------------------------------------------------------------------------------------ */
+
+static void emit_fmi2(const Instance *inst, Status status, const char *category, const char *message)
 {
-    return fail(inst,
-                "%s: |theta| = %.17g rad reached pitch_limit = %.17g rad (t = %.17g s): Euler-angle "
-                "singularity, W (det W = cos(theta)) is singular, so the derivatives are not computed.",
-                function, fabs(inst->model.x[VR_THETA]), inst->model.pitch_limit, inst->time);
+    const fmi2CallbackLogger logger = (fmi2CallbackLogger)inst->logger;
+    logger((fmi2ComponentEnvironment)inst->environment, inst->name, (fmi2Status)status, category, message);
 }
 
 /* ------------------------------------------------------------------------------------------ */
-/* Inquiry and logging control                                                                */
+/* Inquiry, logging control, creation and destruction                                         */
 /* ------------------------------------------------------------------------------------------ */
 
 const char *fmi2GetTypesPlatform(void)
@@ -276,50 +150,16 @@ const char *fmi2GetVersion(void)
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
-    size_t i;
-    int k;
-    fmi2Status status = fmi2OK;
-    ENTER(SetDebugLogging, ALLOWED_SetDebugLogging)
-
-    if (nCategories == 0) {
-        for (k = 0; k < CAT_COUNT; k++) {
-            inst->category_on[k] = loggingOn ? 1 : 0;
-        }
-        return fmi2OK;
-    }
-    REQUIRE_POINTER(SetDebugLogging, categories)
-    for (i = 0; i < nCategories; i++) {
-        if (categories[i] == NULL) {
-            return fail(inst, "fmi2SetDebugLogging: categories[%lu] must not be NULL.", (unsigned long)i);
-        }
-    }
-    for (i = 0; i < nCategories; i++) {
-        int found = 0;
-        for (k = 0; k < CAT_COUNT; k++) {
-            if (strcmp(categories[i], category_names[k]) == 0) {
-                inst->category_on[k] = loggingOn ? 1 : 0;
-                found = 1;
-            }
-        }
-        if (!found) {
-            status = warn(inst, "fmi2SetDebugLogging: unknown log category \"%s\" ignored.",
-                          categories[i]);
-        }
-    }
-    return status;
+    ENTER(SetDebugLogging)
+    RETURN(op_set_debug_logging(inst, "fmi2SetDebugLogging", loggingOn, nCategories, categories));
 }
-
-/* ------------------------------------------------------------------------------------------ */
-/* Creation, destruction, initialization                                                      */
-/* ------------------------------------------------------------------------------------------ */
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
 {
     Instance *inst;
-    size_t length;
-    int k;
+    GenericFunction logger;
 
     (void)fmuResourceLocation; /* no resources */
     (void)visible;             /* no user interface */
@@ -327,112 +167,72 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (functions == NULL) {
         return NULL; /* nowhere to report to */
     }
+    logger = (GenericFunction)functions->logger;
+#define ORPHAN_ERROR(...) \
+    inst_log_orphan(2, instanceName, logger, functions->componentEnvironment, emit_fmi2, 1, __VA_ARGS__)
     if (instanceName == NULL || instanceName[0] == '\0') {
-        log_instantiate_error(functions, instanceName,
-                              "fmi2Instantiate: instanceName must be a non-empty string.");
+        ORPHAN_ERROR("fmi2Instantiate: instanceName must be a non-empty string.");
         return NULL;
     }
-    if (fmuType != fmi2ModelExchange) {
-        log_instantiate_error(functions, instanceName,
-                              "fmi2Instantiate: fmuType %d is not supported: %s is Model Exchange only.",
-                              (int)fmuType, MODEL_IDENTIFIER_STRING);
+    if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation) {
+        ORPHAN_ERROR("fmi2Instantiate: fmuType %d is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1).",
+                     (int)fmuType);
         return NULL;
     }
     if (fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0) {
-        log_instantiate_error(functions, instanceName,
-                              "fmi2Instantiate: wrong GUID \"%.200s\", expected \"%s\" (modelDescription.xml "
-                              "and binary do not belong together).",
-                              fmuGUID != NULL ? fmuGUID : "(NULL)", MODEL_GUID);
+        ORPHAN_ERROR("fmi2Instantiate: wrong GUID \"%.200s\", expected \"%s\" (modelDescription.xml "
+                     "and binary do not belong together).", fmuGUID != NULL ? fmuGUID : "(NULL)", MODEL_GUID);
         return NULL;
     }
-
-    inst = (Instance *)calloc(1, sizeof(Instance));
-    length = strlen(instanceName);
-    if (inst != NULL) {
-        inst->name = (char *)malloc(length + 1);
-    }
-    if (inst == NULL || inst->name == NULL) {
-        free(inst);
-        log_instantiate_error(functions, instanceName, "fmi2Instantiate: out of memory.");
+    inst = inst_create(2, fmuType == fmi2CoSimulation ? INTERFACE_CS : INTERFACE_ME, instanceName, logger,
+                       functions->componentEnvironment, emit_fmi2, loggingOn);
+    if (inst == NULL) {
+        ORPHAN_ERROR("fmi2Instantiate: out of memory.");
         return NULL;
     }
-    memcpy(inst->name, instanceName, length + 1);
-    inst->magic = INSTANCE_MAGIC;
-    inst->logger = functions->logger;
-    inst->environment = functions->componentEnvironment;
-    for (k = 0; k < CAT_COUNT; k++) {
-        inst->category_on[k] = loggingOn ? 1 : 0;
-    }
-    inst->mode = MODE_INSTANTIATED;
-    inst->time = 0.0;
-    model_set_start_values(&inst->model);
-    log_debug(inst, fmi2OK, CAT_EVENTS, "fmi2Instantiate: instance created.");
+#undef ORPHAN_ERROR
+    inst_debug(inst, CAT_EVENTS, "fmi2Instantiate: %s instance created.",
+               fmuType == fmi2CoSimulation ? "Co-Simulation" : "Model Exchange");
     return inst;
 }
 
 void fmi2FreeInstance(fmi2Component c)
 {
-    Instance *inst = as_instance(c);
-    if (inst == NULL) {
-        return;
-    }
-    inst->magic = 0u; /* a second free of the same pointer is then refused by as_instance */
-    free(inst->name);
-    free(inst);
+    inst_destroy(inst_from(c));
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    ENTER(SetupExperiment, ALLOWED_SetupExperiment)
-    (void)toleranceDefined;
+    ENTER(SetupExperiment)
+    (void)toleranceDefined; /* fixed-step RK4 in Co-Simulation; no integrator in Model Exchange */
     (void)tolerance;
-    if (!isfinite(startTime)) {
-        return fail(inst, "fmi2SetupExperiment: startTime = %g is not finite.", startTime);
-    }
-    if (stopTimeDefined && !(stopTime >= startTime)) {
-        return fail(inst, "fmi2SetupExperiment: stopTime = %g is before startTime = %g.", stopTime, startTime);
-    }
-    inst->time = startTime;
-    return fmi2OK;
+    RETURN(op_setup_experiment(inst, "fmi2SetupExperiment", startTime, stopTimeDefined, stopTime));
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    ENTER(EnterInitializationMode, ALLOWED_EnterInitializationMode)
-    inst->mode = MODE_INITIALIZATION;
-    log_debug(inst, fmi2OK, CAT_EVENTS, "fmi2EnterInitializationMode: t = %g s.", inst->time);
-    return fmi2OK;
+    ENTER(EnterInitializationMode)
+    RETURN(op_enter_initialization(inst, "fmi2EnterInitializationMode"));
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    ENTER(ExitInitializationMode, ALLOWED_ExitInitializationMode)
-    /* the initial unknowns include the derivatives: they must be computable */
-    if (model_is_singular(&inst->model)) {
-        return fail_singular(inst, "fmi2ExitInitializationMode");
-    }
-    inst->mode = MODE_EVENT;
-    log_debug(inst, fmi2OK, CAT_EVENTS, "fmi2ExitInitializationMode: now in Event Mode.");
-    return fmi2OK;
+    ENTER(ExitInitializationMode)
+    RETURN(op_exit_initialization(inst, "fmi2ExitInitializationMode",
+                                  inst->d.interface_type == INTERFACE_ME ? MODE_EVENT : MODE_STEP));
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    ENTER(Terminate, ALLOWED_Terminate)
-    inst->mode = MODE_TERMINATED;
-    log_debug(inst, fmi2OK, CAT_EVENTS, "fmi2Terminate: t = %g s.", inst->time);
-    return fmi2OK;
+    ENTER(Terminate)
+    RETURN(op_terminate(inst, "fmi2Terminate"));
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    ENTER(Reset, ALLOWED_Reset)
-    model_set_start_values(&inst->model);
-    inst->time = 0.0;
-    inst->mode = MODE_INSTANTIATED;
-    log_debug(inst, fmi2OK, CAT_EVENTS, "fmi2Reset: start values restored.");
-    return fmi2OK;
+    ENTER(Reset)
+    RETURN(op_reset(inst, "fmi2Reset"));
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -441,288 +241,104 @@ fmi2Status fmi2Reset(fmi2Component c)
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
-    size_t i;
-    double dx[MODEL_NX];
-    int have_dx = 0;
-    ENTER(GetReal, ALLOWED_GetReal)
-    if (nvr == 0) {
-        return fmi2OK;
-    }
-    REQUIRE_POINTER(GetReal, vr)
-    REQUIRE_POINTER(GetReal, value)
-    for (i = 0; i < nvr; i++) {
-        if (!model_is_valid_vr(vr[i])) {
-            return fail(inst, "fmi2GetReal: unknown value reference %u (vr[%lu]).", vr[i], (unsigned long)i);
-        }
-        if (model_variable_kind(vr[i]) == VAR_DERIVATIVE) {
-            if (!have_dx) {
-                if (model_derivatives(&inst->model, dx) != MODEL_OK) {
-                    return fail_singular(inst, "fmi2GetReal");
-                }
-                have_dx = 1;
-            }
-            value[i] = dx[vr[i] - VR_DER_PHI];
-        } else {
-            model_get_real(&inst->model, vr[i], &value[i]);
-        }
-    }
-    return fmi2OK;
+    ENTER(GetReal)
+    RETURN(op_get_real(inst, "fmi2GetReal", vr, nvr, value));
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
-    size_t i;
-    ENTER(SetReal, ALLOWED_SetReal)
-    if (nvr == 0) {
-        return fmi2OK;
-    }
-    REQUIRE_POINTER(SetReal, vr)
-    REQUIRE_POINTER(SetReal, value)
-
-    /* check everything first, so that a refused call changes nothing */
-    for (i = 0; i < nvr; i++) {
-        const unsigned int r = vr[i];
-        const char *name = model_variable_name(r);
-        unsigned int settable = 0;
-        const char *why = "";
-
-        if (!model_is_valid_vr(r)) {
-            return fail(inst, "fmi2SetReal: unknown value reference %u (vr[%lu]).", r, (unsigned long)i);
-        }
-        switch (model_variable_kind(r)) {
-        case VAR_STATE:
-            settable = SETTABLE_BEFORE_INIT;
-            why = "the start value of a state can only be set before fmi2ExitInitializationMode "
-                  "(use fmi2SetContinuousStates in Continuous-Time Mode)";
-            break;
-        case VAR_PARAMETER:
-            settable = SETTABLE_BEFORE_INIT;
-            why = "a fixed parameter can only be set before fmi2ExitInitializationMode";
-            break;
-        case VAR_INPUT:
-            settable = SETTABLE_INPUT;
-            break;
-        case VAR_DERIVATIVE:
-        case VAR_OUTPUT:
-            return fail(inst, "fmi2SetReal: %s (vr %u) is calculated by the model and cannot be set.", name, r);
-        }
-        if (!(inst->mode & settable)) {
-            return fail(inst, "fmi2SetReal: cannot set %s (vr %u) in %s: %s.", name, r, mode_name(inst->mode), why);
-        }
-        if (!isfinite(value[i])) {
-            return fail(inst, "fmi2SetReal: %s (vr %u) = %g refused: not a finite number.", name, r, value[i]);
-        }
-        if (model_check_value(r, value[i]) != MODEL_OK) {
-            return fail(inst, "fmi2SetReal: %s (vr %u) = %.17g refused: %s.", name, r, value[i],
-                        model_variable_constraint(r));
-        }
-    }
-    for (i = 0; i < nvr; i++) {
-        model_set_real(&inst->model, vr[i], value[i]);
-    }
-    return fmi2OK;
+    ENTER(SetReal)
+    RETURN(op_set_real(inst, "fmi2SetReal", vr, nvr, value));
 }
-
-/* The model has no Integer, Boolean or String variables: any reference is unknown. */
-#define NO_VARIABLES_OF_TYPE(function, type)                                                   \
-    if (nvr == 0) {                                                                            \
-        return fmi2OK;                                                                         \
-    }                                                                                          \
-    REQUIRE_POINTER(function, vr)                                                              \
-    REQUIRE_POINTER(function, value)                                                           \
-    return fail(inst, "fmi2" #function ": unknown value reference %u: the model has no " type  \
-                " variables.", vr[0]);
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
-    ENTER(GetInteger, ALLOWED_GetInteger)
-    NO_VARIABLES_OF_TYPE(GetInteger, "Integer")
+    ENTER_WITH(GetInteger, GetReal)
+    RETURN(op_no_variables(inst, "fmi2GetInteger", "Integer", vr, nvr, value));
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
-    ENTER(GetBoolean, ALLOWED_GetBoolean)
-    NO_VARIABLES_OF_TYPE(GetBoolean, "Boolean")
+    ENTER_WITH(GetBoolean, GetReal)
+    RETURN(op_no_variables(inst, "fmi2GetBoolean", "Boolean", vr, nvr, value));
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
-    ENTER(GetString, ALLOWED_GetString)
-    NO_VARIABLES_OF_TYPE(GetString, "String")
+    ENTER_WITH(GetString, GetReal)
+    RETURN(op_no_variables(inst, "fmi2GetString", "String", vr, nvr, value));
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
-    ENTER(SetInteger, ALLOWED_SetInteger)
-    NO_VARIABLES_OF_TYPE(SetInteger, "Integer")
+    ENTER_WITH(SetInteger, SetOther)
+    RETURN(op_no_variables(inst, "fmi2SetInteger", "Integer", vr, nvr, value));
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 {
-    ENTER(SetBoolean, ALLOWED_SetBoolean)
-    NO_VARIABLES_OF_TYPE(SetBoolean, "Boolean")
+    ENTER_WITH(SetBoolean, SetOther)
+    RETURN(op_no_variables(inst, "fmi2SetBoolean", "Boolean", vr, nvr, value));
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
-    ENTER(SetString, ALLOWED_SetString)
-    NO_VARIABLES_OF_TYPE(SetString, "String")
+    ENTER_WITH(SetString, SetOther)
+    RETURN(op_no_variables(inst, "fmi2SetString", "String", vr, nvr, value));
 }
 
 /* ------------------------------------------------------------------------------------------ */
-/* FMU state: snapshots of mode, time and model data                                          */
+/* FMU state                                                                                   */
 /* ------------------------------------------------------------------------------------------ */
-
-static int is_single_mode(unsigned int mode)
-{
-    return mode != 0u && (mode & (mode - 1u)) == 0u && (mode & (unsigned int)MODES_ANY) == mode;
-}
-
-/* A snapshot pointer handed back to us: NULL or ours. Anything else is refused. */
-static Snapshot *as_snapshot(fmi2FMUstate state)
-{
-    Snapshot *s = (Snapshot *)state;
-    if (s == NULL || s->magic != SNAPSHOT_MAGIC || s->version != SNAPSHOT_VERSION) {
-        return NULL;
-    }
-    return s;
-}
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    Snapshot *s;
-    ENTER(GetFMUstate, ALLOWED_GetFMUstate)
-    REQUIRE_POINTER(GetFMUstate, FMUstate)
-    if (*FMUstate != NULL) {
-        s = as_snapshot(*FMUstate);
-        if (s == NULL) {
-            return fail(inst, "fmi2GetFMUstate: *FMUstate is neither NULL nor a state of this FMU.");
-        }
-    } else {
-        s = (Snapshot *)calloc(1, sizeof(Snapshot));
-        if (s == NULL) {
-            return fail(inst, "fmi2GetFMUstate: out of memory.");
-        }
-    }
-    s->magic = SNAPSHOT_MAGIC;
-    s->version = SNAPSHOT_VERSION;
-    s->mode = inst->mode;
-    s->reserved = 0u;
-    s->time = inst->time;
-    s->model = inst->model;
-    *FMUstate = s;
-    return fmi2OK;
+    ENTER_WITH(GetFMUstate, FMUstate)
+    RETURN(op_get_fmu_state(inst, "fmi2GetFMUstate", FMUstate));
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
-    const Snapshot *s;
-    ENTER(SetFMUstate, ALLOWED_SetFMUstate)
-    REQUIRE_POINTER(SetFMUstate, FMUstate)
-    s = as_snapshot(FMUstate);
-    if (s == NULL) {
-        return fail(inst, "fmi2SetFMUstate: FMUstate is not a state of this FMU.");
-    }
-    inst->mode = s->mode;
-    inst->time = s->time;
-    inst->model = s->model;
-    return fmi2OK;
+    ENTER_WITH(SetFMUstate, FMUstate)
+    RETURN(op_set_fmu_state(inst, "fmi2SetFMUstate", FMUstate));
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    Snapshot *s;
-    ENTER(FreeFMUstate, ALLOWED_FreeFMUstate)
-    REQUIRE_POINTER(FreeFMUstate, FMUstate)
-    if (*FMUstate == NULL) {
-        return fmi2OK;
-    }
-    s = as_snapshot(*FMUstate);
-    if (s == NULL) {
-        return fail(inst, "fmi2FreeFMUstate: *FMUstate is not a state of this FMU.");
-    }
-    s->magic = 0u;
-    free(s);
-    *FMUstate = NULL;
-    return fmi2OK;
+    ENTER_WITH(FreeFMUstate, FMUstate)
+    RETURN(op_free_fmu_state(inst, "fmi2FreeFMUstate", FMUstate));
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
-    ENTER(SerializedFMUstateSize, ALLOWED_SerializedFMUstateSize)
-    REQUIRE_POINTER(SerializedFMUstateSize, FMUstate)
-    REQUIRE_POINTER(SerializedFMUstateSize, size)
-    if (as_snapshot(FMUstate) == NULL) {
-        return fail(inst, "fmi2SerializedFMUstateSize: FMUstate is not a state of this FMU.");
-    }
-    *size = sizeof(Snapshot);
-    return fmi2OK;
+    ENTER_WITH(SerializedFMUstateSize, FMUstate)
+    RETURN(op_serialized_size(inst, "fmi2SerializedFMUstateSize", FMUstate, size));
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
 {
-    const Snapshot *s;
-    ENTER(SerializeFMUstate, ALLOWED_SerializeFMUstate)
-    REQUIRE_POINTER(SerializeFMUstate, FMUstate)
-    REQUIRE_POINTER(SerializeFMUstate, serializedState)
-    s = as_snapshot(FMUstate);
-    if (s == NULL) {
-        return fail(inst, "fmi2SerializeFMUstate: FMUstate is not a state of this FMU.");
-    }
-    REQUIRE_COUNT(SerializeFMUstate, "size", size, sizeof(Snapshot))
-    memcpy(serializedState, s, sizeof(Snapshot));
-    return fmi2OK;
+    ENTER_WITH(SerializeFMUstate, FMUstate)
+    RETURN(op_serialize(inst, "fmi2SerializeFMUstate", FMUstate, (unsigned char *)serializedState, size));
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
-    Snapshot incoming;
-    Snapshot *s;
-    ENTER(DeSerializeFMUstate, ALLOWED_DeSerializeFMUstate)
-    REQUIRE_POINTER(DeSerializeFMUstate, serializedState)
-    REQUIRE_POINTER(DeSerializeFMUstate, FMUstate)
-    REQUIRE_COUNT(DeSerializeFMUstate, "size", size, sizeof(Snapshot))
-    memcpy(&incoming, serializedState, sizeof(Snapshot));
-    if (incoming.magic != SNAPSHOT_MAGIC || incoming.version != SNAPSHOT_VERSION) {
-        return fail(inst, "fmi2DeSerializeFMUstate: the bytes are not a serialized state of this FMU.");
-    }
-    if (!is_single_mode(incoming.mode) || !isfinite(incoming.time) || !model_is_consistent(&incoming.model)) {
-        return fail(inst, "fmi2DeSerializeFMUstate: the serialized state is corrupt (mode, time or "
-                          "a variable out of range).");
-    }
-    if (*FMUstate != NULL) {
-        s = as_snapshot(*FMUstate);
-        if (s == NULL) {
-            return fail(inst, "fmi2DeSerializeFMUstate: *FMUstate is neither NULL nor a state of this FMU.");
-        }
-    } else {
-        s = (Snapshot *)calloc(1, sizeof(Snapshot));
-        if (s == NULL) {
-            return fail(inst, "fmi2DeSerializeFMUstate: out of memory.");
-        }
-    }
-    *s = incoming;
-    *FMUstate = s;
-    return fmi2OK;
+    ENTER_WITH(DeSerializeFMUstate, FMUstate)
+    RETURN(op_deserialize(inst, "fmi2DeSerializeFMUstate", (const unsigned char *)serializedState, size, FMUstate));
 }
 
 /* ------------------------------------------------------------------------------------------ */
-/* Partial derivatives: not provided                                                          */
+/* Partial derivatives (exact, model_directional)                                              */
 /* ------------------------------------------------------------------------------------------ */
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
-    ENTER(GetDirectionalDerivative, ALLOWED_GetDirectionalDerivative)
-    (void)vUnknown_ref;
-    (void)nUnknown;
-    (void)vKnown_ref;
-    (void)nKnown;
-    (void)dvKnown;
-    (void)dvUnknown;
-    return fail(inst, "fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative=\"false\").");
+    ENTER(GetDirectionalDerivative)
+    RETURN(op_directional(inst, "fmi2GetDirectionalDerivative", vUnknown_ref, nUnknown, vKnown_ref, nKnown,
+                          dvKnown, dvUnknown));
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -731,16 +347,16 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 
 fmi2Status fmi2EnterEventMode(fmi2Component c)
 {
-    ENTER(EnterEventMode, ALLOWED_EnterEventMode)
-    inst->mode = MODE_EVENT;
-    log_debug(inst, fmi2OK, CAT_EVENTS, "fmi2EnterEventMode: t = %g s.", inst->time);
-    return fmi2OK;
+    ENTER_ONLY(EnterEventMode, INTERFACE_ME)
+    RETURN(op_set_mode(inst, "fmi2EnterEventMode", MODE_EVENT));
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo)
 {
-    ENTER(NewDiscreteStates, ALLOWED_NewDiscreteStates)
-    REQUIRE_POINTER(NewDiscreteStates, eventInfo)
+    ENTER_ONLY(NewDiscreteStates, INTERFACE_ME)
+    if (eventInfo == NULL) {
+        RETURN(inst_fail(inst, "fmi2NewDiscreteStates: argument eventInfo must not be NULL."));
+    }
     /* no discrete states, no time events, no state events */
     eventInfo->newDiscreteStatesNeeded = fmi2False;
     eventInfo->terminateSimulation = fmi2False;
@@ -753,19 +369,19 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo)
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
 {
-    ENTER(EnterContinuousTimeMode, ALLOWED_EnterContinuousTimeMode)
-    inst->mode = MODE_CONTINUOUS_TIME;
-    log_debug(inst, fmi2OK, CAT_EVENTS, "fmi2EnterContinuousTimeMode: t = %g s.", inst->time);
-    return fmi2OK;
+    ENTER_ONLY(EnterContinuousTimeMode, INTERFACE_ME)
+    RETURN(op_set_mode(inst, "fmi2EnterContinuousTimeMode", MODE_CONTINUOUS_TIME));
 }
 
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
 {
-    ENTER(CompletedIntegratorStep, ALLOWED_CompletedIntegratorStep)
+    ENTER_ONLY(CompletedIntegratorStep, INTERFACE_ME)
     (void)noSetFMUStatePriorToCurrentPoint;
-    REQUIRE_POINTER(CompletedIntegratorStep, enterEventMode)
-    REQUIRE_POINTER(CompletedIntegratorStep, terminateSimulation)
+    if (enterEventMode == NULL || terminateSimulation == NULL) {
+        RETURN(inst_fail(inst, "fmi2CompletedIntegratorStep: argument %s must not be NULL.",
+                         enterEventMode == NULL ? "enterEventMode" : "terminateSimulation"));
+    }
     *enterEventMode = fmi2False;
     *terminateSimulation = fmi2False;
     return fmi2OK;
@@ -773,66 +389,158 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStat
 
 fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
 {
-    ENTER(SetTime, ALLOWED_SetTime)
-    if (!isfinite(time)) {
-        return fail(inst, "fmi2SetTime: time = %g refused: not a finite number.", time);
-    }
-    inst->time = time;
-    return fmi2OK;
+    ENTER_ONLY(SetTime, INTERFACE_ME)
+    RETURN(op_set_time(inst, "fmi2SetTime", time));
 }
 
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
 {
-    size_t i;
-    ENTER(SetContinuousStates, ALLOWED_SetContinuousStates)
-    REQUIRE_COUNT(SetContinuousStates, "nx", nx, MODEL_NX)
-    REQUIRE_POINTER(SetContinuousStates, x)
-    for (i = 0; i < MODEL_NX; i++) {
-        if (!isfinite(x[i])) {
-            return fail(inst, "fmi2SetContinuousStates: x[%lu] (%s) = %g refused: not a finite number.",
-                        (unsigned long)i, model_variable_name((unsigned int)i), x[i]);
-        }
-    }
-    model_set_states(&inst->model, x);
-    return fmi2OK;
+    ENTER_ONLY(SetContinuousStates, INTERFACE_ME)
+    RETURN(op_set_states(inst, "fmi2SetContinuousStates", x, nx));
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
 {
-    ENTER(GetDerivatives, ALLOWED_GetDerivatives)
-    REQUIRE_COUNT(GetDerivatives, "nx", nx, MODEL_NX)
-    REQUIRE_POINTER(GetDerivatives, derivatives)
-    if (model_derivatives(&inst->model, derivatives) != MODEL_OK) {
-        return fail_singular(inst, "fmi2GetDerivatives");
-    }
-    return fmi2OK;
+    ENTER_ONLY(GetDerivatives, INTERFACE_ME)
+    RETURN(op_get_derivatives(inst, "fmi2GetDerivatives", derivatives, nx));
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
 {
-    ENTER(GetEventIndicators, ALLOWED_GetEventIndicators)
-    (void)eventIndicators;
-    REQUIRE_COUNT(GetEventIndicators, "ni", ni, MODEL_NZ)
-    return fmi2OK;
+    ENTER_ONLY(GetEventIndicators, INTERFACE_ME)
+    RETURN(op_get_event_indicators(inst, "fmi2GetEventIndicators", eventIndicators, ni));
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
 {
-    ENTER(GetContinuousStates, ALLOWED_GetContinuousStates)
-    REQUIRE_COUNT(GetContinuousStates, "nx", nx, MODEL_NX)
-    REQUIRE_POINTER(GetContinuousStates, x)
-    model_get_states(&inst->model, x);
-    return fmi2OK;
+    ENTER_ONLY(GetContinuousStates, INTERFACE_ME)
+    RETURN(op_get_states(inst, "fmi2GetContinuousStates", x, nx));
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
 {
-    size_t i;
-    ENTER(GetNominalsOfContinuousStates, ALLOWED_GetNominalsOfContinuousStates)
-    REQUIRE_COUNT(GetNominalsOfContinuousStates, "nx", nx, MODEL_NX)
-    REQUIRE_POINTER(GetNominalsOfContinuousStates, x_nominal)
-    for (i = 0; i < MODEL_NX; i++) {
-        x_nominal[i] = 1.0;
+    ENTER_ONLY(GetNominalsOfContinuousStates, INTERFACE_ME)
+    RETURN(op_get_nominals(inst, "fmi2GetNominalsOfContinuousStates", x_nominal, nx));
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Co-Simulation                                                                              */
+/* ------------------------------------------------------------------------------------------ */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    ENTER_ONLY(SetRealInputDerivatives, INTERFACE_CS)
+    RETURN(op_set_input_derivatives(inst, "fmi2SetRealInputDerivatives", vr, nvr, order, value));
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{
+    ENTER_ONLY(GetRealOutputDerivatives, INTERFACE_CS)
+    (void)order;
+    (void)value;
+    if (nvr == 0) {
+        return fmi2OK;
     }
+    RETURN(inst_fail(inst, "fmi2GetRealOutputDerivatives: vr[0] = %u: output derivatives are not provided "
+                     "(maxOutputDerivativeOrder = 0).", vr != NULL ? vr[0] : 0u));
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    int early = 0;
+    double t_end = 0.0;
+    Status status;
+    ENTER_ONLY(DoStep, INTERFACE_CS)
+    (void)noSetFMUStatePriorToCurrentPoint;
+    status = op_do_step(inst, "fmi2DoStep", currentCommunicationPoint, communicationStepSize, 1, &early, &t_end);
+    if (status != STATUS_OK || !early) {
+        RETURN(status);
+    }
+    /* the step ended at the pitch limit: fmi2Discard, stepFailed, the slave asks to terminate */
+    inst->d.mode = MODE_STEP_FAILED;
+    RETURN(inst_discard(inst, "fmi2DoStep: |theta| reached pitch_limit = %.17g rad at t = %.17g s (Euler-angle "
+                        "singularity): the step from %.17g s ended there. fmi2GetRealStatus(fmi2LastSuccessfulTime) "
+                        "gives that time, fmi2GetBooleanStatus(fmi2Terminated) is fmi2True.",
+                        inst->d.model.pitch_limit, t_end, currentCommunicationPoint));
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    ENTER_ONLY(CancelStep, INTERFACE_CS)
+    return fmi2Error; /* not reached: the mask allows no mode */
+}
+
+static const char *status_kind_name(fmi2StatusKind s)
+{
+    switch (s) {
+    case fmi2DoStepStatus: return "fmi2DoStepStatus";
+    case fmi2PendingStatus: return "fmi2PendingStatus";
+    case fmi2LastSuccessfulTime: return "fmi2LastSuccessfulTime";
+    case fmi2Terminated: return "fmi2Terminated";
+    default: return "an unknown status kind";
+    }
+}
+
+/* Status kinds this slave cannot deliver: fmi2Discard, as FMI 2.0 section 4.2.3 asks. */
+static fmi2Status no_such_status(Instance *inst, const char *function, fmi2StatusKind s)
+{
+    RETURN(inst_discard(inst, "%s: %s (%d) is not available: steps are never asynchronous (fmi2DoStep never "
+                        "returns fmi2Pending); Real status: fmi2LastSuccessfulTime, Boolean status: fmi2Terminated.",
+                        function, status_kind_name(s), (int)s));
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    ENTER_ONLY(GetStatus, INTERFACE_CS)
+    if (value == NULL) {
+        RETURN(inst_fail(inst, "fmi2GetStatus: argument value must not be NULL."));
+    }
+    return no_such_status(inst, "fmi2GetStatus", s);
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    ENTER_ONLY(GetRealStatus, INTERFACE_CS)
+    if (value == NULL) {
+        RETURN(inst_fail(inst, "fmi2GetRealStatus: argument value must not be NULL."));
+    }
+    if (s != fmi2LastSuccessfulTime) {
+        return no_such_status(inst, "fmi2GetRealStatus", s);
+    }
+    *value = inst->d.time;
     return fmi2OK;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    ENTER_ONLY(GetIntegerStatus, INTERFACE_CS)
+    if (value == NULL) {
+        RETURN(inst_fail(inst, "fmi2GetIntegerStatus: argument value must not be NULL."));
+    }
+    return no_such_status(inst, "fmi2GetIntegerStatus", s);
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    ENTER_ONLY(GetBooleanStatus, INTERFACE_CS)
+    if (value == NULL) {
+        RETURN(inst_fail(inst, "fmi2GetBooleanStatus: argument value must not be NULL."));
+    }
+    if (s != fmi2Terminated) {
+        return no_such_status(inst, "fmi2GetBooleanStatus", s);
+    }
+    *value = inst->d.terminate_requested ? fmi2True : fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    ENTER_ONLY(GetStringStatus, INTERFACE_CS)
+    if (value == NULL) {
+        RETURN(inst_fail(inst, "fmi2GetStringStatus: argument value must not be NULL."));
+    }
+    return no_such_status(inst, "fmi2GetStringStatus", s);
 }

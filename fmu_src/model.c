@@ -10,6 +10,7 @@
 #include <math.h>
 
 #include "model.h"
+#include "trig.h"
 
 #define HALF_PI 1.5707963267948966
 
@@ -21,7 +22,7 @@ static const char *const variable_names[VR_COUNT] = {
     "h_phi", "h_theta", "h_psi",
     "tau_phi", "tau_theta", "tau_psi",
     "p", "q", "r",
-    "Ix", "Iy", "Iz", "l1", "l2", "l3", "pitch_limit"
+    "Ix", "Iy", "Iz", "l1", "l2", "l3", "pitch_limit", "cs_max_step", "time"
 };
 
 void model_set_start_values(TriRotorModel *m)
@@ -43,6 +44,7 @@ void model_set_start_values(TriRotorModel *m)
     m->l2 = MODEL_DEFAULT_L2;
     m->l3 = MODEL_DEFAULT_L3;
     m->pitch_limit = MODEL_DEFAULT_PITCH_LIMIT;
+    m->cs_max_step = MODEL_DEFAULT_CS_MAX_STEP;
 }
 
 int model_is_valid_vr(unsigned int vr)
@@ -63,6 +65,9 @@ VariableKind model_variable_kind(unsigned int vr)
     }
     if (vr <= VR_R) {
         return VAR_OUTPUT;
+    }
+    if (vr == VR_TIME) {
+        return VAR_INDEPENDENT;
     }
     return VAR_PARAMETER;
 }
@@ -85,6 +90,8 @@ const char *model_variable_constraint(unsigned int vr)
         return "an arm length must be finite and > 0";
     case VR_PITCH_LIMIT:
         return "pitch_limit must satisfy 0 < pitch_limit < pi/2";
+    case VR_CS_MAX_STEP:
+        return "cs_max_step must be finite and > 0";
     default:
         return "the value must be finite";
     }
@@ -105,6 +112,7 @@ ModelStatus model_check_value(unsigned int vr, double value)
     case VR_L1:
     case VR_L2:
     case VR_L3:
+    case VR_CS_MAX_STEP:
         return value > 0.0 ? MODEL_OK : MODEL_INVALID_VALUE;
     case VR_PITCH_LIMIT:
         return (value > 0.0 && value < HALF_PI) ? MODEL_OK : MODEL_INVALID_VALUE;
@@ -130,7 +138,8 @@ static const size_t stored_offsets[VR_COUNT] = {
     NOT_STORED, NOT_STORED, NOT_STORED,
     offsetof(TriRotorModel, Ix), offsetof(TriRotorModel, Iy), offsetof(TriRotorModel, Iz),
     offsetof(TriRotorModel, l1), offsetof(TriRotorModel, l2), offsetof(TriRotorModel, l3),
-    offsetof(TriRotorModel, pitch_limit)
+    offsetof(TriRotorModel, pitch_limit), offsetof(TriRotorModel, cs_max_step),
+    NOT_STORED
 };
 
 static int is_stored(unsigned int vr)
@@ -185,6 +194,8 @@ ModelStatus model_get_real(const TriRotorModel *m, unsigned int vr, double *valu
             *value = v3[vr - VR_P];
         }
         return MODEL_OK;
+    case VAR_INDEPENDENT:
+        return MODEL_INVALID_VALUE;
     default:
         *value = stored_value(m, vr);
         return MODEL_OK;
@@ -227,16 +238,19 @@ int model_is_singular(const TriRotorModel *m)
 void model_torques(const TriRotorModel *m, double tau[3])
 {
     const double f1 = m->f[0], f2 = m->f[1], f3 = m->f[2];
+    double sa, ca;
+    trig_sincos(m->alpha, &sa, &ca);
     tau[0] = m->l2 * (f1 - f2);                                    /* eq. (3) */
-    tau[1] = -m->l1 * (f1 + f2) + m->l3 * f3 * cos(m->alpha);      /* eq. (4) */
-    tau[2] = -m->l3 * f3 * sin(m->alpha);                          /* eq. (5) */
+    tau[1] = -m->l1 * (f1 + f2) + m->l3 * f3 * ca;                 /* eq. (4) */
+    tau[2] = -m->l3 * f3 * sa;                                     /* eq. (5) */
 }
 
 void model_body_rates(const TriRotorModel *m, double w[3])
 {
-    const double sphi = sin(m->x[0]), cphi = cos(m->x[0]);
-    const double sth = sin(m->x[1]), cth = cos(m->x[1]);
     const double dphi = m->x[3], dth = m->x[4], dpsi = m->x[5];
+    double sphi, cphi, sth, cth;
+    trig_sincos(m->x[0], &sphi, &cphi);
+    trig_sincos(m->x[1], &sth, &cth);
     w[0] = dphi - sth * dpsi;
     w[1] = cphi * dth + cth * sphi * dpsi;
     w[2] = -sphi * dth + cth * cphi * dpsi;
@@ -250,10 +264,8 @@ ModelStatus model_derivatives(const TriRotorModel *m, double dx[MODEL_NX])
     if (model_is_singular(m)) {
         return MODEL_SINGULAR;
     }
-    sphi = sin(m->x[0]);
-    cphi = cos(m->x[0]);
-    sth = sin(m->x[1]);
-    cth = cos(m->x[1]);
+    trig_sincos(m->x[0], &sphi, &cphi);
+    trig_sincos(m->x[1], &sth, &cth);
     dphi = m->x[3];
     dth = m->x[4];
     dpsi = m->x[5];
@@ -279,5 +291,116 @@ ModelStatus model_derivatives(const TriRotorModel *m, double dx[MODEL_NX])
     dx[3] = b[0] + s * sth / cth + m->h[0];
     dx[4] = cphi * b[1] - sphi * b[2] + m->h[1];
     dx[5] = s / cth + m->h[2];
+    return MODEL_OK;
+}
+
+int model_is_known(unsigned int vr)
+{
+    return vr <= VR_PSI_DOT || (vr >= VR_F1 && vr <= VR_H_PSI) || (vr >= VR_IX && vr <= VR_CS_MAX_STEP);
+}
+
+int model_is_unknown(unsigned int vr)
+{
+    return vr <= VR_DER_PSI_DOT || (vr >= VR_TAU_PHI && vr <= VR_R);
+}
+
+/*
+ * Forward-mode derivative of model_torques, model_body_rates and model_derivatives, written by
+ * hand: every intermediate quantity v of those functions has a tangent t_v = dv/ds along the seed
+ * direction s, computed with the product and quotient rules in the same order as v itself.
+ */
+ModelStatus model_directional(const TriRotorModel *m, const double seed[VR_COUNT], double sens[VR_COUNT],
+                              int with_derivatives)
+{
+    const double dphi = m->x[3], dth = m->x[4], dpsi = m->x[5];
+    const double f1 = m->f[0], f2 = m->f[1], f3 = m->f[2];
+    const double Ix = m->Ix, Iy = m->Iy, Iz = m->Iz, l1 = m->l1, l2 = m->l2, l3 = m->l3;
+    const double t_phi = seed[VR_PHI], t_th = seed[VR_THETA];
+    const double t_dphi = seed[VR_PHI_DOT], t_dth = seed[VR_THETA_DOT], t_dpsi = seed[VR_PSI_DOT];
+    const double t_f1 = seed[VR_F1], t_f2 = seed[VR_F2], t_f3 = seed[VR_F3], t_a = seed[VR_ALPHA];
+    const double t_Ix = seed[VR_IX], t_Iy = seed[VR_IY], t_Iz = seed[VR_IZ];
+    const double t_l1 = seed[VR_L1], t_l2 = seed[VR_L2], t_l3 = seed[VR_L3];
+    double sphi, cphi, sth, cth, sa, ca;
+    double t_sphi, t_cphi, t_sth, t_cth;
+    double w[3], t_w[3], tau[3], t_tau[3];
+    double A, t_A, B, t_B, wd[3], t_wd[3], N[3], t_N[3], b[3], t_b[3], s, t_s;
+    const double I[3] = { m->Ix, m->Iy, m->Iz };
+    const double t_I[3] = { seed[VR_IX], seed[VR_IY], seed[VR_IZ] };
+    int i;
+
+    trig_sincos(m->x[0], &sphi, &cphi);
+    trig_sincos(m->x[1], &sth, &cth);
+    trig_sincos(m->alpha, &sa, &ca);
+    t_sphi = cphi * t_phi;
+    t_cphi = -sphi * t_phi;
+    t_sth = cth * t_th;
+    t_cth = -sth * t_th;
+
+    /* torques, eqs. (3)-(5) */
+    tau[0] = l2 * (f1 - f2);
+    tau[1] = -l1 * (f1 + f2) + l3 * f3 * ca;
+    tau[2] = -l3 * f3 * sa;
+    t_tau[0] = t_l2 * (f1 - f2) + l2 * (t_f1 - t_f2);
+    t_tau[1] = -(t_l1 * (f1 + f2) + l1 * (t_f1 + t_f2)) + (t_l3 * f3 + l3 * t_f3) * ca - l3 * f3 * sa * t_a;
+    t_tau[2] = -((t_l3 * f3 + l3 * t_f3) * sa + l3 * f3 * ca * t_a);
+
+    /* body rates w = W Theta', eq. (2) */
+    w[0] = dphi - sth * dpsi;
+    w[1] = cphi * dth + cth * sphi * dpsi;
+    w[2] = -sphi * dth + cth * cphi * dpsi;
+    t_w[0] = t_dphi - (t_sth * dpsi + sth * t_dpsi);
+    t_w[1] = t_cphi * dth + cphi * t_dth + (t_cth * sphi + cth * t_sphi) * dpsi + cth * sphi * t_dpsi;
+    t_w[2] = -(t_sphi * dth + sphi * t_dth) + (t_cth * cphi + cth * t_cphi) * dpsi + cth * cphi * t_dpsi;
+
+    for (i = 0; i < MODEL_NX; i++) {
+        sens[VR_PHI + i] = seed[VR_PHI + i]; /* the states as outputs: identity */
+    }
+    for (i = 0; i < 3; i++) {
+        sens[VR_TAU_PHI + i] = t_tau[i];
+        sens[VR_P + i] = t_w[i];
+    }
+    if (!with_derivatives) {
+        return MODEL_OK;
+    }
+    if (model_is_singular(m)) {
+        return MODEL_SINGULAR;
+    }
+
+    /* tangent of W' Theta' (wdot_theta in model_derivatives) */
+    t_wd[0] = -(t_cth * dth * dpsi + cth * t_dth * dpsi + cth * dth * t_dpsi);
+    A = cth * cphi * dphi - sth * sphi * dth;
+    t_A = (t_cth * cphi + cth * t_cphi) * dphi + cth * cphi * t_dphi
+          - ((t_sth * sphi + sth * t_sphi) * dth + sth * sphi * t_dth);
+    t_wd[1] = -(t_sphi * dphi * dth + sphi * t_dphi * dth + sphi * dphi * t_dth) + t_A * dpsi + A * t_dpsi;
+    B = cth * sphi * dphi + sth * cphi * dth;
+    t_B = (t_cth * sphi + cth * t_sphi) * dphi + cth * sphi * t_dphi
+          + (t_sth * cphi + sth * t_cphi) * dth + sth * cphi * t_dth;
+    t_wd[2] = -(t_cphi * dphi * dth + cphi * t_dphi * dth + cphi * dphi * t_dth) - (t_B * dpsi + B * t_dpsi);
+
+    /* b = J^-1 (tau + tau_d - w x J w) - W' Theta' */
+    N[0] = tau[0] + m->tau_d[0] - (Iz - Iy) * w[1] * w[2];
+    N[1] = tau[1] + m->tau_d[1] - (Ix - Iz) * w[2] * w[0];
+    N[2] = tau[2] + m->tau_d[2] - (Iy - Ix) * w[0] * w[1];
+    t_N[0] = t_tau[0] + seed[VR_TAU_D_PHI] - ((t_Iz - t_Iy) * w[1] * w[2] + (Iz - Iy) * (t_w[1] * w[2] + w[1] * t_w[2]));
+    t_N[1] = t_tau[1] + seed[VR_TAU_D_THETA] - ((t_Ix - t_Iz) * w[2] * w[0] + (Ix - Iz) * (t_w[2] * w[0] + w[2] * t_w[0]));
+    t_N[2] = t_tau[2] + seed[VR_TAU_D_PSI] - ((t_Iy - t_Ix) * w[0] * w[1] + (Iy - Ix) * (t_w[0] * w[1] + w[0] * t_w[1]));
+    wd[0] = -cth * dth * dpsi;
+    wd[1] = -sphi * dphi * dth + A * dpsi;
+    wd[2] = -cphi * dphi * dth - B * dpsi;
+    for (i = 0; i < 3; i++) {
+        b[i] = N[i] / I[i] - wd[i];
+        t_b[i] = t_N[i] / I[i] - N[i] * t_I[i] / (I[i] * I[i]) - t_wd[i];
+    }
+
+    /* Theta'' = W^-1 b + h */
+    s = sphi * b[1] + cphi * b[2];
+    t_s = t_sphi * b[1] + sphi * t_b[1] + t_cphi * b[2] + cphi * t_b[2];
+    sens[VR_DER_PHI] = t_dphi;
+    sens[VR_DER_THETA] = t_dth;
+    sens[VR_DER_PSI] = t_dpsi;
+    /* d(tan theta) = d theta / cos^2 theta, d(1 / cos theta) = sin theta d theta / cos^2 theta */
+    sens[VR_DER_PHI_DOT] = t_b[0] + t_s * sth / cth + s * t_th / (cth * cth) + seed[VR_H_PHI];
+    sens[VR_DER_THETA_DOT] = t_cphi * b[1] + cphi * t_b[1] - (t_sphi * b[2] + sphi * t_b[2]) + seed[VR_H_THETA];
+    sens[VR_DER_PSI_DOT] = t_s / cth + s * sth * t_th / (cth * cth) + seed[VR_H_PSI];
     return MODEL_OK;
 }

@@ -12,6 +12,15 @@
 
 #include "config.h"
 
+/* Functions shared between the FMU's translation units but not part of the FMI API: hidden from
+ * the shared library's symbol table even when a tool compiles the sources without
+ * -fvisibility=hidden (fmpy's CMake build, for example), so that only fmi2.../fmi3... are exported. */
+#if defined(__GNUC__) && (defined(__ELF__) || defined(__APPLE__))
+#define TRIROTOR_INTERNAL __attribute__((visibility("hidden")))
+#else
+#define TRIROTOR_INTERNAL
+#endif
+
 /* Default values (Table I of the paper; alpha and pitch_limit are our choices). */
 #define MODEL_DEFAULT_IX 0.111132          /* kg.m2 */
 #define MODEL_DEFAULT_IY 0.13282           /* kg.m2 */
@@ -21,6 +30,9 @@
 #define MODEL_DEFAULT_L3 0.52              /* m */
 #define MODEL_DEFAULT_ALPHA 0.52359877559829882   /* pi/6 rad (30 deg) */
 #define MODEL_DEFAULT_PITCH_LIMIT 1.5533430342749532 /* 89 deg in rad */
+/* Longest RK4 substep of a Co-Simulation step [s]: above the paper's Ts = 3 ms, so that a
+ * communication step of Ts is one RK4 step of Ts, exactly the harness's own RK4. */
+#define MODEL_DEFAULT_CS_MAX_STEP 0.005
 
 typedef struct TriRotorModel {
     /* continuous states: phi, theta, psi [rad], phi_dot, theta_dot, psi_dot [rad/s] */
@@ -34,6 +46,8 @@ typedef struct TriRotorModel {
     double Ix, Iy, Iz;  /* principal moments of inertia [kg.m2] */
     double l1, l2, l3;  /* arm lengths [m] */
     double pitch_limit; /* |theta| >= pitch_limit is refused as singular [rad] */
+    /* numerical parameter, used by the Co-Simulation step only */
+    double cs_max_step; /* longest internal RK4 substep [s] */
 } TriRotorModel;
 
 typedef enum {
@@ -49,44 +63,61 @@ typedef enum {
     VAR_DERIVATIVE, /* derivative of a state: calculated */
     VAR_INPUT,      /* continuous input: settable at any time */
     VAR_OUTPUT,     /* calculated output */
-    VAR_PARAMETER   /* fixed parameter: settable before initialization */
+    VAR_PARAMETER,  /* fixed parameter: settable before initialization */
+    VAR_INDEPENDENT /* time: kept by the wrapper, never set through SetReal */
 } VariableKind;
 
 /* Reset every state, input and parameter to its start value. */
-void model_set_start_values(TriRotorModel *m);
+TRIROTOR_INTERNAL void model_set_start_values(TriRotorModel *m);
 
 /* Variable metadata (vr < VR_COUNT; model_variable_name returns "?" otherwise). */
-int model_is_valid_vr(unsigned int vr);
-VariableKind model_variable_kind(unsigned int vr);
-const char *model_variable_name(unsigned int vr);
+TRIROTOR_INTERNAL int model_is_valid_vr(unsigned int vr);
+TRIROTOR_INTERNAL VariableKind model_variable_kind(unsigned int vr);
+TRIROTOR_INTERNAL const char *model_variable_name(unsigned int vr);
 /* Human-readable admissible range of a settable variable, e.g. "0 < pitch_limit < pi/2". */
-const char *model_variable_constraint(unsigned int vr);
+TRIROTOR_INTERNAL const char *model_variable_constraint(unsigned int vr);
 
 /* Check a value against the variable's admissible range without storing it. */
-ModelStatus model_check_value(unsigned int vr, double value);
+TRIROTOR_INTERNAL ModelStatus model_check_value(unsigned int vr, double value);
 
 /* Store a value (checked with model_check_value; kind is not checked here). */
-ModelStatus model_set_real(TriRotorModel *m, unsigned int vr, double value);
+TRIROTOR_INTERNAL ModelStatus model_set_real(TriRotorModel *m, unsigned int vr, double value);
 
-/* Read any variable; derivatives may return MODEL_SINGULAR. */
-ModelStatus model_get_real(const TriRotorModel *m, unsigned int vr, double *value);
+/* Read any variable but time (MODEL_INVALID_VALUE: the wrapper keeps it); derivatives may return
+ * MODEL_SINGULAR. */
+TRIROTOR_INTERNAL ModelStatus model_get_real(const TriRotorModel *m, unsigned int vr, double *value);
 
 /* True when every stored value is within its admissible range (for restored snapshots). */
-int model_is_consistent(const TriRotorModel *m);
+TRIROTOR_INTERNAL int model_is_consistent(const TriRotorModel *m);
 
-void model_get_states(const TriRotorModel *m, double x[MODEL_NX]);
-void model_set_states(TriRotorModel *m, const double x[MODEL_NX]);
+TRIROTOR_INTERNAL void model_get_states(const TriRotorModel *m, double x[MODEL_NX]);
+TRIROTOR_INTERNAL void model_set_states(TriRotorModel *m, const double x[MODEL_NX]);
 
 /* 1 when |theta| >= pitch_limit, else 0. */
-int model_is_singular(const TriRotorModel *m);
+TRIROTOR_INTERNAL int model_is_singular(const TriRotorModel *m);
 
 /* Rotor-thrust torques tau_phi, tau_theta, tau_psi [N.m], eqs. (3)-(5). */
-void model_torques(const TriRotorModel *m, double tau[3]);
+TRIROTOR_INTERNAL void model_torques(const TriRotorModel *m, double tau[3]);
 
 /* Body rates p, q, r [rad/s] = W(phi, theta) * Theta_dot, W from eq. (2). */
-void model_body_rates(const TriRotorModel *m, double w[3]);
+TRIROTOR_INTERNAL void model_body_rates(const TriRotorModel *m, double w[3]);
 
 /* State derivatives in state order; MODEL_SINGULAR (dx untouched) when |theta| >= pitch_limit. */
-ModelStatus model_derivatives(const TriRotorModel *m, double dx[MODEL_NX]);
+TRIROTOR_INTERNAL ModelStatus model_derivatives(const TriRotorModel *m, double dx[MODEL_NX]);
+
+/* Exact first-order sensitivities (forward mode, derived by hand from the equations above).
+ *
+ * seed[vr] is the direction in the knowns: states (VR 0-5), inputs (12-21) and parameters
+ * Ix..l3 (28-33); every other entry is ignored (pitch_limit and cs_max_step enter no value).
+ * On return sens[vr] holds the directional derivative of each unknown: the state outputs (0-5),
+ * tau_* (22-24), p, q, r (25-27) and, when with_derivatives is nonzero, der(...) (6-11).
+ * Other entries are left untouched. MODEL_SINGULAR (der(...) not computed, the outputs are)
+ * when with_derivatives is set and |theta| >= pitch_limit. */
+TRIROTOR_INTERNAL ModelStatus model_directional(const TriRotorModel *m, const double seed[VR_COUNT], double sens[VR_COUNT],
+                              int with_derivatives);
+
+/* True for the value references that can be knowns / unknowns of model_directional. */
+TRIROTOR_INTERNAL int model_is_known(unsigned int vr);
+TRIROTOR_INTERNAL int model_is_unknown(unsigned int vr);
 
 #endif /* TRIROTOR_MODEL_H */

@@ -5,7 +5,7 @@
   guid="{d522ec3b-47d6-48dc-b413-c16f01d79cd1}"
   description="Attitude dynamics of a tri-rotor UAV (Kali et al., SMC with time delay estimation, eqs. (1)-(5), (8)): ZYX Euler angles, rotor-thrust torques, external torques and the uncertain term h(t)."
   version="1.0"
-  generationTool="hand-written C (fmu_src/)"
+  generationTool="hand-written C (fmu_src/), trirotor 0.2.0"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
 
@@ -17,12 +17,36 @@
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
     canSerializeFMUstate="true"
-    providesDirectionalDerivative="false">
+    providesDirectionalDerivative="true">
     <SourceFiles>
       <File name="model.c"/>
+      <File name="trig.c"/>
+      <File name="cosim.c"/>
+      <File name="instance.c"/>
       <File name="fmi2_wrapper.c"/>
     </SourceFiles>
   </ModelExchange>
+
+  <CoSimulation
+    modelIdentifier="TriRotorAttitude"
+    needsExecutionTool="false"
+    canHandleVariableCommunicationStepSize="true"
+    canInterpolateInputs="true"
+    maxOutputDerivativeOrder="0"
+    canRunAsynchronuously="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="true"
+    canSerializeFMUstate="true"
+    providesDirectionalDerivative="true">
+    <SourceFiles>
+      <File name="model.c"/>
+      <File name="trig.c"/>
+      <File name="cosim.c"/>
+      <File name="instance.c"/>
+      <File name="fmi2_wrapper.c"/>
+    </SourceFiles>
+  </CoSimulation>
 
   <UnitDefinitions>
     <Unit name="rad">
@@ -48,18 +72,21 @@
     <Unit name="m">
       <BaseUnit m="1"/>
     </Unit>
+    <Unit name="s">
+      <BaseUnit s="1"/>
+    </Unit>
   </UnitDefinitions>
 
   <LogCategories>
     <Category name="logEvents" description="Mode changes: instantiation, initialization, event and continuous-time mode, termination, reset"/>
     <Category name="logStatusWarning" description="Calls that returned fmi2Warning"/>
-    <Category name="logStatusDiscard" description="Calls that returned fmi2Discard (not used by this model)"/>
+    <Category name="logStatusDiscard" description="Calls that returned fmi2Discard: a Co-Simulation step that ended at the pitch limit, a status fmi2Get*Status cannot give"/>
     <Category name="logStatusError" description="Calls that returned fmi2Error (always logged)"/>
     <Category name="logStatusFatal" description="Calls that returned fmi2Fatal (not used by this model)"/>
     <Category name="logAll" description="All of the above"/>
   </LogCategories>
 
-  <DefaultExperiment startTime="0" stopTime="5" tolerance="1e-8"/>
+  <DefaultExperiment startTime="0" stopTime="5" tolerance="1e-8" stepSize="0.003"/>
 
   <ModelVariables>
     <!-- index 1..6: continuous states (x1 = Euler angles, x2 = their rates) -->
@@ -173,8 +200,18 @@
     <ScalarVariable name="l3" valueReference="33" causality="parameter" variability="fixed" initial="exact" description="Arm length l3 of the tail rotor in eqs. (4), (5) (Table I, Fig. 2); must be > 0">
       <Real unit="m" min="1e-12" start="0.52"/>
     </ScalarVariable>
-    <ScalarVariable name="pitch_limit" valueReference="34" causality="parameter" variability="fixed" initial="exact" description="Euler singularity guard: derivative evaluation with |theta| &gt;= pitch_limit returns fmi2Error; 0 &lt; pitch_limit &lt; pi/2 (default 89 deg)">
+    <ScalarVariable name="pitch_limit" valueReference="34" causality="parameter" variability="fixed" initial="exact" description="Euler singularity guard: derivative evaluation with |theta| &gt;= pitch_limit returns an error (Model Exchange), a Co-Simulation step ends there; 0 &lt; pitch_limit &lt; pi/2 (default 89 deg)">
       <Real unit="rad" displayUnit="deg" min="1e-6" max="1.5707963" start="1.5533430342749532"/>
+    </ScalarVariable>
+
+    <!-- index 36: numerical parameter of the Co-Simulation interface -->
+    <ScalarVariable name="cs_max_step" valueReference="35" causality="parameter" variability="fixed" initial="exact" description="Co-Simulation: longest internal RK4 substep; a communication step h is divided into ceil(h / cs_max_step) equal substeps; must be > 0 (no effect in Model Exchange)">
+      <Real unit="s" min="1e-12" start="0.005"/>
+    </ScalarVariable>
+
+    <!-- index 37: the independent variable -->
+    <ScalarVariable name="time" valueReference="36" causality="independent" variability="continuous" description="Simulation time">
+      <Real unit="s"/>
     </ScalarVariable>
   </ModelVariables>
 

@@ -219,7 +219,7 @@ def test_nominals(inst):
     assert list(buf) == [1.0] * 6
 
 
-@pytest.mark.parametrize("vr", [35, 99, 2**32 - 1])
+@pytest.mark.parametrize("vr", [37, 99, 2**32 - 1])
 def test_unknown_value_reference(ct, vr):
     assert ct.get_real([0, vr])[0] == ERROR
     assert f"unknown value reference {vr}" in last_error(ct)
@@ -240,11 +240,11 @@ def test_no_integer_boolean_string_variables(ct):
     assert ct.call("fmi2GetString", vr, 1, (ctypes.c_char_p * 1)()) == ERROR
 
 
-def test_directional_derivative_not_supported(ct):
-    one = (ctypes.c_uint * 1)(9)
-    val = (ctypes.c_double * 1)(1.0)
-    assert ct.call("fmi2GetDirectionalDerivative", one, 1, (ctypes.c_uint * 1)(3), 1, val, val) == ERROR
-    assert "not supported" in last_error(ct)
+def test_directional_derivative_is_provided(ct):
+    """d der(phi) / d phi_dot = 1 exactly (the full check against finite differences is in
+    test_fmu_jacobian.py)."""
+    status, value = ct.directional([VR["der(phi)"]], [VR["phi_dot"]], [1.0])
+    assert status == OK and value == [1.0]
 
 
 # -- values: non-finite, causality, parameters ---------------------------------------------------
@@ -382,13 +382,15 @@ def test_percent_in_logged_text_is_safe():
         model.freeLibrary()
 
 
-def test_co_simulation_is_refused():
+def test_unknown_fmu_type_is_refused():
     model = H.load()
     try:
         cb = H.Callbacks()
-        assert not model.dll.fmi2Instantiate(b"cs", H.CO_SIMULATION, H.GUID.encode(), None,
-                                              ctypes.byref(cb.struct), 0, 0)
-        assert "Model Exchange only" in cb.messages[0]
+        assert not model.dll.fmi2Instantiate(b"se", 2, H.GUID.encode(), None, ctypes.byref(cb.struct), 0, 0)
+        assert "fmuType 2" in cb.messages[0]
+        c = model.dll.fmi2Instantiate(b"cs", H.CO_SIMULATION, H.GUID.encode(), None, ctypes.byref(cb.struct), 0, 0)
+        assert c  # Co-Simulation is provided (tests/test_fmu_cosim.py)
+        model.dll.fmi2FreeInstance(c)
     finally:
         model.freeLibrary()
 

@@ -17,7 +17,10 @@ import fmu_helpers as H  # noqa: E402
 
 from trirotor.fmu_build import FMU_SRC  # noqa: E402
 
-DRIVER = Path(__file__).resolve().parent / "c" / "leak_driver.c"
+DRIVERS = {"fmi2": Path(__file__).resolve().parent / "c" / "leak_driver.c",
+           "fmi3": Path(__file__).resolve().parent / "c" / "leak_driver3.c"}
+CORE_SOURCES = ["model.c", "trig.c", "cosim.c", "instance.c"]
+WRAPPERS = {"fmi2": "fmi2_wrapper.c", "fmi3": "fmi3_wrapper.c"}
 CYCLES = 10_000
 
 
@@ -30,38 +33,42 @@ def _compile(args: list[str], output: Path) -> None:
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-@pytest.fixture(scope="module")
-def asan_driver(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("lsan") / "leak_driver_asan"
+@pytest.fixture(scope="module", params=H.VERSIONS)
+def asan_driver(request, tmp_path_factory) -> tuple[str, Path]:
+    variant = request.param
+    exe = tmp_path_factory.mktemp("lsan") / f"leak_driver_asan_{variant}"
+    sources = [str(FMU_SRC / name) for name in (*CORE_SOURCES, WRAPPERS[variant])]
     try:
         _compile(["-std=c99", "-Wall", "-Wextra", "-Werror", "-g", "-O1",
                   "-fsanitize=address,undefined", "-fno-sanitize-recover=undefined",
                   "-fno-omit-frame-pointer", "-DLINKED_FMU", f"-I{FMU_SRC / 'include'}", f"-I{FMU_SRC}",
-                  str(DRIVER), str(FMU_SRC / "model.c"), str(FMU_SRC / "fmi2_wrapper.c"), "-lm", "-ldl"],
+                  str(DRIVERS[variant]), *sources, "-lm", "-ldl"],
                  exe)
     except AssertionError as e:
         if "sanitize" in str(e) or "asan" in str(e).lower():
             pytest.skip(f"the C compiler cannot build with -fsanitize=address,undefined: {e}")
         raise
-    return exe
+    return variant, exe
 
 
-@pytest.fixture(scope="module")
-def dlopen_driver(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("valgrind") / "leak_driver"
+@pytest.fixture(scope="module", params=H.VERSIONS)
+def dlopen_driver(request, tmp_path_factory) -> tuple[str, Path]:
+    variant = request.param
+    exe = tmp_path_factory.mktemp("valgrind") / f"leak_driver_{variant}"
     _compile(["-std=c99", "-Wall", "-Wextra", "-Werror", "-g", "-O1", f"-I{FMU_SRC / 'include'}",
-              str(DRIVER), "-ldl"], exe)
-    return exe
+              str(DRIVERS[variant]), "-ldl"], exe)
+    return variant, exe
 
 
 def _run_lsan(exe: Path, *extra: str) -> subprocess.CompletedProcess:
     env = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:exitcode=23")
     return subprocess.run([str(exe), "-", H.GUID, *extra], capture_output=True, text=True, env=env,
-                          timeout=120)
+                          timeout=300)
 
 
 def test_leak_sanitizer_is_awake(asan_driver):
-    result = _run_lsan(asan_driver, "3", "--leak-on-purpose")
+    _, exe = asan_driver
+    result = _run_lsan(exe, "3", "--leak-on-purpose")
     if "LeakSanitizer has encountered a fatal error" in result.stderr or "ptrace" in result.stderr:
         pytest.skip(f"LeakSanitizer cannot run here: {result.stderr.strip()[:300]}")
     assert result.returncode != 0 and "LeakSanitizer: detected memory leaks" in result.stderr
@@ -69,13 +76,14 @@ def test_leak_sanitizer_is_awake(asan_driver):
 
 
 def test_no_leaks_under_leak_sanitizer(asan_driver, record_property):
-    result = _run_lsan(asan_driver, str(CYCLES))
+    variant, exe = asan_driver
+    result = _run_lsan(exe, str(CYCLES))
     if "LeakSanitizer has encountered a fatal error" in result.stderr:
         pytest.skip(f"LeakSanitizer cannot run here: {result.stderr.strip()[:300]}")
     assert result.returncode == 0, result.stdout + result.stderr
     assert f"cycles={CYCLES} " in result.stdout and "failures=0" in result.stdout
     assert "ERROR" not in result.stderr
-    record_property("lsan", result.stdout.strip())
+    record_property(f"lsan_{variant}", result.stdout.strip())
 
 
 VALGRIND = ["--leak-check=full", "--errors-for-leak-kinds=definite,indirect,possible",
@@ -93,14 +101,18 @@ def valgrind() -> str:
 
 
 def test_valgrind_is_awake(valgrind, dlopen_driver):
-    result = subprocess.run([valgrind, *VALGRIND, str(dlopen_driver), str(H.library_path()), H.GUID, "3",
+    variant, exe = dlopen_driver
+    result = subprocess.run([valgrind, *VALGRIND, str(exe), str(H.library_path(variant)), H.GUID, "3",
                              "--leak-on-purpose"], capture_output=True, text=True, timeout=120)
     assert result.returncode == 99 and "definitely lost" in result.stderr
 
 
+@pytest.mark.slow
 def test_no_leaks_or_memory_errors_under_valgrind(valgrind, dlopen_driver, record_property):
-    result = subprocess.run([valgrind, *VALGRIND, str(dlopen_driver), str(H.library_path()), H.GUID,
-                             str(CYCLES)], capture_output=True, text=True, timeout=300)
+    """10,000 cycles of each interface of each FMU, the FMU's own binary dlopen'ed (slow: valgrind)."""
+    variant, exe = dlopen_driver
+    result = subprocess.run([valgrind, *VALGRIND, str(exe), str(H.library_path(variant)), H.GUID,
+                             str(CYCLES)], capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stdout + result.stderr[-4000:]
     assert f"cycles={CYCLES} " in result.stdout and "failures=0" in result.stdout
-    record_property("valgrind", result.stdout.strip())
+    record_property(f"valgrind_{variant}", result.stdout.strip())

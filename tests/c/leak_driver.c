@@ -1,5 +1,6 @@
 /*
- * Leak driver for TriRotorAttitude: N instantiate/use/free cycles through the FMI 2.0 API.
+ * Leak driver for TriRotorAttitude: N instantiate/use/free cycles through the FMI 2.0 API
+ * (a Model Exchange and a Co-Simulation instance per cycle; leak_driver3.c does FMI 3.0).
  *
  *   leak_driver <library.so | -> <guid> [cycles] [--leak-on-purpose]
  *
@@ -7,7 +8,8 @@
  * LeakSanitizer build compiles the FMU sources in); otherwise the library is dlopen'ed
  * (the valgrind run uses the FMU's own binary). Each cycle walks the normal call sequence,
  * FMU-state get/serialize/deserialize/set/free, an error path, a reset and a wrong-GUID
- * instantiation. Exit code 0: every call returned what it should; 1: one did not; 2: usage.
+ * instantiation; then Co-Simulation steps with input derivatives, directional derivatives, a
+ * step that ends at the pitch limit (fmi2Discard) and the status queries. Exit code 0: every call returned what it should; 1: one did not; 2: usage.
  * "--leak-on-purpose" drops one allocation so a test can prove the leak checker is awake.
  */
 #include <stdarg.h>
@@ -41,6 +43,11 @@ typedef struct {
     fmi2SetTimeTYPE *SetTime;
     fmi2SetContinuousStatesTYPE *SetContinuousStates;
     fmi2GetDerivativesTYPE *GetDerivatives;
+    fmi2GetDirectionalDerivativeTYPE *GetDirectionalDerivative;
+    fmi2DoStepTYPE *DoStep;
+    fmi2SetRealInputDerivativesTYPE *SetRealInputDerivatives;
+    fmi2GetRealStatusTYPE *GetRealStatus;
+    fmi2GetBooleanStatusTYPE *GetBooleanStatus;
 } Api;
 
 static unsigned long messages = 0;
@@ -82,6 +89,11 @@ static int load(Api *api, const char *library)
         api->SetTime = fmi2SetTime;
         api->SetContinuousStates = fmi2SetContinuousStates;
         api->GetDerivatives = fmi2GetDerivatives;
+        api->GetDirectionalDerivative = fmi2GetDirectionalDerivative;
+        api->DoStep = fmi2DoStep;
+        api->SetRealInputDerivatives = fmi2SetRealInputDerivatives;
+        api->GetRealStatus = fmi2GetRealStatus;
+        api->GetBooleanStatus = fmi2GetBooleanStatus;
         return 0;
 #else
         fprintf(stderr, "this driver was built without the FMU linked in\n");
@@ -121,6 +133,11 @@ static int load(Api *api, const char *library)
     SYM(SetTime, "fmi2SetTime")
     SYM(SetContinuousStates, "fmi2SetContinuousStates")
     SYM(GetDerivatives, "fmi2GetDerivatives")
+    SYM(GetDirectionalDerivative, "fmi2GetDirectionalDerivative")
+    SYM(DoStep, "fmi2DoStep")
+    SYM(SetRealInputDerivatives, "fmi2SetRealInputDerivatives")
+    SYM(GetRealStatus, "fmi2GetRealStatus")
+    SYM(GetBooleanStatus, "fmi2GetBooleanStatus")
 #undef SYM
     /* the handle is kept open to the end: valgrind then still knows the library's symbols */
     return 0;
@@ -208,8 +225,60 @@ static void one_cycle(const Api *api, const char *guid, unsigned long cycle)
     /* refused instantiations allocate nothing */
     expect(api->Instantiate(name, fmi2ModelExchange, "{not-the-guid}", NULL, &callbacks, fmi2False, fmi2False) == NULL,
            "fmi2Instantiate(wrong GUID)", cycle);
-    expect(api->Instantiate(name, fmi2CoSimulation, guid, NULL, &callbacks, fmi2False, fmi2False) == NULL,
-           "fmi2Instantiate(CoSimulation)", cycle);
+    expect(api->Instantiate(name, (fmi2Type)7, guid, NULL, &callbacks, fmi2False, fmi2False) == NULL,
+           "fmi2Instantiate(unknown fmuType)", cycle);
+}
+
+/* One Co-Simulation life: steps with input derivatives, Jacobian, a step into the pitch limit. */
+static void cs_cycle(const Api *api, const char *guid, unsigned long cycle)
+{
+    char name[32];
+    fmi2CallbackFunctions callbacks;
+    fmi2Component c;
+    fmi2FMUstate saved = NULL;
+    const fmi2ValueReference start_vr[4] = { 4u, 35u, 14u, 34u }; /* theta_dot, cs_max_step, f3, pitch_limit */
+    const fmi2Real start_values[4] = { 2.0, 0.05, 0.5, 0.5 };
+    const fmi2ValueReference der_vr[2] = { 12u, 19u };      /* f1, h_phi */
+    const fmi2Integer order[2] = { 1, 1 };
+    const fmi2Real der_values[2] = { 0.5, -0.2 };
+    const fmi2ValueReference unknown[2] = { 10u, 25u }, known[2] = { 1u, 14u };
+    const fmi2Real seed[2] = { 1.0, 0.5 };
+    fmi2Real sens[2], t = 0.0, last = 0.0;
+    fmi2Boolean terminated = fmi2False;
+    int k;
+
+    memset(&callbacks, 0, sizeof(callbacks));
+    callbacks.logger = logger;
+    snprintf(name, sizeof(name), "cs%lu", cycle);
+    c = api->Instantiate(name, fmi2CoSimulation, guid, NULL, &callbacks, fmi2False, cycle % 2 == 1);
+    expect(c != NULL, "fmi2Instantiate(CoSimulation)", cycle);
+    if (c == NULL) {
+        return;
+    }
+    expect(api->SetReal(c, start_vr, 4, start_values) == fmi2OK, "fmi2SetReal(CS start)", cycle);
+    expect(api->SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK, "fmi2SetupExperiment(CS)", cycle);
+    expect(api->EnterInitializationMode(c) == fmi2OK, "fmi2EnterInitializationMode(CS)", cycle);
+    expect(api->ExitInitializationMode(c) == fmi2OK, "fmi2ExitInitializationMode(CS)", cycle);
+    expect(api->SetRealInputDerivatives(c, der_vr, 2, order, der_values) == fmi2OK,
+           "fmi2SetRealInputDerivatives", cycle);
+    expect(api->GetFMUstate(c, &saved) == fmi2OK, "fmi2GetFMUstate(CS)", cycle);
+    for (k = 0; k < 3; k++) {
+        expect(api->DoStep(c, t, 0.003, fmi2True) == fmi2OK, "fmi2DoStep", cycle);
+        t += 0.003;
+    }
+    expect(api->GetDirectionalDerivative(c, unknown, 2, known, 2, seed, sens) == fmi2OK,
+           "fmi2GetDirectionalDerivative(CS)", cycle);
+    /* theta' = 2 rad/s reaches pitch_limit = 0.5 rad within a second: Discard at the crossing */
+    expect(api->DoStep(c, t, 1.0, fmi2True) == fmi2Discard, "fmi2DoStep(into the pitch limit)", cycle);
+    expect(api->GetRealStatus(c, fmi2LastSuccessfulTime, &last) == fmi2OK && last > t && last < t + 1.0,
+           "fmi2GetRealStatus(fmi2LastSuccessfulTime)", cycle);
+    expect(api->GetBooleanStatus(c, fmi2Terminated, &terminated) == fmi2OK && terminated,
+           "fmi2GetBooleanStatus(fmi2Terminated)", cycle);
+    expect(api->SetFMUstate(c, saved) == fmi2OK, "fmi2SetFMUstate(CS)", cycle);
+    expect(api->FreeFMUstate(c, &saved) == fmi2OK, "fmi2FreeFMUstate(CS)", cycle);
+    expect(api->DoStep(c, 0.0, 0.003, fmi2True) == fmi2OK, "fmi2DoStep after restore", cycle);
+    expect(api->Terminate(c) == fmi2OK, "fmi2Terminate(CS)", cycle);
+    api->FreeInstance(c);
 }
 
 int main(int argc, char **argv)
@@ -235,6 +304,7 @@ int main(int argc, char **argv)
     }
     for (i = 0; i < cycles; i++) {
         one_cycle(&api, argv[2], i);
+        cs_cycle(&api, argv[2], i);
     }
     if (leak_on_purpose) {
         void *volatile dropped = malloc(4242);
