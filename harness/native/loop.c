@@ -1,0 +1,250 @@
+/*
+ * loop.c - the compiled closed loop of the native engine; see loop.h. Every expression is written
+ * as in harness/master.py, harness/integrators.py (Rk4) and trirotor_control.allocation, in the
+ * same order, so that the results equal the Python master's bit for bit (with -ffp-contract=off).
+ */
+#include "loop.h"
+
+#include <math.h>
+
+/* Python's max(a, b) and min(a, b): the first argument unless the second compares greater
+ * (smaller); a NaN first argument propagates, as in make_actuation's clipping. */
+static double py_max(double a, double b) { return b > a ? b : a; }
+static double py_min(double a, double b) { return b < a ? b : a; }
+
+static int all_finite(const double *v, int n)
+{
+    int i;
+    for (i = 0; i < n; i++) {
+        if (!isfinite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int fail_call(trn_run *r, int result, int call, int status, double t)
+{
+    r->error_call = call;
+    r->fmi_status = status;
+    r->error_t = t;
+    return result;
+}
+
+/* PlantFMU.derivative_function's derivs(t, state, values, same_time): dx at (t, state) with the
+ * varying disturbances `values` (n_varying doubles), time and inputs set unless same_time. */
+static int derivs(trn_run *r, double t, const double state[TRN_NX], const double *values, int same_time,
+                  double dx[TRN_NX])
+{
+    const trn_plant *p = &r->plant;
+    int st;
+    if (!same_time) {
+        st = p->set_time(p->component, t);
+        if (st > 1) {
+            return fail_call(r, TRN_FMU_ERROR, TRN_CALL_SET_TIME, st, t);
+        }
+        if (r->n_varying) {
+            st = p->set_real(p->component, r->vr_varying, (size_t)r->n_varying, values);
+            if (st > 1) {
+                return fail_call(r, TRN_FMU_ERROR, TRN_CALL_SET_DISTURBANCE, st, t);
+            }
+        }
+    }
+    st = p->set_states(p->component, state, TRN_NX);
+    if (st > 1) {
+        return fail_call(r, all_finite(state, TRN_NX) ? TRN_FMU_ERROR : TRN_NONFINITE_STATE,
+                         TRN_CALL_SET_STATES, st, t);
+    }
+    st = p->get_derivatives(p->component, dx, TRN_NX);
+    if (st > 1) {
+        return fail_call(r, TRN_FMU_ERROR, TRN_CALL_GET_DERIVATIVES, st, t);
+    }
+    return TRN_OK;
+}
+
+/* integrators.Rk4's advance(k, t, x): `substeps` classic RK4 steps of h = Ts / substeps; the
+ * state components are written out as there (x0 + h2 * a0, ..., x0 + h6 * (a0 + 2 (b0 + c0) + d0)). */
+static int advance(trn_run *r, long long k, double t)
+{
+    const int m = r->substeps, nd = r->n_varying;
+    const double h = r->Ts / (double)m;
+    const double h2 = 0.5 * h, h6 = h / 6.0;
+    double *x = r->x;
+    double a[TRN_NX], b[TRN_NX], c[TRN_NX], d[TRN_NX], y[TRN_NX];
+    int j, i, st;
+    for (j = 0; j < m; j++) {
+        const double t0 = t + (double)j * h;
+        const double *s0 = 0, *s1 = 0, *s2 = 0;
+        if (nd) {
+            const long long i0 = 2 * ((long long)m * k + j);
+            s0 = r->stage_values + i0 * nd;
+            s1 = s0 + nd;
+            s2 = s1 + nd;
+        }
+        st = derivs(r, t0, x, s0, r->fresh, a);
+        if (st) return st;
+        r->fresh = 1;
+        for (i = 0; i < TRN_NX; i++) y[i] = x[i] + h2 * a[i];
+        st = derivs(r, t0 + h2, y, s1, 0, b);
+        if (st) return st;
+        for (i = 0; i < TRN_NX; i++) y[i] = x[i] + h2 * b[i];
+        st = derivs(r, t0 + h2, y, s1, 1, c);
+        if (st) return st;
+        for (i = 0; i < TRN_NX; i++) y[i] = x[i] + h * c[i];
+        st = derivs(r, t0 + h, y, s2, 0, d);
+        if (st) return st;
+        for (i = 0; i < TRN_NX; i++) x[i] = x[i] + h6 * (a[i] + 2.0 * (b[i] + c[i]) + d[i]);
+    }
+    return TRN_OK;
+}
+
+/* make_actuation's actuate(t, u): the command on the FMU's inputs; tau and f as recorded. */
+static int actuate(trn_run *r, double t, const double u[3], double tau[3], double f[3])
+{
+    const trn_plant *p = &r->plant;
+    const double lo = r->f_min, hi = r->f_max;
+    int st, i;
+    if (r->actuation == TRN_ACTUATION_TORQUE) {
+        st = p->set_real(p->component, r->vr_actuators, 3, u);
+        if (st > 1) {
+            return fail_call(r, TRN_FMU_ERROR, TRN_CALL_SET_ACTUATORS, st, t);
+        }
+        for (i = 0; i < 3; i++) {
+            tau[i] = u[i];
+            f[i] = NAN;
+        }
+        return TRN_OK;
+    }
+    if (r->controller_kind == TRN_CONTROLLER_ZERO) {
+        f[0] = f[1] = f[2] = 0.0; /* zero torque is zero thrust (no limits with controller 'none') */
+    } else {
+        const double *g = r->geometry;
+        st = smc_tde_torques_to_thrusts(u, g[0], g[1], g[2], g[3], f);
+        if (st) {
+            r->controller_status = st;
+            r->error_t = t;
+            return TRN_ALLOCATION_ERROR;
+        }
+        if ((isfinite(lo) || isfinite(hi))
+            && !(lo <= f[0] && f[0] <= hi && lo <= f[1] && f[1] <= hi && lo <= f[2] && f[2] <= hi)) {
+            double achieved[3];
+            for (i = 0; i < 3; i++) {
+                f[i] = py_min(py_max(f[i], lo), hi);
+            }
+            smc_tde_thrusts_to_torques(f, g[0], g[1], g[2], g[3], achieved);
+            st = smc_tde_report_applied(r->controller, achieved);
+            if (st) {
+                r->controller_status = st;
+                r->error_t = t;
+                return TRN_REPORT_ERROR;
+            }
+        }
+    }
+    st = p->set_real(p->component, r->vr_actuators, 3, f);
+    if (st > 1) {
+        return fail_call(r, TRN_FMU_ERROR, TRN_CALL_SET_ACTUATORS, st, t);
+    }
+    st = p->get_real(p->component, r->vr_torques, 3, tau);
+    if (st > 1) {
+        return fail_call(r, TRN_FMU_ERROR, TRN_CALL_GET_TORQUES, st, t);
+    }
+    return TRN_OK;
+}
+
+static int config_ok(const trn_run *r, long long k_end)
+{
+    const trn_plant *p = &r->plant;
+    if (p->set_real == 0 || p->get_real == 0 || p->set_time == 0 || p->set_states == 0
+        || p->get_derivatives == 0 || r->x1d == 0 || r->x2d == 0 || r->x2d_dot == 0
+        || r->at_samples == 0 || r->rows == 0) {
+        return 0;
+    }
+    if (r->n_samples < 0 || r->k < 0 || k_end < r->k || k_end > r->n_samples + 1 || r->substeps < 1
+        || r->n_varying < 0 || r->n_varying > TRN_MAX_VARYING || (r->n_varying && r->stage_values == 0)) {
+        return 0;
+    }
+    if (r->controller_kind == TRN_CONTROLLER_SMC_TDE) {
+        return r->controller != 0;
+    }
+    return r->controller_kind == TRN_CONTROLLER_ZERO;
+}
+
+/* The sample loop of Simulator._loop; one function so that it reads next to master.py. */
+int trn_run_samples(trn_run *r, long long k_end)
+{
+    static const double zero3[3] = {0.0, 0.0, 0.0};
+    const double nan3[3] = {NAN, NAN, NAN};
+    double u[3], tau[3], f[3];
+    long long k;
+    int st, i;
+
+    if (r == 0 || !config_ok(r, k_end)) {
+        return TRN_BAD_RUN;
+    }
+    r->error_call = TRN_CALL_NONE;
+    for (k = r->k; k < k_end; k++) {
+        const double t = (double)k * r->Ts;
+        const double *x = r->x, *x1d = r->x1d + 3 * k, *x2d = r->x2d + 3 * k;
+        const double *h_hat = nan3, *S = nan3;
+        double *row, chk;
+        r->k = k;
+        if (!(fabs(x[0]) <= r->max_abs_angle && fabs(x[1]) <= r->max_abs_angle
+              && fabs(x[2]) <= r->max_abs_angle && fabs(x[3]) <= r->max_abs_rate
+              && fabs(x[4]) <= r->max_abs_rate && fabs(x[5]) <= r->max_abs_rate)) {
+            r->error_t = t;
+            return TRN_DIVERGED;
+        }
+        if (r->controller_kind == TRN_CONTROLLER_SMC_TDE) {
+            const smc_tde_result *last;
+            st = smc_tde_step(r->controller, t, x, x + 3, x1d, x2d, r->x2d_dot + 3 * k, u);
+            if (st) {
+                r->controller_status = st;
+                r->error_t = t;
+                return TRN_CONTROLLER_ERROR;
+            }
+            last = smc_tde_last(r->controller);
+            h_hat = last->h_hat;
+            S = last->S;
+        } else {
+            u[0] = zero3[0];
+            u[1] = zero3[1];
+            u[2] = zero3[2];
+        }
+        chk = u[0] + u[1] + u[2];
+        if (chk - chk != 0.0) {
+            r->error_t = t;
+            return TRN_NONFINITE_COMMAND;
+        }
+        st = actuate(r, t, u, tau, f);
+        if (st) {
+            return st;
+        }
+        /* The row of COLUMNS: time, x, x1d, tau, f, disturbances, h_hat, S, x2d. */
+        row = r->rows + TRN_N_COLUMNS * k;
+        row[0] = t;
+        for (i = 0; i < 6; i++) row[1 + i] = x[i];
+        for (i = 0; i < 3; i++) {
+            row[7 + i] = x1d[i];
+            row[10 + i] = tau[i];
+            row[13 + i] = f[i];
+            row[22 + i] = h_hat[i];
+            row[25 + i] = S[i];
+            row[28 + i] = x2d[i];
+        }
+        for (i = 0; i < 6; i++) row[16 + i] = r->at_samples[6 * k + i];
+        if (k == r->n_samples) {
+            continue; /* the last sample: recorded, not integrated past */
+        }
+        st = advance(r, k, t);
+        if (st) {
+            r->k = k + 1; /* row k is recorded; the failure is in the interval after it */
+            return st;
+        }
+    }
+    r->k = k_end;
+    return TRN_OK;
+}
+
+unsigned long trn_sizeof_run(void) { return (unsigned long)sizeof(trn_run); }
+
+int trn_max_delay(void) { return SMC_TDE_MAX_DELAY; }

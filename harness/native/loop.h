@@ -1,0 +1,132 @@
+/*
+ * loop.h - the compiled closed loop of the native engine (trirotor.native_engine): a whole
+ * scenario's sample loop, operation for operation as trirotor.master.Simulator._loop with the
+ * integrators.Rk4 integrator and the actuation of master.make_actuation, so that every recorded
+ * column equals the Python master's bit for bit.
+ *
+ * Per sample t_k = k Ts (k = 0 .. N):
+ *   1. bounds: |phi|, |theta|, |psi| <= max_abs_angle and the rates <= max_abs_rate, else DIVERGED;
+ *   2. controller step (the C SMC+TDE law of controller/c/smc_tde.c, or zero torque);
+ *   3. actuation: thrust mode allocates the torque with the nominal geometry (inverse of eq. (6)),
+ *      clips the thrusts to [f_min, f_max] and reports the achieved torque (eq. (6) of the clipped
+ *      thrusts) to the controller, sets f1..f3 and reads tau_phi..tau_psi back from the FMU;
+ *      torque mode sets the command on the tau_d_* inputs;
+ *   4. the row of trirotor.master.COLUMNS (31 doubles; NaN where the Python master records NaN);
+ *   5. unless k = N: `substeps` RK4 steps through the FMU's own fmi2 functions, in the Python
+ *      master's call sequence (the first stage of a run sets time and disturbances; later first
+ *      stages do not, the FMU already holds them; the third stage shares the second's time).
+ *
+ * The loop runs in segments (trn_run_samples(r, k_end)) so that the caller can report progress;
+ * all its state lives in the caller's trn_run. No allocation, no globals, no I/O. On an error the
+ * function returns with the rows before the failing sample written, and the fields under
+ * "outcome" say what failed; the caller builds the message (the FMU's log lives in the caller).
+ *
+ * Build: C99 with -ffp-contract=off (no fused multiply-add: the Python master does none).
+ */
+#ifndef TRIROTOR_NATIVE_LOOP_H
+#define TRIROTOR_NATIVE_LOOP_H
+
+#include <stddef.h>
+
+#include "smc_tde.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define TRN_NX 6
+#define TRN_N_COLUMNS 31 /* len(trirotor.master.COLUMNS) */
+#define TRN_MAX_VARYING 6 /* len(trirotor.scenario.DISTURBANCE_INPUTS) */
+
+/* The fmi2 functions the loop calls, with the FMI 2.0 signatures (fmi2Status is returned as int,
+ * fmi2ValueReference is unsigned int, fmi2Real double, fmi2Component void *). */
+typedef int (*trn_set_real_fn)(void *c, const unsigned int vr[], size_t nvr, const double value[]);
+typedef int (*trn_get_real_fn)(void *c, const unsigned int vr[], size_t nvr, double value[]);
+typedef int (*trn_set_time_fn)(void *c, double time);
+typedef int (*trn_set_states_fn)(void *c, const double x[], size_t nx);
+typedef int (*trn_get_derivatives_fn)(void *c, double dx[], size_t nx);
+
+/* A loaded FMU instance, in Continuous-Time Mode. */
+typedef struct trn_plant {
+    void *component;
+    trn_set_real_fn set_real;
+    trn_get_real_fn get_real;
+    trn_set_time_fn set_time;
+    trn_set_states_fn set_states;
+    trn_get_derivatives_fn get_derivatives;
+} trn_plant;
+
+enum trn_controller { TRN_CONTROLLER_SMC_TDE = 0, TRN_CONTROLLER_ZERO = 1 };
+enum trn_actuation { TRN_ACTUATION_THRUST = 0, TRN_ACTUATION_TORQUE = 1 };
+
+/* Return values of trn_run_samples. */
+enum trn_result {
+    TRN_OK = 0,
+    TRN_DIVERGED = 1,          /* the state at sample k left the bounds (state in x) */
+    TRN_NONFINITE_STATE = 2,   /* fmi2SetContinuousStates refused a non-finite stage state */
+    TRN_FMU_ERROR = 3,         /* an fmi2 call returned > fmi2Warning: error_call, fmi_status */
+    TRN_CONTROLLER_ERROR = 4,  /* smc_tde_step refused sample k: controller_status */
+    TRN_REPORT_ERROR = 5,      /* smc_tde_report_applied refused the achieved torque */
+    TRN_NONFINITE_COMMAND = 6, /* the controller returned a non-finite torque (u) */
+    TRN_ALLOCATION_ERROR = 7,  /* the allocation (6) is singular for the nominal geometry */
+    TRN_BAD_RUN = -1           /* a NULL pointer, k_end out of range or a bad field */
+};
+
+/* Which fmi2 call failed (TRN_FMU_ERROR, TRN_NONFINITE_STATE). */
+enum trn_call {
+    TRN_CALL_NONE = 0,
+    TRN_CALL_SET_TIME = 1,        /* integrator stage: fmi2SetTime(error_t) */
+    TRN_CALL_SET_DISTURBANCE = 2, /* integrator stage: fmi2SetReal of the varying disturbances */
+    TRN_CALL_SET_STATES = 3,      /* integrator stage at error_t */
+    TRN_CALL_GET_DERIVATIVES = 4, /* integrator stage at error_t */
+    TRN_CALL_SET_ACTUATORS = 5,   /* fmi2SetReal(f1, f2, f3) or (tau_d_*) at sample time error_t */
+    TRN_CALL_GET_TORQUES = 6      /* fmi2GetReal(tau_phi, tau_theta, tau_psi) */
+};
+
+/* One run. The caller fills the configuration and the state, then calls trn_run_samples until
+ * k = n_samples + 1 or an error. */
+typedef struct trn_run {
+    /* -- configuration ------------------------------------------------------------------------ */
+    trn_plant plant;
+    smc_tde_controller *controller; /* initialised with smc_tde_init (TRN_CONTROLLER_SMC_TDE) */
+    const double *x1d, *x2d, *x2d_dot; /* (n_samples + 1) x 3: reference at t_k [rad, rad/s, rad/s^2] */
+    const double *at_samples;          /* (n_samples + 1) x 6: disturbance inputs at t_k (row columns) */
+    const double *stage_values;        /* (2 substeps n_samples + 1) x n_varying: at t_i = i h / 2 */
+    double *rows;                      /* (n_samples + 1) x TRN_N_COLUMNS, written row by row */
+    double Ts;                         /* sample period [s] */
+    double max_abs_angle, max_abs_rate; /* bounds [rad], [rad/s] */
+    double f_min, f_max;               /* thrust limits [N] (-inf / +inf: none) */
+    double geometry[4];                /* nominal l1, l2, l3 [m], alpha [rad] of the allocation */
+    long long n_samples;               /* N: samples 0 .. N */
+    int substeps;                      /* RK4 steps per Ts (>= 1) */
+    int n_varying;                     /* disturbance inputs set at every stage (0 .. 6) */
+    int actuation;                     /* enum trn_actuation */
+    int controller_kind;               /* enum trn_controller */
+    unsigned int vr_actuators[3];      /* f1, f2, f3 (thrust) or tau_d_phi.. (torque) */
+    unsigned int vr_torques[3];        /* tau_phi, tau_theta, tau_psi (thrust mode) */
+    unsigned int vr_varying[TRN_MAX_VARYING];
+    /* -- state -------------------------------------------------------------------------------- */
+    double x[TRN_NX]; /* state at sample k (initially the FMU's start state) */
+    long long k;      /* next sample to run (initially 0) */
+    int fresh;        /* the FMU holds the time and inputs of the next step's first stage (initially 0) */
+    int reserved;
+    /* -- outcome of the last call (written on an error) --------------------------------------- */
+    int error_call;        /* enum trn_call */
+    int fmi_status;        /* the failing call's fmi2Status */
+    int controller_status; /* the smc_tde status (or of the allocation) */
+    int reserved2;
+    double error_t;        /* time [s] of the failing call (stage time for the integrator) */
+} trn_run;
+
+/* Run samples r->k .. k_end - 1 (k_end <= n_samples + 1). Returns TRN_OK or a trn_result. */
+int trn_run_samples(trn_run *r, long long k_end);
+
+/* sizeof(trn_run) and SMC_TDE_MAX_DELAY as compiled (for bindings to check their layout). */
+unsigned long trn_sizeof_run(void);
+int trn_max_delay(void);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* TRIROTOR_NATIVE_LOOP_H */

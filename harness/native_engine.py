@@ -1,0 +1,362 @@
+"""The native engine: a scenario's whole sample loop compiled in C, with the Python master's numbers.
+
+The loop (harness/native/loop.c, with the C SMC+TDE law of controller/c/smc_tde.c) does what
+:meth:`trirotor.master.Simulator._loop` does, operation for operation: bounds check, controller step,
+allocation and thrust limits with the achieved torque reported to the controller, the actuator
+inputs set on the FMU (and the applied torques read back in thrust mode), the row of
+:data:`trirotor.master.COLUMNS`, and RK4 through the loaded FMU's own fmi2 functions, called through
+the addresses :meth:`trirotor.plant.PlantFMU.native_handles` gives, in the same call sequence. Every
+recorded column equals the Python master's bit for bit (tests/test_native.py).
+
+Python does the rest once per run: the input schedule on the sample and stage grids (vectorised
+numpy, the same samples as :func:`trirotor.schedule.build_schedule`), the FMU's configuration (as
+``Simulator._setup``), the buffers, and after a failure the message, with the same status and text
+as the Python master: the FMU's log lines are collected by the Python logger callback, so the C loop
+returns at the failing call and the message is made here.
+
+What it runs: the smc_tde controller (``implementation`` python or c: the same law) and ``none``,
+RK4 with any substeps, thrust or torque actuation with thrust limits, ideal sensors. Anything else
+(:func:`unsupported` says what) stays with the Python master.
+
+    >>> engine = NativeEngine(plant)                  # builds the C library once (build cache)
+    >>> data, status, message = engine.run(scenario)  # data: float64, one row per sample t_k
+
+One NativeEngine per PlantFMU; ``run`` is not reentrant (one run at a time per engine). The C call
+releases the GIL (ctypes), so engines on separate FMU instances run in parallel threads.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from trirotor_control import SmcTdeParams
+from trirotor_control._build import C_FLAGS, build_shared_library
+from trirotor_control.c_binding import _MODE, _Params, c_sources
+from trirotor.controllers import make_controller
+from trirotor.master import COLUMNS, Simulator
+from trirotor.plant import EXTERNAL_TORQUES, NX, THRUSTS, TORQUES, FmuError, PlantFMU
+from trirotor.schedule import InputError, _references
+from trirotor.scenario import DISTURBANCE_INPUTS, NoControlSpec, Scenario, SmcTdeSpec, smc_tde_params
+from trirotor.signals import BuildContext
+
+__all__ = ["NativeEngine", "NativeUnsupported", "native_sources", "unsupported"]
+
+NATIVE_DIR = Path(__file__).resolve().parent / "native"
+_DEFAULT_MAX_DELAY = 16  # SMC_TDE_MAX_DELAY of smc_tde.h
+_TIME_TOLERANCE = 1e-3  # SmcTdeController's default, which controllers.make_controller uses
+
+# enum trn_result and enum trn_call of loop.h
+_OK, _DIVERGED, _NONFINITE_STATE, _FMU_ERROR, _CONTROLLER_ERROR = 0, 1, 2, 3, 4
+_CALL_SET_TIME, _CALL_SET_DISTURBANCE, _CALL_SET_STATES, _CALL_GET_DERIVATIVES = 1, 2, 3, 4
+_CALL_SET_ACTUATORS, _CALL_GET_TORQUES = 5, 6
+# smc_tde statuses whose exception a fresh controller raises with the same text (the inputs
+# alone decide them: non-finite inputs, the Euler singularity); the others depend on its history.
+_STATELESS_STATUSES = frozenset({-40, -41, -42, -43, -44, -45, -48})
+
+
+class NativeUnsupported(ValueError):
+    """The native engine cannot run this scenario; ``str()`` says why (see :func:`unsupported`)."""
+
+
+def native_sources() -> tuple[Path, ...]:
+    """The C files of the native loop: loop.h, loop.c, then smc_tde.h, smc_tde.c."""
+    header, source = c_sources()
+    return (NATIVE_DIR / "loop.h", NATIVE_DIR / "loop.c", header, source)
+
+
+def unsupported(sc: Scenario, plant: PlantFMU | None = None) -> str | None:
+    """Why the native engine cannot run ``sc`` (on ``plant``, when given), or None when it can."""
+    ctrl = sc.controller
+    if not isinstance(ctrl, (SmcTdeSpec, NoControlSpec)):
+        return (f"controller.type = {getattr(ctrl, 'type', '?')!r}: the native engine runs the "
+                "smc_tde and none controllers only (a Python plugin controller needs engine = 'python')")
+    if sc.solver.method != "rk4":
+        return (f"solver.method = {sc.solver.method!r}: the native engine integrates with rk4 only "
+                "(scipy's solver needs engine = 'python')")
+    if not sc.sensors.ideal:
+        return "sensors: the native engine has no sensor model (non-ideal sensors need engine = 'python')"
+    if plant is not None and plant.needs_completed_integrator_step:
+        return (f"the FMU {plant.fmu_path.name} needs fmi2CompletedIntegratorStep, which the native "
+                "engine does not call (use engine = 'python')")
+    return None
+
+
+# -- the C structs of loop.h -------------------------------------------------------------------------
+
+_D, _P = ctypes.c_double, ctypes.c_void_p
+
+
+class _Plant(ctypes.Structure):
+    _fields_ = [("component", _P), ("set_real", _P), ("get_real", _P), ("set_time", _P),
+                ("set_states", _P), ("get_derivatives", _P)]
+
+
+class _Run(ctypes.Structure):
+    """struct trn_run of loop.h (checked against trn_sizeof_run at load)."""
+
+    _fields_ = [
+        ("plant", _Plant), ("controller", _P),
+        ("x1d", _P), ("x2d", _P), ("x2d_dot", _P), ("at_samples", _P), ("stage_values", _P), ("rows", _P),
+        ("Ts", _D), ("max_abs_angle", _D), ("max_abs_rate", _D), ("f_min", _D), ("f_max", _D),
+        ("geometry", _D * 4), ("n_samples", ctypes.c_longlong),
+        ("substeps", ctypes.c_int), ("n_varying", ctypes.c_int), ("actuation", ctypes.c_int),
+        ("controller_kind", ctypes.c_int),
+        ("vr_actuators", ctypes.c_uint * 3), ("vr_torques", ctypes.c_uint * 3), ("vr_varying", ctypes.c_uint * 6),
+        ("x", _D * NX), ("k", ctypes.c_longlong), ("fresh", ctypes.c_int), ("reserved", ctypes.c_int),
+        ("error_call", ctypes.c_int), ("fmi_status", ctypes.c_int), ("controller_status", ctypes.c_int),
+        ("reserved2", ctypes.c_int), ("error_t", _D),
+    ]
+
+
+def _max_delay(n: int) -> int:
+    """SMC_TDE_MAX_DELAY to compile with for a TDE delay of n samples (as CSmcTdeController)."""
+    return _DEFAULT_MAX_DELAY if n <= _DEFAULT_MAX_DELAY else -(-n // 16) * 16
+
+
+def load_native_library(build_dir: Path | str | None = None, max_delay: int = _DEFAULT_MAX_DELAY) -> ctypes.CDLL:
+    """Build (once, content-addressed in the build folder) and load the native loop library."""
+    loop_h, loop_c, smc_h, smc_c = native_sources()
+    flags = C_FLAGS if max_delay == _DEFAULT_MAX_DELAY else (*C_FLAGS, f"-DSMC_TDE_MAX_DELAY={max_delay}")
+    path = build_shared_library("trirotor_native", [loop_c, smc_c], depends=[loop_h, smc_h],
+                                build_dir=build_dir, flags=flags)
+    lib = ctypes.CDLL(str(path))
+    lib.trn_run_samples.argtypes = (_P, ctypes.c_longlong)
+    lib.trn_run_samples.restype = ctypes.c_int
+    lib.trn_sizeof_run.restype = ctypes.c_ulong
+    lib.smc_tde_sizeof.restype = ctypes.c_ulong
+    lib.smc_tde_init.argtypes = (_P, _P, _D)
+    lib.smc_tde_init.restype = ctypes.c_int
+    lib.smc_tde_status_string.restype = ctypes.c_char_p
+    if lib.trn_sizeof_run() != ctypes.sizeof(_Run) or lib.trn_max_delay() != max_delay:
+        raise RuntimeError(f"{path}: struct trn_run has {lib.trn_sizeof_run()} bytes and SMC_TDE_MAX_DELAY "
+                           f"{lib.trn_max_delay()}; the binding expects {ctypes.sizeof(_Run)} and {max_delay}")
+    return lib
+
+
+# -- per-run preparation -------------------------------------------------------------------------
+
+class _Schedule:
+    """The arrays of :func:`trirotor.schedule.build_schedule`, as C-contiguous float64 arrays."""
+
+    __slots__ = ("x1d", "x2d", "x2d_dot", "at_samples", "stage_values", "constant", "varying")
+
+
+def _schedule(sc: Scenario, m: int) -> _Schedule:
+    """build_schedule's samples without the lists: the same signals sampled on the same grids
+    (so the same doubles), the same finiteness check and InputError text."""
+    N, Ts = sc.n_samples, sc.Ts
+    ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + Ts)
+    ref = _references(sc, ctx, np.arange(N + 1) * Ts)
+    signals = {name: spec.build(ctx) for name, spec in sc.disturbance.items()}
+    varying = tuple(n for n in DISTURBANCE_INPUTS if n in signals and not signals[n].is_constant)
+    s = _Schedule()
+    s.constant = {n: sig.value(0.0) for n, sig in signals.items() if sig.is_constant}
+    s.varying = varying
+    stage_t = np.arange(2 * m * N + 1) * (Ts / m / 2)
+    cols = {n: signals[n].sample(stage_t) for n in signals}
+    for name, col in cols.items():
+        if not np.all(np.isfinite(col)):
+            i = int(np.nonzero(~np.isfinite(col))[0][0])
+            raise InputError(f"disturbance.{name} is not finite at t = {stage_t[i]:.6g} s")
+    s.at_samples = np.zeros((N + 1, len(DISTURBANCE_INPUTS)))
+    for j, n in enumerate(DISTURBANCE_INPUTS):
+        if n in cols:
+            s.at_samples[:, j] = cols[n][:: 2 * m]
+    s.stage_values = (np.ascontiguousarray(np.column_stack([cols[n] for n in varying]), dtype=float)
+                      if varying else np.zeros((1, 1)))
+    s.x1d, s.x2d, s.x2d_dot = (np.ascontiguousarray(ref[i].T) for i in range(3))
+    return s
+
+
+def _configure(plant: PlantFMU, sc: Scenario, constant: dict[str, float]) -> None:
+    """The FMU's configuration of Simulator._setup: parameters, start state, inputs, initialize."""
+    p = sc.plant
+    params = {"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3}
+    if p.pitch_limit is not None:
+        params["pitch_limit"] = p.pitch_limit
+    inputs = {"alpha": p.alpha, **constant}
+    for name in THRUSTS + EXTERNAL_TORQUES:
+        inputs.setdefault(name, 0.0)
+    plant.configure(params, sc.initial.as_tuple(), inputs, start_time=0.0)
+
+
+def _address(a: np.ndarray) -> int:
+    return a.ctypes.data
+
+
+class NativeEngine:
+    """Runs scenarios in the compiled loop on ``plant`` (a configured-per-run PlantFMU instance).
+
+    ``build_dir``: where the C library is built and cached (default: the FMUs' build folder).
+    """
+
+    def __init__(self, plant: PlantFMU, build_dir: Path | str | None = None) -> None:
+        self.plant = plant
+        self._build_dir = build_dir
+        self._libs: dict[int, tuple[ctypes.CDLL, ctypes.Array]] = {}
+        self._lib(_DEFAULT_MAX_DELAY)  # build and check once, up front
+        h = plant.native_handles()
+        self._run = _Run()
+        r = self._run
+        r.plant = _Plant(h["component"], h["fmi2SetReal"], h["fmi2GetReal"], h["fmi2SetTime"],
+                         h["fmi2SetContinuousStates"], h["fmi2GetDerivatives"])
+        vr = plant.value_reference
+        r.vr_torques[:] = [vr(n) for n in TORQUES]
+        self._vr_thrusts = [vr(n) for n in THRUSTS]
+        self._vr_external = [vr(n) for n in EXTERNAL_TORQUES]
+        self._vr = vr
+
+    def _lib(self, max_delay: int) -> tuple[ctypes.CDLL, ctypes.Array]:
+        """The library built with SMC_TDE_MAX_DELAY = max_delay and a controller buffer for it."""
+        got = self._libs.get(max_delay)
+        if got is None:
+            lib = load_native_library(self._build_dir, max_delay)
+            mem = (ctypes.c_double * -(-lib.smc_tde_sizeof() // 8))()  # 8-byte aligned
+            got = self._libs[max_delay] = (lib, mem)
+        return got
+
+    def unsupported(self, sc: Scenario) -> str | None:
+        """:func:`unsupported` for this engine's plant."""
+        return unsupported(sc, self.plant)
+
+    def run(self, sc: Scenario, progress: Callable[[float], None] | None = None) -> tuple[np.ndarray, str, str]:
+        """Co-simulate ``sc``: (rows with the COLUMNS columns [SI units], status, message), the
+        status and message as Simulator.run gives them; rows before a failure are kept.
+        Raises NativeUnsupported when :func:`unsupported` names a reason."""
+        why = self.unsupported(sc)
+        if why is not None:
+            raise NativeUnsupported(why)
+        rows = np.empty((sc.n_samples + 1, len(COLUMNS)))
+        try:
+            result = self._simulate(sc, rows, progress)
+        except FmuError as exc:
+            return rows[:0].copy(), "fmu-error", str(exc)
+        except InputError as exc:
+            return rows[:0].copy(), "input-error", str(exc)
+        n = self._run.k
+        data = rows if n == len(rows) else rows[:n].copy()
+        if result == _OK:
+            return data, "ok", ""
+        status, message = self._outcome(sc, result, data)
+        return data, status, message
+
+    def _simulate(self, sc: Scenario, rows: np.ndarray, progress: Callable[[float], None] | None) -> int:
+        """Prepare the run (schedule, FMU, controller, buffers) and call the C loop."""
+        m = sc.solver.substeps
+        sched = _schedule(sc, m)
+        plant = self.plant
+        _configure(plant, sc, sched.constant)
+        r = self._run
+        r.x[:] = plant.states()
+        r.k, r.fresh = 0, 0
+        lib = self._setup_controller(sc, r)
+        r.x1d, r.x2d, r.x2d_dot = _address(sched.x1d), _address(sched.x2d), _address(sched.x2d_dot)
+        r.at_samples, r.stage_values, r.rows = _address(sched.at_samples), _address(sched.stage_values), _address(rows)
+        r.Ts, r.n_samples, r.substeps = sc.Ts, sc.n_samples, m
+        r.max_abs_angle, r.max_abs_rate = sc.bounds.max_abs_angle, sc.bounds.max_abs_rate
+        a = sc.actuation
+        r.actuation = 1 if a.mode == "torque" else 0
+        r.vr_actuators[:] = self._vr_external if a.mode == "torque" else self._vr_thrusts
+        r.f_min = -math.inf if a.f_min is None else a.f_min
+        r.f_max = math.inf if a.f_max is None else a.f_max
+        r.n_varying = len(sched.varying)
+        for i, name in enumerate(sched.varying):
+            r.vr_varying[i] = self._vr(name)
+        self._sched = sched  # keeps the arrays alive for the call (and for a message afterwards)
+        N = sc.n_samples
+        if progress is None:
+            return lib.trn_run_samples(ctypes.byref(r), N + 1)
+        every = max(1, (N + 1) // 50)  # Simulator._loop's progress points: after rows 0, every, ...
+        for k in range(0, N + 1, every):
+            st = lib.trn_run_samples(ctypes.byref(r), k + 1)
+            if st:
+                return st
+            progress(k / N if N else 1.0)
+        st = lib.trn_run_samples(ctypes.byref(r), N + 1)
+        if st == _OK:
+            progress(1.0)
+        return st
+
+    def _setup_controller(self, sc: Scenario, r: _Run) -> ctypes.CDLL:
+        """Initialise the C controller of ``sc`` in the engine's buffer; the library for its delay."""
+        spec = sc.controller
+        if isinstance(spec, NoControlSpec):
+            lib, _ = self._lib(_DEFAULT_MAX_DELAY)
+            r.controller_kind, r.controller = 1, None
+            r.geometry[:] = [math.nan] * 4
+            return lib
+        p: SmcTdeParams = smc_tde_params(sc)
+        lib, mem = self._lib(_max_delay(p.n))
+        cp = _Params((ctypes.c_double * 3)(*p.lam), (ctypes.c_double * 3)(*p.K), p.Ts, p.L, p.Ix, p.Iy, p.Iz,
+                     p.l1, p.l2, p.l3, p.alpha, 0.0 if p.phi_b is None else p.phi_b, p.cos_theta_min,
+                     _MODE[p.switching], int(p.use_tde))
+        st = lib.smc_tde_init(mem, ctypes.byref(cp), _TIME_TOLERANCE)
+        if st:  # SmcTdeParams validated them: only a disagreement of the two rule sets
+            raise RuntimeError(f"the C controller refused the parameters: {lib.smc_tde_status_string(st).decode()}")
+        nom = spec.nominal
+        r.controller_kind, r.controller = 0, ctypes.addressof(mem)
+        r.geometry[:] = [nom.l1, nom.l2, nom.l3, nom.alpha]
+        return lib
+
+    # -- the outcome of a failed run --------------------------------------------------------------
+
+    def _outcome(self, sc: Scenario, result: int, data: np.ndarray) -> tuple[str, str]:
+        """(status, message) of a run the C loop ended with ``result``, in the Python master's words."""
+        r = self._run
+        t = r.error_t
+        if result == _DIVERGED:
+            return "diverged", f"state left the bounds at t={t:.6g} s: " + ", ".join(f"{v:.4g}" for v in r.x)
+        if result == _NONFINITE_STATE:
+            return "diverged", f"the state became non-finite at t={t:.6g} s"
+        if result == _FMU_ERROR:
+            return "fmu-error", str(self.plant.fail(self._call_label(sc, r.error_call, t), r.fmi_status))
+        if result == _CONTROLLER_ERROR and r.controller_status in _STATELESS_STATUSES:
+            message = self._fresh_controller_message(sc, int(r.k), t)
+            if message is not None:
+                return "controller-error", message
+        return self._python_outcome(sc, data)
+
+    def _call_label(self, sc: Scenario, call: int, t: float) -> str:
+        """The failing call as trirotor.plant's closures name it (derivs, real_setter, real_getter)."""
+        if call == _CALL_SET_TIME:
+            return f"fmi2SetTime({t})"
+        if call == _CALL_SET_DISTURBANCE:
+            return "fmi2SetReal(disturbance)"
+        if call == _CALL_SET_STATES:
+            return f"fmi2SetContinuousStates at t={t:.6g}"
+        if call == _CALL_GET_DERIVATIVES:
+            return f"fmi2GetDerivatives at t={t:.6g}"
+        if call == _CALL_SET_ACTUATORS:
+            names = EXTERNAL_TORQUES if sc.actuation.mode == "torque" else THRUSTS
+            return f"fmi2SetReal({', '.join(names)}) at t={t:.6g}"
+        if call == _CALL_GET_TORQUES:
+            return f"fmi2GetReal({', '.join(TORQUES)})"
+        return f"fmi2 call {call}"
+
+    def _fresh_controller_message(self, sc: Scenario, k: int, t: float) -> str | None:
+        """The master's message for a step the inputs alone make fail: a fresh controller of the
+        scenario's implementation raises the same exception (None if it does not)."""
+        s, x = self._sched, list(self._run.x)
+        step = make_controller(sc).step
+        try:
+            step(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), tuple(s.x1d[k]), tuple(s.x2d[k]), tuple(s.x2d_dot[k]))
+        except Exception as exc:  # noqa: BLE001 - as Simulator._loop
+            return f"{type(exc).__name__}: {exc} (t = {t:.6g} s)"
+        return None
+
+    def _python_outcome(self, sc: Scenario, data: np.ndarray) -> tuple[str, str]:
+        """A failure whose words depend on the controller's history (an overflowing torque, a
+        refused report_applied, ...): rare, so the Python master reruns the scenario on the same FMU
+        instance and its status and message are returned (its rows equal ours; checked)."""
+        sim = Simulator.__new__(Simulator)  # a Simulator on this engine's plant, not a new instance
+        sim.plant = self.plant
+        traj = sim.run(sc)
+        if traj.data.shape != data.shape or not np.array_equal(traj.data, data, equal_nan=True):
+            raise RuntimeError(f"native and Python engines disagree on {sc.name!r} before the failure "
+                               f"({traj.status}: {traj.message})")
+        return traj.status, traj.message
