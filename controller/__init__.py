@@ -13,6 +13,7 @@ See docs/controller.md for the API, units, timing and error policy.
 __version__ = "0.2.0"
 
 from .allocation import thrusts_to_torques, torques_to_thrusts
+from .baselines import CascadedPid, ClassicalSmc, SmcTde, SmcTdeBoundaryLayer, SuperTwistingTde
 from .errors import (
     EulerSingularityError,
     NonFiniteInputError,
@@ -24,10 +25,19 @@ from .model import body_to_euler_rates, euler_to_body_rates, euler_matrix, euler
 from .params import SWITCHING_MODES, SmcTdeParams
 from .smc_tde import SmcTdeController
 from .theory import gain_condition, reaching_time_bound, tde_error_bound
+from .thrust_allocation import DEFAULT_MASS, ThrustAllocation, ThrustAllocator
 
 __all__ = [
     "__version__",
     "CSmcTdeController",
+    "SmcTde",
+    "SmcTdeBoundaryLayer",
+    "ClassicalSmc",
+    "CascadedPid",
+    "SuperTwistingTde",
+    "DEFAULT_MASS",
+    "ThrustAllocation",
+    "ThrustAllocator",
     "SmcTdeParams",
     "SmcTdeController",
     "SWITCHING_MODES",

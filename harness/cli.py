@@ -46,7 +46,10 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("build-fmu", help="build build/TriRotorAttitude.fmu from fmu_src/")
     b.add_argument("--force", action="store_true", help="rebuild even when the sources are unchanged")
     b.add_argument("-o", "--output-dir", type=Path, default=None, help="build folder (default: build)")
+    from trirotor.compare import add_compare_arguments
     from trirotor.sweep_run import add_sweep_arguments
+
+    add_compare_arguments(sub.add_parser("compare", help="several controllers on the identical scenario"))
 
     add_sweep_arguments(sub.add_parser("sweep", help="run a Monte Carlo / parameter sweep on Dask"))
     return p
@@ -216,10 +219,11 @@ def cmd_build(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``trirotor`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
+    from trirotor.compare import cmd_compare
     from trirotor.sweep_run import cmd_sweep
 
     commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files), "build-fmu": cmd_build,
-                "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what)}
+                "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what), "compare": cmd_compare}
     try:
         return commands[args.command](args)
     except TrirotorError as exc:  # every error that carries its exit code; the message says it all

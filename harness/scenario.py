@@ -246,6 +246,12 @@ class SensorsSpec(_Strict):
                                                "angle_quantization", "rate_quantization")))
 
 
+class CompareSpec(_Strict):
+    """Controllers ``trirotor compare`` runs on this scenario besides its own (docs/compare.md)."""
+
+    controllers: list[str] = Field(default_factory=list, description="NAME[:param=value,...] each")
+
+
 MetricName = Literal[tuple(m for m in METRIC_UNITS if m != "reaching_bound")]  # type: ignore[valid-type]
 
 
@@ -287,6 +293,7 @@ class Scenario(_Strict):
     metrics: MetricsSpec = MetricsSpec()
     bounds: BoundsSpec = BoundsSpec()
     sensors: SensorsSpec = SensorsSpec()
+    compare: CompareSpec = CompareSpec()
     criteria: list[Criterion] = []
 
     # Folder of the scenario file: relative table paths resolve against it.

@@ -19,13 +19,13 @@ LAYERS = {
     # 0: schema, signals and leaf tools
     "errors": 0, "schema": 0, "signals": 0, "plugins": 0, "scenario": 0, "sweep_spec": 0, "fmu_build": 0,
     # 1: simulation
-    "plant": 1, "schedule": 1, "sensors": 1, "integrators": 1, "controllers": 1, "master": 1,
+    "plant": 1, "schedule": 1, "sensors": 1, "native_engine": 1, "integrators": 1, "controllers": 1, "master": 1,
     # 2: analysis
-    "metrics": 2, "evaluate": 2,
+    "metrics": 2, "evaluate": 2, "spectra": 2,
     # 3: outputs
     "report": 3, "sweep_report": 3,
     # 4: front ends
-    "cli": 4, "pytest_plugin": 4, "sweep_run": 4, "cross_check": 4, "__main__": 4, "__init__": 4,
+    "cli": 4, "compare": 4, "pytest_plugin": 4, "sweep_run": 4, "cross_check": 4, "__main__": 4, "__init__": 4,
 }
 
 

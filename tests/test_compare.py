@@ -1,0 +1,136 @@
+"""`trirotor compare`: the same scenario for every controller, numbers equal to separate runs, the
+paper's claim about K and TDE as a test, and bad controller names as bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from trirotor.cli import main
+from trirotor.compare import contenders, parse_contender
+from trirotor.errors import BadInput
+
+ROOT = Path(__file__).resolve().parents[1]
+TRACKING = ROOT / "scenarios" / "paper_tracking.toml"
+
+SHORT = """\
+kind = "trirotor.scenario"
+name = "cmp"
+duration = 3.0
+Ts = 0.003
+[initial]
+phi = 0.1
+[controller]
+type = "smc_tde"
+[reference.psi]
+type = "sine"
+amplitude = 0.3
+frequency = 0.5
+[disturbance.h_phi]
+type = "sine"
+amplitude = 3.0
+frequency = 0.5
+[metrics]
+start_time = 1.5
+[[criteria]]
+metric = "max_error"
+axis = "phi"
+max = 1e-3
+[compare]
+controllers = ["pid", "super_twisting:k1=3.0"]
+"""
+
+
+def rows(outdir: Path) -> list[dict[str, str]]:
+    with open(outdir / "comparison.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_the_table_equals_separate_runs(tmp_path: Path) -> None:
+    sc = tmp_path / "cmp.toml"
+    sc.write_text(SHORT)
+    assert main(["compare", str(sc), "-o", str(tmp_path / "r"), "--no-figures"]) in (0, 1)
+    out = tmp_path / "r" / "cmp" / "compare"
+    table = rows(out)
+    assert {r["controller"] for r in table} == {"scenario", "pid", "super_twisting_k1=3.0"}
+    # The same controllers as separate scenario files through `trirotor run`.
+    separate = {
+        "scenario": '[controller]\ntype = "smc_tde"',
+        "pid": '[controller]\ntype = "python"\nclass = "trirotor_control.baselines:CascadedPid"',
+        "super_twisting_k1=3.0": '[controller]\ntype = "python"\nclass = "trirotor_control.baselines:SuperTwistingTde"\n'
+                                 '[controller.params]\nk1 = 3.0',
+    }
+    for label, ctrl in separate.items():
+        text = SHORT.replace('[controller]\ntype = "smc_tde"', ctrl).split("[compare]")[0]
+        name = label.replace("=", "_")
+        f = tmp_path / f"{name}.toml"
+        f.write_text(text.replace('name = "cmp"', f'name = "{name}"'))
+        main(["run", str(f), "-o", str(tmp_path / "sep"), "--no-figures"])
+        metrics = json.loads((tmp_path / "sep" / name / "metrics.json").read_text())["metrics"]
+        for r in table:
+            if r["controller"] == label and r["metric"] in metrics[r["axis"]]:
+                want = metrics[r["axis"]][r["metric"]]
+                assert (r["value"] == "" and want is None) or float(r["value"]) == want, (label, r)
+
+
+def test_the_papers_claim_a_small_K_needs_the_TDE(tmp_path: Path) -> None:
+    """With TDE, K = 2 meets the paper's tracking criteria under a disturbance of amplitude 3 rad/s^2;
+    classical SMC (use_tde = false) with the same K does not: K must dominate |h| without TDE."""
+    out = tmp_path / "r"
+    code = main(["compare", str(TRACKING), "--controller", "scenario:use_tde=false", "-o", str(out), "--no-figures"])
+    assert code == 1
+    by = {}
+    for r in rows(out / "paper_tracking" / "compare"):
+        by.setdefault(r["controller"], {})[(r["metric"], r["axis"])] = float(r["value"]) if r["value"] else None
+    tde, plain = by["scenario"], by["scenario_use_tde=False"]
+    for axis in ("phi", "theta", "psi"):
+        assert tde[("max_error", axis)] <= 5e-4  # the scenario's own tracking criterion
+        assert plain[("max_error", axis)] > 10 * 5e-4
+
+
+def test_the_report_and_figures(tmp_path: Path) -> None:
+    sc = tmp_path / "cmp.toml"
+    sc.write_text(SHORT)
+    main(["compare", str(sc), "-o", str(tmp_path / "r")])
+    out = tmp_path / "r" / "cmp" / "compare"
+    md = (out / "comparison.md").read_text()
+    assert "| scenario |" in md and "| pid |" in md and "hf_torque_rms [N m]" in md
+    for f in ("errors.png", "torques.png", "thrusts.png"):
+        assert (out / f).stat().st_size > 5000 and f"({f})" in md
+    for label in ("scenario", "pid", "super_twisting_k1_3.0"):
+        assert (out / label / "metrics.json").is_file() and f"({label}/report.md)" in md
+
+
+@pytest.mark.parametrize("spec, expected", [
+    ("pdi", "unknown controller 'pdi' (did you mean 'pid'?)"),
+    ("pid:Kp_angle", "'Kp_angle' is not param=value"),
+    ("pid:Kp_angle=fast", "Kp_angle: 'fast' is not a TOML value"),
+])
+def test_bad_controller_names_are_bad_input(tmp_path: Path, capsys, spec: str, expected: str) -> None:
+    sc = tmp_path / "cmp.toml"
+    sc.write_text(SHORT)
+    assert main(["compare", str(sc), "--controller", spec, "-o", str(tmp_path / "r")]) == 2
+    assert expected in capsys.readouterr().err
+
+
+def test_a_bad_parameter_is_found_before_anything_runs(tmp_path: Path, capsys) -> None:
+    sc = tmp_path / "cmp.toml"
+    sc.write_text(SHORT)
+    assert main(["compare", str(sc), "--controller", "pid:Kp_angel=3", "-o", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "--controller pid_Kp_angel=3: controller.params:" in err and "Kp_angel" in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_contender_grammar() -> None:
+    own = {"type": "smc_tde", "K": 2.0}
+    assert parse_contender("scenario:K=1.5", own).controller == {"type": "smc_tde", "K": 1.5}
+    c = parse_contender("mypkg.ctrl:Fancy:gain=[1, 2, 3]", own)
+    assert c.controller == {"type": "python", "class": "mypkg.ctrl:Fancy", "params": {"gain": [1, 2, 3]}}
+    assert [x.label for x in contenders({"controller": own}, ["pid"])] == ["scenario", "pid"]
+    with pytest.raises(BadInput, match="names the same controller twice"):
+        contenders({"controller": own}, ["pid", "pid"])
