@@ -211,7 +211,8 @@ class Instance(_Common):
 
     # raw calls --------------------------------------------------------------------------------
     def call(self, function: str, *args) -> int:
-        return getattr(self.dll, function)(self.c, *args)
+        # c_void_p: functions of the other interface have no argtypes in fmpy (a bare int would be cut to 32 bits)
+        return getattr(self.dll, function)(ctypes.c_void_p(self.c), *args)
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> int:
         n = len(vrs)
@@ -332,7 +333,8 @@ class Instance3(_Common):
         self.model.component = self.c
 
     def call(self, function: str, *args) -> int:
-        return getattr(self.dll, function)(self.c, *args)
+        # c_void_p: functions of the other interface have no argtypes in fmpy (a bare int would be cut to 32 bits)
+        return getattr(self.dll, function)(ctypes.c_void_p(self.c), *args)
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> int:
         n = len(vrs)
