@@ -1,33 +1,56 @@
 """Sweeps on Dask: the worker side, the results folder, and the run of a whole sweep.
 
-Execution: one task per run. Only paths, dicts and numbers cross process boundaries; each worker
-process keeps one :class:`trirotor.master.Simulator` per FMU (path, sha256) and reuses it (the
-Simulator resets the FMU instance at every run). Results stream to ``runs.csv`` as they arrive
-(flushed per row), so an interrupted sweep loses nothing and ``--resume`` redoes only what is
-missing; a worker killed mid-run is replaced by Dask and its task rescheduled.
+Order of a sweep: everything that can fail before the first run is checked first (the sweep file
+and every draw, the scheduler's address and that it speaks Dask, the workers loading the FMU, a
+--resume's sweep.json and runs.csv), and only then is the results folder touched; a rerun that
+fails early leaves the folder as it was.
+
+Execution: a Dask task runs a batch of runs (about :data:`TARGET_TASK_S` of work, sized from the
+measured run times, so that scheduling stays a small fraction of the work), and at most a few tasks
+per worker thread are in flight, so the client's memory does not grow with the sweep: each run's
+scenario dict is derived when its batch is submitted. Only paths, dicts and numbers cross process
+boundaries; each worker process keeps one :class:`trirotor.master.Simulator` per FMU (path,
+sha256) and reuses it. Rows stream to ``runs.csv`` as each batch finishes (flushed per batch), so a
+crash loses at most the batches in flight and ``--resume`` redoes only what is missing; a worker
+killed mid-batch is replaced by Dask and the batch rescheduled.
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import atexit
 import json
 import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass
+from itertools import islice
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 from fmpy.util import sha256_checksum
 
 from trirotor.errors import EXIT_BUILD, EXIT_FAIL, EXIT_PASS, EXIT_WRITE, BadInput, TrirotorError
-from trirotor.plant import resolve_fmu
 from trirotor.evaluate import evaluate
 from trirotor.master import Simulator
+from trirotor.plant import resolve_fmu
 from trirotor.scenario import parse_scenario
-from trirotor.sweep_report import RunsWriter, format_summary, read_runs, run_row, summarize, write_figures
-from trirotor.sweep_spec import LOST, PlannedRun, Sweep, load_sweep, plan_runs
+from trirotor.sweep_report import (
+    RunsTable, RunsWriter, export_run, format_summary, run_row, scan_runs, summarize, write_figures,
+    write_report, write_summary,
+)
+from trirotor.sweep_spec import LOST, PlannedRun, Sweep, load_sweep, planned_run, validate_runs
+
+#: Seconds of work a task aims at (a batch of runs): Dask's cost per task is a few ms.
+TARGET_TASK_S = 0.5
+#: Tasks in flight per worker thread: enough to keep workers busy while results travel back.
+TASKS_PER_THREAD = 2
+#: Seconds to reach a scheduler and hear it answer as one.
+SCHEDULER_TIMEOUT_S = 20.0
+#: Seconds between progress lines when stderr is not a terminal (CI logs).
+PROGRESS_INTERVAL_S = 5.0
 
 # --------------------------------------------------------------------------------------------
 # The worker side
@@ -87,100 +110,158 @@ def run_task(fmu_path: str, fmu_sha: str, scenario_data: dict, scenario_path: st
                 "metrics": {}, "pid": os.getpid()}
 
 
+def run_batch(fmu_path: str, fmu_sha: str, runs: list[tuple[int, dict]], scenario_path: str,
+              task: Callable[..., dict] | None = None) -> dict[str, Any]:
+    """A Dask task: the runs of one batch, one after the other, with the seconds they took."""
+    t0 = time.perf_counter()
+    task = task or run_task
+    results = [task(fmu_path, fmu_sha, data, scenario_path, rid) for rid, data in runs]
+    return {"results": results, "busy_s": time.perf_counter() - t0}
+
+
 # --------------------------------------------------------------------------------------------
 # Progress
 # --------------------------------------------------------------------------------------------
 
-class Progress:
-    """``done / failed / remaining`` on stderr: a live line on a terminal, else about every 10 %."""
+def _duration(s: float) -> str:
+    s = max(0.0, s)
+    if s < 120:
+        return f"{s:.0f} s"
+    return f"{s / 60:.0f} min" if s < 7200 else f"{s / 3600:.1f} h"
 
-    def __init__(self, total: int, already: int = 0, stream=None, enabled: bool = True):
-        self.total, self.done, self.failed = total, already, 0
+
+class Progress:
+    """Progress lines on stderr: a live line on a terminal (at most 5 per second), else a line
+    every ``interval`` seconds (CI logs), always the last one. ``what`` names the unit counted."""
+
+    def __init__(self, total: int, already: int = 0, stream=None, enabled: bool = True,
+                 interval: float = PROGRESS_INTERVAL_S, label: str = "runs", clock=time.monotonic):
+        self.total, self.done, self.failed, self.already = total, already, 0, already
         self.stream = stream or sys.stderr
         self.enabled = enabled
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.t0 = time.perf_counter()
-        self._next = already + max(1, total // 10)
+        self.interval = 0.2 if self.tty else interval
+        self.label = label
+        self.clock = clock
+        self.t0 = clock()
+        self._last = self.t0
 
-    def update(self, ok: bool) -> None:
-        self.done += 1
-        self.failed += 0 if ok else 1
-        if not self.enabled:
+    def update(self, ok: bool = True, n: int = 1) -> None:
+        self.done += n
+        self.failed += 0 if ok else n
+        self.tick()
+
+    def tick(self, force: bool = False) -> None:
+        now = self.clock()
+        last = self.done >= self.total
+        if not self.enabled or not (force or last or now - self._last >= self.interval):
             return
-        line = (f"runs: {self.done}/{self.total} done, {self.failed} failed, "
-                f"{self.total - self.done} remaining ({time.perf_counter() - self.t0:.1f} s)")
+        self._last = now
+        line = self.line(now)
         if self.tty:
-            self.stream.write("\r" + line + ("\n" if self.done == self.total else ""))
+            self.stream.write("\r" + line + ("\n" if last else ""))
             self.stream.flush()
-        elif self.done >= self._next or self.done == self.total:
-            self._next = self.done + max(1, self.total // 10)
+        else:
             print(line, file=self.stream, flush=True)
+
+    def line(self, now: float) -> str:
+        elapsed = now - self.t0
+        new = self.done - self.already
+        rate = new / elapsed if elapsed > 0 else 0.0
+        eta = f", ETA {_duration((self.total - self.done) / rate)}" if rate > 0 and self.done < self.total else ""
+        failed = f", {self.failed} failed" if self.label == "runs" else ""
+        return (f"{self.label}: {self.done}/{self.total} done{failed}, {self.total - self.done} remaining "
+                f"({elapsed:.1f} s, {rate:.1f} {self.label}/s{eta})")
+
+
+class _PlanProgress:
+    """validate_runs' callback: the Progress of planning (validating every draw)."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.p = Progress(total, enabled=enabled and total > 1000, label="planning: runs validated")
+
+    def __call__(self, done: int, total: int) -> None:
+        self.p.done = done
+        self.p.tick()
 
 
 # --------------------------------------------------------------------------------------------
-# Running
+# Before the first run: the scheduler, the workers, the results folder (read only)
 # --------------------------------------------------------------------------------------------
 
 @dataclass
 class SweepOutcome:
     outdir: Path
     total: int
-    rows: list[dict[str, str]]
     summary: dict[str, Any]
     ran: int = 0
     wall_time: float = 0.0
+    columns: list[str] | None = None
+
+    @property
+    def rows(self) -> list[dict[str, str]]:
+        """The rows of runs.csv in run order (read on demand: a large sweep's rows are many)."""
+        from trirotor.sweep_report import read_runs
+
+        return sorted(read_runs(self.outdir / "runs.csv", self.columns), key=lambda r: int(r["run_id"]))
 
     @property
     def all_passed(self) -> bool:
-        return len(self.rows) == self.total and all(r["passed"] == "True" for r in self.rows)
+        return self.summary["runs_recorded"] == self.total and self.summary["passed"] == self.total
 
 
 class SweepRefused(BadInput, ValueError):
-    """The results folder holds something this sweep must not overwrite or continue."""
+    """The results folder holds something this sweep must not overwrite or continue, or the
+    scheduler cannot be used."""
 
 
-def _prepare_outdir(sweep: Sweep, outdir: Path, resume: bool, fmu_sha: str) -> list[dict[str, str]]:
-    """Check/initialise the results folder; returns the rows already finished (for --resume)."""
-    outdir.mkdir(parents=True, exist_ok=True)
-    runs_csv, manifest = outdir / "runs.csv", outdir / "sweep.json"
-    h = sweep.definition_hash()
-    keep: list[dict[str, str]] = []
-    if resume and runs_csv.exists():
-        if not manifest.is_file():
-            raise SweepRefused(f"{runs_csv}: cannot resume: {manifest.name} (the sweep's hash) is missing")
+_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def check_scheduler_address(address: str) -> str:
+    """A scheduler address as Dask takes it (``tcp://HOST:PORT``, ``tls://...``; ``HOST:PORT`` is
+    tcp); SweepRefused naming what is wrong."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    where = f"--scheduler {address!r}"
+    if "://" in address and address.split("://")[0] not in _SCHEMES:
+        raise SweepRefused(f"{where}: unknown protocol {address.split('://')[0]!r}; a Dask scheduler "
+                           f"address is {'|'.join(_SCHEMES)}://HOST:PORT, e.g. tcp://10.0.0.5:8786")
+    try:
+        _, loc = parse_address(address)
+        host, port = parse_host_port(loc)
+    except (ValueError, TypeError) as exc:
+        raise SweepRefused(f"{where}: not an address of the form tcp://HOST:PORT ({exc})") from None
+    if not host or not 0 < int(port) < 65536:
+        raise SweepRefused(f"{where}: needs a host and a port in 1..65535 (tcp://HOST:PORT)")
+    return address
+
+
+def probe_scheduler(address: str, timeout: float | None = None) -> None:
+    """Connect, ask for the scheduler's identity and check the answer within ``timeout`` s: an
+    address where nothing listens, or where something that is not a Dask scheduler (an HTTP
+    server) accepts the connection and never answers, is SweepRefused instead of a hang."""
+    from distributed.comm import connect
+
+    timeout = SCHEDULER_TIMEOUT_S if timeout is None else timeout
+
+    async def ask() -> Any:
+        comm = await connect(address, timeout=timeout)
         try:
-            old = json.loads(manifest.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise SweepRefused(f"{manifest}: unreadable ({exc})") from None
-        if old.get("hash") != h:
-            raise SweepRefused(
-                f"{runs_csv}: cannot resume: it comes from a different sweep definition (hash "
-                f"{str(old.get('hash'))[:12]}, this sweep {h[:12]}); the sweep file or its base "
-                f"scenario changed. Remove {outdir} or write to another folder with -o.")
-        try:
-            rows = read_runs(runs_csv, sweep.columns)
-        except ValueError as exc:
-            raise SweepRefused(f"{runs_csv}: cannot resume: {exc}") from None
-        seen: set[int] = set()
-        for r in rows:
-            rid = int(r["run_id"])
-            if r["status"] != LOST and rid < sweep.n_runs and rid not in seen:
-                seen.add(rid)
-                keep.append(r)
-        if old.get("fmu_sha256") not in (None, fmu_sha):
-            print(f"warning: {outdir}: the FMU changed since the sweep started "
-                  f"({str(old.get('fmu_sha256'))[:12]} -> {fmu_sha[:12]}); earlier runs used the old one",
-                  file=sys.stderr)
-    elif runs_csv.exists():
-        prev = runs_csv.with_name("runs.prev.csv")
-        os.replace(runs_csv, prev)
-        print(f"note: {runs_csv} existed; moved to {prev.name} (use --resume to continue a sweep)",
-              file=sys.stderr)
-    manifest.write_text(json.dumps({
-        "sweep": sweep.name, "hash": h, "sweep_file": str(sweep.path), "base": str(sweep.base_path),
-        "runs": sweep.n_runs, "fmu_sha256": fmu_sha, "definition": sweep.model_dump(mode="json"),
-    }, indent=2) + "\n")
-    return keep
+            await comm.write({"op": "identity"})
+            return await comm.read()
+        finally:
+            await comm.close()
+
+    try:
+        reply = asyncio.run(asyncio.wait_for(ask(), timeout))
+    except (TimeoutError, asyncio.TimeoutError):
+        raise SweepRefused(f"cannot reach the Dask scheduler {address}: no Dask answer within "
+                           f"{timeout:g} s (is it a Dask scheduler, and is the port right?)") from None
+    except Exception as exc:  # noqa: BLE001 - OSError, CommClosedError, a protocol error
+        raise SweepRefused(f"cannot reach the Dask scheduler {address}: {type(exc).__name__}: {exc}") from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise SweepRefused(f"{address} answered, but not as a Dask scheduler")
 
 
 def _local_cluster(workers: int | None):
@@ -191,6 +272,236 @@ def _local_cluster(workers: int | None):
     n = workers if workers else (os.cpu_count() or 1)
     return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                         silence_logs=logging.ERROR)
+
+
+def _check_workers(client, fmu: str, sha: str) -> None:
+    """Every worker must import the harness and load this FMU (a shared file system)."""
+    try:
+        client.wait_for_workers(1, timeout=60)
+        client.run(worker_probe, fmu, sha)
+    except Exception as exc:
+        raise RuntimeError(f"the Dask workers cannot run the FMU: {type(exc).__name__}: {exc} "
+                           "(each worker needs this project installed and the FMU file at the same "
+                           "path; see docs/sweeps.md)") from None
+
+
+_MANIFEST_KEYS = {"sweep": str, "hash": str, "runs": int}
+
+
+def _read_manifest(manifest: Path) -> dict[str, Any]:
+    try:
+        old = json.loads(manifest.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SweepRefused(f"{manifest}: cannot resume: unreadable ({exc})") from None
+    if not isinstance(old, dict):
+        raise SweepRefused(f"{manifest}: cannot resume: not a sweep manifest (a JSON "
+                           f"{type(old).__name__}, not an object)")
+    bad = [k for k, t in _MANIFEST_KEYS.items() if not isinstance(old.get(k), t)]
+    if bad:
+        raise SweepRefused(f"{manifest}: cannot resume: not a sweep manifest (missing or wrong "
+                           f"{', '.join(bad)})")
+    return old
+
+
+def _resume_state(sweep: Sweep, outdir: Path, fmu_sha: str) -> bytearray | None:
+    """For --resume, read only: the runs already done (None when there is nothing to resume)."""
+    runs_csv, manifest = outdir / "runs.csv", outdir / "sweep.json"
+    if not runs_csv.exists():
+        return None
+    if not manifest.is_file():
+        raise SweepRefused(f"{runs_csv}: cannot resume: {manifest.name} (the sweep's hash) is missing")
+    old = _read_manifest(manifest)
+    h = sweep.definition_hash()
+    if old["hash"] != h:
+        raise SweepRefused(
+            f"{runs_csv}: cannot resume: it comes from a different sweep definition (hash "
+            f"{old['hash'][:12]}, this sweep {h[:12]}); the sweep file, its base scenario or a file "
+            f"they read changed. Remove {outdir} or write to another folder with -o.")
+    try:
+        done = scan_runs(runs_csv, sweep.columns, sweep.n_runs)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise SweepRefused(f"{runs_csv}: cannot resume: {exc}") from None
+    if old.get("fmu_sha256") not in (None, fmu_sha):
+        print(f"warning: {outdir}: the FMU changed since the sweep started "
+              f"({str(old.get('fmu_sha256'))[:12]} -> {fmu_sha[:12]}); earlier runs used the old one",
+              file=sys.stderr)
+    return done
+
+
+# --------------------------------------------------------------------------------------------
+# The results folder (written only after every check passed)
+# --------------------------------------------------------------------------------------------
+
+_RESULT_FILES = ("runs.csv", "runs.prev.csv", "sweep.json", "summary.json", "report.md", "report.html")
+_FIGURE_GLOBS = ("hist_*.png", "vs_*.png", "map_*.png")
+
+
+def _outputs_in(outdir: Path, names: tuple[str, ...]) -> list[Path]:
+    found = [outdir / n for n in names if (outdir / n).exists()]
+    for g in _FIGURE_GLOBS:
+        found += sorted(outdir.glob(g))
+    return found
+
+
+def _start_outdir(sweep: Sweep, outdir: Path, resume: bool, fmu_sha: str) -> None:
+    """Make the folder ready for new rows. A fresh sweep moves an earlier sweep's files into
+    ``previous/`` (replacing what was there); a resume removes the summary, report and figures
+    (they are made again at the end), so that an unfinished sweep never sits next to a complete-
+    looking summary.json. Then sweep.json is written."""
+    outdir.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        old = _outputs_in(outdir, _RESULT_FILES)
+        if old:
+            prev = outdir / "previous"
+            if prev.is_dir() and not prev.is_symlink():
+                shutil.rmtree(prev)
+            elif prev.exists() or prev.is_symlink():
+                prev.unlink()
+            prev.mkdir()
+            for f in old:
+                os.replace(f, prev / f.name)
+            print(f"note: {outdir} held an earlier sweep; its files were moved to {prev} "
+                  "(use --resume to continue a sweep)", file=sys.stderr)
+    else:
+        for f in _outputs_in(outdir, ("summary.json", "report.md", "report.html")):
+            f.unlink()
+    tmp = outdir / "sweep.json.partial"
+    tmp.write_text(json.dumps({
+        "sweep": sweep.name, "hash": sweep.definition_hash(), "sweep_file": str(sweep.path),
+        "base": str(sweep.base_path), "runs": sweep.n_runs, "fmu_sha256": fmu_sha,
+        "files_read": {k: str(v) for k, v in sweep.files_read().items()},
+        "definition": sweep.model_dump(mode="json"),
+    }, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, outdir / "sweep.json")
+
+
+# --------------------------------------------------------------------------------------------
+# Running
+# --------------------------------------------------------------------------------------------
+
+class _Connection:
+    """The client of a sweep: the one given, or one to ``scheduler``, or a LocalCluster's."""
+
+    def __init__(self, client=None, scheduler: str | None = None, workers: int | None = None):
+        self.client, self.scheduler, self.workers = client, scheduler, workers
+        self._own = self._cluster = None
+
+    def __enter__(self):
+        if self.client is not None:
+            return self.client
+        from distributed import Client
+
+        if self.scheduler:
+            probe_scheduler(self.scheduler)
+            try:
+                self._own = Client(self.scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s")
+            except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError from distributed
+                raise SweepRefused(f"cannot reach the Dask scheduler {self.scheduler}: {exc}") from None
+        else:
+            self._cluster = _local_cluster(self.workers)
+            self._own = Client(self._cluster)
+        return self._own
+
+    def __exit__(self, *exc) -> None:
+        if self._own is not None:
+            self._own.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+class Batcher:
+    """Batch sizes: one run per task until run times are known, then about ``target_s`` of work
+    per task, capped so that the last tasks still spread over every worker."""
+
+    def __init__(self, todo: int, threads: int, target_s: float = TARGET_TASK_S, fixed: int | None = None):
+        self.left, self.threads, self.target_s, self.fixed = todo, max(1, threads), target_s, fixed
+        self.runs = 0
+        self.busy = 0.0
+
+    def observe(self, n_runs: int, busy_s: float) -> None:
+        self.runs += n_runs
+        self.busy += busy_s
+
+    def next_size(self) -> int:
+        if self.fixed:
+            size = self.fixed
+        elif not self.runs:
+            size = 1
+        else:
+            per_run = max(self.busy / self.runs, 1e-4)
+            size = int(self.target_s / per_run) or 1
+            size = min(size, max(1, self.left // (2 * self.threads)), 10_000)
+        size = min(size, self.left)
+        self.left -= size
+        return size
+
+
+@dataclass
+class _Stats:
+    tasks: int = 0
+    busy_s: float = 0.0
+    first_submit: float = 0.0
+    last_result: float = 0.0
+
+
+def _execute(client, sweep: Sweep, todo: Iterator[int], n_todo: int, writer: RunsWriter, fmu: str,
+             sha: str, task: Callable[..., dict] | None, progress: Progress,
+             batch_size: int | None) -> _Stats:
+    """Submit batches through a bounded window and write their rows as each batch finishes."""
+    from distributed import as_completed
+
+    threads = max(1, sum(client.nthreads().values()))
+    batcher = Batcher(n_todo, threads, fixed=batch_size)
+    window = TASKS_PER_THREAD * threads
+    tag = sweep.definition_hash()[:10]
+    base = str(sweep.base_path)
+    in_flight: dict[str, list[PlannedRun]] = {}
+    futures: dict[str, Any] = {}
+    stats = _Stats(first_submit=time.perf_counter())
+    pending = as_completed()
+
+    def submit() -> bool:
+        ids = list(islice(todo, batcher.next_size()))
+        if not ids:
+            return False
+        plans = [planned_run(sweep, rid) for rid in ids]
+        payload = [(p.run_id, p.data) for p in plans]
+        for p in plans:
+            p.data = None  # only drawn values are needed for the rows
+        key = f"trirotor-batch-{tag}-{ids[0]}-{len(ids)}"
+        fut = client.submit(run_batch, fmu, sha, payload, base, task, key=key, pure=False)
+        in_flight[fut.key] = plans
+        futures[fut.key] = fut
+        pending.add(fut)
+        return True
+
+    try:
+        for _ in range(window):
+            if not submit():
+                break
+        for fut in pending:
+            plans = in_flight.pop(fut.key)
+            futures.pop(fut.key, None)
+            try:
+                out = fut.result()
+                results = out["results"]
+                batcher.observe(len(plans), out["busy_s"])
+                stats.busy_s += out["busy_s"]
+            except Exception as exc:  # KilledWorker after Dask's allowed failures, a lost client...
+                results = [{"status": LOST, "message": f"{type(exc).__name__}: {exc}", "passed": False,
+                            "failed": [], "wall_time": None, "t_end": None, "metrics": {}}] * len(plans)
+            fut.release()
+            submit()  # keep the window full before writing
+            for plan, res in zip(plans, results):
+                writer.write(run_row(plan, res))
+                progress.update(bool(res["passed"]))
+            writer.flush()
+            stats.tasks += 1
+            stats.last_result = time.perf_counter()
+    except BaseException:
+        client.cancel(list(futures.values()))
+        raise
+    return stats
 
 
 def run_sweep(
@@ -205,98 +516,77 @@ def run_sweep(
     task: Callable[..., dict] | None = None,
     figures: bool = True,
     progress: bool = True,
-    plans: list[PlannedRun] | None = None,
+    plans: Any = None,
+    batch_size: int | None = None,
+    started: float | None = None,
 ) -> SweepOutcome:
-    """Run a sweep and write ``outdir``: runs.csv (streamed), sweep.json, summary.json, figures.
+    """Run a sweep and write ``outdir``: runs.csv (streamed), sweep.json, then figures, report.md,
+    report.html and, last, summary.json.
 
     ``client``: an existing distributed.Client (kept open); else ``scheduler`` (an address) or a
     LocalCluster of ``workers`` processes (default: one per core) is started and closed here.
-    ``task`` replaces :func:`run_task` (same signature; for tests). Raises SweepRefused and
-    ScenarioError on bad input, RuntimeError when the workers cannot run the FMU.
+    ``task`` replaces :func:`run_task` (same signature; for tests). ``batch_size`` fixes the runs
+    per task (default: sized to about TARGET_TASK_S of work). ``started``: the perf_counter time
+    the command started (for the end-to-end wall time). ``plans`` is ignored (runs are derived as
+    they are submitted). Raises SweepRefused and ScenarioError on bad input, RuntimeError when the
+    workers cannot run the FMU; the folder is untouched until all of these passed.
     """
+    t_start = time.perf_counter() if started is None else started
+    if scheduler and client is None:
+        check_scheduler_address(scheduler)
     fmu = Path(fmu).resolve()
     sha = sha256_checksum(fmu)
-    plans = plans if plans is not None else plan_runs(sweep)
-    keep = _prepare_outdir(sweep, outdir, resume, sha)
-    done_ids = {int(r["run_id"]) for r in keep}
-    todo = [p for p in plans if p.run_id not in done_ids]
-    writer = RunsWriter(outdir / "runs.csv", sweep.columns, keep)
-    if resume and keep:
-        print(f"resuming: {len(keep)} of {sweep.n_runs} runs already done, {len(todo)} to go",
-              file=sys.stderr)
-    t0 = time.perf_counter()
-    cluster = own_client = None
-    try:
-        if todo:
-            if client is None:
-                from distributed import Client
-
-                if scheduler:
-                    try:
-                        own_client = Client(scheduler, timeout="20s")
-                    except OSError as exc:
-                        raise SweepRefused(f"cannot reach the Dask scheduler {scheduler}: {exc}") \
-                            from None
-                else:
-                    cluster = _local_cluster(workers)
-                    own_client = Client(cluster)
-                client = own_client
-            _check_workers(client, str(fmu), sha)
-            _execute(client, sweep, todo, writer, str(fmu), sha, task or run_task,
-                     Progress(sweep.n_runs, len(keep), enabled=progress))
-    finally:
-        writer.close()
-        if own_client is not None:
-            own_client.close()
-        if cluster is not None:
-            cluster.close()
-    wall = time.perf_counter() - t0
-    rows = sorted(read_runs(outdir / "runs.csv", sweep.columns), key=lambda r: int(r["run_id"]))
-    summary = summarize(sweep, rows, wall_time=wall, ran=len(todo))
-    (outdir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    if figures:
-        summary["figures"] = write_figures(sweep, rows, outdir)
-        (outdir / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    return SweepOutcome(outdir, sweep.n_runs, rows, summary, len(todo), wall)
+    if client is None and not scheduler:
+        Simulator(fmu).close()  # local workers load this file: FmuUnavailable (exit 3) now, not later
+    validate_runs(sweep, _PlanProgress(sweep.n_runs, progress))
+    done = _resume_state(sweep, outdir, sha) if resume else None
+    n_done = sum(done) if done is not None else 0
+    n_todo = sweep.n_runs - n_done
+    stats = _Stats()
+    with (_Connection(client, scheduler, workers) if n_todo else _NoConnection()) as cl:
+        if n_todo:
+            _check_workers(cl, str(fmu), sha)
+        _start_outdir(sweep, outdir, resume, sha)  # every check passed: now the folder changes
+        writer = RunsWriter(outdir / "runs.csv", sweep.columns, keep=done, keep_from=outdir / "runs.csv")
+        if done is not None and n_done:
+            print(f"resuming: {n_done} of {sweep.n_runs} runs already done, {n_todo} to go", file=sys.stderr)
+        try:
+            if n_todo:
+                todo = (i for i in range(sweep.n_runs) if done is None or not done[i])
+                prog = Progress(sweep.n_runs, n_done, enabled=progress)
+                stats = _execute(cl, sweep, todo, n_todo, writer, str(fmu), sha, task, prog, batch_size)
+        finally:
+            writer.close()
+        threads = max(1, sum(cl.nthreads().values())) if n_todo else 1
+    return _finish(sweep, outdir, sha, n_todo, t_start, stats, threads, figures)
 
 
-def _check_workers(client, fmu: str, sha: str) -> None:
-    """Every worker must import the harness and load this FMU (a shared file system)."""
-    try:
-        client.wait_for_workers(1, timeout=60)
-        client.run(worker_probe, fmu, sha)
-    except Exception as exc:
-        raise RuntimeError(f"the Dask workers cannot run the FMU: {type(exc).__name__}: {exc} "
-                           "(each worker needs this project installed and the FMU file at the same "
-                           "path; see docs/sweeps.md)") from None
+class _NoConnection:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc) -> None:
+        return None
 
 
-def _execute(client, sweep: Sweep, todo: list[PlannedRun], writer: RunsWriter, fmu: str, sha: str,
-             task: Callable[..., dict], progress: Progress) -> None:
-    from distributed import as_completed
-
-    by_key: dict[str, PlannedRun] = {}
-    futures = []
-    tag = sweep.definition_hash()[:10]
-    base = str(sweep.base_path)
-    for p in todo:
-        key = f"trirotor-run-{tag}-{p.run_id}"
-        by_key[key] = p
-        futures.append(client.submit(task, fmu, sha, p.data, base, p.run_id, key=key, pure=False))
-    try:
-        for fut in as_completed(futures):
-            plan = by_key[fut.key]
-            try:
-                res = fut.result()
-            except Exception as exc:  # KilledWorker after Dask's allowed failures, a lost client...
-                res = {"status": LOST, "message": f"{type(exc).__name__}: {exc}", "passed": False,
-                       "failed": [], "wall_time": None, "t_end": None, "metrics": {}}
-            writer.write(run_row(plan, res))
-            progress.update(bool(res["passed"]))
-            fut.release()
-    except BaseException:
-        client.cancel(futures)
-        raise
+def _finish(sweep: Sweep, outdir: Path, sha: str, ran: int, t_start: float, stats: _Stats,
+            threads: int, figures: bool) -> SweepOutcome:
+    """Summary, figures and report from runs.csv; summary.json is written last (atomically)."""
+    table = RunsTable.load(outdir / "runs.csv", sweep)
+    wall = time.perf_counter() - t_start
+    timing: dict[str, Any] = {}
+    if stats.tasks:
+        running = max(stats.last_result - stats.first_submit, 1e-9)
+        timing = {"startup_s": stats.first_submit - t_start, "running_s": running,
+                  "running_runs_per_s": ran / running, "tasks": stats.tasks,
+                  "runs_per_task": ran / stats.tasks, "worker_busy_s": stats.busy_s,
+                  "worker_threads": threads, "worker_utilisation": stats.busy_s / (threads * running)}
+    summary = summarize(sweep, table, wall_time=wall, ran=ran, timing=timing)
+    written = write_figures(sweep, table, outdir) if figures else []
+    summary["figures"] = written
+    summary["report"] = write_report(sweep, summary, written, outdir, sha)
+    write_summary(outdir / "summary.json", summary)
+    return SweepOutcome(outdir, sweep.n_runs, summary, ran, wall, sweep.columns)
 
 
 # --------------------------------------------------------------------------------------------
@@ -311,21 +601,42 @@ def add_sweep_arguments(s: argparse.ArgumentParser) -> None:
     s.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
     s.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
     s.add_argument("--fmu", type=Path, default=None, help="use this FMU instead of building ours")
+    s.add_argument("--batch-size", type=int, default=None, metavar="N",
+                   help=f"runs per Dask task (default: sized to about {TARGET_TASK_S:g} s of work)")
+    s.add_argument("--export-run", type=int, default=None, metavar="N",
+                   help="write run N as a scenario file <output>/<sweep>/<sweep>-<N>.toml and exit")
+    s.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
+
+def _export(sweep: Sweep, args: argparse.Namespace) -> int:
+    if not 0 <= args.export_run < sweep.n_runs:
+        raise TrirotorError(f"--export-run {args.export_run}: the sweep has runs 0..{sweep.n_runs - 1}")
+    path, notes = export_run(sweep, args.export_run, Path(args.output) / sweep.name)
+    for n in notes:
+        print(f"note: {n}", file=sys.stderr)
+    print(path)
+    return EXIT_PASS
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """``trirotor sweep``: 0 all runs passed, 1 some failed, 2 bad input, 3 FMU problem."""
+    """``trirotor sweep``: 0 all runs passed, 1 some failed, 2 bad input, 3 FMU problem, 4 write."""
+    started = time.perf_counter()
+    for opt in ("workers", "batch_size"):
+        if getattr(args, opt, None) is not None and getattr(args, opt) < 1:
+            raise TrirotorError(f"--{opt.replace('_', '-')} must be >= 1")
+    if args.scheduler:
+        check_scheduler_address(args.scheduler)
     sweep = load_sweep(args.sweep)
-    plans = plan_runs(sweep)
-    if args.workers is not None and args.workers < 1:
-        raise TrirotorError("--workers must be >= 1")
+    if getattr(args, "export_run", None) is not None:
+        return _export(sweep, args)
     fmu = resolve_fmu(args.fmu)
     outdir = Path(args.output) / sweep.name
     where = args.scheduler or f"{args.workers or os.cpu_count()} local workers"
     print(f"== sweep {sweep.name}: {sweep.n_runs} runs of {sweep.base_path.name} on {where}", flush=True)
     try:
         outcome = run_sweep(sweep, outdir, fmu, scheduler=args.scheduler, workers=args.workers,
-                            resume=args.resume, plans=plans)
+                            resume=args.resume, figures=not getattr(args, "no_figures", False),
+                            batch_size=getattr(args, "batch_size", None), started=started)
     except RuntimeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BUILD

@@ -4,11 +4,13 @@ A sweep file (``kind = "trirotor.sweep"``) names a base scenario and the dimensi
 dimension addresses a field of the base scenario's raw TOML dict by a dotted path (``plant.Ix``,
 ``controller.lam[1]``, ``disturbance.h_phi.amplitude``) and gives either a grid (``values``) or a
 random draw (``uniform``, ``normal``, ``seeds``); ``relative = true`` makes the number a factor on
-the base value. Grids combine as a cartesian product; each grid point is repeated ``runs`` times
-with fresh random draws. See docs/sweeps.md.
+the base value. Grids combine as a cartesian product, except grids of one ``zip`` group, which step
+together; each grid point is repeated ``runs`` times with fresh random draws. See docs/sweeps.md.
 
-Determinism: every run's draws come from its own child of ``numpy.random.SeedSequence(seed)``
-(``spawn``), made on the client before anything is submitted, so a sweep gives the same per-run
+Determinism: run ``i``'s draws come from ``SeedSequence(entropy=seed, spawn_key=(i,))``, which is
+exactly ``SeedSequence(seed).spawn(n)[i]`` without making the n children, so any run's scenario
+can be derived alone, on demand: a plan of 10^6 runs streams (:func:`iter_runs`,
+:func:`validate_runs`) instead of holding every run in memory, and a sweep gives the same per-run
 scenarios, and therefore the same results, with one worker or many.
 """
 
@@ -16,13 +18,12 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import itertools
 import json
 import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Union
+from typing import Any, Callable, Iterable, Iterator, Literal, Union
 
 import numpy as np
 from pydantic import (
@@ -56,8 +57,8 @@ METRICS = tuple(METRIC_UNITS)
 #: lost with its worker more often than Dask allows; such runs are redone by --resume).
 LOST = "worker-error"
 MAX_RUNS = 1_000_000
-PLAN_AT_LOAD = 10_000  # sweeps up to this size are planned (all draws validated) when loaded
-FORMAT_VERSION = 1
+PLAN_AT_LOAD = 10_000  # sweeps up to this size have every draw validated when loaded
+FORMAT_VERSION = 2  # 2: the hash covers the files the base scenario reads, and zip groups
 
 _PATH_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[\d+\])*(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])*)*$")
 _TOKEN_RE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
@@ -124,6 +125,8 @@ class Dimension(_Strict):
     normal: Normal | None = None
     seeds: StrictBool | None = Field(None, description="draw an integer seed in [0, 2**31 - 1)")
     relative: bool = Field(False, description="the number is a factor on the base value")
+    zip: str | None = Field(None, description="grid dimensions of one zip group step together "
+                                              "(same number of values) instead of forming a product")
 
     @field_validator("path")
     @classmethod
@@ -149,6 +152,11 @@ class Dimension(_Strict):
                              + (f" (got {', '.join(given)})" if given else ""))
         if self.seeds is False:
             raise ValueError("seeds = false means nothing; remove the dimension or write seeds = true")
+        if self.zip is not None and self.values is None:
+            raise ValueError(f"zip = {self.zip!r} needs values = [...]: only grid dimensions step "
+                             "together (random draws are independent per run anyway)")
+        if self.zip is not None and not re.fullmatch(r"[A-Za-z0-9_.-]+", self.zip):
+            raise ValueError(f"zip = {self.zip!r}: a group name is letters, digits, '_', '-', '.'")
         if self.relative:
             if self.seeds:
                 raise ValueError("relative = true does not apply to seeds")
@@ -218,7 +226,8 @@ class Sweep(_Strict):
     _base_data: dict = PrivateAttr(default_factory=dict)
     _base_scenario: Scenario | None = PrivateAttr(default=None)
     _defaults: dict | None = PrivateAttr(default=None)
-    _plans: list | None = PrivateAttr(default=None)
+    _validated: bool = PrivateAttr(default=False)
+    _hash: str | None = PrivateAttr(default=None)
 
     @field_validator("name")
     @classmethod
@@ -242,9 +251,25 @@ class Sweep(_Strict):
         dup = sorted({c for c in cols if cols.count(c) > 1})
         if dup:
             raise ValueError(f"several dimensions have the same column name: {', '.join(dup)}")
+        for group, dims in self._zip_groups().items():
+            if len(dims) < 2:
+                raise ValueError(f"zip group {group!r} has only one dimension ({dims[0].path}); a zip "
+                                 "group makes several grid dimensions step together")
+            sizes = {len(d.values) for d in dims}
+            if len(sizes) > 1:
+                lens = ", ".join(f"{d.path} has {len(d.values)}" for d in dims)
+                raise ValueError(f"zip group {group!r}: its dimensions step together, so they need "
+                                 f"the same number of values ({lens})")
         if self.n_runs > MAX_RUNS:
             raise ValueError(f"the sweep has {self.n_runs} runs; at most {MAX_RUNS} are allowed")
         return self
+
+    def _zip_groups(self) -> dict[str, list[Dimension]]:
+        groups: dict[str, list[Dimension]] = {}
+        for d in self.dimension:
+            if d.zip is not None:
+                groups.setdefault(d.zip, []).append(d)
+        return groups
 
     # -- derived -------------------------------------------------------------------------------
 
@@ -259,15 +284,31 @@ class Sweep(_Strict):
     @property
     def base_data(self) -> dict:
         """The base scenario's raw dict with ``override`` merged in (a copy)."""
-        return copy.deepcopy(self._base_data)
+        return _copy_data(self._base_data)
 
     @property
     def grid(self) -> list[Dimension]:
         return [d for d in self.dimension if d.is_grid]
 
     @property
+    def grid_axes(self) -> list[list[Dimension]]:
+        """The axes of the grid, in the order of their first dimension: one dimension each, or the
+        dimensions of one zip group (stepping together). The first axis varies slowest."""
+        axes: list[list[Dimension]] = []
+        seen: dict[str, list[Dimension]] = {}
+        for d in self.grid:
+            if d.zip is None:
+                axes.append([d])
+            elif d.zip in seen:
+                seen[d.zip].append(d)
+            else:
+                seen[d.zip] = [d]
+                axes.append(seen[d.zip])
+        return axes
+
+    @property
     def n_grid(self) -> int:
-        return math.prod(len(d.values) for d in self.grid) if self.grid else 1
+        return math.prod(len(ax[0].values) for ax in self.grid_axes)
 
     @property
     def n_runs(self) -> int:
@@ -286,15 +327,38 @@ class Sweep(_Strict):
         return cols
 
     def definition_hash(self) -> str:
-        """sha256 of everything that decides the runs: the sweep (less its description) and the
-        base scenario's dict. Stored with the results; --resume refuses another hash."""
-        blob = {
-            "format": FORMAT_VERSION,
-            "sweep": self.model_dump(mode="json", exclude={"description", "plot"}),
-            "base": self._base_data,
-        }
-        text = json.dumps(blob, sort_keys=True, default=str, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()
+        """sha256 of everything that decides the runs: the sweep (less its description and plot),
+        the base scenario's dict, and the content of every file the runs read (table CSVs, a
+        controller plugin's module in the scenario's folder). Stored with the results; --resume
+        refuses another hash."""
+        if self._hash is None:
+            blob = {
+                "format": FORMAT_VERSION,
+                "sweep": self.model_dump(mode="json", exclude={"description", "plot"}),
+                "base": self._base_data,
+                "files": {name: _file_sha256(path) for name, path in self.files_read().items()},
+            }
+            text = json.dumps(blob, sort_keys=True, default=str, separators=(",", ":"))
+            self._hash = hashlib.sha256(text.encode()).hexdigest()
+        return self._hash
+
+    def files_read(self) -> dict[str, Path]:
+        """The files the runs read, by the name they are given in the scenario: table files of
+        the base scenario (and of grid values of a ``...file`` path), resolved against the base
+        scenario's folder, and a controller plugin's module when it lives in that folder."""
+        folder = self._base_path.parent
+        names = [t["file"] for t in table_dicts(self._base_data)]
+        names += [v for d in self.grid if d.path.endswith("file") for v in d.values if isinstance(v, str)]
+        out = {n: _resolve(folder, n) for n in names}
+        ctrl = self._base_data.get("controller")
+        if isinstance(ctrl, dict) and ctrl.get("type") == "python" and isinstance(ctrl.get("class"), str):
+            top = ctrl["class"].split(":")[0].split(".")[0]
+            if (folder / f"{top}.py").is_file():
+                out[f"{top}.py"] = folder / f"{top}.py"
+            elif (folder / top).is_dir():
+                for f in sorted((folder / top).rglob("*.py")):
+                    out[str(f.relative_to(folder))] = f
+        return out
 
 
 _SWEEP_WORDS: frozenset[str] = frozenset(
@@ -412,6 +476,49 @@ def _suggest_key(word: str, node: dict, defaults: dict, prefix: list) -> str:
     return did_you_mean(word, map(str, choices))
 
 
+def table_dicts(data: Any) -> Iterator[dict]:
+    """Every table signal (``type = "table"`` with a string ``file``) in a raw scenario dict's
+    references and disturbances, sums' terms included."""
+    stack = [data.get(k) for k in ("reference", "disturbance")] if isinstance(data, dict) else []
+    while stack:
+        node = stack.pop()
+        if isinstance(node, dict):
+            if node.get("type") == "table" and isinstance(node.get("file"), str):
+                yield node
+            stack.extend(node.values())
+        elif isinstance(node, list):
+            stack.extend(node)
+
+
+def _resolve(folder: Path, name: str) -> Path:
+    """A table path as the signals resolve it: ``~`` expanded, relative to the scenario's folder."""
+    try:
+        p = Path(name).expanduser()
+    except RuntimeError:
+        p = Path(name)
+    return p if p.is_absolute() else folder / p
+
+
+def _file_sha256(path: Path) -> str:
+    """sha256 of a file's content (the files were read when the base was validated, so they are
+    regular files within the table size limit); an unreadable file hashes as its error."""
+    try:
+        with open(path, "rb") as fh:
+            return hashlib.file_digest(fh, "sha256").hexdigest()
+    except OSError as exc:
+        return f"unreadable: {type(exc).__name__}"
+
+
+def _copy_data(v: Any) -> Any:
+    """A deep copy of TOML data (dicts, lists, scalars): several times faster than copy.deepcopy,
+    which matters when a plan of 10^6 runs derives every run's dict."""
+    if isinstance(v, dict):
+        return {k: _copy_data(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_copy_data(x) for x in v]
+    return v
+
+
 def _deep_merge(base: dict, extra: dict) -> dict:
     out = copy.deepcopy(base)
     for k, v in extra.items():
@@ -494,8 +601,9 @@ def parse_sweep(data: dict[str, Any], path: Path | str = "<sweep>") -> Sweep:
                 break
     if problems:
         raise ScenarioError(path, problems)
+    sweep.definition_hash()  # reads the files the runs read, as they are now
     if sweep.n_runs <= PLAN_AT_LOAD:  # every draw validated here too, so `trirotor check` sees it
-        sweep._plans = _plan(sweep)
+        validate_runs(sweep)
     return sweep
 
 
@@ -535,62 +643,100 @@ def _try_values(sweep: Sweep, values: list[tuple[Dimension, Any]]) -> str | None
 @dataclass
 class PlannedRun:
     """One run: its id, the values drawn for each dimension (the factor for relative ones), the
-    applied absolute values of relative dimensions, and the raw scenario dict."""
+    applied absolute values of relative dimensions, and the raw scenario dict (None once it is no
+    longer needed)."""
 
     run_id: int
     grid_index: int
     repeat: int
     drawn: dict[str, Any]
     applied: dict[str, Any]
-    data: dict
+    data: dict | None
+
+
+def run_name(sweep: Sweep, run_id: int) -> str:
+    """The scenario name of run ``run_id``: ``<sweep>-<id>``, zero-padded to the largest id."""
+    return f"{sweep.name}-{run_id:0{len(str(sweep.n_runs - 1))}d}"
+
+
+def _run_values(sweep: Sweep, run_id: int) -> tuple[int, int, list[tuple[Dimension, Any]]]:
+    """(grid index, repeat, [(dimension, drawn value)] in the dimensions' order) of one run."""
+    g, rep = divmod(run_id, sweep.runs)
+    values: dict[int, Any] = {}
+    rest = g
+    for axis in reversed(sweep.grid_axes):  # mixed radix: the first axis varies slowest
+        rest, k = divmod(rest, len(axis[0].values))
+        for d in axis:
+            values[id(d)] = d.values[k]
+    random = [d for d in sweep.dimension if not d.is_grid]
+    if random:
+        # The same child as SeedSequence(seed).spawn(n_runs)[run_id], without making n children.
+        rng = np.random.default_rng(np.random.SeedSequence(entropy=sweep.seed, spawn_key=(run_id,)))
+        for d in random:
+            values[id(d)] = d.draw(rng)
+    return g, rep, [(d, values[id(d)]) for d in sweep.dimension]
+
+
+def planned_run(sweep: Sweep, run_id: int) -> PlannedRun:
+    """Run ``run_id`` of the sweep, derived alone (raises PathError on a path the run cannot set;
+    the scenario dict is not validated here, see :func:`validate_runs`)."""
+    if not 0 <= run_id < sweep.n_runs:
+        raise IndexError(f"run {run_id} is not in the sweep (runs 0..{sweep.n_runs - 1})")
+    g, rep, ordered = _run_values(sweep, run_id)
+    data, applied = _scenario_dict(sweep, ordered)
+    data["name"] = run_name(sweep, run_id)
+    return PlannedRun(run_id, g, rep, {d.column: v for d, v in ordered}, applied, data)
+
+
+def iter_runs(sweep: Sweep, run_ids: Iterable[int] | None = None) -> Iterator[PlannedRun]:
+    """The runs (all, or ``run_ids``), derived one at a time: memory does not grow with the sweep."""
+    for rid in (range(sweep.n_runs) if run_ids is None else run_ids):
+        yield planned_run(sweep, rid)
 
 
 def plan_runs(sweep: Sweep) -> list[PlannedRun]:
-    """All runs of the sweep, each validated with parse_scenario (ScenarioError on a bad draw).
-    Sweeps of up to PLAN_AT_LOAD runs are planned once, when loaded."""
-    if sweep._plans is not None:
-        return sweep._plans
-    return _plan(sweep)
+    """All runs of the sweep, validated, in a list (for small sweeps and scripts; a large sweep
+    is better walked with :func:`iter_runs`)."""
+    validate_runs(sweep)
+    return list(iter_runs(sweep))
 
 
-def _plan(sweep: Sweep) -> list[PlannedRun]:
-    grid = sweep.grid
-    grid_idx = [i for i, d in enumerate(sweep.dimension) if d.is_grid]
-    random_idx = [i for i, d in enumerate(sweep.dimension) if not d.is_grid]
-    random = bool(random_idx)
-    combos = list(itertools.product(*[d.values for d in grid])) if grid else [()]
-    children = (np.random.SeedSequence(sweep.seed).spawn(sweep.n_runs) if random
-                else [None] * sweep.n_runs)
-    plans: list[PlannedRun] = []
+def validate_runs(sweep: Sweep, progress: Callable[[int, int], None] | None = None) -> None:
+    """Build and validate every run's scenario with parse_scenario, streaming (nothing is kept);
+    ScenarioError with up to 5 bad draws. ``progress(done, total)`` is called after each run.
+    Done once per Sweep object."""
+    if sweep._validated:
+        return
     problems: list[str] = []
-    for g, combo in enumerate(combos):
-        for rep in range(sweep.runs):
-            rid = g * sweep.runs + rep
-            values: dict[int, Any] = dict(zip(grid_idx, combo))
-            if random:
-                rng = np.random.default_rng(children[rid])
-                for i in random_idx:
-                    values[i] = sweep.dimension[i].draw(rng)
-            ordered = [(d, values[i]) for i, d in enumerate(sweep.dimension)]
-            try:
-                data, applied = _scenario_dict(sweep, ordered)
-                data["name"] = f"{sweep.name}-{rid:0{len(str(sweep.n_runs - 1))}d}"
-                parse_scenario(data, sweep.base_path)
-            except (PathError, ScenarioError) as exc:
-                what = ", ".join(f"{d.column} = {format_value(v)}" for d, v in ordered)
-                msg = "; ".join(exc.problems) if isinstance(exc, ScenarioError) else str(exc)
-                if any(d.normal is not None and d.normal.low is None and d.normal.high is None
-                       for d in sweep.dimension):
-                    msg += " (hint: bound a normal draw with low/high)"
-                problems.append(f"run {rid} ({what}): {msg}")
-                if len(problems) >= 5:
-                    problems.append("(further runs not checked)")
-                    raise ScenarioError(sweep.path, problems) from None
-                continue
-            plans.append(PlannedRun(rid, g, rep, {d.column: v for d, v in ordered}, applied, data))
+    n = sweep.n_runs
+    for rid in range(n):
+        msg = _check_run(sweep, rid)
+        if msg:
+            problems.append(msg)
+            if len(problems) >= 5:
+                problems.append("(further runs not checked)")
+                break
+        if progress is not None:
+            progress(rid + 1, n)
     if problems:
         raise ScenarioError(sweep.path, problems)
-    return plans
+    sweep._validated = True
+
+
+def _check_run(sweep: Sweep, run_id: int) -> str | None:
+    _, _, ordered = _run_values(sweep, run_id)
+    try:
+        data, _ = _scenario_dict(sweep, ordered)
+        data["name"] = run_name(sweep, run_id)
+        parse_scenario(data, sweep.base_path)
+    except (PathError, ScenarioError) as exc:
+        what = ", ".join(f"{d.column} = {format_value(v)}" for d, v in ordered)
+        msg = "; ".join(exc.problems) if isinstance(exc, ScenarioError) else str(exc)
+        if any(d.normal is not None and d.normal.low is None and d.normal.high is None
+               for d in sweep.dimension):
+            msg += " (hint: bound a normal draw with low/high)"
+        return f"run {run_id} ({what}): {msg}"
+    return None
 
 
 def format_value(v: Any) -> str:

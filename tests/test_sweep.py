@@ -318,7 +318,8 @@ def test_resume_refuses_a_different_sweep_definition(tmp_path, fmu, capsys):
     out = tmp_path / "res" / "tiny_sweep"
     out.mkdir(parents=True)
     sweep = load_sweep(path)
-    (out / "sweep.json").write_text(json.dumps({"hash": sweep.definition_hash()}))
+    (out / "sweep.json").write_text(json.dumps({"sweep": sweep.name, "hash": sweep.definition_hash(),
+                                                "runs": sweep.n_runs}))
     with open(out / "runs.csv", "w", newline="") as fh:
         csv.writer(fh).writerow(sweep.columns)
     write_sweep(tmp_path, seed=8)  # the sweep file changed since
