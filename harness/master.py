@@ -20,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-from trirotor_control import thrusts_to_torques
+from trirotor_control import ThrustAllocator, thrusts_to_torques
 from trirotor.controllers import ControllerFailed, LoopController, make_controller
 from trirotor.integrators import Adaptive, Rk4
 from trirotor.plant import (
@@ -59,6 +59,13 @@ COLUMN_INFO: dict[str, tuple[str, str]] = {
     **_axes("h_hat_{}", "rad/s^2", "the controller's estimate of h on {} (empty: the controller has none)"),
     **_axes("S_{}", "rad/s", "sliding variable S on {}, eq. (9) (empty: the controller has none)"),
     **_axes("{}_dot_ref", "rad/s", "reference rate of {}"),
+}
+#: Columns recorded only in some runs (after COLUMNS and the controller's telemetry).
+OPTIONAL_COLUMN_INFO: dict[str, tuple[str, str]] = {
+    "alpha": ("rad", "tail tilt commanded by the tail-servo allocation on [t_k, t_k+1)"),
+    **{f"{n}_meas": (u, f"{n} as the sensors measured it (noise, bias, quantization, delay)")
+       for n, u in (("phi", "rad"), ("theta", "rad"), ("psi", "rad"), ("phi_dot", "rad/s"),
+                    ("theta_dot", "rad/s"), ("psi_dot", "rad/s"))},
 }
 assert tuple(COLUMN_INFO) == tuple(sorted(COLUMN_INFO, key=COLUMNS.index))
 
@@ -102,6 +109,8 @@ def make_actuation(sc: Scenario, ctrl: LoopController, plant: PlantFMU) -> Actua
             return u, _NAN3
 
         return apply_torque
+    if sc.actuation.allocation == "tail_servo":
+        return _tail_servo(sc, ctrl, plant)
     set_f, get_tau = plant.real_setter(THRUSTS), plant.real_getter(TORQUES)
     lo = -math.inf if sc.actuation.f_min is None else sc.actuation.f_min
     hi = math.inf if sc.actuation.f_max is None else sc.actuation.f_max
@@ -109,20 +118,52 @@ def make_actuation(sc: Scenario, ctrl: LoopController, plant: PlantFMU) -> Actua
     nom = getattr(sc.controller, "nominal", None)  # limits need a controller with a geometry (checked at load)
     geometry = (nom.l1, nom.l2, nom.l3, nom.alpha) if nom is not None else ()
     allocate = ctrl.allocate if ctrl.output == "torque" else None
-    report = ctrl.report_applied
+    report = _reporter(ctrl)
 
     def apply_thrust(t: float, u):
         f = allocate(u) if allocate is not None else u
         if clip and not (lo <= f[0] <= hi and lo <= f[1] <= hi and lo <= f[2] <= hi):
             f = (min(max(f[0], lo), hi), min(max(f[1], lo), hi), min(max(f[2], lo), hi))
-            try:
-                report(thrusts_to_torques(f, *geometry))
-            except Exception as exc:  # noqa: BLE001 - any failure of the controller ends the run
-                raise ControllerFailed(f"report_applied: {type(exc).__name__}: {exc} (t = {t:.6g} s)") from None
+            report(t, thrusts_to_torques(f, *geometry))
         set_f(t, f)
         return get_tau(), f
 
     return apply_thrust
+
+
+def _reporter(ctrl: LoopController) -> Callable[[float, tuple], None]:
+    """``report(t, tau)``: the achieved torque to the controller; its failure ends the run."""
+    report_applied = ctrl.report_applied
+
+    def report(t: float, tau) -> None:
+        try:
+            report_applied(tau)
+        except Exception as exc:  # noqa: BLE001 - any failure of the controller ends the run
+            raise ControllerFailed(f"report_applied: {type(exc).__name__}: {exc} (t = {t:.6g} s)") from None
+
+    return report
+
+
+def _tail_servo(sc: Scenario, ctrl: LoopController, plant: PlantFMU) -> Actuate:
+    """Thrust-aware allocation with the tail tilt as an actuator (ActuationSpec)."""
+    a, nom = sc.actuation, sc.controller.nominal
+    allocator = ThrustAllocator(l1=nom.l1, l2=nom.l2, l3=nom.l3, mass=a.mass, f_min=a.f_min, f_max=a.f_max,
+                                alpha_min=a.alpha_min, alpha_max=a.alpha_max)
+    T = allocator.hover_thrust if a.thrust is None else a.thrust
+    set_inputs, get_tau = plant.real_setter(THRUSTS + ("alpha",)), plant.real_getter(TORQUES)
+    report = _reporter(ctrl)
+    alphas: list[float] = []
+
+    def apply_servo(t: float, u):
+        out = allocator.allocate(u, T)
+        if out.limited:
+            report(t, out.tau)
+        set_inputs(t, (*out.f, out.alpha))
+        alphas.append(out.alpha)
+        return get_tau(), out.f
+
+    apply_servo.recorded = {"alpha": alphas}  # type: ignore[attr-defined]  # extra columns of the run
+    return apply_servo
 
 
 class Simulator:
@@ -145,12 +186,13 @@ class Simulator:
         with a status, never an exception. ``progress`` gets the fraction done, ~50 times a run."""
         wall0 = _time.perf_counter()
         rows: list[tuple] = []
+        recorded: dict[str, list[float]] = {}
         columns = COLUMNS
         status, message = "ok", ""
         try:
             ctrl = make_controller(scenario)
             columns = COLUMNS + ctrl.extra_columns + (() if scenario.sensors.ideal else MEASURED_COLUMNS)
-            self._loop(scenario, ctrl, rows, progress)
+            self._loop(scenario, ctrl, rows, recorded, progress)
         except FmuError as exc:
             status, message = "fmu-error", str(exc)
         except (Diverged, NonFiniteState) as exc:
@@ -160,6 +202,9 @@ class Simulator:
         except (ControllerFailed, PluginError) as exc:
             status, message = "controller-error", str(exc)
         data = np.array(rows, dtype=float) if rows else np.empty((0, len(columns)))
+        if recorded:  # columns the actuation records (the commanded tail tilt)
+            columns += tuple(recorded)
+            data = np.column_stack([data] + [np.array(v[: len(data)]) for v in recorded.values()])
         t_end = float(rows[-1][0]) if rows else 0.0
         return Trajectory(scenario, status, message, t_end, data, self.plant.sha256,
                           _time.perf_counter() - wall0, columns)
@@ -186,11 +231,13 @@ class Simulator:
             integrator = Rk4(derivs, sc.Ts, m, schedule, completed)
         return schedule, integrator, make_actuation(sc, ctrl, plant)
 
-    def _loop(self, sc: Scenario, ctrl: LoopController, rows: list,
+    def _loop(self, sc: Scenario, ctrl: LoopController, rows: list, recorded: dict[str, list[float]],
               progress: Callable[[float], None] | None) -> None:
-        """The sample loop (the algorithm of the module docstring); the hot path of every run."""
+        """The sample loop (the algorithm of the module docstring); the hot path of every run.
+        ``recorded`` gets the columns the actuation records besides the rows (filled as it runs)."""
         sched: InputSchedule
         sched, integrator, actuate = self._setup(sc, ctrl)
+        recorded.update(getattr(actuate, "recorded", {}))
         x1d_k, x2d_k, x2dd_k, dist_k = sched.x1d, sched.x2d, sched.x2d_dot, sched.at_samples
         step, telemetry, extra, advance = ctrl.step, ctrl.telemetry, ctrl.extra, integrator.advance
         measure = make_sensors(sc)

@@ -16,7 +16,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, Field, PlainValidator, PrivateAttr, ValidationError, field_validator, model_validator
 
-from trirotor_control import ParameterError, SmcTdeParams
+from trirotor_control import DEFAULT_MASS, ParameterError, SmcTdeParams
 from trirotor.errors import BadInput
 from trirotor.plugins import PluginError, check_controller_class
 from trirotor.schema import MAX_FILE_BYTES, FileProblem, StrictModel, check_folder_name, did_you_mean, read_text_file
@@ -183,11 +183,23 @@ ControllerSpec = Annotated[Union[SmcTdeSpec, NoControlSpec, PythonControllerSpec
 
 
 class ActuationSpec(_Strict):
-    """How commands reach the plant: rotor thrusts through the allocation (inverse of (6)) or body torques (tau_d inputs)."""
+    """How commands reach the plant: rotor thrusts through an allocation, or body torques (tau_d inputs).
+
+    ``allocation = "fixed_tilt"`` (the paper's): the exact inverse of (6) at the nominal tail tilt,
+    thrusts clipped to [f_min, f_max] with the achieved torque reported to the controller.
+    ``allocation = "tail_servo"``: the thrust-aware allocator (trirotor_control.ThrustAllocator):
+    three torques and a total thrust ``thrust`` [N] (default ``mass`` g, hover) give f1, f2, f3 and
+    the tail tilt alpha, which becomes a commanded input; limits f_min, f_max [N] and alpha_min,
+    alpha_max [rad] saturate with roll and pitch before yaw before total thrust."""
 
     mode: Literal["thrust", "torque"] = "thrust"
+    allocation: Literal["fixed_tilt", "tail_servo"] = "fixed_tilt"
     f_min: float | None = Field(None, description="lower thrust limit [N]")
     f_max: float | None = Field(None, description="upper thrust limit [N]")
+    alpha_min: Annotated[float, Field(ge=-math.pi / 2, le=math.pi / 2)] | None = None
+    alpha_max: Annotated[float, Field(ge=-math.pi / 2, le=math.pi / 2)] | None = None
+    mass: PositiveFloat = Field(DEFAULT_MASS, description="vehicle mass [kg] for the hover thrust m g")
+    thrust: PositiveFloat | None = Field(None, description="total thrust demand [N]; default mass * g")
 
     @model_validator(mode="after")
     def _limits_ordered(self) -> "ActuationSpec":
@@ -195,6 +207,13 @@ class ActuationSpec(_Strict):
             raise ValueError(f"f_min ({self.f_min}) must be < f_max ({self.f_max})")
         if self.mode == "torque" and (self.f_min is not None or self.f_max is not None):
             raise ValueError("thrust limits f_min/f_max apply only with mode = 'thrust'")
+        if self.allocation == "tail_servo" and self.mode != "thrust":
+            raise ValueError("allocation = 'tail_servo' needs mode = 'thrust'")
+        servo_only = [n for n in ("alpha_min", "alpha_max", "thrust") if getattr(self, n) is not None]
+        if servo_only and self.allocation != "tail_servo":
+            raise ValueError(f"{', '.join(servo_only)} apply only with allocation = 'tail_servo'")
+        if self.alpha_min is not None and self.alpha_max is not None and self.alpha_min >= self.alpha_max:
+            raise ValueError(f"alpha_min ({self.alpha_min}) must be < alpha_max ({self.alpha_max})")
         return self
 
 
