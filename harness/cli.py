@@ -190,11 +190,13 @@ def cmd_run(args: argparse.Namespace) -> int:
                     _error(str(exc))
                     outdir, code = Path("(not written)"), EXIT_WRITE
                 print(verdict_table(result.verdicts, result.status, result.message))
+                if sc.expect_status != "ok":
+                    print(f"expected status: {sc.expect_status} (a negative control); got {result.status}")
                 rtf = result.t_end / result.wall_time if result.wall_time > 0 else float("inf")
                 print(f"-> {'PASS' if result.passed else 'FAIL'}  ({result.wall_time:.2f} s wall, "
                       f"{rtf:.0f}x real time; results in {outdir})\n", flush=True)
                 outcomes.append(code)
-                errors += result.status != "ok"
+                errors += result.status not in ("ok", sc.expect_status)
     finally:
         for folder in folders:
             folder.release()

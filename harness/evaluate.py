@@ -24,8 +24,9 @@ class RunResult(Trajectory):
 
     @property
     def passed(self) -> bool:
-        """True when the run finished and every criterion passed."""
-        return self.status == "ok" and all(v.passed for v in self.verdicts)
+        """True when the run ended with the scenario's expected status (``ok`` unless the scenario is
+        a negative control) and every criterion passed."""
+        return self.status == self.scenario.expect_status and all(v.passed for v in self.verdicts)
 
 
 def judge(trajectory: Trajectory) -> RunResult:

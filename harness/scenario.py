@@ -313,6 +313,9 @@ class Scenario(_Strict):
     bounds: BoundsSpec = BoundsSpec()
     sensors: SensorsSpec = SensorsSpec()
     compare: CompareSpec = CompareSpec()
+    expect_status: Literal["ok", "diverged", "fmu-error", "controller-error"] = Field(
+        "ok", description="the status the run must end with; anything but ok makes the scenario a "
+                          "negative control (no criteria: a run that ended early has no metrics to judge)")
     criteria: list[Criterion] = []
 
     # Folder of the scenario file: relative table paths resolve against it.
@@ -350,6 +353,9 @@ class Scenario(_Strict):
         if self.actuation.mode == "torque" and any(k.startswith("tau_d_") for k in self.disturbance):
             raise ValueError("actuation.mode = 'torque' drives the tau_d_* inputs; a tau_d_* disturbance "
                              "cannot be used with it")
+        if self.expect_status != "ok" and self.criteria:
+            raise ValueError(f"expect_status = '{self.expect_status}' takes no criteria: a run that ends "
+                             "early has no metrics to judge")
         if self.metrics.start_time >= self.duration:
             raise ValueError("metrics.start_time must be before the end of the run")
         return self

@@ -36,7 +36,7 @@ def test_recorded_columns_are_bit_identical(sim: Simulator, path: Path) -> None:
     ref = np.load(REFERENCES / f"{path.stem}.npz")
     res = sim.run(load_scenario(path))
     assert res.status == str(ref["status"]), res.message
-    for i, name in enumerate(COLUMNS):
+    for i, name in enumerate(res.columns):
         if name not in ref.files:
             continue  # a column added after the references were recorded
         got, want = res.data[:, i], ref[name]
@@ -47,7 +47,7 @@ def test_recorded_columns_are_bit_identical(sim: Simulator, path: Path) -> None:
             diff = np.nanmax(np.abs(got - want))
             pytest.fail(f"{name} differs from the pinned trace first at sample {k} "
                         f"(t = {res.data[k, 0]:.6g} s): {got[k]!r} != {want[k]!r}; max |diff| {diff:.3g}")
-    missing = [name for name in ref.files if name != "status" and name not in COLUMNS]
+    missing = [name for name in ref.files if name != "status" and name not in res.columns]
     assert not missing, f"pinned columns no longer recorded: {missing}"
 
 
