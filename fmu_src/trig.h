@@ -6,8 +6,8 @@
  * are undefined: loading it in a process without libm fails ("undefined symbol: sincos").
  * trig.c therefore refers to libm's functions weakly (ELF, gcc/clang): when the process has libm
  * they are libm's own (bit for bit what a -lm build computes); when it has not, trig_sincos falls
- * back to trig_fallback_sincos, our own implementation (within 1 ulp of the exact result for
- * |x| < 1.6e6 rad). docs/fmu.md, "Rebuilding from sources/", explains.
+ * back to trig_fallback_sincos, our own implementation (within 1 ulp of libm's for |x| <= 1e6 rad,
+ * tests/c/trig_check.c). docs/fmu.md, "Rebuilding from sources/", explains.
  */
 #ifndef TRIROTOR_TRIG_H
 #define TRIROTOR_TRIG_H

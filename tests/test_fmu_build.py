@@ -458,3 +458,18 @@ def test_fmpy_rebuilt_binary_loads_in_a_process_without_libm(variant, tmp_path, 
     worst = max(abs(a - b) / max(abs(b), 1e-300) for a, b in zip(rebuilt, official) if b != 0.0)
     record_property("max_relative_difference_without_libm", worst)
     assert worst < 1e-14  # own sin/cos: within an ulp or two of libm's
+
+
+def test_fallback_sin_cos_agree_with_libm(tmp_path, record_property):
+    """trig.c's own sin/cos (used only where libm is absent) against libm, 1e6 arguments per range."""
+    exe = tmp_path / "trig_check"
+    cc = os.environ.get("CC", "").split() or ["cc"]
+    subprocess.run([*cc, "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", f"-I{fmu_build.FMU_SRC}",
+                    str(Path(__file__).resolve().parent / "c" / "trig_check.c"), str(fmu_build.FMU_SRC / "trig.c"),
+                    "-lm", "-o", str(exe)], check=True, capture_output=True, text=True)
+    out = subprocess.run([str(exe), "1000000"], capture_output=True, text=True, check=True, timeout=120).stdout
+    rows = [line.split() for line in out.splitlines()]
+    assert [float(r[0]) for r in rows] == [0.5, 4.0, 100.0, 1e4, 1e6]
+    worst = max(float(v) for r in rows for v in r[1:])
+    record_property("max_ulp_difference_from_libm", worst)
+    assert worst <= 1.0
