@@ -3,8 +3,10 @@
 Per axis (phi, theta, psi), with e = angle - reference [rad] taken from ``metrics.start_time`` on:
 - ``rms_error`` [rad], ``iae`` [rad s] = integral |e| dt, ``itae`` [rad s^2] = integral t |e| dt,
   ``max_error`` [rad] = max |e|, ``final_error`` [rad] = |e| at the last sample;
-- ``settling_time`` [s]: the earliest sample time after which |e| stays inside ``settling_band`` to the
-  end of the run (over the whole run; None when the last sample is outside the band);
+- ``settling_time`` [s]: the time from the axis's settling instant t0 (see :func:`settling_start`: the
+  last reference jump, else t = 0) to the earliest sample from which |e| stays inside
+  ``settling_band`` to the end of the run; None when the last sample is outside the band. A step at
+  t = 1 s that settles at t = 1.4 s reports 0.4 s;
 - ``reaching_time`` [s]: the first sample where S_i has changed sign from S_i(0) or |S_i| <= K_i Ts
   (in discrete time S only reaches a band of width ~K Ts around 0); ``reaching_bound`` [s]: eq (17),
   |S_i(0)| / (K_i - delta_i) with delta_i = L max |dh_i/dt| from the recorded h input (the TDE error
@@ -14,7 +16,9 @@ Per axis (phi, theta, psi), with e = angle - reference [rad] taken from ``metric
   TDE, a nominal model equal to the plant, and h as the only uncertainty; elsewhere it is None;
 - ``control_tv`` [N m] = sum |u_k+1 - u_k| (total variation: the chattering measure), ``peak_torque``
   [N m] = max |u|, both of the torque applied to the plant;
-- ``h_error_rms`` [rad/s^2]: RMS of h - h_hat.
+- ``h_error_rms`` [rad/s^2]: RMS of h_total - h_hat from ``start_time`` on, where h_total is the whole
+  lumped disturbance the TDE estimates (:func:`lumped_disturbance`): h plus the effect of tau_d plus
+  the model mismatch, all as the estimator sees them in eq. (8).
 Integrals use the trapezoidal rule on the sample grid.
 """
 
@@ -31,7 +35,8 @@ from trirotor.master import Trajectory
 from trirotor.scenario import AXES, METRIC_UNITS, Scenario, SmcTdeSpec, tde_delay
 
 __all__ = ["METRIC_UNITS", "Verdict", "compute_metrics", "evaluate_criteria", "verdict_table",
-           "bound_17_applicability", "reaching_time", "settling_time"]
+           "bound_17_applicability", "reaching_time", "settling_time", "settling_start", "reference_jumps",
+           "lumped_disturbance", "model_acceleration", "worst_verdict"]
 
 
 def _finite_or_none(v: float | None) -> float | None:
@@ -46,17 +51,45 @@ def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
-def settling_time(t: np.ndarray, e: np.ndarray, band: float) -> float | None:
-    """Earliest t_k after which |e| <= band until the end; None if the last sample is outside."""
-    outside = np.nonzero(np.abs(e) > band)[0]
+def settling_time(t: np.ndarray, e: np.ndarray, band: float, t0: float = 0.0) -> float | None:
+    """Time [s] from ``t0`` to the earliest t_k >= t0 from which |e| <= band until the end; None if
+    the last sample is outside the band (or no sample lies at or after t0)."""
+    keep = t >= t0 - 1e-12
+    t, e = t[keep], e[keep]
     if len(e) == 0:
         return None
+    outside = np.nonzero(np.abs(e) > band)[0]
     if len(outside) == 0:
-        return float(t[0])
+        return float(t[0] - t0)
     last = outside[-1]
     if last == len(e) - 1:
         return None
-    return float(t[last + 1])
+    return float(t[last + 1] - t0)
+
+
+def reference_jumps(t: np.ndarray, ref: np.ndarray, ref_dot: np.ndarray, threshold: float) -> np.ndarray:
+    """The sample times t_k at which the reference jumps: ref_k - ref_k-1 differs from what its rate
+    explains (the trapezoid Ts (ref_dot_k-1 + ref_dot_k) / 2) by more than ``threshold`` [rad]. A
+    step, a square edge or a piecewise-constant table jumps; a smooth or piecewise-linear reference
+    does not (its trapezoid error is O(Ts^2) or a kink's O(Ts)). t_k is the first sample that
+    carries the new value, the first instant the controller sees it."""
+    if len(t) < 2:
+        return t[:0]
+    explained = 0.5 * np.diff(t) * (ref_dot[1:] + ref_dot[:-1])
+    jump = np.abs(np.diff(ref) - explained) > threshold
+    return t[1:][jump]
+
+
+def settling_start(result: Trajectory, axis: str) -> float:
+    """The instant t0 [s] ``settling_time`` is measured from on ``axis``: the last reference jump
+    (:func:`reference_jumps`, threshold = ``metrics.settling_band``: a smaller jump cannot by itself
+    take a settled error out of the band), else t = 0, the start of the run. ``metrics.start_time``
+    is deliberately not used: it excludes the transient from the error metrics, and the settling
+    time is the measure of that transient."""
+    t = result.column("time")
+    jumps = reference_jumps(t, result.column(f"{axis}_ref"), result.column(f"{axis}_dot_ref"),
+                            result.scenario.metrics.settling_band)
+    return float(jumps[-1]) if len(jumps) else 0.0
 
 
 def reaching_time(t: np.ndarray, S: np.ndarray, K: float, Ts: float) -> float | None:
@@ -82,9 +115,7 @@ def bound_17_applicability(sc: Scenario) -> str | None:
         return "use_tde = false: the TDE error is h itself, not L dh/dt"
     if ctrl.switching != "sign":
         return f"switching = '{ctrl.switching}': a boundary layer gives up finite-time reaching"
-    p, n = sc.plant, ctrl.nominal
-    names = ("Ix", "Iy", "Iz") + (("l1", "l2", "l3", "alpha") if sc.actuation.mode == "thrust" else ())
-    differ = [k for k in names if getattr(p, k) != getattr(n, k)]
+    differ = _model_differs(sc)
     if differ:
         return f"the nominal model differs from the plant ({', '.join(differ)}): delta_i is unknown"
     if any(k.startswith("tau_d_") for k in sc.disturbance):
@@ -102,6 +133,84 @@ def _bound_17(S0: float, K: float, delta: float) -> float | None:
         return None
 
 
+def model_acceleration(x: np.ndarray, v: np.ndarray, Ix: float, Iy: float, Iz: float) -> np.ndarray:
+    """f(x) + g(x) v of eq. (8) [rad/s^2] for J = diag(Ix, Iy, Iz), vectorised over samples: ``x`` is
+    (n, 6) (angles [rad], rates [rad/s]), ``v`` (n, 3) torques [N m]. The same closed forms as
+    trirotor_control.model.f_and_g (f + g v = W^-1 J^-1 (v - N(x))), on arrays, because a
+    per-sample Python call would cost a mismatch sweep ~30 ms a run (tests compare the two)."""
+    phi, th, dphi, dth, dpsi = x[:, 0], x[:, 1], x[:, 3], x[:, 4], x[:, 5]
+    sf, cf, st, ct = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
+    p, q, r = dphi - st * dpsi, cf * dth + ct * sf * dpsi, -sf * dth + ct * cf * dpsi  # omega = W x2
+    wd1 = -ct * dth * dpsi  # W' x2
+    wd2 = -sf * dphi * dth + (ct * cf * dphi - st * sf * dth) * dpsi
+    wd3 = -cf * dphi * dth - (st * cf * dth + ct * sf * dphi) * dpsi
+    a1 = (v[:, 0] - Ix * wd1 - (Iz - Iy) * q * r) / Ix  # J^-1 (v - N)
+    a2 = (v[:, 1] - Iy * wd2 - (Ix - Iz) * r * p) / Iy
+    a3 = (v[:, 2] - Iz * wd3 - (Iy - Ix) * p * q) / Iz
+    tt, sec = np.tan(th), 1.0 / ct  # W^-1, closed form (det W = cos theta)
+    return np.column_stack((a1 + sf * tt * a2 + cf * tt * a3, cf * a2 - sf * a3, (sf * a2 + cf * a3) * sec))
+
+
+def _columns(result: Trajectory, names: list[str]) -> np.ndarray:
+    return np.column_stack([result.column(n) for n in names])
+
+
+def _tail_tilt_commanded(sc: Scenario) -> bool:
+    """The tail tilt alpha is a commanded input (recorded as column ``alpha``), not the plant's."""
+    return getattr(sc.actuation, "allocation", "fixed_tilt") == "tail_servo"
+
+
+def _model_differs(sc: Scenario) -> list[str]:
+    """The plant parameters the controller's nominal model has different from the plant's."""
+    nom, p = getattr(sc.controller, "nominal", None), sc.plant
+    if nom is None:
+        return []
+    names = ("Ix", "Iy", "Iz")
+    if sc.actuation.mode == "thrust":
+        names += ("l1", "l2", "l3") + (() if _tail_tilt_commanded(sc) else ("alpha",))
+    return [k for k in names if getattr(p, k) != getattr(nom, k)]
+
+
+def _believed_torque(result: Trajectory) -> np.ndarray:
+    """u [N m], (n, 3): the torque the controller's TDE takes as applied. Torque actuation: the
+    command. Thrust actuation: eq. (6) of the recorded thrusts with the nominal geometry (and the
+    commanded tilt where the tail servo sets it), which is the command unless the thrusts were
+    limited, and then exactly the torque reported back to the controller."""
+    sc = result.scenario
+    if sc.actuation.mode != "thrust":
+        return _columns(result, [f"tau_{a}" for a in AXES])
+    nom = sc.controller.nominal
+    f = _columns(result, ["f1", "f2", "f3"])
+    alpha = result.column("alpha") if "alpha" in result.columns else np.full(len(f), nom.alpha)
+    return np.column_stack((nom.l2 * (f[:, 0] - f[:, 1]),
+                            -nom.l1 * (f[:, 0] + f[:, 1]) + nom.l3 * np.cos(alpha) * f[:, 2],
+                            -nom.l3 * np.sin(alpha) * f[:, 2]))
+
+
+def lumped_disturbance(result: Trajectory) -> np.ndarray:
+    """h_total [rad/s^2], (n, 3): the lumped disturbance the TDE estimates, at each sample t_k.
+
+    The plant is x2' = f_p(x) + g_p(x) (tau + tau_d) + h (the FMU, with the plant's J and geometry;
+    tau the applied torque); the estimator models it as x2' = f_n(x) + g_n(x) u + h_total (eq. (8)
+    with the nominal model; u the torque it takes as applied, :func:`_believed_torque`). Hence
+
+        h_total = h + [f_p(x) + g_p(x) (tau + tau_d)] - [f_n(x) + g_n(x) u],
+
+    which is h + g(x) tau_d = h + W^-1 J^-1 tau_d when the models agree. x is the true state (sensor
+    errors are not part of h_total). With a nominal model equal to the plant and no tau_d the two
+    brackets cancel (to rounding: tau and u are the same torque) and h itself is returned."""
+    sc = result.scenario
+    h = _columns(result, [f"h_{a}" for a in AXES])
+    tau_d = _columns(result, [f"tau_d_{a}" for a in AXES])
+    nom, p = getattr(sc.controller, "nominal", None), sc.plant
+    if nom is None or (not _model_differs(sc) and not np.any(tau_d)):
+        return h
+    x = _columns(result, list(AXES) + [f"{a}_dot" for a in AXES])
+    tau = _columns(result, [f"tau_{a}" for a in AXES])
+    plant_side = model_acceleration(x, tau + tau_d, p.Ix, p.Iy, p.Iz)
+    return h + plant_side - model_acceleration(x, _believed_torque(result), nom.Ix, nom.Iy, nom.Iz)
+
+
 def compute_metrics(result: Trajectory) -> dict[str, Any]:
     """All metrics of a run, per axis: ``{"phi": {"rms_error": ..., ...}, ...}`` (None = undefined)."""
     sc: Scenario = result.scenario
@@ -114,6 +223,7 @@ def compute_metrics(result: Trajectory) -> dict[str, Any]:
     sel = t >= sc.metrics.start_time - 1e-12
     ctrl = sc.controller if isinstance(sc.controller, SmcTdeSpec) else None
     bound_ok = bound_17_applicability(sc) is None
+    h_total = lumped_disturbance(result)
     K = list(ctrl.K) if ctrl else [math.nan] * 3
     L = tde_delay(sc) if ctrl else math.nan
     for i, axis in enumerate(AXES):
@@ -126,7 +236,7 @@ def compute_metrics(result: Trajectory) -> dict[str, Any]:
         m["itae"] = _trapezoid(ts * ae, ts)
         m["max_error"] = float(np.max(ae)) if len(ae) else None
         m["final_error"] = float(abs(e[-1]))
-        m["settling_time"] = settling_time(t, e, sc.metrics.settling_band)
+        m["settling_time"] = settling_time(t, e, sc.metrics.settling_band, settling_start(result, axis))
         S = col(f"S_{axis}")
         if ctrl is not None:
             h = col(f"h_{axis}")
@@ -143,7 +253,7 @@ def compute_metrics(result: Trajectory) -> dict[str, Any]:
         u = col(f"tau_{axis}")
         m["control_tv"] = float(np.sum(np.abs(np.diff(u)))) if len(u) > 1 else 0.0
         m["peak_torque"] = float(np.max(np.abs(u)))
-        herr = (col(f"h_{axis}") - col(f"h_hat_{axis}"))[sel]
+        herr = (h_total[:, i] - col(f"h_hat_{axis}"))[sel]
         m["h_error_rms"] = float(np.sqrt(np.mean(herr**2))) if len(herr) else None
         out[axis] = {k: _finite_or_none(v) for k, v in m.items()}
     return out
@@ -165,6 +275,42 @@ class Verdict:
         if self.min is not None and self.max is not None:
             return f"in [{self.min:g}, {self.max:g}]"
         return f"<= {self.max:g}" if self.max is not None else f">= {self.min:g}"
+
+    def _binding(self) -> tuple[float, float] | None:
+        """(signed distance to the nearer bound, that bound); None for an undefined value."""
+        if self.value is None:
+            return None
+        sides = []
+        if self.max is not None:
+            sides.append((self.max - self.value, self.max))
+        if self.min is not None:
+            sides.append((self.value - self.min, self.min))
+        return min(sides)
+
+    @property
+    def margin(self) -> float | None:
+        """Signed distance from the value to its nearer bound, in the metric's unit: > 0 inside the
+        bounds, < 0 outside by that much; None when the value is undefined."""
+        b = self._binding()
+        return None if b is None else b[0]
+
+    @property
+    def relative_margin(self) -> float | None:
+        """:attr:`margin` over |that bound| (0.25: a quarter of the bound to spare); None when the
+        value is undefined or the bound is 0 (no scale to relate to)."""
+        b = self._binding()
+        return None if b is None or b[1] == 0 else b[0] / abs(b[1])
+
+
+def worst_verdict(verdicts: list[Verdict]) -> Verdict | None:
+    """The criterion nearest to failing (or failing worst): failed ones first (an undefined value
+    first of all), then the smallest relative margin; a criterion whose bound is 0 (no relative
+    margin) ranks after those that have one. None without criteria."""
+    def key(v: Verdict) -> tuple:
+        rel = v.relative_margin
+        return (v.passed, v.value is not None, rel is None, rel if rel is not None else v.margin or 0.0)
+
+    return min(verdicts, key=key, default=None)
 
 
 def evaluate_criteria(scenario: Scenario, metrics: dict[str, Any], status: str) -> list[Verdict]:
