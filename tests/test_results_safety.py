@@ -78,7 +78,7 @@ def test_a_complete_run_leaves_only_the_result(tmp_path: Path) -> None:
     assert run(write(tmp_path, "a"), "-o", tmp_path / "r") == 0
     assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["a"]
     files = sorted(p.name for p in (tmp_path / "r" / "a").iterdir())
-    assert files == ["metrics.json", "report.md", "timeseries.csv", "timeseries.json"]
+    assert files == ["metrics.json", "report.html", "report.md", "timeseries.csv", "timeseries.json"]
 
 
 def test_an_interrupted_write_leaves_a_partial_folder_and_marks_the_old_result(tmp_path: Path, monkeypatch) -> None:
