@@ -15,7 +15,8 @@ as the Python master: the FMU's log lines are collected by the Python logger cal
 returns at the failing call and the message is made here.
 
 What it runs: the smc_tde controller (``implementation`` python or c: the same law) and ``none``,
-RK4 with any substeps, thrust or torque actuation with thrust limits, ideal sensors. Anything else
+RK4 with any substeps, torque actuation or thrusts through the fixed-tilt allocation with thrust
+limits, ideal sensors. Anything else
 (:func:`unsupported` says what) stays with the Python master.
 
     >>> engine = NativeEngine(plant)                  # builds the C library once (build cache)
@@ -78,6 +79,10 @@ def unsupported(sc: Scenario, plant: PlantFMU | None = None) -> str | None:
     if sc.solver.method != "rk4":
         return (f"solver.method = {sc.solver.method!r}: the native engine integrates with rk4 only "
                 "(scipy's solver needs engine = 'python')")
+    allocation = getattr(sc.actuation, "allocation", "fixed_tilt")
+    if sc.actuation.mode == "thrust" and allocation != "fixed_tilt":
+        return (f"actuation.allocation = {allocation!r}: the native engine allocates with the fixed tail "
+                "tilt only (the tail-servo allocator needs engine = 'python')")
     if not sc.sensors.ideal:
         return "sensors: the native engine has no sensor model (non-ideal sensors need engine = 'python')"
     if plant is not None and plant.needs_completed_integrator_step:
@@ -246,7 +251,23 @@ class NativeEngine:
         return data, status, message
 
     def _simulate(self, sc: Scenario, rows: np.ndarray, progress: Callable[[float], None] | None) -> int:
-        """Prepare the run (schedule, FMU, controller, buffers) and call the C loop."""
+        """Prepare the run and call the C loop (in ~50 segments when progress is reported)."""
+        lib, r, N = self._prepare(sc, rows), self._run, sc.n_samples
+        if progress is None:
+            return lib.trn_run_samples(ctypes.byref(r), N + 1)
+        every = max(1, (N + 1) // 50)  # Simulator._loop's progress points: after rows 0, every, ...
+        for k in range(0, N + 1, every):
+            st = lib.trn_run_samples(ctypes.byref(r), k + 1)
+            if st:
+                return st
+            progress(k / N if N else 1.0)
+        st = lib.trn_run_samples(ctypes.byref(r), N + 1)
+        if st == _OK:
+            progress(1.0)
+        return st
+
+    def _prepare(self, sc: Scenario, rows: np.ndarray) -> ctypes.CDLL:
+        """Schedule, FMU configuration, controller and the run struct; the library to call."""
         m = sc.solver.substeps
         sched = _schedule(sc, m)
         plant = self.plant
@@ -268,19 +289,7 @@ class NativeEngine:
         for i, name in enumerate(sched.varying):
             r.vr_varying[i] = self._vr(name)
         self._sched = sched  # keeps the arrays alive for the call (and for a message afterwards)
-        N = sc.n_samples
-        if progress is None:
-            return lib.trn_run_samples(ctypes.byref(r), N + 1)
-        every = max(1, (N + 1) // 50)  # Simulator._loop's progress points: after rows 0, every, ...
-        for k in range(0, N + 1, every):
-            st = lib.trn_run_samples(ctypes.byref(r), k + 1)
-            if st:
-                return st
-            progress(k / N if N else 1.0)
-        st = lib.trn_run_samples(ctypes.byref(r), N + 1)
-        if st == _OK:
-            progress(1.0)
-        return st
+        return lib
 
     def _setup_controller(self, sc: Scenario, r: _Run) -> ctypes.CDLL:
         """Initialise the C controller of ``sc`` in the engine's buffer; the library for its delay."""

@@ -72,7 +72,11 @@ def assert_same_run(engines, sc) -> tuple[str, float]:
 @pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
 def test_every_shipped_scenario_equals_the_python_engine(engines, path: Path) -> None:
     sc = load_scenario(path)
-    assert unsupported(sc) is None
+    why = unsupported(sc)
+    if why is not None:  # a feature only the Python master has: refused, with the reason
+        with pytest.raises(NativeUnsupported, match="engine = 'python'"):
+            engines[1].run(sc)
+        return
     assert_same_run(engines, sc)
 
 
@@ -80,6 +84,8 @@ def test_every_shipped_scenario_equals_the_python_engine(engines, path: Path) ->
 def test_the_c_implementation_setting_gives_the_same_run(engines, path: Path) -> None:
     """[controller] implementation = "c" is the same law: native equals the Python master with it."""
     sc = load_scenario(path)
+    if unsupported(sc) is not None:
+        pytest.skip(f"Python engine only: {unsupported(sc)}")
     sc = sc.model_copy(update={"controller": sc.controller.model_copy(update={"implementation": "c"})})
     assert_same_run(engines, sc)
 
@@ -98,7 +104,7 @@ def sweep_draws(limit: int | None = None):
 def _perturbed(rng: np.random.Generator, i: int) -> dict:
     """A shipped scenario with random controller, plant, actuation, solver and bounds settings."""
     d = read_toml(SCENARIOS[int(rng.integers(len(SCENARIOS)))])
-    for key in ("criteria", "metrics"):
+    for key in ("criteria", "metrics", "sensors", "expect_status"):
         d.pop(key, None)
     d["name"] = f"draw-{i}"
     d["Ts"] = float(rng.choice([0.001, 0.002, 0.003, 0.005]))
@@ -276,6 +282,8 @@ def test_refusal_reasons() -> None:
     assert "scipy" in unsupported(scipy)
     noisy = _variant(**{"sensors.angle_noise": 0.001})
     assert "sensor" in unsupported(noisy)
+    servo = _variant(**{"actuation.allocation": "tail_servo"})
+    assert "tail-servo allocator" in unsupported(servo)
     assert unsupported(_variant(**{"sensors.seed": 3})) is None  # ideal sensors, explicitly
     assert unsupported(_variant(**{"controller": {"type": "none"}})) is None
     needs_completed = types.SimpleNamespace(needs_completed_integrator_step=True, fmu_path=Path("other.fmu"))
