@@ -219,8 +219,8 @@ def main() -> int:
                 continue
             data, st, _ = engine.run(s)
             ref = sim.run(s)
-            tn = best(lambda: engine.run(s), 5)
-            tp = best(lambda: sim.run(s), 2)
+            tn = best(lambda: engine.run(s), max(5, args.repeats // 2))
+            tp = best(lambda: sim.run(s), max(2, args.repeats // 8))
             table.append((path.stem, st, max_rel(data, ref.data), bool(np.array_equal(data, ref.data, equal_nan=True)),
                           s.n_samples * s.Ts, tn, tp))
 
