@@ -4,6 +4,11 @@
 TOML, such as ``pyproject.toml``, is left alone), co-simulates it and fails with the criteria table when
 a criterion fails. Options: ``--trirotor-results DIR`` writes each run's outputs (CSV, JSON, figures,
 report) to DIR/<scenario>/; ``--trirotor-fmu PATH`` uses a given FMU instead of building ours.
+
+With ``pytest --junitxml=report.xml``, each scenario is one test case whose ``<properties>`` hold
+the run and its criteria (docs/reports.md): ``status``, ``verdict``, ``summary``, ``fmu_sha256``,
+then per criterion ``<metric>[<axis>]`` = its value (``undefined`` when not defined) and
+``<metric>[<axis>].bound``, ``.margin``, ``.pass`` (``true``/``false``), in the scenario's order.
 """
 
 from __future__ import annotations
@@ -90,6 +95,22 @@ class ScenarioFailed(Exception):
     """A scenario ran but did not meet its criteria (or ended early)."""
 
 
+def run_properties(result) -> list[tuple[str, str]]:
+    """The junitxml properties of one scenario's test case (see the module docstring)."""
+    from trirotor.metrics import METRIC_UNITS
+    from trirotor.report import summary_line
+
+    props = [("status", result.status), ("verdict", "pass" if result.passed else "fail"),
+             ("summary", summary_line(result)), ("fmu_sha256", result.fmu_sha256)]
+    for v in result.verdicts:
+        name, unit = f"{v.metric}[{v.axis}]", METRIC_UNITS.get(v.metric, "")
+        props += [(name, "undefined" if v.value is None else repr(v.value)),
+                  (f"{name}.bound", f"{v.bound_text()} {unit}".rstrip()),
+                  (f"{name}.margin", "undefined" if v.margin is None else repr(v.margin)),
+                  (f"{name}.pass", "true" if v.passed else "false")]
+    return props
+
+
 class ScenarioItem(pytest.Item):
     def runtest(self) -> None:
         from trirotor.metrics import verdict_table
@@ -101,13 +122,14 @@ class ScenarioItem(pytest.Item):
             raise ScenarioFailed(f"invalid scenario file:\n{exc}") from None
         from trirotor.evaluate import evaluate
 
-        result = evaluate(_Shared.get(self.config), scenario)
+        sim = _Shared.get(self.config)
+        result = evaluate(sim, scenario)
+        self.user_properties.extend(run_properties(result))
         outdir = self.config.getoption("trirotor_results")
         if outdir:
             from trirotor.report import write_outputs
 
-            write_outputs(result, Path(outdir) / scenario.name)
-        self.user_properties.append(("status", result.status))
+            write_outputs(result, Path(outdir) / scenario.name, fmu_path=sim.plant.fmu_path)
         if not result.passed:
             raise ScenarioFailed(verdict_table(result.verdicts, result.status, result.message))
 
