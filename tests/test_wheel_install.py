@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -58,9 +59,17 @@ def _site_packages(python: Path) -> Path:
 def installed(tmp_path_factory) -> tuple[Path, Path]:
     """(python of the fresh venv, its site-packages) with the two wheels installed."""
     root = tmp_path_factory.mktemp("wheel")
+    # a copy of what the wheels are made of: setuptools builds in the project's build/ folder, which
+    # must stay the checkout's FMU folder (and could hand stale files to the next wheel)
+    project = root / "project"
+    ignore = shutil.ignore_patterns("__pycache__", "*.egg-info", "*.pyc")
+    for name in ("harness", "fmu_src", "controller"):
+        shutil.copytree(REPO / name, project / name, ignore=ignore)
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(REPO / name, project / name)
     wheels = root / "wheels"
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels),
-                            str(REPO / "controller"), str(REPO)], capture_output=True, text=True, cwd=root)
+                            str(project / "controller"), str(project)], capture_output=True, text=True, cwd=root)
     assert build.returncode == 0, build.stdout + build.stderr
     names = sorted(p.name for p in wheels.glob("*.whl"))
     assert names == ["trirotor-0.2.0-py3-none-any.whl", "trirotor_control-0.2.0-py3-none-any.whl"], names
