@@ -43,9 +43,13 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("files", nargs="+", type=Path, metavar="FILE")
     ls = sub.add_parser("list", help="what a scenario can name: metrics, signals or controllers")
     ls.add_argument("what", choices=("metrics", "signals", "controllers"))
-    b = sub.add_parser("build-fmu", help="build build/TriRotorAttitude.fmu from fmu_src/")
+    b = sub.add_parser("build-fmu", help="build the plant FMUs (FMI 2.0 and 3.0) from their C sources")
+    b.add_argument("names", nargs="*", metavar="NAME", help="fmi2 and/or fmi3 (default: both)")
     b.add_argument("--force", action="store_true", help="rebuild even when the sources are unchanged")
-    b.add_argument("-o", "--output-dir", type=Path, default=None, help="build folder (default: build)")
+    b.add_argument("-o", "--output-dir", type=Path, default=None,
+                   help="build folder (default: the checkout's build/, or the per-user cache)")
+    b.add_argument("--cross-check", type=Path, default=None, metavar="DIR",
+                   help="also write every FMU in the FMI Cross-Check layout under DIR")
     from trirotor.compare import add_compare_arguments
     from trirotor.sweep_run import add_sweep_arguments
 
@@ -207,14 +211,26 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from trirotor.fmu_build import build_fmu
+    from trirotor.fmu_build import VARIANTS, build_all
 
+    unknown = [n for n in args.names if n not in VARIANTS]
+    if unknown:
+        raise TrirotorError(f"unknown FMU {', '.join(unknown)}; known: {', '.join(VARIANTS)}")
     try:
-        path = build_fmu(args.output_dir, force=args.force)
+        paths = build_all(args.output_dir, force=args.force, names=args.names or None)
     except Exception as exc:  # noqa: BLE001 - FmuBuildError, a missing compiler, an unwritable folder
         _error(f"could not build the FMU: {exc}")
         return EXIT_BUILD
-    print(path)
+    for path in paths:
+        print(path)
+    if args.cross_check is not None:
+        from trirotor.cross_check import write_cross_check
+
+        try:
+            for folder in write_cross_check(args.cross_check):
+                print(folder)
+        except OSError as exc:
+            raise WriteError(f"--cross-check {args.cross_check}: {exc}") from None
     return EXIT_PASS
 
 

@@ -7,11 +7,12 @@ stage. Implementations:
 - :class:`Rk4`: classic fixed-step RK4 with ``substeps`` equal steps per Ts (the default);
 - :class:`Adaptive`: scipy's DOP853 with the scenario's rtol/atol, for checking.
 
-A third, the FMU's own Co-Simulation step, plugs in the same way.
+- :class:`FmuStep`: the FMU's own Co-Simulation step over each Ts.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Callable, Protocol, Sequence
 
 from trirotor.plant import NonFiniteState
@@ -96,4 +97,28 @@ class Adaptive:
         x = [float(v) for v in sol.y[:, -1]]
         if self._completed is not None:
             self._completed(t + self._Ts, x)
+        return x
+
+
+class FmuStep:
+    """The FMU's Co-Simulation step from t_k to t_k + Ts: the disturbances are set at t_k with
+    their first derivatives (used where the FMU interpolates inputs, FMI 2.0; else held over the
+    step), the thrusts the loop set are held, and the state is read back after the step."""
+
+    def __init__(self, step: Callable[..., None], states: Callable[[], list[float]], Ts: float,
+                 schedule: InputSchedule) -> None:
+        import numpy as np
+
+        self._step, self._states, self._Ts = step, states, Ts
+        n = len(schedule.x1d)
+        t = np.arange(n) * Ts
+        self._values = schedule.stage_values[::2] if schedule.varying else [()] * n
+        cols = [schedule.signals[name].sample_derivs(t)[1] for name in schedule.varying]
+        self._slopes = list(zip(*[c.tolist() for c in cols])) if cols else [()] * n
+
+    def advance(self, k: int, t: float, x: list[float]) -> list[float]:
+        self._step(t, self._Ts, self._values[k], self._slopes[k])
+        x = self._states()
+        if not all(map(math.isfinite, x)):
+            raise NonFiniteState(f"the state became non-finite at t={t + self._Ts:.6g} s")
         return x

@@ -22,7 +22,7 @@ import numpy as np
 
 from trirotor_control import ThrustAllocator, thrusts_to_torques
 from trirotor.controllers import ControllerFailed, LoopController, make_controller
-from trirotor.integrators import Adaptive, Rk4
+from trirotor.integrators import Adaptive, FmuStep, Rk4
 from trirotor.plant import (
     EXTERNAL_TORQUES, THRUSTS, TORQUES, FmuError, NonFiniteState, PlantFMU, open_plant, resolve_fmu,
 )
@@ -170,10 +170,28 @@ class Simulator:
     """Runs scenarios on one FMU instance; reuse it for many runs (the instance is reset between)."""
 
     def __init__(self, fmu_path: Path | str | None = None):
-        self.plant = open_plant(resolve_fmu(fmu_path))
+        self.plant = open_plant(resolve_fmu(fmu_path))  # for scenarios with the default plant.fmu
+        self._plants: dict[tuple[str, str], PlantFMU] = {("fmi2", "me"): self.plant}
+
+    def plant_for(self, sc: Scenario) -> PlantFMU:
+        """The FMU instance a scenario asks for (``plant.fmu``, Model Exchange or, with
+        ``solver.method = "fmu"``, Co-Simulation), opened once and reused."""
+        key = (sc.plant.fmu if sc.plant.fmu in ("fmi2", "fmi3") else str(sc.base_dir / sc.plant.fmu),
+               "cs" if sc.solver.method == "fmu" else "me")
+        if key not in self._plants:
+            if key[0] == "fmi2":
+                path = self.plant.fmu_path
+            elif key[0] == "fmi3":
+                path = resolve_fmu(None, variant="fmi3")
+            else:
+                path = resolve_fmu(key[0])
+            self._plants[key] = open_plant(path, interface=key[1])
+        return self._plants[key]
 
     def close(self) -> None:
-        self.plant.close()
+        for plant in self._plants.values():
+            plant.close()
+        self._plants.clear()
 
     def __enter__(self) -> "Simulator":
         return self
@@ -189,10 +207,11 @@ class Simulator:
         recorded: dict[str, list[float]] = {}
         columns = COLUMNS
         status, message = "ok", ""
+        plant = self.plant_for(scenario)
         try:
             ctrl = make_controller(scenario)
             columns = COLUMNS + ctrl.extra_columns + (() if scenario.sensors.ideal else MEASURED_COLUMNS)
-            self._loop(scenario, ctrl, rows, recorded, progress)
+            self._loop(scenario, plant, ctrl, rows, recorded, progress)
         except FmuError as exc:
             status, message = "fmu-error", str(exc)
         except (Diverged, NonFiniteState) as exc:
@@ -206,14 +225,14 @@ class Simulator:
             columns += tuple(recorded)
             data = np.column_stack([data] + [np.array(v[: len(data)]) for v in recorded.values()])
         t_end = float(rows[-1][0]) if rows else 0.0
-        return Trajectory(scenario, status, message, t_end, data, self.plant.sha256,
+        return Trajectory(scenario, status, message, t_end, data, plant.sha256,
                           _time.perf_counter() - wall0, columns)
 
-    def _setup(self, sc: Scenario, ctrl: LoopController):
+    @staticmethod
+    def _setup(sc: Scenario, plant: PlantFMU, ctrl: LoopController):
         """Schedule, plant configuration, integrator and actuation of one run."""
         m = sc.solver.substeps if sc.solver.method == "rk4" else 1
         schedule = build_schedule(sc, m)
-        plant = self.plant
         p = sc.plant
         params = {"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3}
         if p.pitch_limit is not None:
@@ -222,6 +241,9 @@ class Simulator:
         for name in THRUSTS + EXTERNAL_TORQUES:
             inputs.setdefault(name, 0.0)
         plant.configure(params, sc.initial.as_tuple(), inputs, start_time=0.0)
+        if sc.solver.method == "fmu":
+            step = plant.cs_step_function(schedule.varying)
+            return schedule, FmuStep(step, plant.states, sc.Ts, schedule), make_actuation(sc, ctrl, plant)
         derivs = plant.derivative_function(schedule.varying)
         # Our FMU declares completedIntegratorStepNotNeeded; another FMU may need the call.
         completed = plant.completed_step_function() if plant.needs_completed_integrator_step else None
@@ -231,12 +253,12 @@ class Simulator:
             integrator = Rk4(derivs, sc.Ts, m, schedule, completed)
         return schedule, integrator, make_actuation(sc, ctrl, plant)
 
-    def _loop(self, sc: Scenario, ctrl: LoopController, rows: list, recorded: dict[str, list[float]],
+    def _loop(self, sc: Scenario, plant: PlantFMU, ctrl: LoopController, rows: list, recorded: dict[str, list[float]],
               progress: Callable[[float], None] | None) -> None:
         """The sample loop (the algorithm of the module docstring); the hot path of every run.
         ``recorded`` gets the columns the actuation records besides the rows (filled as it runs)."""
         sched: InputSchedule
-        sched, integrator, actuate = self._setup(sc, ctrl)
+        sched, integrator, actuate = self._setup(sc, plant, ctrl)
         recorded.update(getattr(actuate, "recorded", {}))
         x1d_k, x2d_k, x2dd_k, dist_k = sched.x1d, sched.x2d, sched.x2d_dot, sched.at_samples
         step, telemetry, extra, advance = ctrl.step, ctrl.telemetry, ctrl.extra, integrator.advance
@@ -244,7 +266,7 @@ class Simulator:
         max_angle, max_rate = sc.bounds.max_abs_angle, sc.bounds.max_abs_rate
         N, Ts, append = sc.n_samples, sc.Ts, rows.append
         every = max(1, (N + 1) // 50)
-        x = self.plant.states()
+        x = plant.states()
         for k in range(N + 1):
             t = k * Ts
             if not (abs(x[0]) <= max_angle and abs(x[1]) <= max_angle and abs(x[2]) <= max_angle

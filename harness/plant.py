@@ -1,5 +1,8 @@
 """The plant I/O: the FMU instance, its call sequence, and the fast raw calls of the sample loop.
 
+FMI 2.0 and 3.0, Model Exchange (the master integrates) and Co-Simulation (the FMU's own step);
+the FMI version is read from the model description, the interface chosen by the caller.
+
 fmpy does the loading (extract, read the model description, bind the library); value references come
 from the model description by name. Everything that touches ctypes, value-reference arrays or the
 raw fmi2 functions lives here: the rest of the harness names variables and gets plain floats back.
@@ -22,12 +25,14 @@ from typing import Callable, Sequence
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (
     FMU2Model,
+    FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
     fmi2EventInfo,
 )
+from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.util import sha256_checksum
 
 from trirotor.errors import EXIT_BAD_INPUT, EXIT_BUILD, TrirotorError
@@ -62,8 +67,9 @@ class FmuFileMissing(TrirotorError):
     exit_code = EXIT_BAD_INPUT
 
 
-def resolve_fmu(path: Path | str | None = None) -> Path:
-    """The plant FMU to use: ``path`` when given (it must be a file), else ours, built when needed.
+def resolve_fmu(path: Path | str | None = None, variant: str = "fmi2") -> Path:
+    """The plant FMU to use: ``path`` when given (it must be a file), else ours of ``variant``
+    ("fmi2" or "fmi3"), built when needed.
 
     The one place that maps FMU problems to errors: FmuFileMissing (exit 2), FmuUnavailable (exit 3).
     """
@@ -75,18 +81,18 @@ def resolve_fmu(path: Path | str | None = None) -> Path:
     from trirotor.fmu_build import ensure_fmu
 
     try:
-        return ensure_fmu()
+        return ensure_fmu(variant)
     except Exception as exc:  # FmuBuildError, a missing compiler, an unwritable build folder
         raise FmuUnavailable(f"could not build the FMU: {exc}") from None
 
 
-def open_plant(path: Path | str, instance_name: str = "plant") -> "PlantFMU":
+def open_plant(path: Path | str, instance_name: str = "plant", interface: str = "me") -> "PlantFMU":
     """Load and instantiate the plant FMU at ``path``; any failure (not a zip, a truncated or
     corrupted archive, a binary that does not load, a model description that is not ours) is
     FmuUnavailable (exit 3) with the file and the reason, never a traceback."""
     cwd = os.getcwd()
     try:
-        return PlantFMU(path, instance_name)
+        return PlantFMU(path, instance_name, interface=interface)
     except Exception as exc:  # noqa: BLE001 - zipfile, XML, ctypes and fmpy errors alike
         raise FmuUnavailable(f"cannot load the FMU {path}: {type(exc).__name__}: {exc}") from None
     finally:
@@ -109,62 +115,106 @@ class _RawFmi2:
 
     def __init__(self, dll: ctypes.CDLL):
         for name in self.NAMES:
-            fn = dll._FuncPtr((name, dll))  # a fresh pointer: the CDLL attribute carries argtypes
-            fn.restype = ctypes.c_int
-            setattr(self, name.removeprefix("fmi2"), fn)
+            setattr(self, name.removeprefix("fmi2"), _fresh(dll, name))
+
+
+class _RawFmi3:
+    """The same for FMI 3.0 under the FMI 2.0 names (fmi3SetFloat64 and fmi3GetFloat64 take the
+    number of values as a fifth argument, equal to the number of value references here)."""
+
+    def __init__(self, dll: ctypes.CDLL):
+        set_f64, get_f64 = _fresh(dll, "fmi3SetFloat64"), _fresh(dll, "fmi3GetFloat64")
+        self.SetReal = lambda c, vr, n, buf: set_f64(c, vr, n, buf, n)
+        self.GetReal = lambda c, vr, n, buf: get_f64(c, vr, n, buf, n)
+        self.SetTime = _fresh(dll, "fmi3SetTime")
+        self.SetContinuousStates = _fresh(dll, "fmi3SetContinuousStates")
+        self.GetContinuousStates = _fresh(dll, "fmi3GetContinuousStates")
+        self.GetDerivatives = _fresh(dll, "fmi3GetContinuousStateDerivatives")
+        self.CompletedIntegratorStep = _fresh(dll, "fmi3CompletedIntegratorStep")
+
+
+def _fresh(dll: ctypes.CDLL, name: str):
+    fn = dll._FuncPtr((name, dll))  # a fresh pointer: the CDLL attribute carries argtypes
+    fn.restype = ctypes.c_int
+    return fn
 
 
 class PlantFMU:
-    """One instance of an FMI 2.0 Model Exchange plant, instantiated once and reset between runs.
+    """One instance of an FMI 2.0 or 3.0 plant, Model Exchange (``interface="me"``) or
+    Co-Simulation (``"cs"``), instantiated once and reset between runs.
 
     Variables are named as in the model description (``phi``, ``f1``, ``h_psi``, ``Ix``, ...).
     """
 
-    def __init__(self, fmu_path: Path | str, instance_name: str = "plant", log_all: bool = False):
+    def __init__(self, fmu_path: Path | str, instance_name: str = "plant", log_all: bool = False,
+                 interface: str = "me"):
         self.fmu_path = Path(fmu_path)
         self.sha256 = sha256_checksum(self.fmu_path)
         md = read_model_description(self.fmu_path)
-        if md.modelExchange is None:
-            raise FmuError(f"{self.fmu_path}: the FMU has no Model Exchange interface")
+        self.fmi3 = md.fmiVersion.startswith("3")
+        self.interface = interface
+        kind = md.modelExchange if interface == "me" else md.coSimulation
+        if kind is None:
+            raise FmuError(f"{self.fmu_path}: the FMU has no "
+                           f"{'Model Exchange' if interface == 'me' else 'Co-Simulation'} interface")
         self.model_description = md
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         missing = [n for n in STATES + THRUSTS + TORQUES + EXTERNAL_TORQUES if n not in self.vr]
         if missing:
             raise FmuError(f"{self.fmu_path}: the FMU lacks the variables {', '.join(missing)}")
-        self.needs_completed_integrator_step = bool(md.modelExchange.needsCompletedIntegratorStep)
+        self.needs_completed_integrator_step = bool(getattr(kind, "needsCompletedIntegratorStep", False))
+        self.can_interpolate_inputs = bool(getattr(kind, "canInterpolateInputs", False))
         self.log: collections.deque[str] = collections.deque(maxlen=64)
         self._tmp = Path(tempfile.mkdtemp(prefix="trirotor-fmu-"))
         try:
-            self._instantiate(md, instance_name, log_all)
+            self._instantiate(md, kind.modelIdentifier, instance_name, log_all)
         except BaseException:
             shutil.rmtree(self._tmp, ignore_errors=True)
             raise
         self._used = False  # configured at least once: reset before the next configuration
         self._initialized = False
-        self._failed = False  # an FMI call failed: the instance is in Error until fmi2Reset
+        self._failed = False  # an FMI call failed: the instance is in Error until reset
         self._closed = False
 
-    def _instantiate(self, md, instance_name: str, log_all: bool) -> None:
-        unzipdir = extract(str(self.fmu_path), unzipdir=str(self._tmp))
+    def _log(self, status: int, category: bytes | None, message: bytes | None) -> None:
+        # Our FMU pre-formats its messages and escapes a literal '%' as '%%' and '#' as '##'.
+        text = message.decode("utf-8", "replace").replace("%%", "%").replace("##", "#") if message else ""
+        cat = category.decode("utf-8", "replace") if category else ""
+        self.log.append(f"[{cat}] {text}" if cat else text)
 
+    def _instantiate(self, md, model_identifier: str, instance_name: str, log_all: bool) -> None:
         # No fmpy logger proxy: it keeps one Python logger per process, so two instances' messages
-        # would mix. Our FMU pre-formats its messages and escapes a literal '%' as '%%' and '#' as '##'.
-        def _logger(env, instance, status, category, message):
-            text = message.decode("utf-8", "replace").replace("%%", "%").replace("##", "#") if message else ""
-            cat = category.decode("utf-8", "replace") if category else ""
-            self.log.append(f"[{cat}] {text}" if cat else text)
+        # would mix; each instance logs into its own deque.
+        unzipdir = extract(str(self.fmu_path), unzipdir=str(self._tmp))
+        if self.fmi3:
+            cls = FMU3Model if self.interface == "me" else FMU3Slave
+            self.fmu = cls(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=model_identifier,
+                           instanceName=instance_name)
 
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(_logger)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._callbacks = callbacks  # keep the C callbacks alive as long as the instance
-        self._logger_ref = _logger
-        self.fmu = FMU2Model(guid=md.guid, unzipDirectory=unzipdir,
-                             modelIdentifier=md.modelExchange.modelIdentifier, instanceName=instance_name)
-        self.fmu.instantiate(callbacks=callbacks, loggingOn=log_all)
+            def logger3(env, status, category, message):
+                self._log(status, category, message)
+
+            self._logger_ref = logger3
+            kwargs = {} if self.interface == "me" else {"earlyReturnAllowed": True}
+            # FMI 3.0 logs only enabled categories: errors always, everything with log_all.
+            self.fmu.instantiate(loggingOn=True, logMessage=logger3, **kwargs)
+            if not log_all:
+                cats = (ctypes.c_char_p * 2)(b"logStatusError", b"logStatusDiscard")
+                self.fmu.dll.fmi3SetDebugLogging(ctypes.c_void_p(self.fmu.component), ctypes.c_int(1),
+                                                 ctypes.c_size_t(2), cats)
+            self._raw = _RawFmi3(self.fmu.dll)
+        else:
+            cls = FMU2Model if self.interface == "me" else FMU2Slave
+            callbacks = fmi2CallbackFunctions()
+            callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: self._log(status, cat, msg))
+            callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            self._callbacks = callbacks  # keep the C callbacks alive as long as the instance
+            self.fmu = cls(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=model_identifier,
+                           instanceName=instance_name)
+            self.fmu.instantiate(callbacks=callbacks, loggingOn=log_all)
+            self._raw = _RawFmi2(self.fmu.dll)
         self._c = self.fmu.component
-        self._raw = _RawFmi2(self.fmu.dll)
         self._c_ptr = ctypes.c_void_p(self._c)
 
     # -- errors ----------------------------------------------------------------------------------
@@ -214,6 +264,8 @@ class PlantFMU:
 
     def states(self) -> list[float]:
         """The continuous states (phi, theta, psi [rad], their rates [rad/s])."""
+        if self.interface == "cs":
+            return self.get_reals(STATES)
         xs = (ctypes.c_double * NX)()
         self._check("fmi2GetContinuousStates", self._raw.GetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(NX)))
         return list(xs)
@@ -223,11 +275,13 @@ class PlantFMU:
     def configure(self, params: dict[str, float], x0: Sequence[float], inputs: dict[str, float],
                   start_time: float = 0.0) -> None:
         """(Re)start the instance: reset, set parameters, start states and inputs (by name),
-        initialize, and enter continuous-time mode at ``start_time`` [s]."""
+        initialize, and enter continuous-time mode (Model Exchange) or step mode (Co-Simulation)
+        at ``start_time`` [s]."""
         self.log.clear()
-        dll = self.fmu.dll
+        v = "fmi3" if self.fmi3 else "fmi2"
+        fn, c, d = self._fn, self._c_ptr, ctypes.c_double
         if self._used:
-            self._check("fmi2Reset", dll.fmi2Reset(self._c))
+            self._check(f"{v}Reset", fn(f"{v}Reset")(c))
         self._used = True
         self._failed = False
         self._initialized = False
@@ -236,17 +290,41 @@ class PlantFMU:
         self.set_reals(STATES, list(x0))
         for name, value in inputs.items():
             self.set_reals([name], [value])
-        self._check("fmi2SetupExperiment", dll.fmi2SetupExperiment(self._c, 0, 0.0, start_time, 0, 0.0))
-        self._check("fmi2EnterInitializationMode", dll.fmi2EnterInitializationMode(self._c))
-        self._check("fmi2ExitInitializationMode", dll.fmi2ExitInitializationMode(self._c))
+        no = ctypes.c_int(0)
+        if self.fmi3:
+            self._check("fmi3EnterInitializationMode",
+                        fn("fmi3EnterInitializationMode")(c, ctypes.c_bool(False), d(0.0), d(start_time), ctypes.c_bool(False), d(0.0)))
+        else:
+            self._check("fmi2SetupExperiment", fn("fmi2SetupExperiment")(c, no, d(0.0), d(start_time), no, d(0.0)))
+            self._check("fmi2EnterInitializationMode", fn("fmi2EnterInitializationMode")(c))
+        self._check(f"{v}ExitInitializationMode", fn(f"{v}ExitInitializationMode")(c))
         self._initialized = True
-        info = fmi2EventInfo()
-        info.newDiscreteStatesNeeded = 1
-        while info.newDiscreteStatesNeeded:  # event iteration at initialization (none expected)
-            self._check("fmi2NewDiscreteStates", dll.fmi2NewDiscreteStates(self._c, ctypes.byref(info)))
-            if info.terminateSimulation:
-                raise self.fail("fmi2NewDiscreteStates requested termination")
-        self._check("fmi2EnterContinuousTimeMode", dll.fmi2EnterContinuousTimeMode(self._c))
+        if self.interface == "me":
+            self._event_iteration()
+            self._check(f"{v}EnterContinuousTimeMode", fn(f"{v}EnterContinuousTimeMode")(c))
+
+    def _fn(self, name: str):
+        """A raw (argtypes-free) pointer to one function of the loaded library."""
+        return _fresh(self.fmu.dll, name)
+
+    def _event_iteration(self) -> None:
+        """The event iteration at initialization (none is expected of the tri-rotor)."""
+        if not self.fmi3:
+            info = fmi2EventInfo()
+            info.newDiscreteStatesNeeded = 1
+            while info.newDiscreteStatesNeeded:
+                self._check("fmi2NewDiscreteStates", self._fn("fmi2NewDiscreteStates")(self._c_ptr, ctypes.byref(info)))
+                if info.terminateSimulation:
+                    raise self.fail("fmi2NewDiscreteStates requested termination")
+            return
+        flags = [ctypes.c_bool(True)] + [ctypes.c_bool(False) for _ in range(4)]
+        next_time = ctypes.c_double(0.0)
+        update = self._fn("fmi3UpdateDiscreteStates")
+        while flags[0].value:
+            st = update(self._c_ptr, *map(ctypes.byref, flags), ctypes.byref(next_time))
+            self._check("fmi3UpdateDiscreteStates", st)
+            if flags[1].value:
+                raise self.fail("fmi3UpdateDiscreteStates requested termination")
 
     # -- hot path --------------------------------------------------------------------------------
 
@@ -348,6 +426,53 @@ class PlantFMU:
 
         return completed
 
+    def cs_step_function(self, varying: Sequence[str]) -> Callable[..., None]:
+        """``step(t, h, values, slopes)``: Co-Simulation from t to t + h [s] with the time-varying
+        inputs ``varying`` set to ``values`` at t and, where the FMU interpolates inputs (FMI 2.0
+        canInterpolateInputs), their first derivatives ``slopes``; else held. A step the FMU ends
+        early (the pitch limit) raises FmuError naming the last successful time."""
+        raw, c, fail = self._raw, self._c_ptr, self.fail
+        nd = len(varying)
+        vr, nd_arg = self._vrs(varying), ctypes.c_size_t(nd)
+        buf, dbuf = (ctypes.c_double * max(nd, 1))(), (ctypes.c_double * max(nd, 1))()
+        order = (ctypes.c_int * max(nd, 1))(*([1] * max(nd, 1)))
+        t_arg, h_arg, yes = ctypes.c_double(0.0), ctypes.c_double(0.0), ctypes.c_int(1)
+        slopes_used = self.can_interpolate_inputs and not self.fmi3
+        set_der = self._fn("fmi2SetRealInputDerivatives") if slopes_used else None
+        flags = [ctypes.c_bool(False) for _ in range(3)]  # FMI 3.0: eventHandlingNeeded, terminate, earlyReturn
+        last = ctypes.c_double(0.0)
+        do_step = self._fn("fmi3DoStep" if self.fmi3 else "fmi2DoStep")
+        status = None if self.fmi3 else self._fn("fmi2GetRealStatus")
+        fmi3_args = (*map(ctypes.byref, flags), ctypes.byref(last))
+
+        def step(t: float, h: float, values, slopes) -> None:
+            if nd:
+                buf[:nd] = values
+                st = raw.SetReal(c, vr, nd_arg, buf)
+                if st > 1:
+                    raise fail("SetReal(disturbance)", st)
+                if set_der is not None:
+                    dbuf[:nd] = slopes
+                    st = set_der(c, vr, nd_arg, order, dbuf)
+                    if st > 1:
+                        raise fail("fmi2SetRealInputDerivatives", st)
+            t_arg.value, h_arg.value = t, h
+            if self.fmi3:
+                st = do_step(c, t_arg, h_arg, ctypes.c_bool(True), *fmi3_args)
+                if st <= 1 and (flags[2].value or flags[1].value):
+                    raise fail(f"fmi3DoStep({t:.6g}, {h:.6g}) returned early at lastSuccessfulTime = "
+                               f"{last.value:.9g} s")
+            else:
+                st = do_step(c, t_arg, h_arg, yes)
+                if st == 2:  # fmi2Discard: the step ended early (the pitch limit)
+                    status(c, ctypes.c_int(2), ctypes.byref(last))  # fmi2LastSuccessfulTime
+                    raise fail(f"fmi2DoStep({t:.6g}, {h:.6g}) ended early at fmi2LastSuccessfulTime = "
+                               f"{last.value:.9g} s", st)
+            if st > 1:
+                raise fail(f"DoStep({t:.6g}, {h:.6g})", st)
+
+        return step
+
     def native_handles(self) -> dict[str, int]:
         """Addresses for a compiled engine that calls this instance itself: ``component`` (the
         fmi2Component) and each fmi2 function of the loaded library, by its standard name."""
@@ -370,7 +495,7 @@ class PlantFMU:
         self._closed = True
         try:
             if self._initialized and not self._failed:
-                self.fmu.dll.fmi2Terminate(self._c)
+                self._fn("fmi3Terminate" if self.fmi3 else "fmi2Terminate")(self._c_ptr)
             self.fmu.freeInstance()
         finally:
             shutil.rmtree(self._tmp, ignore_errors=True)

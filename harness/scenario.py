@@ -137,9 +137,19 @@ class _InertiaGeometry(_Strict):
 
 
 class PlantSpec(_InertiaGeometry):
-    """Plant parameter overrides; defaults are Table I. ``alpha`` [rad] is the plant's tail tilt input."""
+    """Plant parameter overrides; defaults are Table I. ``alpha`` [rad] is the plant's tail tilt input.
+    ``fmu``: "fmi2" (our FMI 2.0 FMU, the default), "fmi3" (our FMI 3.0 FMU) or the path of another
+    FMU with the same variables (relative to the scenario's folder)."""
 
     pitch_limit: Annotated[float, Field(gt=0, lt=math.pi / 2)] | None = None
+    fmu: str = "fmi2"
+
+    @field_validator("fmu")
+    @classmethod
+    def _fmu_name(cls, v: str) -> str:
+        if v not in ("fmi2", "fmi3") and not v.endswith(".fmu"):
+            raise ValueError(f"{v!r}: must be 'fmi2', 'fmi3' or the path of an .fmu file")
+        return v
 
 
 class NominalModel(_InertiaGeometry):
@@ -218,9 +228,11 @@ class ActuationSpec(_Strict):
 
 
 class SolverSpec(_Strict):
-    """Integration of the FMU between samples: fixed-step RK4 (default) or adaptive scipy DOP853."""
+    """Integration of the FMU between samples: fixed-step RK4 (default), adaptive scipy DOP853, or
+    ``fmu``: the FMU's own Co-Simulation step over each Ts (thrusts held; disturbances set at each
+    sample with their first derivative where the FMU interpolates inputs, else held)."""
 
-    method: Literal["rk4", "scipy"] = "rk4"
+    method: Literal["rk4", "scipy", "fmu"] = "rk4"
     substeps: Annotated[int, Field(ge=1, le=1000)] = 1
     rtol: PositiveFloat = 1e-10
     atol: PositiveFloat = 1e-12
@@ -566,6 +578,9 @@ def _check_buildable(sc: Scenario) -> list[str]:
                     problems.append(f"{group}.{name}: the {what} is not finite at t = {t[bad[0]]:g} s")
                     break
     problems += _check_controller(sc)
+    fmu = sc.plant.fmu
+    if fmu not in ("fmi2", "fmi3") and not (sc.base_dir / fmu).is_file():
+        problems.append(f"plant.fmu: file not found: {sc.base_dir / fmu}")
     return problems
 
 

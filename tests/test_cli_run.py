@@ -86,9 +86,14 @@ def test_missing_fmu_file_is_bad_input(tmp_path: Path, capsys: pytest.CaptureFix
     assert "no such file" in capsys.readouterr().err
 
 
-def test_build_fmu_command(capsys: pytest.CaptureFixture[str]) -> None:
+def test_build_fmu_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["build-fmu"]) == 0
-    assert capsys.readouterr().out.strip().endswith("TriRotorAttitude.fmu")
+    out = capsys.readouterr().out.split()
+    assert [Path(p).name for p in out] == ["TriRotorAttitude.fmu", "TriRotorAttitude-fmi3.fmu"]
+    assert main(["build-fmu", "fmi3", "-o", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.split() == [str(tmp_path / "TriRotorAttitude-fmi3.fmu")]
+    assert main(["build-fmu", "fmi4"]) == 2
+    assert "unknown FMU fmi4; known: fmi2, fmi3" in capsys.readouterr().err
 
 
 def test_output_that_is_a_file_is_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -17,6 +17,8 @@ import pytest
 from trirotor import report
 from trirotor.cli import main
 
+pytest_plugins = ["pytester"]
+
 ROOT = Path(__file__).resolve().parents[1]
 
 SCENARIO = """\
