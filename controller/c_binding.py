@@ -42,6 +42,7 @@ __all__ = [
     "C_SOURCE_DIR",
     "CSmcTdeController",
     "body_to_euler_rates",
+    "c_params",
     "c_sources",
     "euler_to_body_rates",
     "load_library",
@@ -77,8 +78,17 @@ class _Params(ctypes.Structure):
         ("L", ctypes.c_double), ("Ix", ctypes.c_double), ("Iy", ctypes.c_double), ("Iz", ctypes.c_double),
         ("l1", ctypes.c_double), ("l2", ctypes.c_double), ("l3", ctypes.c_double),
         ("alpha", ctypes.c_double), ("phi_b", ctypes.c_double), ("cos_theta_min", ctypes.c_double),
-        ("switching", ctypes.c_int), ("use_tde", ctypes.c_int),
+        ("switching", ctypes.c_int), ("use_tde", ctypes.c_int), ("tde_filter_tau", ctypes.c_double),
     ]
+
+
+def c_params(p: SmcTdeParams) -> _Params:
+    """The struct smc_tde_params of a validated :class:`SmcTdeParams` (None becomes 0: not given)."""
+    return _Params(
+        (ctypes.c_double * 3)(*p.lam), (ctypes.c_double * 3)(*p.K), p.Ts, p.L, p.Ix, p.Iy, p.Iz,
+        p.l1, p.l2, p.l3, p.alpha, 0.0 if p.phi_b is None else p.phi_b, p.cos_theta_min,
+        _MODE[p.switching], int(p.use_tde), 0.0 if p.tde_filter_tau is None else p.tde_filter_tau,
+    )
 
 
 _libraries: dict[Path, ctypes.CDLL] = {}
@@ -154,11 +164,7 @@ class CSmcTdeController:
         self._p = p
         self._lib = lib
         self._mem = (ctypes.c_double * -(-lib.smc_tde_sizeof() // 8))()  # 8-byte aligned, zeroed
-        cp = _Params(
-            (ctypes.c_double * 3)(*p.lam), (ctypes.c_double * 3)(*p.K), p.Ts, p.L, p.Ix, p.Iy, p.Iz,
-            p.l1, p.l2, p.l3, p.alpha, 0.0 if p.phi_b is None else p.phi_b, p.cos_theta_min,
-            _MODE[p.switching], int(p.use_tde),
-        )
+        cp = c_params(p)
         st = lib.smc_tde_init(self._mem, ctypes.byref(cp), ctypes.c_double(tol))
         if st != 0:  # SmcTdeParams validated already: only a disagreement of the two rule sets
             raise ParameterError(f"the C controller refused the parameters: {_status_text(lib, st)}")

@@ -64,6 +64,9 @@ class SmcTdeParams:
     phi_b    boundary-layer width [rad/s] (> 0), required for "sat" and "tanh".
     use_tde  False: h_hat = 0 always (plain SMC, for comparisons).
     cos_theta_min  smallest |cos(theta)| accepted before raising EulerSingularityError.
+    tde_filter_tau  time constant [s] of the optional first-order low-pass on h_hat (eq. (15)):
+             h_k = a h_{k-1} + (1 - a) h_raw,k with a = exp(-Ts / tau) (docs/controller.md).
+             None or 0 (the default): no filter, the paper's estimate.
     """
 
     lam: tuple[float, float, float] | float = 10.0
@@ -81,6 +84,7 @@ class SmcTdeParams:
     phi_b: float | None = None
     use_tde: bool = True
     cos_theta_min: float = 0.05
+    tde_filter_tau: float | None = None
     n: int = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -113,3 +117,8 @@ class SmcTdeParams:
         if not 0.0 < c < 1.0:
             raise ParameterError(f"cos_theta_min must be in (0, 1), got {c!r}")
         s(self, "cos_theta_min", c)
+        if self.tde_filter_tau is not None:
+            tau = _real("tde_filter_tau", self.tde_filter_tau)
+            if tau < 0.0:
+                raise ParameterError(f"tde_filter_tau must be >= 0 (0 or None: no filter), got {tau!r}")
+            s(self, "tde_filter_tau", tau if tau > 0.0 else None)  # 0 and None are the same: off

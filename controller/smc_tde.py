@@ -12,6 +12,15 @@ u_{k-n} acted, so h_hat is exactly h(t - L); the difference over the whole
 window, (x2_k - x2_{k-n}) / L, mixes n different torques with only u_{k-n}
 subtracted and makes the closed loop diverge (see docs/controller.md).)
 
+Optionally (``tde_filter_tau`` = tau > 0) h_hat is low-passed before it enters (11):
+
+    h_hat_k = a h_hat_{k-1} + (1 - a) h_raw_k,   a = exp(-Ts / tau),   1 - a = -expm1(-Ts / tau)
+
+with h_raw the estimate (15) and h_hat_n = h_raw_n at the first estimate (k = n; reset restarts
+it there). It is the exact response at t_k of 1 / (tau s + 1) to h_raw_k held over the sample
+interval before t_k; see docs/controller.md for why the whole estimate, not only the rate
+difference, is filtered.
+
 with g^-1 = J W and -g^-1 f = N(x) = J W' x2 + (W x2) x (J W x2) (see
 :mod:`trirotor_control.model`), i.e. the torque is evaluated as
 
@@ -73,12 +82,15 @@ class SmcTdeController:
         K1, K2, K3 = p.K
         Ix, Iy, Iz = p.Ix, p.Iy, p.Iz
         inv_phib = 1.0 / p.phi_b if p.phi_b is not None else 0.0
+        tau_f = p.tde_filter_tau
+        # Filter pole a and gain 1 - a (expm1: no cancellation when tau >> Ts); off: a = b = 0.
+        fa, fb = (math.exp(-p.Ts / tau_f), -math.expm1(-p.Ts / tau_f)) if tau_f is not None else (0.0, 0.0)
         self._p = p
         # Hot-path constants, unpacked in one go by step().
         self._c = (
             lam1, lam2, lam3, K1, K2, K3, Ix, Iy, Iz, 1.0 / Ix, 1.0 / Iy, 1.0 / Iz,
             Iz - Iy, Ix - Iz, Iy - Ix, p.Ts, tol, 1.0 / p.Ts, p.n, _MODE[p.switching],
-            inv_phib, p.use_tde, p.cos_theta_min,
+            inv_phib, p.use_tde, p.cos_theta_min, tau_f is not None, fa, fb,
         )
         self._buf: list = [None] * p.n
         self.reset()
@@ -111,7 +123,8 @@ class SmcTdeController:
 
     @property
     def h_hat(self) -> tuple[float, float, float]:
-        """TDE estimate h_hat used in the last step [rad/s^2] (0 before n samples exist)."""
+        """TDE estimate h_hat used in the last step [rad/s^2] (0 before n samples exist; low-passed
+        when ``tde_filter_tau`` is set)."""
         return self._hh
 
     @property
@@ -166,7 +179,7 @@ class SmcTdeController:
         sequence of floats. On any error the controller state is unchanged.
         """
         (lam1, lam2, lam3, K1, K2, K3, Ix, Iy, Iz, iIx, iIy, iIz, dIzy, dIxz, dIyx,
-         Ts, tol, invTs, n, mode, inv_phib, use_tde, ctmin) = self._c
+         Ts, tol, invTs, n, mode, inv_phib, use_tde, ctmin, filt, fa, fb) = self._c
         phi, th, _psi = x1
         dphi, dth, dpsi = x2
         phid, thd, psid = x1d
@@ -223,6 +236,11 @@ class SmcTdeController:
             hh1 = (p1 - p0) * invTs - (v1 + tto * m)
             hh2 = (q1 - q0) * invTs - (cfo * v2 - sfo * v3)
             hh3 = (r1 - r0) * invTs - seco * m
+            if filt and k > n:  # low-pass; the first estimate (k = n) starts the filter
+                f1, f2, f3 = self._hh
+                hh1 = fa * f1 + fb * hh1
+                hh2 = fa * f2 + fb * hh2
+                hh3 = fa * f3 + fb * hh3
         else:
             hh1 = hh2 = hh3 = 0.0
         # Switching term K sw(S), eqs. (13)-(14).

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import random
@@ -115,8 +116,11 @@ def replay(path: Path) -> dict:
     thrust_mode = act.mode == "thrust"
     lo = -math.inf if act.f_min is None else act.f_min
     hi = math.inf if act.f_max is None else act.f_max
-    x1s = np.column_stack([rec["phi"], rec["theta"], rec["psi"]]).tolist()
-    x2s = np.column_stack([rec["phi_dot"], rec["theta_dot"], rec["psi_dot"]]).tolist()
+    # The controller saw the sensors' output where the scenario has sensors (the *_meas columns).
+    meas = "_meas" if "phi_meas" in rec else ""
+    x1s = np.column_stack([rec[f"phi{meas}"], rec[f"theta{meas}"], rec[f"psi{meas}"]]).tolist()
+    x2s = np.column_stack([rec[f"phi_dot{meas}"], rec[f"theta_dot{meas}"], rec[f"psi_dot{meas}"]]).tolist()
+    servo = _tail_servo_allocator(sc) if thrust_mode and act.allocation == "tail_servo" else None
     x1d, x2d, x2dd = (list(zip(*ref[j].tolist())) for j in range(3))
     out = {name: np.empty((n, 3)) for name in ("u_py", "u_c", "S_py", "S_c", "hh_py", "hh_c", "f_py", "f_c")}
     reported = 0
@@ -127,8 +131,16 @@ def replay(path: Path) -> dict:
         out["u_py"][k], out["u_c"][k] = py.step(*args), cc.step(*args)
         f_py, f_c = py.thrusts, cc.thrusts
         out["f_py"][k], out["f_c"][k] = f_py, f_c
+        if servo is not None:  # trirotor.master._tail_servo: the achieved torque when limited
+            allocator, T = servo
+            alloc = allocator.allocate(out["u_py"][k].tolist(), T)
+            out["f_py"][k] = alloc.f
+            if alloc.limited:
+                py.report_applied(alloc.tau)
+                cc.report_applied(alloc.tau)
+                reported += 1
         # trirotor.master: clip the thrusts and feed the torque they make back to the TDE
-        if thrust_mode and not (lo <= f_py[0] <= hi and lo <= f_py[1] <= hi and lo <= f_py[2] <= hi):
+        elif thrust_mode and not (lo <= f_py[0] <= hi and lo <= f_py[1] <= hi and lo <= f_py[2] <= hi):
             f = tuple(min(max(v, lo), hi) for v in f_py)
             out["f_py"][k] = f
             applied = thrusts_to_torques(f, p.l1, p.l2, p.l3, p.alpha)
@@ -137,8 +149,18 @@ def replay(path: Path) -> dict:
             reported += 1
         out["S_py"][k], out["S_c"][k] = py.S, cc.S
         out["hh_py"][k], out["hh_c"][k] = py.h_hat, cc.h_hat
-    out.update(rec=rec, reported=reported, geometry=(p.l1, p.l2, p.l3, p.alpha), thrust_mode=thrust_mode, clipped=thrust_mode and (lo, hi) != (-math.inf, math.inf))
+    out.update(rec=rec, reported=reported, servo=servo is not None, geometry=(p.l1, p.l2, p.l3, p.alpha), thrust_mode=thrust_mode, clipped=thrust_mode and (lo, hi) != (-math.inf, math.inf))
     return out
+
+
+def _tail_servo_allocator(sc):
+    """The ThrustAllocator and total thrust of trirotor.master._tail_servo for scenario ``sc``."""
+    from trirotor_control import ThrustAllocator
+
+    a, nom = sc.actuation, sc.controller.nominal
+    allocator = ThrustAllocator(l1=nom.l1, l2=nom.l2, l3=nom.l3, mass=a.mass, f_min=a.f_min, f_max=a.f_max,
+                                alpha_min=a.alpha_min, alpha_max=a.alpha_max)
+    return allocator, allocator.hover_thrust if a.thrust is None else a.thrust
 
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
@@ -157,7 +179,8 @@ def test_c_equals_python_on_every_shipped_scenario(path: Path) -> None:
     diffs = {name: rel_diff(r[f"{name}_py"], r[f"{name}_c"]) for name in ("u", "S", "hh")}
     f_c = r["f_c"]
     geometry = r["geometry"]
-    diffs["f"] = rel_diff([torques_to_thrusts(u, *geometry) for u in r["u_py"].tolist()], f_c)
+    if not r["servo"]:  # the tail-servo allocation is not the controller's fixed-tilt thrusts
+        diffs["f"] = rel_diff([torques_to_thrusts(u, *geometry) for u in r["u_py"].tolist()], f_c)
     assert max(diffs.values()) <= RTOL, diffs
     if BIT_IDENTICAL:
         assert max(diffs.values()) == 0.0, diffs
@@ -179,12 +202,14 @@ MODES = [dict(), dict(switching="sat", phi_b=0.05), dict(switching="tanh", phi_b
          dict(switching="sign", phi_b=0.1)]
 
 
+@pytest.mark.parametrize("tde_filter_tau", [None, 0.01], ids=["unfiltered", "filtered"])
 @pytest.mark.parametrize("n", [1, 2, 3, 4])
 @pytest.mark.parametrize("use_tde", [True, False])
 @pytest.mark.parametrize("mode", MODES, ids=["sign", "sat", "tanh", "sign_phib"])
-def test_fuzz_c_equals_python(mode, n, use_tde) -> None:
-    rnd = random.Random(hash((n, use_tde, str(mode))) & 0xFFFF)
-    p = SmcTdeParams(L=n * TS, use_tde=use_tde, lam=(8.0, 10.0, 12.0), K=(1.5, 2.0, 2.5), **mode)
+def test_fuzz_c_equals_python(mode, n, use_tde, tde_filter_tau) -> None:
+    rnd = random.Random(hash((n, use_tde, str(mode), tde_filter_tau)) & 0xFFFF)
+    p = SmcTdeParams(L=n * TS, use_tde=use_tde, lam=(8.0, 10.0, 12.0), K=(1.5, 2.0, 2.5),
+                     tde_filter_tau=tde_filter_tau, **mode)
     py, cc = SmcTdeController(p), CSmcTdeController(p)
     k = 0
     worst = 0.0
@@ -372,6 +397,36 @@ def test_constructor_and_input_checks():
     assert snapshot(c) == before
     np_in = c.step(0.0, np.array(X1), np.array(X2), np.zeros(3), np.zeros(3), np.zeros(3))
     assert np_in == SmcTdeController().step(0.0, X1, X2, Z, Z, Z)
+
+
+@pytest.mark.parametrize("tau", [-1e-3, -math.inf, math.inf, math.nan])
+def test_tde_filter_tau_validated_alike(tau):
+    """Python names tde_filter_tau; C's own check (fed directly) returns its status code."""
+    with pytest.raises(c_binding.ParameterError, match="tde_filter_tau"):
+        SmcTdeParams(tde_filter_tau=tau)
+    lib = c_binding.load_library()
+    cp = c_binding.c_params(SmcTdeParams())
+    cp.tde_filter_tau = tau
+    mem = (ctypes.c_double * -(-lib.smc_tde_sizeof() // 8))()
+    st = lib.smc_tde_init(mem, ctypes.byref(cp), ctypes.c_double(1e-3))
+    assert st == -28 and "tde_filter_tau" in lib.smc_tde_status_string(st).decode()
+    for off in (0, 0.0, None):  # 0 and None both mean no filter, in both implementations
+        assert SmcTdeParams(tde_filter_tau=off) == SmcTdeParams()
+    with pytest.raises(c_binding.ParameterError, match="tde_filter_tau"):
+        SmcTdeParams(tde_filter_tau="0.01")
+
+
+def test_filter_off_is_the_unfiltered_law_and_on_differs():
+    """tde_filter_tau = None is today's law (same bytes of state after the same steps); on, h_hat
+    changes from the second estimate on, in C and Python alike."""
+    off, on = (SmcTdeParams(L=2 * TS), SmcTdeParams(L=2 * TS, tde_filter_tau=0.02))
+    c_off, c_on = CSmcTdeController(off), CSmcTdeController(on)
+    run_steps(c_off, 0, 3)
+    run_steps(c_on, 0, 3)
+    assert c_off.h_hat == c_on.h_hat != Z  # k = n: the first estimate starts the filter
+    run_steps(c_off, 3, 6)
+    run_steps(c_on, 3, 6)
+    assert c_off.h_hat != c_on.h_hat
 
 
 # ------------------------------------------------------------------- helpers

@@ -50,6 +50,7 @@ void smc_tde_params_default(smc_tde_params *p)
     p->cos_theta_min = 0.05;
     p->switching = SMC_TDE_SIGN;
     p->use_tde = 1;
+    p->tde_filter_tau = 0.0;
 }
 
 /* SmcTdeParams.__post_init__, same rules and order; returns the first failure. *n receives L/Ts. */
@@ -103,6 +104,9 @@ static int validate(const smc_tde_params *p, double time_tolerance, int *n)
     if (!isfinite(p->cos_theta_min) || !(0.0 < p->cos_theta_min && p->cos_theta_min < 1.0)) {
         return SMC_TDE_ERR_COS_THETA_MIN;
     }
+    if (!isfinite(p->tde_filter_tau) || p->tde_filter_tau < 0.0) {
+        return SMC_TDE_ERR_TDE_FILTER_TAU;
+    }
     if (isnan(time_tolerance) || !(time_tolerance > 0.0)) {
         return SMC_TDE_ERR_TIME_TOLERANCE;
     }
@@ -134,6 +138,9 @@ int smc_tde_init(smc_tde_controller *c, const smc_tde_params *p, double time_tol
     c->dI[2] = p->Iy - p->Ix;
     c->inv_Ts = 1.0 / p->Ts;
     c->inv_phi_b = p->phi_b != 0.0 ? 1.0 / p->phi_b : 0.0;
+    /* expm1: 1 - a without cancellation when tau >> Ts (as smc_tde.py computes it) */
+    c->filt_a = p->tde_filter_tau > 0.0 ? exp(-p->Ts / p->tde_filter_tau) : 0.0;
+    c->filt_b = p->tde_filter_tau > 0.0 ? -expm1(-p->Ts / p->tde_filter_tau) : 0.0;
     c->tol = isinf(time_tolerance) ? time_tolerance : time_tolerance * p->Ts;
     c->reserved = 0;
     c->magic = SMC_TDE_MAGIC;
@@ -264,6 +271,12 @@ int smc_tde_step(smc_tde_controller *c, double t, const double x1[3], const doub
         hh1 = (p1 - o[B_P]) * c->inv_Ts - (v1 + o[B_TT] * m);
         hh2 = (q1 - o[B_Q]) * c->inv_Ts - (o[B_CF] * v2 - o[B_SF] * v3);
         hh3 = (r1 - o[B_R]) * c->inv_Ts - o[B_SEC] * m;
+        if (p->tde_filter_tau > 0.0 && c->steps > (unsigned long long)c->n) {
+            /* low-pass; the first estimate (k = n) starts the filter */
+            hh1 = c->filt_a * c->last.h_hat[0] + c->filt_b * hh1;
+            hh2 = c->filt_a * c->last.h_hat[1] + c->filt_b * hh2;
+            hh3 = c->filt_a * c->last.h_hat[2] + c->filt_b * hh3;
+        }
     } else {
         hh1 = hh2 = hh3 = 0.0;
     }
@@ -535,6 +548,7 @@ const char *smc_tde_status_string(int status)
     case SMC_TDE_ERR_USE_TDE: return "use_tde must be 0 or 1";
     case SMC_TDE_ERR_COS_THETA_MIN: return "cos_theta_min must be in (0, 1)";
     case SMC_TDE_ERR_TIME_TOLERANCE: return "time_tolerance must be > 0 (INFINITY disables the check)";
+    case SMC_TDE_ERR_TDE_FILTER_TAU: return "tde_filter_tau must be finite and >= 0 (0: no filter)";
     case SMC_TDE_ERR_NONFINITE_T: return "non-finite input t; controller state left untouched";
     case SMC_TDE_ERR_NONFINITE_X1: return "non-finite input x1; controller state left untouched";
     case SMC_TDE_ERR_NONFINITE_X2: return "non-finite input x2; controller state left untouched";

@@ -31,6 +31,12 @@
  * disturbance over [t_{k-n}, t_{k-n+1}), the one interval on which u_{k-n} acted (for n = 1 the
  * backward difference (x2_k - x2_{k-1}) / L); h_hat = 0 for the first n steps after init/reset and
  * always when use_tde = 0. sw is sign (sign(0) = 0, eq. (14)), sat(S/phi_b) or tanh(S/phi_b).
+ * Optional low-pass on the estimate (tde_filter_tau = tau > 0; 0 = off, the default):
+ *   h_hat_k = a h_hat_{k-1} + (1 - a) h_raw_k,  a = exp(-Ts/tau),  1 - a = -expm1(-Ts/tau),
+ * h_raw the estimate (15), started with h_hat_n = h_raw_n at the first estimate (and again after
+ * reset): the exact response of 1/(tau s + 1) to h_raw_k held over the interval before t_k. It
+ * divides the noise the rate difference amplifies (about sqrt(2)/Ts times the rate noise) and adds
+ * about tau - Ts/2 of delay; see docs/controller.md.
  *
  * ---------------------------------------------------------------------------------------------
  * Timing: sample-time assumptions and jitter
@@ -114,6 +120,7 @@ enum smc_tde_status {
     SMC_TDE_ERR_USE_TDE = -25,         /* use_tde is 0 or 1 */
     SMC_TDE_ERR_COS_THETA_MIN = -26,   /* cos_theta_min in (0, 1) */
     SMC_TDE_ERR_TIME_TOLERANCE = -27,  /* time_tolerance > 0 (finite, or +INFINITY: no check) */
+    SMC_TDE_ERR_TDE_FILTER_TAU = -28,  /* tde_filter_tau >= 0 (0: no filter) */
     /* step / report_applied: state untouched */
     SMC_TDE_ERR_NONFINITE_T = -40,
     SMC_TDE_ERR_NONFINITE_X1 = -41,
@@ -146,6 +153,8 @@ typedef struct smc_tde_params {
     double cos_theta_min; /* smallest accepted |cos(theta)|, in (0, 1) */
     int switching;        /* enum smc_tde_switching */
     int use_tde;          /* 1: TDE on; 0: h_hat = 0 always (plain SMC) */
+    double tde_filter_tau; /* time constant [s] of the low-pass on h_hat; 0 = no filter (the paper's).
+                            * Last field, so that an initialiser of the fields above leaves it 0. */
 } smc_tde_params;
 
 /* Values of the last successful step (zeros after init/reset). Read-only for the caller. */
@@ -165,6 +174,8 @@ typedef struct smc_tde_controller {
     double dI[3];          /* Iz - Iy, Ix - Iz, Iy - Ix */
     double inv_Ts;         /* 1/Ts */
     double inv_phi_b;      /* 1/phi_b, 0 when not given */
+    double filt_a;         /* h_hat low-pass pole exp(-Ts/tde_filter_tau), 0 without the filter */
+    double filt_b;         /* its gain 1 - a = -expm1(-Ts/tde_filter_tau), 0 without the filter */
     double tol;            /* time_tolerance * Ts [s] (+inf: no check) */
     double t_prev;         /* time of the last successful step [s] */
     smc_tde_result last;

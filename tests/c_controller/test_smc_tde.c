@@ -87,6 +87,7 @@ static void test_defaults(void)
     CHECK(p.l1 == 0.275 && p.l2 == 0.42 && p.l3 == 0.52);
     CHECK_CLOSE(p.alpha, 0.52359877559829882, 1e-16);
     CHECK(p.switching == SMC_TDE_SIGN && p.use_tde == 1 && p.phi_b == 0.0 && p.cos_theta_min == 0.05);
+    CHECK(p.tde_filter_tau == 0.0);
     CHECK_EQ_INT(smc_tde_init(&c, &p, 1e-3), SMC_TDE_OK);
     CHECK(smc_tde_steps(&c) == 0 && smc_tde_last_time(&c) == 0.0);
     CHECK(smc_tde_last(&c)->u[0] == 0.0 && smc_tde_last(&c)->h_hat[2] == 0.0);
@@ -150,6 +151,10 @@ static void s_tanh_phib(smc_tde_params *p) { p->switching = SMC_TDE_TANH; p->phi
 static void s_use_tde(smc_tde_params *p) { p->use_tde = 2; }
 static void s_ctmin_zero(smc_tde_params *p) { p->cos_theta_min = 0.0; }
 static void s_ctmin_one(smc_tde_params *p) { p->cos_theta_min = 1.0; }
+static void s_filt_neg(smc_tde_params *p) { p->tde_filter_tau = -0.01; }
+static void s_filt_nan(smc_tde_params *p) { p->tde_filter_tau = NAN; }
+static void s_filt_inf(smc_tde_params *p) { p->tde_filter_tau = INFINITY; }
+static void s_filt_ok(smc_tde_params *p) { p->tde_filter_tau = 0.01; }
 static void s_none(smc_tde_params *p) { (void)p; }
 
 static void test_parameter_errors(void)
@@ -188,6 +193,11 @@ static void test_parameter_errors(void)
     expect_param_error(s_use_tde, 1e-3, SMC_TDE_ERR_USE_TDE, __LINE__);
     expect_param_error(s_ctmin_zero, 1e-3, SMC_TDE_ERR_COS_THETA_MIN, __LINE__);
     expect_param_error(s_ctmin_one, 1e-3, SMC_TDE_ERR_COS_THETA_MIN, __LINE__);
+    expect_param_error(s_filt_neg, 1e-3, SMC_TDE_ERR_TDE_FILTER_TAU, __LINE__);
+    expect_param_error(s_filt_nan, 1e-3, SMC_TDE_ERR_TDE_FILTER_TAU, __LINE__);
+    expect_param_error(s_filt_inf, 1e-3, SMC_TDE_ERR_TDE_FILTER_TAU, __LINE__);
+    expect_param_error(s_filt_ok, 1e-3, SMC_TDE_OK, __LINE__);
+    expect_param_error(s_filt_neg, 0.0, SMC_TDE_ERR_TDE_FILTER_TAU, __LINE__); /* before the tolerance */
     expect_param_error(s_none, 0.0, SMC_TDE_ERR_TIME_TOLERANCE, __LINE__);
     expect_param_error(s_none, -1.0, SMC_TDE_ERR_TIME_TOLERANCE, __LINE__);
     expect_param_error(s_none, NAN, SMC_TDE_ERR_TIME_TOLERANCE, __LINE__);
@@ -641,6 +651,56 @@ static void test_status_strings(void)
     CHECK(smc_tde_last(0) == 0 && smc_tde_steps(0) == 0 && smc_tde_last_time(0) == 0.0);
 }
 
+/* The h_hat low-pass: with the same reported torques, the filtered controller's h_hat is the
+ * recurrence a y + (1 - a) x applied to the unfiltered one's, started at the first estimate; reset
+ * restarts it; an error leaves it untouched. */
+static void test_tde_filter(void)
+{
+    smc_tde_params p;
+    smc_tde_controller raw, filt, again;
+    double y[3] = {0.0, 0.0, 0.0};
+    double a, b;
+    int k, i, n = 3;
+    smc_tde_params_default(&p);
+    p.L = n * TS;
+    CHECK_EQ_INT(init_zeroed(&raw, &p, 1e-3), SMC_TDE_OK);
+    p.tde_filter_tau = 0.012;
+    CHECK_EQ_INT(init_zeroed(&filt, &p, 1e-3), SMC_TDE_OK);
+    CHECK_EQ_INT(init_zeroed(&again, &p, 1e-3), SMC_TDE_OK);
+    a = exp(-TS / 0.012);
+    b = -expm1(-TS / 0.012);
+    CHECK_CLOSE(a + b, 1.0, 1e-15);
+    for (k = 0; k < 40; k++) {
+        double x1[3] = {0.1 * sin(0.3 * k), 0.2 - 0.004 * k, 0.05};
+        double x2[3] = {0.5 * cos(0.7 * k), -0.3 * sin(1.1 * k), 0.01 * k};
+        double tau[3] = {0.05 * sin(0.9 * k), -0.02, 0.03 * cos(0.4 * k)};
+        const double *hr, *hf;
+        CHECK_EQ_INT(smc_tde_step(&raw, k * TS, x1, x2, Z, Z, Z, 0), SMC_TDE_OK);
+        CHECK_EQ_INT(smc_tde_step(&filt, k * TS, x1, x2, Z, Z, Z, 0), SMC_TDE_OK);
+        CHECK_EQ_INT(smc_tde_report_applied(&raw, tau), SMC_TDE_OK);
+        CHECK_EQ_INT(smc_tde_report_applied(&filt, tau), SMC_TDE_OK);
+        hr = smc_tde_last(&raw)->h_hat;
+        hf = smc_tde_last(&filt)->h_hat;
+        for (i = 0; i < 3; i++) {
+            if (k < n) {
+                CHECK(hf[i] == 0.0 && hr[i] == 0.0);
+            } else {
+                y[i] = k == n ? hr[i] : a * y[i] + b * hr[i];
+                CHECK(hf[i] == y[i]);
+            }
+        }
+        if (k == 20) { /* a refused step changes nothing, the filter state included */
+            smc_tde_controller before = filt;
+            double bad[3] = {NAN, 0.0, 0.0};
+            CHECK_EQ_INT(smc_tde_step(&filt, (k + 1) * TS, bad, x2, Z, Z, Z, 0), SMC_TDE_ERR_NONFINITE_X1);
+            CHECK(memcmp(&before, &filt, sizeof filt) == 0);
+        }
+    }
+    CHECK(y[0] != 0.0 && y[2] != 0.0);
+    CHECK_EQ_INT(smc_tde_reset(&filt), SMC_TDE_OK);
+    CHECK(memcmp(&filt, &again, sizeof filt) == 0);
+}
+
 int main(void)
 {
     test_defaults();
@@ -652,6 +712,7 @@ int main(void)
     test_reset_equals_fresh();
     test_report_applied();
     test_use_tde_off_and_modes();
+    test_tde_filter();
     test_two_controllers_are_independent();
     test_allocation();
     test_euler_rates();
