@@ -38,8 +38,8 @@ import numpy as np
 from trirotor_control import SmcTdeParams
 from trirotor_control._build import C_FLAGS, build_shared_library
 from trirotor_control.c_binding import _MODE, _Params, c_sources
-from trirotor.controllers import make_controller
-from trirotor.master import COLUMNS, Simulator
+from trirotor.controllers import ControllerFailed, make_controller
+from trirotor.master import COLUMNS, make_actuation
 from trirotor.plant import EXTERNAL_TORQUES, NX, THRUSTS, TORQUES, FmuError, PlantFMU
 from trirotor.schedule import InputError, _references
 from trirotor.scenario import DISTURBANCE_INPUTS, NoControlSpec, Scenario, SmcTdeSpec, smc_tde_params
@@ -85,6 +85,11 @@ def unsupported(sc: Scenario, plant: PlantFMU | None = None) -> str | None:
                 "tilt only (the tail-servo allocator needs engine = 'python')")
     if not sc.sensors.ideal:
         return "sensors: the native engine has no sensor model (non-ideal sensors need engine = 'python')"
+    if getattr(sc.plant, "fmu", "fmi2") == "fmi3":
+        return "plant.fmu = 'fmi3': the native engine drives FMI 2.0 Model Exchange plants only (use engine = 'python')"
+    if plant is not None and (getattr(plant, "fmi3", False) or getattr(plant, "interface", "me") != "me"):
+        return (f"the FMU {plant.fmu_path.name} is not loaded as FMI 2.0 Model Exchange, the only interface "
+                "the native engine drives (use engine = 'python')")
     if plant is not None and plant.needs_completed_integrator_step:
         return (f"the FMU {plant.fmu_path.name} needs fmi2CompletedIntegratorStep, which the native "
                 "engine does not call (use engine = 'python')")
@@ -116,6 +121,18 @@ class _Run(ctypes.Structure):
         ("error_call", ctypes.c_int), ("fmi_status", ctypes.c_int), ("controller_status", ctypes.c_int),
         ("reserved2", ctypes.c_int), ("error_t", _D),
     ]
+
+
+def _c_params(p: SmcTdeParams) -> _Params:
+    """struct smc_tde_params of ``p``, field by field by name (so that a field the binding adds is
+    filled from SmcTdeParams too; None, "not given", becomes 0)."""
+    special = {"lam": (ctypes.c_double * 3)(*p.lam), "K": (ctypes.c_double * 3)(*p.K),
+               "switching": _MODE[p.switching], "use_tde": int(p.use_tde)}
+    values = {}
+    for name, _ in _Params._fields_:
+        v = special[name] if name in special else getattr(p, name)
+        values[name] = 0.0 if v is None else v
+    return _Params(**values)
 
 
 def _max_delay(n: int) -> int:
@@ -201,6 +218,9 @@ class NativeEngine:
     """
 
     def __init__(self, plant: PlantFMU, build_dir: Path | str | None = None) -> None:
+        if getattr(plant, "fmi3", False) or getattr(plant, "interface", "me") != "me":
+            raise NativeUnsupported(f"{plant.fmu_path.name}: the native engine drives FMI 2.0 Model Exchange "
+                                    "instances only")
         self.plant = plant
         self._build_dir = build_dir
         self._libs: dict[int, tuple[ctypes.CDLL, ctypes.Array]] = {}
@@ -301,10 +321,7 @@ class NativeEngine:
             return lib
         p: SmcTdeParams = smc_tde_params(sc)
         lib, mem = self._lib(_max_delay(p.n))
-        cp = _Params((ctypes.c_double * 3)(*p.lam), (ctypes.c_double * 3)(*p.K), p.Ts, p.L, p.Ix, p.Iy, p.Iz,
-                     p.l1, p.l2, p.l3, p.alpha, 0.0 if p.phi_b is None else p.phi_b, p.cos_theta_min,
-                     _MODE[p.switching], int(p.use_tde))
-        st = lib.smc_tde_init(mem, ctypes.byref(cp), _TIME_TOLERANCE)
+        st = lib.smc_tde_init(mem, ctypes.byref(_c_params(p)), _TIME_TOLERANCE)
         if st:  # SmcTdeParams validated them: only a disagreement of the two rule sets
             raise RuntimeError(f"the C controller refused the parameters: {lib.smc_tde_status_string(st).decode()}")
         nom = spec.nominal
@@ -328,7 +345,7 @@ class NativeEngine:
             message = self._fresh_controller_message(sc, int(r.k), t)
             if message is not None:
                 return "controller-error", message
-        return self._python_outcome(sc, data)
+        return "controller-error", self._replayed_message(sc, data)
 
     def _call_label(self, sc: Scenario, call: int, t: float) -> str:
         """The failing call as trirotor.plant's closures name it (derivs, real_setter, real_getter)."""
@@ -353,19 +370,46 @@ class NativeEngine:
         s, x = self._sched, list(self._run.x)
         step = make_controller(sc).step
         try:
-            step(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), tuple(s.x1d[k]), tuple(s.x2d[k]), tuple(s.x2d_dot[k]))
+            step(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), *(tuple(a[k].tolist()) for a in (s.x1d, s.x2d, s.x2d_dot)))
         except Exception as exc:  # noqa: BLE001 - as Simulator._loop
             return f"{type(exc).__name__}: {exc} (t = {t:.6g} s)"
         return None
 
-    def _python_outcome(self, sc: Scenario, data: np.ndarray) -> tuple[str, str]:
-        """A failure whose words depend on the controller's history (an overflowing torque, a
-        refused report_applied, ...): rare, so the Python master reruns the scenario on the same FMU
-        instance and its status and message are returned (its rows equal ours; checked)."""
-        sim = Simulator.__new__(Simulator)  # a Simulator on this engine's plant, not a new instance
-        sim.plant = self.plant
-        traj = sim.run(sc)
-        if traj.data.shape != data.shape or not np.array_equal(traj.data, data, equal_nan=True):
-            raise RuntimeError(f"native and Python engines disagree on {sc.name!r} before the failure "
-                               f"({traj.status}: {traj.message})")
-        return traj.status, traj.message
+    def _replayed_message(self, sc: Scenario, data: np.ndarray) -> str:
+        """The master's message for a controller failure whose words depend on the controller's
+        history (an overflowing torque, a refused report_applied, ...): the scenario's own Python
+        controller is replayed through the recorded samples, with master.make_actuation's
+        allocation, limits and reports (the FMU left out), up to the failing sample. Rare (a failing
+        run only) and at the controller's Python speed."""
+        ctrl = make_controller(sc)
+        actuate = make_actuation(sc, ctrl, _NoPlant())
+        s, k_fail, Ts = self._sched, int(self._run.k), sc.Ts
+        for k in range(k_fail + 1):
+            t = k * Ts
+            x = data[k, 1:7].tolist() if k < k_fail else list(self._run.x)
+            refs = (tuple(a[k].tolist()) for a in (s.x1d, s.x2d, s.x2d_dot))
+            try:  # the words of Simulator._loop
+                u = ctrl.step(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), *refs)
+            except Exception as exc:  # noqa: BLE001 - any failure of the controller ends the run
+                return f"{type(exc).__name__}: {exc} (t = {t:.6g} s)"
+            chk = u[0] + u[1] + u[2]
+            if chk - chk != 0.0:
+                return f"step returned a non-finite command {tuple(u)!r} (t = {t:.6g} s)"
+            try:
+                actuate(t, u)
+            except ControllerFailed as exc:  # report_applied refused the achieved torque
+                return str(exc)
+        raise RuntimeError(f"{sc.name}: the native engine's controller failed at t = {k_fail * Ts:.6g} s, "
+                           "a Python replay of the same samples did not")
+
+
+class _NoPlant:
+    """What master.make_actuation needs of a plant, for a replay: inputs go nowhere, torques are NaN."""
+
+    @staticmethod
+    def real_setter(names: tuple[str, ...]) -> Callable[[float, tuple[float, ...]], None]:
+        return lambda t, values: None
+
+    @staticmethod
+    def real_getter(names: tuple[str, ...]) -> Callable[[], tuple[float, ...]]:
+        return lambda: (math.nan,) * len(names)

@@ -286,6 +286,11 @@ def test_refusal_reasons() -> None:
     assert "tail-servo allocator" in unsupported(servo)
     assert unsupported(_variant(**{"sensors.seed": 3})) is None  # ideal sensors, explicitly
     assert unsupported(_variant(**{"controller": {"type": "none"}})) is None
+    if "fmu" in type(base.plant).model_fields:  # plant.fmu: which FMU the scenario runs on
+        assert "FMI 2.0 Model Exchange" in unsupported(_variant(**{"plant.fmu": "fmi3"}))
+    other = types.SimpleNamespace(needs_completed_integrator_step=False, fmu_path=Path("other.fmu"),
+                                  fmi3=True, interface="me")
+    assert "FMI 2.0 Model Exchange" in unsupported(base, other)
     needs_completed = types.SimpleNamespace(needs_completed_integrator_step=True, fmu_path=Path("other.fmu"))
     assert "fmi2CompletedIntegratorStep" in unsupported(base, needs_completed)
 
