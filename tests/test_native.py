@@ -21,7 +21,7 @@ import pytest
 
 from trirotor.master import COLUMNS, Simulator
 from trirotor.native_engine import NativeEngine, NativeUnsupported, unsupported
-from trirotor.scenario import ScenarioError, is_scenario_file, load_scenario, parse_scenario, read_toml
+from trirotor.scenario import ScenarioError, SmcTdeSpec, is_scenario_file, load_scenario, parse_scenario, read_toml
 from trirotor.sweep_spec import iter_runs, load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -126,6 +126,8 @@ def _perturbed(rng: np.random.Generator, i: int) -> dict:
         }
         if switching != "sign":
             d["controller"]["phi_b"] = float(rng.uniform(0.01, 1.0))
+        if "tde_filter_tau" in SmcTdeSpec.model_fields and rng.random() < 0.2:  # once the schema has it
+            d["controller"]["tde_filter_tau"] = d["Ts"] * float(rng.uniform(0.5, 5.0))
     mode = rng.random()
     if mode < 0.2:
         d["actuation"] = {"mode": "torque"}
