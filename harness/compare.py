@@ -10,7 +10,9 @@ Controllers are named on the command line (``--controller NAME[:param=value,...]
 scenario's ``[compare]`` table (``controllers = ["pid", "super_twisting:k1=3.0"]``); NAME is
 ``scenario`` (the scenario's own controller, with parameter overrides), a shipped baseline
 (``smc_tde``, ``boundary_layer``, ``classical_smc``, ``pid``, ``super_twisting``) or any plugin
-``package.module:Class``. The scenario's own controller always runs first.
+``package.module:Class``. The scenario's own controller always runs first. A shipped baseline gets
+the scenario's nominal inertias (``[controller.nominal]`` Ix, Iy, Iz) unless its parameters say
+otherwise, so that a model-mismatch scenario mismatches every controller alike.
 """
 
 from __future__ import annotations
@@ -88,7 +90,12 @@ def parse_contender(spec: str, own: dict[str, Any]) -> Contender:
     if ":" not in ref:
         raise BadInput(f"--controller {spec}: unknown controller {name!r}{did_you_mean(name, [*BASELINES, 'scenario'])}; "
                        f"expected scenario, {', '.join(BASELINES)} or package.module:Class")
-    base = {"type": "python", "class": ref, "params": overrides}
+    params = dict(overrides)
+    if name in BASELINES:  # the same model as the scenario's controller: a fair comparison
+        for k in ("Ix", "Iy", "Iz"):
+            if k in own.get("nominal", {}):
+                params.setdefault(k, own["nominal"][k])
+    base = {"type": "python", "class": ref, "params": params}
     if "nominal" in own:
         base["nominal"] = copy.deepcopy(own["nominal"])
     return Contender(name.replace(":", ".") + _suffix(overrides), base)
