@@ -4,7 +4,8 @@
 
 Measured in one run on one machine, on the same FMU instance:
 
-1. scenarios/paper_tracking.toml (10 s simulated at Ts = 3 ms) end to end, best of ``repeats``:
+1. scenarios/paper_tracking.toml (10 s simulated at Ts = 3 ms) end to end, best (and median) of
+   ``repeats`` runs of each, alternated so that both engines see the same load:
    the native engine (NativeEngine.run: schedule, FMU configuration, the C loop, the rows) and the
    Python master (Simulator.run), each also with the metrics (evaluate.judge) as evaluate() runs
    them; the real-time factor is simulated time over wall time, and the ratio native / Python;
@@ -174,11 +175,15 @@ def main() -> int:
             data, st, msg = engine.run(sc)
             judge(Trajectory(sc, st, msg, float(data[-1, 0]), data, plant.sha256, 0.0))
 
-        t_native = best(lambda: engine.run(sc), args.repeats)
-        t_native_m = best(native_judged, args.repeats)
-        py_repeats = max(3, args.repeats // 4)
-        t_py = best(lambda: sim.run(sc), py_repeats)
-        t_py_m = best(lambda: judge(sim.run(sc)), py_repeats)
+        # Alternated, so that both engines see the same load of the machine.
+        times: dict[str, list[float]] = {"native": [], "native_m": [], "py": [], "py_m": []}
+        jobs = {"native": lambda: engine.run(sc), "native_m": native_judged,
+                "py": lambda: sim.run(sc), "py_m": lambda: judge(sim.run(sc))}
+        for _ in range(args.repeats):
+            for key, job in jobs.items():
+                times[key].append(best(job, 1))
+        t_native, t_native_m, t_py, t_py_m = (min(times[k]) for k in ("native", "native_m", "py", "py_m"))
+        med = {k: float(np.median(v)) for k, v in times.items()}
 
         # Breakdown of the native run.
         m = sc.solver.substeps
@@ -244,6 +249,8 @@ def main() -> int:
     print(f"| native engine + metrics (judge) | {1e3 * t_native_m:.2f} | {T / t_native_m:,.0f} | {t_py_m / t_native_m:.1f} |")
     print(f"| Python master (Simulator.run) | {1e3 * t_py:.1f} | {T / t_py:,.0f} | 1 |")
     print(f"| Python master + metrics (evaluate) | {1e3 * t_py_m:.1f} | {T / t_py_m:,.0f} | 1 |")
+    print(f"\nMedians (the same alternated runs): native {1e3 * med['native']:.2f} ms, Python {1e3 * med['py']:.1f} ms, "
+          f"ratio {med['py'] / med['native']:.1f}; with metrics {1e3 * med['native_m']:.2f} and {1e3 * med['py_m']:.1f} ms.")
     print("\n| native run broken down | wall [ms] | per sample [ns] |")
     print("|---|---:|---:|")
     print(f"| input schedule (vectorised) | {1e3 * t_sched:.3f} | {1e9 * t_sched / N:.0f} |")
