@@ -323,6 +323,10 @@ def _fig_thrusts(plt, run: _Run):
     top.set_ylabel("thrust [N]")
     if "alpha" in run.result.columns:
         bottom.plot(run.t, run.col("alpha"), "-", linewidth=1.0, label="alpha (commanded tail tilt)")
+        for what in ("alpha_min", "alpha_max"):
+            b = getattr(sc.actuation, what, None)
+            if b is not None:
+                bottom.axhline(b, label=f"{what} = {b:g} rad", **_BOUND)
     else:
         bottom.plot(run.t, np.full_like(run.t, sc.plant.alpha), "-", linewidth=1.0, label="alpha (plant)")
     nom = getattr(sc.controller, "nominal", None)
@@ -432,8 +436,14 @@ def summary_line(result: RunResult) -> str:
     n, met = len(result.verdicts), sum(v.passed for v in result.verdicts)
     head = "PASS" if result.passed else "FAIL"
     parts = [f"{head}: {met} of {n} criteria met" if n else f"{head}: no criteria"]
-    if result.status != "ok":
+    expected = getattr(result.scenario, "expect_status", "ok")  # a negative control expects an ending
+    if result.status != expected and expected == "ok":
         parts.append(f"the run ended early ({result.status}: {result.message})")
+    elif result.status != expected:
+        parts.append(f"the run was expected to end {expected}, it ended {result.status}"
+                     + (f" ({result.message})" if result.message else ""))
+    elif result.status != "ok":
+        parts.append(f"the run ended {result.status} as expected ({result.message})")
     worst = worst_verdict(result.verdicts)
     if worst is not None:
         parts.append(f"worst margin: {worst.metric} on {worst.axis}, {_margin_text(worst)}")
@@ -473,7 +483,8 @@ def _plant_text(sc: Scenario) -> str:
     for name, value in sc.plant.model_dump(mode="json").items():
         if value is None:
             continue
-        text = f"{name} = {value:.10g} {_FIELD_UNITS.get(name, '')}".rstrip()
+        shown = f"{value:.10g}" if isinstance(value, float) else str(value)
+        text = f"{name} = {shown} {_FIELD_UNITS.get(name, '')}".rstrip()
         if name in defaults and value != defaults[name]:
             text += f" (override; default {defaults[name]:.10g})"
         out.append(text)
