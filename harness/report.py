@@ -28,7 +28,7 @@ import numpy as np
 import trirotor_control
 from trirotor.errors import BadInput, WriteError
 from trirotor.evaluate import RunResult
-from trirotor.master import COLUMN_INFO
+from trirotor.master import COLUMN_INFO, OPTIONAL_COLUMN_INFO
 from trirotor.metrics import (
     METRIC_UNITS, Verdict, bound_17_applicability, lumped_disturbance, settling_start, worst_verdict,
 )
@@ -121,7 +121,8 @@ def timeseries_columns(result: RunResult) -> dict[str, Any]:
     """The sidecar of timeseries.csv: format, and unit and description per column."""
     cols = []
     for name in result.columns:
-        unit, what = COLUMN_INFO.get(name, ("(the controller's)", "telemetry declared by the controller"))
+        unit, what = COLUMN_INFO.get(name) or OPTIONAL_COLUMN_INFO.get(
+            name, ("(the controller's)", "telemetry declared by the controller"))
         cols.append({"name": name, "unit": unit, "description": what})
     return {"file": "timeseries.csv", "rows": "one per sample t_k = k Ts",
             "numbers": "shortest round-trip decimal form: they read back as the same doubles",

@@ -323,3 +323,13 @@ def test_junitxml_has_one_case_per_scenario_with_its_criteria(pytester: pytest.P
     assert cases["good"].find("failure") is not None
     empty = {p.get("name"): p.get("value") for p in cases["empty"].iter("property")}
     assert empty["verdict"] == "pass" and not any("[" in k for k in empty)
+
+
+def test_timeseries_sidecar_describes_optional_columns() -> None:
+    class Fake:
+        columns = ("time", "alpha", "phi_meas", "gain_phi")
+
+    cols = {c["name"]: c for c in report.timeseries_columns(Fake())["columns"]}
+    assert cols["alpha"]["unit"] == "rad" and "tail tilt" in cols["alpha"]["description"]
+    assert cols["phi_meas"]["unit"] == "rad" and "sensors" in cols["phi_meas"]["description"]
+    assert cols["gain_phi"]["unit"] == "(the controller's)"
