@@ -148,6 +148,12 @@ def _load_scenarios(paths: Sequence[Path]) -> list:
         raise _FileErrors("\n".join(errors))
     if not scenarios:
         raise TrirotorError("no scenario file among the arguments")
+    from trirotor.native_engine import unsupported
+
+    refused = [f"{sc.name}: solver.engine = 'native' cannot run this scenario: {why}"
+               for sc in scenarios if sc.solver.engine == "native" and (why := unsupported(sc)) is not None]
+    if refused:  # found before anything runs
+        raise TrirotorError("\n".join(refused))
     names = [s.name for s in scenarios]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:

@@ -5,12 +5,19 @@ The command line, the pytest plugin and the sweep workers all call :func:`evalua
 
 from __future__ import annotations
 
+import time
+import weakref
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
 import numpy as np
 
-from trirotor.master import Simulator, Trajectory
+from trirotor_control._build import CBuildError
+from trirotor.controllers import ControllerBuildFailed
+from trirotor.errors import BadInput
+from trirotor.master import COLUMNS, Simulator, Trajectory
+from trirotor.native_engine import NativeEngine, unsupported
+from trirotor.plant import PlantFMU
 from trirotor.metrics import Verdict, compute_metrics, evaluate_criteria
 from trirotor.scenario import Scenario
 
@@ -38,6 +45,33 @@ def judge(trajectory: Trajectory) -> RunResult:
     return RunResult(**base, metrics=metrics, verdicts=verdicts)
 
 
+_ENGINES: "weakref.WeakKeyDictionary[PlantFMU, NativeEngine]" = weakref.WeakKeyDictionary()
+
+
+def simulate(sim: Simulator, sc: Scenario, progress: Callable[[float], None] | None = None) -> Trajectory:
+    """One run on the engine ``solver.engine`` names: the master's Python loop, or the compiled
+    closed loop (native; one per FMU instance, built once) where it supports the scenario."""
+    if sc.solver.engine == "python":
+        return sim.run(sc, progress=progress)
+    plant = sim.plant_for(sc)
+    why = unsupported(sc, plant)
+    if why is not None:
+        if sc.solver.engine == "native":
+            raise BadInput(f"{sc.name}: solver.engine = 'native' cannot run this scenario: {why}")
+        return sim.run(sc, progress=progress)
+    engine = _ENGINES.get(plant)
+    if engine is None:
+        try:
+            engine = _ENGINES[plant] = NativeEngine(plant)
+        except CBuildError as exc:
+            raise ControllerBuildFailed(f"could not build the native engine: {exc}") from None
+    wall0 = time.perf_counter()
+    data, status, message = engine.run(sc, progress=progress)
+    t_end = float(data[-1, 0]) if len(data) else 0.0
+    return Trajectory(sc, status, message, t_end, data, plant.sha256, time.perf_counter() - wall0, COLUMNS,
+                      engine="native")
+
+
 def evaluate(sim: Simulator, scenario: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
-    """Simulate ``scenario`` on ``sim`` and judge it against its criteria."""
-    return judge(sim.run(scenario, progress=progress))
+    """Simulate ``scenario`` on ``sim`` (its engine) and judge it against its criteria."""
+    return judge(simulate(sim, scenario, progress=progress))

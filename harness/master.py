@@ -86,6 +86,7 @@ class Trajectory:
     fmu_sha256: str
     wall_time: float
     columns: tuple[str, ...] = COLUMNS
+    engine: str = "python"  # the loop that produced it: "python" or "native"
 
     def column(self, name: str) -> np.ndarray:
         """One column of ``data`` by name."""

@@ -233,6 +233,9 @@ class SolverSpec(_Strict):
     sample with their first derivative where the FMU interpolates inputs, else held)."""
 
     method: Literal["rk4", "scipy", "fmu"] = "rk4"
+    engine: Literal["python", "native", "auto"] = Field(
+        "python", description="python: the master's loop; native: the compiled closed loop (docs/native.md), "
+                              "refused where it lacks a feature; auto: native where it can, else python")
     substeps: Annotated[int, Field(ge=1, le=1000)] = 1
     rtol: PositiveFloat = 1e-10
     atol: PositiveFloat = 1e-12

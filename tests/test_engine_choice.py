@@ -1,0 +1,67 @@
+"""[solver] engine = python | native | auto: the choice, its record, refusals found before anything runs."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from trirotor.cli import main
+from trirotor.errors import BadInput
+from trirotor.evaluate import evaluate
+from trirotor.master import Simulator
+from trirotor.scenario import parse_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+TRACKING = ROOT / "scenarios" / "paper_tracking.toml"
+
+
+@pytest.fixture(scope="module")
+def sim():
+    with Simulator() as s:
+        yield s
+
+
+def scenario(engine: str, **solver):
+    d = tomllib.loads(TRACKING.read_text())
+    d["solver"] = {"engine": engine, **solver}
+    return parse_scenario(d, TRACKING)
+
+
+def test_auto_runs_natively_where_it_can_with_the_same_columns(sim: Simulator) -> None:
+    py, auto = evaluate(sim, scenario("python")), evaluate(sim, scenario("auto"))
+    assert (py.engine, auto.engine) == ("python", "native")
+    assert np.array_equal(py.data, auto.data, equal_nan=True) and py.metrics == auto.metrics
+
+
+def test_auto_falls_back_and_native_refuses(sim: Simulator) -> None:
+    assert evaluate(sim, scenario("auto", method="scipy")).engine == "python"
+    with pytest.raises(BadInput, match="solver.engine = 'native' cannot run this scenario: solver.method = 'scipy'"):
+        evaluate(sim, scenario("native", method="scipy"))
+
+
+def test_the_cli_refuses_before_anything_runs_and_records_the_engine(tmp_path: Path, capsys) -> None:
+    good = tmp_path / "good.toml"
+    good.write_text(TRACKING.read_text().replace('name = "paper_tracking"', 'name = "good"').replace(
+        "[reference.phi]", '[solver]\nengine = "native"\n\n[reference.phi]', 1))
+    bad = tmp_path / "bad.toml"
+    bad.write_text(textwrap.dedent("""
+        kind = "trirotor.scenario"
+        duration = 0.3
+        Ts = 0.003
+        [controller]
+        type = "python"
+        class = "trirotor_control.baselines:CascadedPid"
+        [solver]
+        engine = "native"
+    """))
+    assert main(["run", str(good), str(bad), "-o", str(tmp_path / "r"), "--no-figures"]) == 2
+    assert "bad: solver.engine = 'native' cannot run this scenario" in capsys.readouterr().err
+    assert not (tmp_path / "r" / "good").exists()
+    assert main(["run", str(good), "-o", str(tmp_path / "r"), "--no-figures"]) == 0
+    summary = json.loads((tmp_path / "r" / "good" / "metrics.json").read_text())
+    assert summary["scenario_spec"]["solver"]["engine"] == "native"
