@@ -37,10 +37,13 @@ from .errors import (
     SampleTimeError,
 )
 from .params import SmcTdeParams
+from .thrust_allocation import DEFAULT_MASS, STANDARD_GRAVITY, ThrustAllocation, ThrustAllocator
 
 __all__ = [
     "C_SOURCE_DIR",
     "CSmcTdeController",
+    "CThrustAllocator",
+    "load_allocation_library",
     "body_to_euler_rates",
     "c_params",
     "c_sources",
@@ -51,7 +54,7 @@ __all__ = [
     "torques_to_thrusts",
 ]
 
-#: Folder of smc_tde.h and smc_tde.c (shipped inside the installed package).
+#: Folder of smc_tde.h/.c and thrust_allocation.h/.c (shipped inside the installed package).
 C_SOURCE_DIR: Path = Path(__file__).resolve().parent / "c"
 _DEFAULT_MAX_DELAY = 16  # SMC_TDE_MAX_DELAY of smc_tde.h
 _MODE = {"sign": 0, "sat": 1, "tanh": 2}
@@ -347,3 +350,111 @@ def reaching_time_bound(S0, K, delta) -> tuple[float, float, float]:
             raise ValueError(f"gain condition (16) violated on axis {i}: K[{i}] = {K[i]!r} <= delta[{i}] = {delta[i]!r}")
         raise ValueError(f"axis {i}: {_status_text(load_library(), st)}")
     return _VEC3.unpack_from(out)
+
+
+# ------------------------------------------------------------- thrust allocation
+_ALLOC_RESULT = struct.Struct("8dii")  # struct thrust_alloc_result: f[3], alpha, tau[3], T, limited, reserved
+_LIMITED_NAMES = ((1, "roll"), (2, "pitch"), (4, "yaw"), (8, "thrust"))
+_ALLOC_ERR_NONFINITE_TAU = -40
+_ALLOC_ERR_NONFINITE_T = -41
+
+
+class _AllocParams(ctypes.Structure):
+    """struct thrust_alloc_params of thrust_allocation.h (an infinity stands for None)."""
+
+    _fields_ = [(name, ctypes.c_double) for name in
+                ("l1", "l2", "l3", "mass", "g", "f_min", "f_max", "alpha_min", "alpha_max", "alpha_rest")]
+
+
+def allocation_sources() -> tuple[Path, Path]:
+    """Paths of ``thrust_allocation.h`` and ``thrust_allocation.c``."""
+    return (C_SOURCE_DIR / "thrust_allocation.h", C_SOURCE_DIR / "thrust_allocation.c")
+
+
+def load_allocation_library(build_dir: Path | str | None = None, *, force: bool = False) -> ctypes.CDLL:
+    """Build (if needed) and load the C thrust allocator (its own library: thrust_allocation.c)."""
+    header, source = allocation_sources()
+    path = build_shared_library("thrust_allocation", [source], depends=[header], build_dir=build_dir,
+                                flags=C_FLAGS, force=force)
+    lib = _libraries.get(path)
+    if lib is None:
+        lib = ctypes.CDLL(str(path))
+        lib.thrust_alloc_hover_thrust.restype = ctypes.c_double
+        lib.thrust_alloc_status_string.restype = ctypes.c_char_p
+        _libraries[path] = lib
+    return lib
+
+
+class CThrustAllocator:
+    """The C implementation of :class:`trirotor_control.ThrustAllocator`: same keywords, attributes,
+    methods, result class (:class:`ThrustAllocation`) and exceptions.
+
+    The parameters are validated by ThrustAllocator's rules (same messages), then by the C
+    library's own (thrust_alloc_init). ``build_dir`` as for :class:`CSmcTdeController`.
+    """
+
+    __slots__ = ("l1", "l2", "l3", "mass", "g", "f_min", "f_max", "alpha_min", "alpha_max", "alpha_rest",
+                 "limited", "_lib", "_mem", "_tau", "_f", "_out", "_alloc", "library_path")
+
+    def __init__(self, *, l1: float = 0.275, l2: float = 0.42, l3: float = 0.52, mass: float = DEFAULT_MASS,
+                 g: float = STANDARD_GRAVITY, f_min: float | None = None, f_max: float | None = None,
+                 alpha_min: float | None = None, alpha_max: float | None = None, alpha_rest: float = 0.0,
+                 build_dir: Path | str | None = None) -> None:
+        ref = ThrustAllocator(l1=l1, l2=l2, l3=l3, mass=mass, g=g, f_min=f_min, f_max=f_max,
+                              alpha_min=alpha_min, alpha_max=alpha_max, alpha_rest=alpha_rest)
+        for name in ("l1", "l2", "l3", "mass", "g", "f_min", "f_max", "alpha_min", "alpha_max", "alpha_rest",
+                     "limited"):
+            setattr(self, name, getattr(ref, name))
+        lib = load_allocation_library(build_dir)
+        inf = math.inf
+        cp = _AllocParams(ref.l1, ref.l2, ref.l3, ref.mass, ref.g,
+                          -inf if f_min is None else ref.f_min, inf if f_max is None else ref.f_max,
+                          -inf if alpha_min is None else ref.alpha_min, inf if alpha_max is None else ref.alpha_max,
+                          float(alpha_rest))
+        self._lib = lib
+        self._mem = (ctypes.c_double * 16)()  # struct thrust_alloc: 10 doubles and 2 ints, 8-byte aligned
+        st = lib.thrust_alloc_init(self._mem, ctypes.byref(cp))
+        if st != 0:  # ThrustAllocator accepted them: only a disagreement of the two rule sets
+            raise ParameterError(f"the C allocator refused the parameters: {lib.thrust_alloc_status_string(st).decode()}")
+        self._tau = (ctypes.c_double * 3)()
+        self._f = (ctypes.c_double * 3)()
+        self._out = (ctypes.c_char * _ALLOC_RESULT.size)()
+        self._alloc = lib.thrust_alloc_allocate
+        self._alloc.argtypes = (ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p)
+        self.library_path = Path(lib._name)
+
+    @property
+    def hover_thrust(self) -> float:
+        """m g [N]."""
+        return self.mass * self.g
+
+    def forward(self, f, alpha: float) -> tuple[tuple[float, float, float], float]:
+        """Thrusts [N] and tilt [rad] -> (torques [N m], total vertical thrust [N]) (C thrust_alloc_forward)."""
+        tau = (ctypes.c_double * 3)()
+        T = ctypes.c_double()
+        d = ctypes.c_double
+        self._lib.thrust_alloc_forward(_vec(f), d(alpha), d(self.l1), d(self.l2), d(self.l3), tau, ctypes.byref(T))
+        return _VEC3.unpack_from(tau), T.value
+
+    def allocate(self, tau, T: float | None = None) -> ThrustAllocation:
+        """Torque demand [N m] and total thrust demand T [N] (default m g) -> :class:`ThrustAllocation`."""
+        t3 = tuple(tau)
+        if len(t3) != 3:
+            raise ValueError(f"tau must have 3 components, got {len(t3)}")
+        T = self.hover_thrust if T is None else T
+        try:
+            _VEC3.pack_into(self._tau, 0, *t3)
+            Tc = float(T)
+        except (struct.error, TypeError):
+            raise TypeError(f"tau and T must be real numbers, got {tau!r}, {T!r}") from None
+        st = self._alloc(self._mem, self._tau, Tc, self._out)
+        if st:
+            if st == _ALLOC_ERR_NONFINITE_TAU:
+                i = next(i for i, v in enumerate(t3) if not math.isfinite(v))
+                raise NonFiniteInputError("tau", i, t3[i])
+            if st == _ALLOC_ERR_NONFINITE_T:
+                raise NonFiniteInputError("T", None, T)
+            raise RuntimeError(f"thrust_alloc_allocate: {self._lib.thrust_alloc_status_string(st).decode()}")
+        f1, f2, f3, alpha, a1, a2, a3, T_ach, bits, _ = _ALLOC_RESULT.unpack_from(self._out)
+        return ThrustAllocation((f1, f2, f3), alpha, (a1, a2, a3), T_ach,
+                                tuple(name for bit, name in _LIMITED_NAMES if bits & bit))

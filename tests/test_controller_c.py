@@ -45,6 +45,10 @@ from trirotor_control.c_binding import CSmcTdeController
 ROOT = Path(__file__).resolve().parents[1]
 C_DIR = ROOT / "controller" / "c"
 C_TEST = ROOT / "tests" / "c_controller" / "test_smc_tde.c"
+# Each C test program and the library source it tests.
+C_PROGRAMS = {"smc_tde": (C_TEST, C_DIR / "smc_tde.c"),
+              "thrust_allocation": (ROOT / "tests" / "c_controller" / "test_thrust_allocation.c",
+                                    C_DIR / "thrust_allocation.c")}
 REFERENCES = ROOT / "tests" / "reference"
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wshadow", "-Werror",
           "-O2", "-ffp-contract=off")
@@ -121,8 +125,9 @@ def replay(path: Path) -> dict:
     x1s = np.column_stack([rec[f"phi{meas}"], rec[f"theta{meas}"], rec[f"psi{meas}"]]).tolist()
     x2s = np.column_stack([rec[f"phi_dot{meas}"], rec[f"theta_dot{meas}"], rec[f"psi_dot{meas}"]]).tolist()
     servo = _tail_servo_allocator(sc) if thrust_mode and act.allocation == "tail_servo" else None
+    servo_c = _tail_servo_allocator(sc, c_binding.CThrustAllocator)[0] if servo is not None else None
     x1d, x2d, x2dd = (list(zip(*ref[j].tolist())) for j in range(3))
-    out = {name: np.empty((n, 3)) for name in ("u_py", "u_c", "S_py", "S_c", "hh_py", "hh_c", "f_py", "f_c")}
+    out = {name: np.empty((n, 3)) for name in ("u_py", "u_c", "S_py", "S_c", "hh_py", "hh_c", "f_py", "f_c", "f_alloc_c")}
     reported = 0
     for k in range(n):
         t = k * sc.Ts
@@ -135,6 +140,7 @@ def replay(path: Path) -> dict:
             allocator, T = servo
             alloc = allocator.allocate(out["u_py"][k].tolist(), T)
             out["f_py"][k] = alloc.f
+            out["f_alloc_c"][k] = servo_c.allocate(out["u_c"][k].tolist(), T).f
             if alloc.limited:
                 py.report_applied(alloc.tau)
                 cc.report_applied(alloc.tau)
@@ -153,12 +159,12 @@ def replay(path: Path) -> dict:
     return out
 
 
-def _tail_servo_allocator(sc):
-    """The ThrustAllocator and total thrust of trirotor.master._tail_servo for scenario ``sc``."""
+def _tail_servo_allocator(sc, cls=None):
+    """The ThrustAllocator (or ``cls``) and total thrust of trirotor.master._tail_servo for ``sc``."""
     from trirotor_control import ThrustAllocator
 
     a, nom = sc.actuation, sc.controller.nominal
-    allocator = ThrustAllocator(l1=nom.l1, l2=nom.l2, l3=nom.l3, mass=a.mass, f_min=a.f_min, f_max=a.f_max,
+    allocator = (cls or ThrustAllocator)(l1=nom.l1, l2=nom.l2, l3=nom.l3, mass=a.mass, f_min=a.f_min, f_max=a.f_max,
                                 alpha_min=a.alpha_min, alpha_max=a.alpha_max)
     return allocator, allocator.hover_thrust if a.thrust is None else a.thrust
 
@@ -181,6 +187,8 @@ def test_c_equals_python_on_every_shipped_scenario(path: Path) -> None:
     geometry = r["geometry"]
     if not r["servo"]:  # the tail-servo allocation is not the controller's fixed-tilt thrusts
         diffs["f"] = rel_diff([torques_to_thrusts(u, *geometry) for u in r["u_py"].tolist()], f_c)
+    else:  # the C allocator on the C torques gives the recorded thrusts (1 ulp: hypot, see its test)
+        assert rel_diff(r["f_alloc_c"], r["f_py"]) <= RTOL
     assert max(diffs.values()) <= RTOL, diffs
     if BIT_IDENTICAL:
         assert max(diffs.values()) == 0.0, diffs
@@ -462,9 +470,10 @@ def test_header_version_equals_package_version():
 
 
 # ------------------------------------------------------------ the C test program
-def _compile(tmp: Path, name: str, *flags: str) -> Path:
+def _compile(tmp: Path, name: str, *flags: str, program: str = "smc_tde") -> Path:
     exe = tmp / name
-    cmd = [*_cc(), *STRICT, *flags, f"-I{C_DIR}", str(C_TEST), str(C_DIR / "smc_tde.c"), "-o", str(exe), "-lm"]
+    test, source = C_PROGRAMS[program]
+    cmd = [*_cc(), *STRICT, *flags, f"-I{C_DIR}", str(test), str(source), "-o", str(exe), "-lm"]
     r = subprocess.run(cmd, capture_output=True, text=True)
     assert r.returncode == 0, f"{' '.join(cmd)}\n{r.stdout}{r.stderr}"
     assert r.stderr.strip() == "", r.stderr  # no warning at all
@@ -484,21 +493,24 @@ def _gcc_supports(flag: str) -> bool:
     return r.returncode == 0
 
 
-def test_c_unit_tests_strict_flags(tmp_path):
-    assert int(_run(_compile(tmp_path, "test_smc_tde")).split()[-4]) > 1000
+@pytest.mark.parametrize("program", list(C_PROGRAMS))
+def test_c_unit_tests_strict_flags(tmp_path, program):
+    assert int(_run(_compile(tmp_path, f"test_{program}", program=program)).split()[-4]) > 1000
 
 
-def test_c_library_is_clean_under_fanalyzer(tmp_path):
+@pytest.mark.parametrize("program", list(C_PROGRAMS))
+def test_c_library_is_clean_under_fanalyzer(tmp_path, program):
     if not _gcc_supports("-fanalyzer"):
         pytest.skip("the C compiler has no -fanalyzer (GCC >= 10)")
-    _compile(tmp_path, "test_smc_tde_analyzed", "-fanalyzer")
+    _compile(tmp_path, f"test_{program}_analyzed", "-fanalyzer", program=program)
 
 
-def test_c_unit_tests_under_sanitizers(tmp_path):
+@pytest.mark.parametrize("program", list(C_PROGRAMS))
+def test_c_unit_tests_under_sanitizers(tmp_path, program):
     flags = ("-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all")
     if not _gcc_supports(flags[1]):
         pytest.skip("the C compiler cannot build with AddressSanitizer/UBSan here")
-    _run(_compile(tmp_path, "test_smc_tde_asan", *flags))
+    _run(_compile(tmp_path, f"test_{program}_asan", *flags, program=program))
 
 
 def test_header_compiles_as_cpp(tmp_path):
@@ -506,8 +518,10 @@ def test_header_compiles_as_cpp(tmp_path):
     if cxx is None:
         pytest.skip("no C++ compiler")
     src = tmp_path / "use.cpp"
-    src.write_text('#include "smc_tde.h"\nint main() { smc_tde_controller c; smc_tde_params p;\n'
-                   "smc_tde_params_default(&p); return smc_tde_init(&c, &p, 1e-3); }\n")
+    src.write_text('#include "smc_tde.h"\n#include "thrust_allocation.h"\n'
+                   "int main() { smc_tde_controller c; smc_tde_params p; thrust_alloc a; thrust_alloc_params q;\n"
+                   "smc_tde_params_default(&p); thrust_alloc_params_default(&q);\n"
+                   "return smc_tde_init(&c, &p, 1e-3) + thrust_alloc_init(&a, &q); }\n")
     r = subprocess.run([cxx, "-std=c++11", "-Wall", "-Wextra", "-Werror", f"-I{C_DIR}", "-fsyntax-only", str(src)],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
@@ -517,11 +531,12 @@ def test_library_exports_only_the_api():
     nm = shutil.which("nm")
     if nm is None or not sys.platform.startswith("linux"):
         pytest.skip("nm -D needed (Linux)")
-    lib = CSmcTdeController().library_path
-    r = subprocess.run([nm, "-D", "--defined-only", str(lib)], capture_output=True, text=True, check=True)
-    names = {line.split()[-1] for line in r.stdout.splitlines() if line.split()[1:2] == ["T"]}
-    header = (C_DIR / "smc_tde.h").read_text()
-    assert names and all(n.startswith("smc_tde_") and f"{n}(" in header for n in names), names
+    for lib, prefix, header in ((CSmcTdeController().library_path, "smc_tde_", "smc_tde.h"),
+                                (c_binding.CThrustAllocator().library_path, "thrust_alloc_", "thrust_allocation.h")):
+        r = subprocess.run([nm, "-D", "--defined-only", str(lib)], capture_output=True, text=True, check=True)
+        names = {line.split()[-1] for line in r.stdout.splitlines() if line.split()[1:2] == ["T"]}
+        text = (C_DIR / header).read_text()
+        assert names and all(n.startswith(prefix) and f"{n}(" in text for n in names), names
 
 
 # -------------------------------------------------------------------- the build

@@ -232,3 +232,108 @@ def test_bad_inputs_and_parameters():
                      (dict(f_min=math.nan), "f_min"), (dict(g=True), "g")]:
         with pytest.raises(ParameterError, match=name):
             ThrustAllocator(**kw)
+
+
+# ------------------------------------------------------------------ the C allocator
+from trirotor_control import c_binding  # noqa: E402
+from trirotor_control.c_binding import CThrustAllocator  # noqa: E402
+
+C_CONFIGS = [dict(), LIMITS, dict(f_min=0.0, f_max=9.0), dict(f_max=9.0), dict(f_min=0.0),
+             dict(alpha_min=0.0, alpha_max=0.5, f_min=0.0, f_max=9.0),
+             dict(alpha_min=-0.5, alpha_max=0.0, f_min=1.0, f_max=9.0),
+             dict(f_min=2.0, f_max=9.0, alpha_min=-1.2, alpha_max=1.2),
+             dict(f_min=-3.0, f_max=6.0, alpha_min=0.1, alpha_max=0.9, alpha_rest=0.5),
+             dict(alpha_min=-0.3), dict(f_min=0.5, f_max=6.0, alpha_min=-0.3, alpha_max=0.3, mass=1.2)]
+
+
+def _rel(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    s = np.maximum(np.abs(a), np.abs(b))
+    return float(np.max(np.where(s > 0, np.abs(a - b) / np.where(s > 0, s, 1.0), 0.0)))
+
+
+@pytest.mark.parametrize("kw", C_CONFIGS, ids=[",".join(f"{k}={v}" for k, v in c.items()) or "unlimited"
+                                              for c in C_CONFIGS])
+def test_c_allocator_equals_python(kw):
+    """Random demands (most of them saturating when there are limits): f, alpha, the achieved torque
+    and thrust agree to 1e-12 relative and the unmet demands are the same. They are bit-identical
+    but where CPython's math.hypot and the C library's hypot round f3 differently (1 ulp)."""
+    py, cc = ThrustAllocator(**kw), CThrustAllocator(**kw)
+    rng = np.random.default_rng(len(str(kw)))
+    n, worst, bit_equal, saturated = 2500, 0.0, 0, 0
+    for k in range(n):
+        scale = 10.0 ** rng.uniform(-3, 1)
+        tau = tuple(float(v) for v in rng.uniform(-4.0, 4.0, 3) * scale)
+        T = None if k % 7 == 0 else float(rng.uniform(-5.0, 40.0))
+        a, b = py.allocate(tau, T), cc.allocate(tau, T)
+        assert a.limited == b.limited, (tau, T, a, b)
+        worst = max(worst, _rel((*a.f, a.alpha, *a.tau, a.T), (*b.f, b.alpha, *b.tau, b.T)))
+        bit_equal += (a.f, a.alpha, a.tau, a.T) == (b.f, b.alpha, b.tau, b.T)
+        saturated += a.saturated
+    assert worst <= 1e-12
+    assert bit_equal >= 0.95 * n
+    if py.limited:
+        assert saturated > n // 10  # the saturation path is exercised, not just the closed form
+    for name in ("l1", "l2", "l3", "mass", "g", "f_min", "f_max", "alpha_min", "alpha_max", "alpha_rest",
+                 "limited", "hover_thrust"):
+        assert getattr(cc, name) == getattr(py, name), name
+    f, alpha = (3.0, 2.0, 4.0), 0.3
+    assert _rel(np.hstack(cc.forward(f, alpha)), np.hstack(py.forward(f, alpha))) <= 1e-15
+
+
+def test_c_allocator_errors_are_the_python_ones():
+    cc = CThrustAllocator(**LIMITS)
+    with pytest.raises(NonFiniteInputError, match=r"tau\[1\]"):
+        cc.allocate((0.0, math.nan, 0.0))
+    with pytest.raises(NonFiniteInputError, match="T"):
+        cc.allocate((0.0, 0.0, 0.0), math.inf)
+    with pytest.raises(ValueError, match="3 components"):
+        cc.allocate((0.0, 0.0))
+    with pytest.raises(TypeError):
+        cc.allocate((0.0, "a", 0.0))
+    for kw, name in [(dict(mass=0.0), "mass"), (dict(l2=-1.0), "l2"), (dict(f_max=0.0), "f_max"),
+                     (dict(f_min=1.0, f_max=0.5), "f_max"), (dict(alpha_min=-2.0), "alpha_min"),
+                     (dict(alpha_max=2.0), "alpha_max"), (dict(alpha_min=0.3, alpha_max=0.1), "alpha_max"),
+                     (dict(f_min=math.nan), "f_min"), (dict(g=True), "g")]:
+        with pytest.raises(ParameterError, match=name):
+            CThrustAllocator(**kw)
+
+
+_C_CODES = {"l1": -10, "l2": -11, "l3": -12, "mass": -13, "g": -14, "f_min": -15, "f_max": -16,
+            "alpha_min": -17, "alpha_max": -18, "alpha_rest": -19}
+
+
+@pytest.mark.parametrize("name,value", [("l1", 0.0), ("l2", math.nan), ("l3", -1.0), ("mass", math.inf),
+                                        ("g", 0.0), ("f_min", math.nan), ("f_max", 0.3), ("alpha_min", 1.6),
+                                        ("alpha_max", -0.7), ("alpha_rest", math.inf)])
+def test_c_validation_names_the_field(name, value):
+    """The C library's own check (fed directly, past ThrustAllocator's) returns the field's code, and
+    ThrustAllocator refuses the same value naming the field."""
+    lib = c_binding.load_allocation_library()
+    base = dict(l1=L1, l2=L2, l3=L3, mass=DEFAULT_MASS, g=STANDARD_GRAVITY, f_min=0.5, f_max=9.0,
+                alpha_min=-0.6, alpha_max=0.6, alpha_rest=0.0)
+    base[name] = value
+    mem = (c_binding.ctypes.c_double * 16)()
+    st = lib.thrust_alloc_init(mem, c_binding.ctypes.byref(c_binding._AllocParams(**base)))
+    assert st == _C_CODES[name] and name in lib.thrust_alloc_status_string(st).decode()
+    kw = {k: v for k, v in base.items() if k != "alpha_rest" or name == "alpha_rest"}
+    with pytest.raises(ParameterError, match=name):
+        ThrustAllocator(**kw)
+
+
+def test_c_closed_form_equals_python():
+    lib = c_binding.load_allocation_library()
+    ct = c_binding.ctypes
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(2000):
+        tau = rng.uniform(-3.0, 3.0, 3)
+        T = float(rng.uniform(-5.0, 40.0))
+        f_py, alpha_py = allocate(tuple(tau), T)
+        f, alpha = (ct.c_double * 3)(), ct.c_double()
+        d = ct.c_double
+        st = lib.thrust_alloc_closed_form((ct.c_double * 3)(*tau), d(T), d(L1), d(L2), d(L3), d(0.0), f,
+                                          ct.byref(alpha))
+        assert st == 0
+        worst = max(worst, _rel((*f_py, alpha_py), (*f, alpha.value)))
+    assert worst <= 1e-12
