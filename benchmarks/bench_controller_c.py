@@ -1,4 +1,5 @@
-"""One controller step: the C library from a C loop, through the ctypes binding, and in Python.
+"""One controller step and one thrust allocation: the C library from a C loop, through the ctypes
+binding, and in Python.
 
     .venv/bin/python benchmarks/bench_controller_c.py [--steps 20000] [--c-steps 400000] [--repeats 7]
 
@@ -10,11 +11,17 @@ Times (ns per step, best and median of ``repeats``):
 - "Python": SmcTdeController.step from the same loop.
 The input sequence is the tracking trajectory of benchmarks/bench_controller.py.
 
+The thrust allocator (ThrustAllocator / CThrustAllocator / thrust_alloc_allocate) is timed the same
+way per call, on demands drawn around hover: without limits (the closed form only), with the
+limits of scenarios/hover_tail_servo.toml and demands inside them (closed form and limit check),
+and with demands that saturate (the three priority stages).
+
 Floating-point operations per step are COUNTED, not estimated: the Python step is run on inputs of
 a float subclass whose arithmetic, comparison and math-function calls increment counters (the C
 step is a transcription of it, operation for operation, so the counts are the C's as well).
 Operations on constants only (1/Ix, ... computed at construction) are not per-step and not
-counted; the counts are for a step with the TDE active (k >= n). Not a test: numbers depend on
+counted; the counts are for a step with the TDE active (k > n, so the optional h_hat filter, when
+set, is active too). Not a test: numbers depend on
 the machine and its load.
 """
 
@@ -37,7 +44,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from trirotor_control import SmcTdeController, SmcTdeParams  # noqa: E402
 from trirotor_control import _build, smc_tde  # noqa: E402
-from trirotor_control.c_binding import CSmcTdeController, c_sources  # noqa: E402
+from trirotor_control import ThrustAllocator  # noqa: E402
+from trirotor_control.c_binding import CSmcTdeController, CThrustAllocator, allocation_sources, c_sources  # noqa: E402
 
 CASES = [
     ("sign, L=Ts", dict()),
@@ -45,6 +53,7 @@ CASES = [
     ("sign, L=2Ts", dict(L=0.006)),
     ("sat, L=Ts", dict(switching="sat", phi_b=0.05)),
     ("sign, no TDE", dict(use_tde=False)),
+    ("sign, filter", dict(tde_filter_tau=0.01)),
 ]
 _MODES = {"sign": "SMC_TDE_SIGN", "sat": "SMC_TDE_SAT", "tanh": "SMC_TDE_TANH"}
 
@@ -71,17 +80,18 @@ static int cmp(const void *a, const void *b)
 
 int main(int argc, char **argv)
 {
-    int steps = argc == 7 ? atoi(argv[1]) : 1, repeats = argc == 7 ? atoi(argv[2]) : 1, r, k, i;
+    int steps = argc == 8 ? atoi(argv[1]) : 1, repeats = argc == 8 ? atoi(argv[2]) : 1, r, k, i;
     double *in = malloc(sizeof(double) * 16 * (size_t)steps), times[64], sink = 0.0;
     const double amp[3] = {0.17, -0.17, 0.52}, pi = 3.14159265358979323846;
     smc_tde_params p;
     smc_tde_controller c;
     smc_tde_params_default(&p);
-    if (argc != 7 || in == NULL || repeats > 64) return 2;
+    if (argc != 8 || in == NULL || repeats > 64) return 2;
     p.L = atof(argv[3]);
     p.switching = atoi(argv[4]);
     p.phi_b = atof(argv[5]);
     p.use_tde = atoi(argv[6]);
+    p.tde_filter_tau = atof(argv[7]);
     for (k = 0; k < steps; k++) { /* the trajectory of bench_controller.make_inputs */
         double t = k * p.Ts, s = sin(pi * t), co = cos(pi * t), *v = in + 16 * k;
         v[0] = t;
@@ -156,7 +166,7 @@ def build_c_driver(folder: Path) -> Path:
 
 def time_c_loop(exe: Path, p: SmcTdeParams, steps: int, repeats: int) -> tuple[float, float]:
     args = [str(steps), str(repeats), repr(p.L), str(smc_tde._MODE[p.switching]),
-            repr(p.phi_b or 0.0), str(int(p.use_tde))]
+            repr(p.phi_b or 0.0), str(int(p.use_tde)), repr(p.tde_filter_tau or 0.0)]
     best, median, _ = subprocess.run([str(exe), *args], check=True, capture_output=True,
                                      text=True).stdout.split()
     return float(best), float(median)
@@ -224,18 +234,139 @@ def _counted(fn):
 
 
 def count_flops(p: SmcTdeParams) -> dict:
-    """Operations of one step with the TDE active (the (n+1)-th step), by kind."""
+    """Operations of one step with the TDE (and its filter, if set) active (the (n+2)-th step), by kind."""
     saved = (smc_tde.sin, smc_tde.cos, smc_tde.tanh)
     smc_tde.sin, smc_tde.cos, smc_tde.tanh = _counted(math.sin), _counted(math.cos), _counted(math.tanh)
     try:
         ctl = SmcTdeController(p)
-        inputs = make_inputs(p, p.n + 1)
+        inputs = make_inputs(p, p.n + 2)
         for k, (t, *vecs) in enumerate(inputs):
             COUNTS.clear()
             ctl.step(CF(t), *(tuple(CF(v) for v in vec) for vec in vecs))
     finally:
         smc_tde.sin, smc_tde.cos, smc_tde.tanh = saved
     return dict(COUNTS)
+
+
+# ---------------------------------------------------------------- thrust allocation
+ALLOC_LIMITS = dict(f_min=0.5, f_max=8.0, alpha_min=-0.6, alpha_max=0.6)  # scenarios/hover_tail_servo.toml
+ALLOC_CASES = [
+    ("no limits", dict(), 0.3),
+    ("limits, inside", ALLOC_LIMITS, 0.3),
+    ("limits, saturated", ALLOC_LIMITS, 6.0),
+]
+
+ALLOC_DRIVER = r"""
+#define _POSIX_C_SOURCE 199309L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "thrust_allocation.h"
+
+static double now_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
+}
+
+static int cmp(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* argv: calls repeats f_min f_max alpha_min alpha_max, then the demands (tau[3], T) on stdin */
+int main(int argc, char **argv)
+{
+    int calls = argc == 7 ? atoi(argv[1]) : 1, repeats = argc == 7 ? atoi(argv[2]) : 1, n = 0, r, k;
+    double *in = malloc(sizeof(double) * 4 * 4096), times[64], sink = 0.0;
+    thrust_alloc_params p;
+    thrust_alloc a;
+    thrust_alloc_result out;
+    if (argc != 7 || in == NULL || repeats > 64) return 2;
+    thrust_alloc_params_default(&p);
+    p.f_min = atof(argv[3]);
+    p.f_max = atof(argv[4]);
+    p.alpha_min = atof(argv[5]);
+    p.alpha_max = atof(argv[6]);
+    if (thrust_alloc_init(&a, &p) != THRUST_ALLOC_OK) return 3;
+    while (n < 4096 && scanf("%lf %lf %lf %lf", in + 4 * n, in + 4 * n + 1, in + 4 * n + 2, in + 4 * n + 3) == 4) n++;
+    if (n == 0) return 4;
+    for (r = 0; r < repeats; r++) {
+        double t0 = now_ns(), t1;
+        for (k = 0; k < calls; k++) {
+            const double *d = in + 4 * (k % n);
+            if (thrust_alloc_allocate(&a, d, d[3], &out) != THRUST_ALLOC_OK) return 5;
+            sink += out.f[2];
+        }
+        t1 = now_ns();
+        times[r] = (t1 - t0) / calls;
+    }
+    qsort(times, (size_t)repeats, sizeof times[0], cmp);
+    printf("%.3f %.3f %g\n", times[0], times[repeats / 2], sink);
+    free(in);
+    return 0;
+}
+"""
+
+
+def allocation_demands(scale: float, count: int = 1024) -> list[tuple[tuple[float, float, float], float]]:
+    """Torque demands of std ``scale`` N m around hover (T = 1.5 kg x g), deterministic."""
+    import random
+
+    rnd = random.Random(12)
+    hover = 1.5 * 9.80665
+    return [(tuple(rnd.gauss(0.0, scale) for _ in range(3)), hover * rnd.uniform(0.8, 1.2)) for _ in range(count)]
+
+
+def time_allocation_c(exe: Path, kw: dict, demands, calls: int, repeats: int) -> tuple[float, float]:
+    inf = math.inf
+    args = [str(calls), str(repeats), repr(kw.get("f_min", -inf)), repr(kw.get("f_max", inf)),
+            repr(kw.get("alpha_min", -inf)), repr(kw.get("alpha_max", inf))]
+    text = "\n".join(" ".join(repr(v) for v in (*tau, T)) for tau, T in demands) + "\n"
+    best, median, _ = subprocess.run([str(exe), *args], input=text, check=True, capture_output=True,
+                                     text=True).stdout.split()
+    return float(best), float(median)
+
+
+def time_allocation_python(allocator, demands, repeats: int) -> tuple[float, float]:
+    allocate = allocator.allocate
+    runs = []
+    for _ in range(repeats):
+        gc.disable()
+        try:
+            t0 = time.perf_counter_ns()
+            for tau, T in demands:
+                allocate(tau, T)
+            t1 = time.perf_counter_ns()
+        finally:
+            gc.enable()
+        runs.append((t1 - t0) / len(demands))
+    return min(runs), statistics.median(runs)
+
+
+def bench_allocation(folder: Path, calls: int, repeats: int) -> None:
+    header, source = allocation_sources()
+    driver = folder / "bench_alloc.c"
+    driver.write_text(ALLOC_DRIVER)
+    exe = folder / "bench_alloc"
+    cc = os.environ.get("CC", "").split() or ["cc"]
+    flags = [f for f in _build.C_FLAGS if f not in ("-fPIC", "-Wpedantic")]
+    subprocess.run([*cc, *flags, f"-I{header.parent}", str(driver), str(source), "-o", str(exe), "-lm"], check=True)
+    hdr = f"{'allocation':<18} {'C loop ns':>17} {'ctypes ns':>17} {'Python ns':>17}  {'saturated':>9}"
+    print("\n" + hdr)
+    print(" " * 19 + f"{'best / median':>17} {'best / median':>17} {'best / median':>17}")
+    print("-" * len(hdr))
+    for name, kw, scale in ALLOC_CASES:
+        demands = allocation_demands(scale)
+        py = ThrustAllocator(**kw)
+        sat = sum(py.allocate(tau, T).saturated for tau, T in demands) / len(demands)
+        cells = [time_allocation_c(exe, kw, demands, calls, repeats),
+                 time_allocation_python(CThrustAllocator(**kw), demands, repeats),
+                 time_allocation_python(py, demands, repeats)]
+        print(f"{name:<18} " + " ".join(f"{b:7.1f} / {m:7.1f}" for b, m in cells) + f"  {sat:9.0%}")
 
 
 def main(argv=None) -> int:
@@ -268,6 +399,7 @@ def main(argv=None) -> int:
             libm = n.get("sin", 0) + n.get("cos", 0) + n.get("tanh", 0)
             print(f"{name:<13} {row[0]:>17} {row[1]:>17} {row[2]:>17}   {sum(arith):5d} "
                   f"{'(%d, %d, %d)' % arith:>13} {libm:5d} {n.get('compare', 0):4d}")
+        bench_allocation(Path(tmp), a.c_steps, a.repeats)
     print("\nflops: additions/subtractions, multiplications and divisions per step, TDE active, including the "
           "finiteness guards\n(16 +- on the inputs, 3 on the torque) and the time check (2); libm: sin/cos/tanh "
           "calls; cmp: comparisons.")

@@ -45,6 +45,7 @@ __all__ = [
     "CThrustAllocator",
     "load_allocation_library",
     "body_to_euler_rates",
+    "allocation_sources",
     "c_params",
     "c_sources",
     "euler_to_body_rates",
