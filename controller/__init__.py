@@ -30,6 +30,7 @@ from .thrust_allocation import DEFAULT_MASS, ThrustAllocation, ThrustAllocator
 __all__ = [
     "__version__",
     "CSmcTdeController",
+    "CThrustAllocator",
     "SmcTde",
     "SmcTdeBoundaryLayer",
     "ClassicalSmc",
@@ -64,8 +65,8 @@ __all__ = [
 def __getattr__(name: str):
     # The C binding is loaded on first use only: importing the package stays free of ctypes and
     # never starts a compiler.
-    if name == "CSmcTdeController":
-        from .c_binding import CSmcTdeController
+    if name in ("CSmcTdeController", "CThrustAllocator"):
+        from . import c_binding
 
-        return CSmcTdeController
+        return getattr(c_binding, name)
     raise AttributeError(f"module 'trirotor_control' has no attribute {name!r}")

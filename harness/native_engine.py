@@ -37,7 +37,7 @@ import numpy as np
 
 from trirotor_control import SmcTdeParams
 from trirotor_control._build import C_FLAGS, build_shared_library
-from trirotor_control.c_binding import _MODE, _Params, c_sources
+from trirotor_control.c_binding import _Params, c_params, c_sources
 from trirotor.controllers import ControllerFailed, make_controller
 from trirotor.master import COLUMNS, make_actuation
 from trirotor.plant import EXTERNAL_TORQUES, NX, THRUSTS, TORQUES, FmuError, PlantFMU
@@ -121,18 +121,6 @@ class _Run(ctypes.Structure):
         ("error_call", ctypes.c_int), ("fmi_status", ctypes.c_int), ("controller_status", ctypes.c_int),
         ("reserved2", ctypes.c_int), ("error_t", _D),
     ]
-
-
-def _c_params(p: SmcTdeParams) -> _Params:
-    """struct smc_tde_params of ``p``, field by field by name (so that a field the binding adds is
-    filled from SmcTdeParams too; None, "not given", becomes 0)."""
-    special = {"lam": (ctypes.c_double * 3)(*p.lam), "K": (ctypes.c_double * 3)(*p.K),
-               "switching": _MODE[p.switching], "use_tde": int(p.use_tde)}
-    values = {}
-    for name, _ in _Params._fields_:
-        v = special[name] if name in special else getattr(p, name)
-        values[name] = 0.0 if v is None else v
-    return _Params(**values)
 
 
 def _max_delay(n: int) -> int:
@@ -321,7 +309,7 @@ class NativeEngine:
             return lib
         p: SmcTdeParams = smc_tde_params(sc)
         lib, mem = self._lib(_max_delay(p.n))
-        st = lib.smc_tde_init(mem, ctypes.byref(_c_params(p)), _TIME_TOLERANCE)
+        st = lib.smc_tde_init(mem, ctypes.byref(c_params(p)), _TIME_TOLERANCE)
         if st:  # SmcTdeParams validated them: only a disagreement of the two rule sets
             raise RuntimeError(f"the C controller refused the parameters: {lib.smc_tde_status_string(st).decode()}")
         nom = spec.nominal

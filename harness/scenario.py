@@ -167,6 +167,8 @@ class SmcTdeSpec(_Strict):
     switching: Literal["sign", "sat", "tanh"] = "sign"
     phi_b: PositiveFloat | None = Field(None, description="boundary layer width for sat/tanh")
     use_tde: bool = True
+    tde_filter_tau: Annotated[float, Field(ge=0)] | None = Field(
+        None, description="time constant [s] of the optional low-pass on h_hat (docs/controller.md); none: off")
     implementation: Literal["python", "c"] = Field(
         "python", description="python: trirotor_control.SmcTdeController; c: the C library (controller/c)")
     nominal: NominalModel = NominalModel()
@@ -551,6 +553,8 @@ def smc_tde_params(scenario: Scenario) -> SmcTdeParams:
     )
     if spec.phi_b is not None:
         kwargs["phi_b"] = spec.phi_b
+    if spec.tde_filter_tau is not None:
+        kwargs["tde_filter_tau"] = spec.tde_filter_tau
     return SmcTdeParams(**kwargs)
 
 

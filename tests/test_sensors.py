@@ -125,3 +125,22 @@ def test_bad_sensor_fields(line: str, expected: str) -> None:
     with pytest.raises(ScenarioError) as err:
         parse_scenario(tomllib.loads(textwrap.dedent(BASE.format(sensors=line))), Path("s.toml"))
     assert expected in str(err.value)
+
+
+def test_the_tde_filter_reaches_the_controller_in_every_implementation(sim: Simulator) -> None:
+    """[controller] tde_filter_tau: h_hat's noise drops; the C library and the native engine agree."""
+    from trirotor.evaluate import evaluate
+
+    import tomllib
+
+    def case(extra: str):
+        text = BASE.format(sensors="gyro = true\nrate_noise = 0.01\nseed = 1").replace(
+            'type = "smc_tde"', 'type = "smc_tde"\n' + extra)
+        return parse_scenario(tomllib.loads(textwrap.dedent(text)), Path("f.toml"))
+
+    plain = evaluate(sim, case(""))
+    filt = evaluate(sim, case("tde_filter_tau = 0.01"))
+    for axis in ("phi", "theta", "psi"):
+        assert filt.metrics[axis]["h_error_rms"] < 0.4 * plain.metrics[axis]["h_error_rms"], axis
+    c = sim.run(case('tde_filter_tau = 0.01\nimplementation = "c"'))
+    assert np.array_equal(c.data, filt.data, equal_nan=True)
