@@ -14,8 +14,11 @@
  * modelDescription-fmi3.xml (the build checks both). */
 #define MODEL_GUID "{d522ec3b-47d6-48dc-b413-c16f01d79cd1}"
 
-/* Number of continuous states and of event indicators. */
-#define MODEL_NX 6
+/* Number of continuous states and of event indicators. The state vector is the 6 attitude states
+ * (phi .. psi_dot) followed by the 4 actuator states (f1_motor, f2_motor, f3_motor, alpha_servo),
+ * always declared: with a zero lag an actuator state is inert (derivative 0, enters nothing). */
+#define MODEL_NX 10
+#define MODEL_NX_ATTITUDE 6
 #define MODEL_NZ 0
 
 typedef enum {
@@ -63,7 +66,30 @@ typedef enum {
     VR_CS_MAX_STEP = 35,
     /* the independent variable (FMI 3.0 requires one; declared in both versions) */
     VR_TIME = 36,
-    VR_COUNT = 37
+    /* actuator limits and lags (appended in version 3 of the FMU; ideal defaults) */
+    VR_F_MIN = 37,
+    VR_F_MAX = 38,
+    VR_TAU_MOTOR = 39,
+    VR_ALPHA_MIN = 40,
+    VR_ALPHA_MAX = 41,
+    VR_ALPHA_RATE_MAX = 42,
+    VR_TAU_SERVO = 43,
+    /* applied thrusts and tilt (calculated outputs) */
+    VR_F1_APPLIED = 44,
+    VR_F2_APPLIED = 45,
+    VR_F3_APPLIED = 46,
+    VR_ALPHA_APPLIED = 47,
+    /* actuator states (causality local, initial calculated: the saturated commands) */
+    VR_F1_MOTOR = 48,
+    VR_F2_MOTOR = 49,
+    VR_F3_MOTOR = 50,
+    VR_ALPHA_SERVO = 51,
+    /* their derivatives */
+    VR_DER_F1_MOTOR = 52,
+    VR_DER_F2_MOTOR = 53,
+    VR_DER_F3_MOTOR = 54,
+    VR_DER_ALPHA_SERVO = 55,
+    VR_COUNT = 56
 } ValueReference;
 
 /* Inputs in value-reference order (f1 .. h_psi): the ones fmi2SetRealInputDerivatives accepts. */

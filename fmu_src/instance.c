@@ -24,7 +24,7 @@
 
 #define INSTANCE_MAGIC 0x54524932u /* "TRI2" */
 #define SNAPSHOT_MAGIC 0x54525332u /* "TRS2" */
-#define SNAPSHOT_VERSION 2u
+#define SNAPSHOT_VERSION 3u /* 3: the actuator states and parameters */
 
 static const char *const category_names[CAT_COUNT] = {
     "logEvents", "logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"
@@ -322,10 +322,16 @@ Status op_enter_initialization(Instance *inst, const char *function)
 
 Status op_exit_initialization(Instance *inst, const char *function, unsigned int to_mode)
 {
+    char why[256];
+    /* parameters that are each admissible but not together (they are fixed from here on) */
+    if (model_check_combination(&inst->d.model, why, sizeof(why)) != NULL) {
+        return inst_fail(inst, "%s: %s.", function, why);
+    }
     /* the initial unknowns include the derivatives: they must be computable */
     if (model_is_singular(&inst->d.model)) {
         return inst_fail_singular(inst, function);
     }
+    model_init_actuators(&inst->d.model);
     inst->d.mode = to_mode;
     inst_debug(inst, CAT_EVENTS, "%s: now in %s.", function, inst_mode_name(inst, to_mode));
     return STATUS_OK;
@@ -376,7 +382,7 @@ Status op_get_real(Instance *inst, const char *function, const unsigned int vr[]
                 }
                 have_dx = 1;
             }
-            value[i] = dx[vr[i] - VR_DER_PHI];
+            value[i] = dx[model_derivative_index(vr[i])];
         } else if (vr[i] == VR_TIME) {
             value[i] = inst->d.time;
         } else {
@@ -429,6 +435,10 @@ Status op_set_real(Instance *inst, const char *function, const unsigned int vr[]
         case VAR_OUTPUT:
             return inst_fail(inst, "%s: %s (vr %u) is calculated by the model and cannot be set.", function,
                              name, r);
+        case VAR_ACTUATOR_STATE:
+            return inst_fail(inst, "%s: %s (vr %u) is calculated at initialization from its command (the "
+                             "command clipped to its range) and cannot be set; in Continuous-Time Mode use "
+                             "SetContinuousStates.", function, name, r);
         case VAR_INDEPENDENT:
             return inst_fail(inst, "%s: %s (vr %u) is the independent variable: it advances with SetTime "
                              "(Model Exchange) or DoStep (Co-Simulation) and cannot be set.", function, name, r);
@@ -437,7 +447,7 @@ Status op_set_real(Instance *inst, const char *function, const unsigned int vr[]
             return inst_fail(inst, "%s: cannot set %s (vr %u) in %s: %s.", function, name, r,
                              inst_mode_name(inst, inst->d.mode), why);
         }
-        if (!isfinite(value[i])) {
+        if (isnan(value[i]) || (!isfinite(value[i]) && !model_accepts_infinity(r))) {
             return inst_fail(inst, "%s: %s (vr %u) = %g refused: not a finite number.", function, name, r, value[i]);
         }
         if (model_check_value(r, value[i]) != MODEL_OK) {
@@ -447,6 +457,9 @@ Status op_set_real(Instance *inst, const char *function, const unsigned int vr[]
     }
     for (i = 0; i < nvr; i++) {
         model_set_real(&inst->d.model, vr[i], value[i]);
+    }
+    if (inst->d.mode & SETTABLE_BEFORE_INIT) {
+        model_init_actuators(&inst->d.model); /* initial = "calculated": they follow the commands */
     }
     return STATUS_OK;
 }
@@ -482,7 +495,7 @@ Status op_set_states(Instance *inst, const char *function, const double x[], siz
     for (i = 0; i < MODEL_NX; i++) {
         if (!isfinite(x[i])) {
             return inst_fail(inst, "%s: x[%lu] (%s) = %g refused: not a finite number.", function, (unsigned long)i,
-                             model_variable_name((unsigned int)i), x[i]);
+                             model_variable_name(model_state_vr((int)i)), x[i]);
         }
     }
     model_set_states(&inst->d.model, x);
@@ -706,6 +719,7 @@ static Status check_jacobian_args(Instance *inst, const char *function, const un
                                   const double seed[], const double sensitivity[], size_t n_seed, int *with_der)
 {
     size_t i;
+    const int initial = inst->d.mode == MODE_INITIALIZATION;
     *with_der = 0;
     if (n_unknowns == 0 && n_knowns == 0) {
         return STATUS_OK;
@@ -723,9 +737,12 @@ static Status check_jacobian_args(Instance *inst, const char *function, const un
         REQUIRE_POINTER(sensitivity)
     }
     for (i = 0; i < n_unknowns; i++) {
-        if (!model_is_unknown(unknowns[i])) {
-            return inst_fail(inst, "%s: unknowns[%lu] = %u (%s) is not an output or a state derivative.", function,
-                             (unsigned long)i, unknowns[i], model_variable_name(unknowns[i]));
+        if (!model_is_unknown(unknowns[i])
+            || (model_variable_kind(unknowns[i]) == VAR_ACTUATOR_STATE && !initial)) {
+            return inst_fail(inst, "%s: unknowns[%lu] = %u (%s) is not an output or a state derivative%s.", function,
+                             (unsigned long)i, unknowns[i], model_variable_name(unknowns[i]),
+                             model_is_unknown(unknowns[i]) ? " (an actuator state is an unknown in Initialization "
+                                                             "Mode only)" : "");
         }
         if (model_variable_kind(unknowns[i]) == VAR_DERIVATIVE) {
             *with_der = 1;
@@ -735,6 +752,11 @@ static Status check_jacobian_args(Instance *inst, const char *function, const un
         if (!model_is_known(knowns[i])) {
             return inst_fail(inst, "%s: knowns[%lu] = %u (%s) is not a state, an input or a parameter.", function,
                              (unsigned long)i, knowns[i], model_variable_name(knowns[i]));
+        }
+        if (initial && model_variable_kind(knowns[i]) == VAR_ACTUATOR_STATE) {
+            return inst_fail(inst, "%s: knowns[%lu] = %u (%s) is calculated in Initialization Mode (from its "
+                             "command), not a known.", function, (unsigned long)i, knowns[i],
+                             model_variable_name(knowns[i]));
         }
     }
     for (i = 0; i < n_seed; i++) {
@@ -764,6 +786,9 @@ Status op_directional(Instance *inst, const char *function, const unsigned int u
     for (i = 0; i < n_knowns; i++) {
         dv[knowns[i]] += seed[i];
     }
+    if (inst->d.mode == MODE_INITIALIZATION) {
+        model_initial_seed(&inst->d.model, dv); /* the actuator states follow their commands */
+    }
     model_directional(&inst->d.model, dv, dy, with_der);
     for (i = 0; i < n_unknowns; i++) {
         sensitivity[i] = dy[unknowns[i]];
@@ -787,6 +812,9 @@ Status op_adjoint(Instance *inst, const char *function, const unsigned int unkno
         memset(dv, 0, sizeof(dv));
         memset(dy, 0, sizeof(dy));
         dv[knowns[j]] = 1.0;
+        if (inst->d.mode == MODE_INITIALIZATION) {
+            model_initial_seed(&inst->d.model, dv);
+        }
         model_directional(&inst->d.model, dv, dy, with_der);
         for (i = 0; i < n_unknowns; i++) {
             sum += seed[i] * dy[unknowns[i]];

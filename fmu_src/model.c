@@ -6,8 +6,18 @@
  *
  * with W(phi, theta) from eq. (2) (det W = cos theta) and the rotor torques of eqs. (3)-(5).
  * The paper's printed f(x) has J W Theta' where eq. (1) has J W' Theta'; eq. (1) is used.
+ *
+ * Actuators (ideal by default): the thrust and tilt inputs are commands, clipped to
+ * [f_min, f_max] and [alpha_min, alpha_max]; with a lag the applied value is a state,
+ *   f_i_motor'   = (clamp(f_i, f_min, f_max) - f_i_motor) / tau_motor
+ *   alpha_servo' = clamp((clamp(alpha, alpha_min, alpha_max) - alpha_servo) / tau_servo,
+ *                        -alpha_rate_max, alpha_rate_max),
+ * without one (lag 0) the applied value is the clipped command and the state is inert (derivative 0).
+ * With the defaults the attitude path performs exactly the operations of the ideal model: the
+ * applied values are then the commands themselves (a clamp to +-inf is two comparisons, no arithmetic).
  */
 #include <math.h>
+#include <stdio.h>
 
 #include "model.h"
 #include "trig.h"
@@ -22,8 +32,24 @@ static const char *const variable_names[VR_COUNT] = {
     "h_phi", "h_theta", "h_psi",
     "tau_phi", "tau_theta", "tau_psi",
     "p", "q", "r",
-    "Ix", "Iy", "Iz", "l1", "l2", "l3", "pitch_limit", "cs_max_step", "time"
+    "Ix", "Iy", "Iz", "l1", "l2", "l3", "pitch_limit", "cs_max_step", "time",
+    "f_min", "f_max", "tau_motor", "alpha_min", "alpha_max", "alpha_rate_max", "tau_servo",
+    "f1_applied", "f2_applied", "f3_applied", "alpha_applied",
+    "f1_motor", "f2_motor", "f3_motor", "alpha_servo",
+    "der(f1_motor)", "der(f2_motor)", "der(f3_motor)", "der(alpha_servo)"
 };
+
+static double clamp(double v, double lo, double hi)
+{
+    return v < lo ? lo : (v > hi ? hi : v);
+}
+
+/* Tangent of clamp(v, lo, hi): that of the branch taken; on a bound (v == lo or v == hi) the inside
+ * branch, so the derivative is 1 in v and 0 in the bound. */
+static double clamp_tangent(double v, double lo, double hi, double t_v, double t_lo, double t_hi)
+{
+    return v < lo ? t_lo : (v > hi ? t_hi : t_v);
+}
 
 void model_set_start_values(TriRotorModel *m)
 {
@@ -45,6 +71,48 @@ void model_set_start_values(TriRotorModel *m)
     m->l3 = MODEL_DEFAULT_L3;
     m->pitch_limit = MODEL_DEFAULT_PITCH_LIMIT;
     m->cs_max_step = MODEL_DEFAULT_CS_MAX_STEP;
+    m->f_min = -HUGE_VAL;
+    m->f_max = HUGE_VAL;
+    m->tau_motor = MODEL_DEFAULT_TAU_MOTOR;
+    m->alpha_min = -HUGE_VAL;
+    m->alpha_max = HUGE_VAL;
+    m->alpha_rate_max = HUGE_VAL;
+    m->tau_servo = MODEL_DEFAULT_TAU_SERVO;
+    model_init_actuators(m);
+}
+
+void model_init_actuators(TriRotorModel *m)
+{
+    int i;
+    for (i = 0; i < 3; i++) {
+        m->x[MODEL_NX_ATTITUDE + i] = clamp(m->f[i], m->f_min, m->f_max);
+    }
+    m->x[MODEL_NX_ATTITUDE + 3] = clamp(m->alpha, m->alpha_min, m->alpha_max);
+}
+
+void model_applied(const TriRotorModel *m, double fa[3], double *alpha_applied)
+{
+    int i;
+    for (i = 0; i < 3; i++) {
+        fa[i] = m->tau_motor > 0.0 ? m->x[MODEL_NX_ATTITUDE + i] : clamp(m->f[i], m->f_min, m->f_max);
+    }
+    *alpha_applied = m->tau_servo > 0.0 ? m->x[MODEL_NX_ATTITUDE + 3] : clamp(m->alpha, m->alpha_min, m->alpha_max);
+}
+
+unsigned int model_state_vr(int i)
+{
+    return i < MODEL_NX_ATTITUDE ? (unsigned int)i : (unsigned int)(VR_F1_MOTOR + (i - MODEL_NX_ATTITUDE));
+}
+
+int model_derivative_index(unsigned int vr)
+{
+    if (vr >= VR_DER_PHI && vr <= VR_DER_PSI_DOT) {
+        return (int)(vr - VR_DER_PHI);
+    }
+    if (vr >= VR_DER_F1_MOTOR && vr <= VR_DER_ALPHA_SERVO) {
+        return MODEL_NX_ATTITUDE + (int)(vr - VR_DER_F1_MOTOR);
+    }
+    return -1;
 }
 
 int model_is_valid_vr(unsigned int vr)
@@ -69,6 +137,15 @@ VariableKind model_variable_kind(unsigned int vr)
     if (vr == VR_TIME) {
         return VAR_INDEPENDENT;
     }
+    if (vr >= VR_DER_F1_MOTOR) {
+        return VAR_DERIVATIVE;
+    }
+    if (vr >= VR_F1_MOTOR) {
+        return VAR_ACTUATOR_STATE;
+    }
+    if (vr >= VR_F1_APPLIED) {
+        return VAR_OUTPUT;
+    }
     return VAR_PARAMETER;
 }
 
@@ -92,9 +169,27 @@ const char *model_variable_constraint(unsigned int vr)
         return "pitch_limit must satisfy 0 < pitch_limit < pi/2";
     case VR_CS_MAX_STEP:
         return "cs_max_step must be finite and > 0";
+    case VR_F_MIN:
+        return "f_min must not be NaN or +inf (-inf: no lower limit)";
+    case VR_F_MAX:
+        return "f_max must not be NaN or -inf (+inf: no upper limit)";
+    case VR_ALPHA_MIN:
+        return "alpha_min must not be NaN or +inf (-inf: no lower limit)";
+    case VR_ALPHA_MAX:
+        return "alpha_max must not be NaN or -inf (+inf: no upper limit)";
+    case VR_ALPHA_RATE_MAX:
+        return "alpha_rate_max must be > 0 (+inf: no rate limit)";
+    case VR_TAU_MOTOR:
+    case VR_TAU_SERVO:
+        return "a lag must be finite and >= 0 (0: none)";
     default:
         return "the value must be finite";
     }
+}
+
+int model_accepts_infinity(unsigned int vr)
+{
+    return vr == VR_F_MIN || vr == VR_F_MAX || vr == VR_ALPHA_MIN || vr == VR_ALPHA_MAX || vr == VR_ALPHA_RATE_MAX;
 }
 
 ModelStatus model_check_value(unsigned int vr, double value)
@@ -102,10 +197,21 @@ ModelStatus model_check_value(unsigned int vr, double value)
     if (!model_is_valid_vr(vr)) {
         return MODEL_UNKNOWN_VR;
     }
-    if (!isfinite(value)) {
+    if (isnan(value) || (!isfinite(value) && !model_accepts_infinity(vr))) {
         return MODEL_INVALID_VALUE;
     }
     switch (vr) {
+    case VR_F_MIN:
+    case VR_ALPHA_MIN:
+        return value < HUGE_VAL ? MODEL_OK : MODEL_INVALID_VALUE;
+    case VR_F_MAX:
+    case VR_ALPHA_MAX:
+        return value > -HUGE_VAL ? MODEL_OK : MODEL_INVALID_VALUE;
+    case VR_ALPHA_RATE_MAX:
+        return value > 0.0 ? MODEL_OK : MODEL_INVALID_VALUE;
+    case VR_TAU_MOTOR:
+    case VR_TAU_SERVO:
+        return value >= 0.0 ? MODEL_OK : MODEL_INVALID_VALUE;
     case VR_IX:
     case VR_IY:
     case VR_IZ:
@@ -139,7 +245,13 @@ static const size_t stored_offsets[VR_COUNT] = {
     offsetof(TriRotorModel, Ix), offsetof(TriRotorModel, Iy), offsetof(TriRotorModel, Iz),
     offsetof(TriRotorModel, l1), offsetof(TriRotorModel, l2), offsetof(TriRotorModel, l3),
     offsetof(TriRotorModel, pitch_limit), offsetof(TriRotorModel, cs_max_step),
-    NOT_STORED
+    NOT_STORED,
+    offsetof(TriRotorModel, f_min), offsetof(TriRotorModel, f_max), offsetof(TriRotorModel, tau_motor),
+    offsetof(TriRotorModel, alpha_min), offsetof(TriRotorModel, alpha_max),
+    offsetof(TriRotorModel, alpha_rate_max), offsetof(TriRotorModel, tau_servo),
+    NOT_STORED, NOT_STORED, NOT_STORED, NOT_STORED,
+    STATE_AT(6), STATE_AT(7), STATE_AT(8), STATE_AT(9),
+    NOT_STORED, NOT_STORED, NOT_STORED, NOT_STORED
 };
 
 static int is_stored(unsigned int vr)
@@ -170,7 +282,7 @@ ModelStatus model_set_real(TriRotorModel *m, unsigned int vr, double value)
 
 ModelStatus model_get_real(const TriRotorModel *m, unsigned int vr, double *value)
 {
-    double v3[3];
+    double v3[3], a;
     double dx[MODEL_NX];
     ModelStatus status;
 
@@ -183,10 +295,13 @@ ModelStatus model_get_real(const TriRotorModel *m, unsigned int vr, double *valu
         if (status != MODEL_OK) {
             return status;
         }
-        *value = dx[vr - VR_DER_PHI];
+        *value = dx[model_derivative_index(vr)];
         return MODEL_OK;
     case VAR_OUTPUT:
-        if (vr <= VR_TAU_PSI) {
+        if (vr >= VR_F1_APPLIED) {
+            model_applied(m, v3, &a);
+            *value = vr == VR_ALPHA_APPLIED ? a : v3[vr - VR_F1_APPLIED];
+        } else if (vr <= VR_TAU_PSI) {
             model_torques(m, v3);
             *value = v3[vr - VR_TAU_PHI];
         } else {
@@ -205,12 +320,32 @@ ModelStatus model_get_real(const TriRotorModel *m, unsigned int vr, double *valu
 int model_is_consistent(const TriRotorModel *m)
 {
     unsigned int vr;
+    char buf[256];
     for (vr = 0; vr < (unsigned int)VR_COUNT; vr++) {
         if (is_stored(vr) && model_check_value(vr, stored_value(m, vr)) != MODEL_OK) {
             return 0;
         }
     }
-    return 1;
+    return model_check_combination(m, buf, sizeof(buf)) == NULL;
+}
+
+const char *model_check_combination(const TriRotorModel *m, char *buf, size_t size)
+{
+    if (!(m->f_min <= m->f_max)) {
+        snprintf(buf, size, "the thrust range is empty: f_min = %.17g N > f_max = %.17g N", m->f_min, m->f_max);
+        return buf;
+    }
+    if (!(m->alpha_min <= m->alpha_max)) {
+        snprintf(buf, size, "the tilt range is empty: alpha_min = %.17g rad > alpha_max = %.17g rad", m->alpha_min,
+                 m->alpha_max);
+        return buf;
+    }
+    if (isfinite(m->alpha_rate_max) && !(m->tau_servo > 0.0)) {
+        snprintf(buf, size, "alpha_rate_max = %.17g rad/s needs tau_servo > 0: the rate limit acts on the servo's "
+                 "lag state (a servo lag of 1-20 ms is typical)", m->alpha_rate_max);
+        return buf;
+    }
+    return NULL;
 }
 
 void model_get_states(const TriRotorModel *m, double x[MODEL_NX])
@@ -237,9 +372,13 @@ int model_is_singular(const TriRotorModel *m)
 
 void model_torques(const TriRotorModel *m, double tau[3])
 {
-    const double f1 = m->f[0], f2 = m->f[1], f3 = m->f[2];
+    double fa[3], alpha, f1, f2, f3;
     double sa, ca;
-    trig_sincos(m->alpha, &sa, &ca);
+    model_applied(m, fa, &alpha);
+    f1 = fa[0];
+    f2 = fa[1];
+    f3 = fa[2];
+    trig_sincos(alpha, &sa, &ca);
     tau[0] = m->l2 * (f1 - f2);                                    /* eq. (3) */
     tau[1] = -m->l1 * (f1 + f2) + m->l3 * f3 * ca;                 /* eq. (4) */
     tau[2] = -m->l3 * f3 * sa;                                     /* eq. (5) */
@@ -260,6 +399,7 @@ ModelStatus model_derivatives(const TriRotorModel *m, double dx[MODEL_NX])
 {
     double sphi, cphi, sth, cth, dphi, dth, dpsi;
     double w[3], tau[3], wdot_theta[3], b[3], s;
+    int i;
 
     if (model_is_singular(m)) {
         return MODEL_SINGULAR;
@@ -291,17 +431,95 @@ ModelStatus model_derivatives(const TriRotorModel *m, double dx[MODEL_NX])
     dx[3] = b[0] + s * sth / cth + m->h[0];
     dx[4] = cphi * b[1] - sphi * b[2] + m->h[1];
     dx[5] = s / cth + m->h[2];
+
+    /* actuator states: kept out of the attitude arithmetic above */
+    for (i = 0; i < 3; i++) {
+        dx[MODEL_NX_ATTITUDE + i] = m->tau_motor > 0.0
+            ? (clamp(m->f[i], m->f_min, m->f_max) - m->x[MODEL_NX_ATTITUDE + i]) / m->tau_motor : 0.0;
+    }
+    dx[MODEL_NX_ATTITUDE + 3] = m->tau_servo > 0.0
+        ? clamp((clamp(m->alpha, m->alpha_min, m->alpha_max) - m->x[MODEL_NX_ATTITUDE + 3]) / m->tau_servo,
+                -m->alpha_rate_max, m->alpha_rate_max)
+        : 0.0;
     return MODEL_OK;
 }
 
 int model_is_known(unsigned int vr)
 {
-    return vr <= VR_PSI_DOT || (vr >= VR_F1 && vr <= VR_H_PSI) || (vr >= VR_IX && vr <= VR_CS_MAX_STEP);
+    return vr <= VR_PSI_DOT || (vr >= VR_F1 && vr <= VR_H_PSI) || (vr >= VR_IX && vr <= VR_CS_MAX_STEP)
+           || (vr >= VR_F_MIN && vr <= VR_TAU_SERVO) || (vr >= VR_F1_MOTOR && vr <= VR_ALPHA_SERVO);
 }
 
 int model_is_unknown(unsigned int vr)
 {
-    return vr <= VR_DER_PSI_DOT || (vr >= VR_TAU_PHI && vr <= VR_R);
+    return vr <= VR_DER_PSI_DOT || (vr >= VR_TAU_PHI && vr <= VR_R) || (vr >= VR_F1_APPLIED && vr < VR_COUNT);
+}
+
+void model_initial_seed(const TriRotorModel *m, double seed[VR_COUNT])
+{
+    int i;
+    for (i = 0; i < 3; i++) {
+        seed[VR_F1_MOTOR + i] = clamp_tangent(m->f[i], m->f_min, m->f_max, seed[VR_F1 + i], seed[VR_F_MIN],
+                                              seed[VR_F_MAX]);
+    }
+    seed[VR_ALPHA_SERVO] = clamp_tangent(m->alpha, m->alpha_min, m->alpha_max, seed[VR_ALPHA], seed[VR_ALPHA_MIN],
+                                         seed[VR_ALPHA_MAX]);
+}
+
+/* Applied thrusts and tilt with their tangents (model_applied, differentiated). */
+static void applied_tangents(const TriRotorModel *m, const double seed[VR_COUNT], double fa[3], double t_fa[3],
+                             double *aa, double *t_aa)
+{
+    int i;
+    for (i = 0; i < 3; i++) {
+        if (m->tau_motor > 0.0) {
+            fa[i] = m->x[MODEL_NX_ATTITUDE + i];
+            t_fa[i] = seed[VR_F1_MOTOR + i];
+        } else {
+            fa[i] = clamp(m->f[i], m->f_min, m->f_max);
+            t_fa[i] = clamp_tangent(m->f[i], m->f_min, m->f_max, seed[VR_F1 + i], seed[VR_F_MIN], seed[VR_F_MAX]);
+        }
+    }
+    if (m->tau_servo > 0.0) {
+        *aa = m->x[MODEL_NX_ATTITUDE + 3];
+        *t_aa = seed[VR_ALPHA_SERVO];
+    } else {
+        *aa = clamp(m->alpha, m->alpha_min, m->alpha_max);
+        *t_aa = clamp_tangent(m->alpha, m->alpha_min, m->alpha_max, seed[VR_ALPHA], seed[VR_ALPHA_MIN],
+                              seed[VR_ALPHA_MAX]);
+    }
+}
+
+/* Tangents of the actuator states' derivatives (the tail of model_derivatives). */
+static void actuator_derivative_tangents(const TriRotorModel *m, const double seed[VR_COUNT], double sens[VR_COUNT])
+{
+    const double tm = m->tau_motor, ts = m->tau_servo;
+    double target, t_target, n, t_n, r, t_r;
+    int i;
+    for (i = 0; i < 3; i++) {
+        if (tm > 0.0) {
+            target = clamp(m->f[i], m->f_min, m->f_max);
+            t_target = clamp_tangent(m->f[i], m->f_min, m->f_max, seed[VR_F1 + i], seed[VR_F_MIN], seed[VR_F_MAX]);
+            n = target - m->x[MODEL_NX_ATTITUDE + i];
+            t_n = t_target - seed[VR_F1_MOTOR + i];
+            sens[VR_DER_F1_MOTOR + i] = t_n / tm - n * seed[VR_TAU_MOTOR] / (tm * tm);
+        } else {
+            sens[VR_DER_F1_MOTOR + i] = 0.0;
+        }
+    }
+    if (ts > 0.0) {
+        target = clamp(m->alpha, m->alpha_min, m->alpha_max);
+        t_target = clamp_tangent(m->alpha, m->alpha_min, m->alpha_max, seed[VR_ALPHA], seed[VR_ALPHA_MIN],
+                                 seed[VR_ALPHA_MAX]);
+        n = target - m->x[MODEL_NX_ATTITUDE + 3];
+        t_n = t_target - seed[VR_ALPHA_SERVO];
+        r = n / ts;
+        t_r = t_n / ts - n * seed[VR_TAU_SERVO] / (ts * ts);
+        sens[VR_DER_ALPHA_SERVO] = clamp_tangent(r, -m->alpha_rate_max, m->alpha_rate_max, t_r,
+                                                 -seed[VR_ALPHA_RATE_MAX], seed[VR_ALPHA_RATE_MAX]);
+    } else {
+        sens[VR_DER_ALPHA_SERVO] = 0.0;
+    }
 }
 
 /*
@@ -313,11 +531,10 @@ ModelStatus model_directional(const TriRotorModel *m, const double seed[VR_COUNT
                               int with_derivatives)
 {
     const double dphi = m->x[3], dth = m->x[4], dpsi = m->x[5];
-    const double f1 = m->f[0], f2 = m->f[1], f3 = m->f[2];
+    double fa[3], t_fa[3], alpha, t_a, f1, f2, f3, t_f1, t_f2, t_f3;
     const double Ix = m->Ix, Iy = m->Iy, Iz = m->Iz, l1 = m->l1, l2 = m->l2, l3 = m->l3;
     const double t_phi = seed[VR_PHI], t_th = seed[VR_THETA];
     const double t_dphi = seed[VR_PHI_DOT], t_dth = seed[VR_THETA_DOT], t_dpsi = seed[VR_PSI_DOT];
-    const double t_f1 = seed[VR_F1], t_f2 = seed[VR_F2], t_f3 = seed[VR_F3], t_a = seed[VR_ALPHA];
     const double t_Ix = seed[VR_IX], t_Iy = seed[VR_IY], t_Iz = seed[VR_IZ];
     const double t_l1 = seed[VR_L1], t_l2 = seed[VR_L2], t_l3 = seed[VR_L3];
     double sphi, cphi, sth, cth, sa, ca;
@@ -328,9 +545,16 @@ ModelStatus model_directional(const TriRotorModel *m, const double seed[VR_COUNT
     const double t_I[3] = { seed[VR_IX], seed[VR_IY], seed[VR_IZ] };
     int i;
 
+    applied_tangents(m, seed, fa, t_fa, &alpha, &t_a);
+    f1 = fa[0];
+    f2 = fa[1];
+    f3 = fa[2];
+    t_f1 = t_fa[0];
+    t_f2 = t_fa[1];
+    t_f3 = t_fa[2];
     trig_sincos(m->x[0], &sphi, &cphi);
     trig_sincos(m->x[1], &sth, &cth);
-    trig_sincos(m->alpha, &sa, &ca);
+    trig_sincos(alpha, &sa, &ca);
     t_sphi = cphi * t_phi;
     t_cphi = -sphi * t_phi;
     t_sth = cth * t_th;
@@ -353,12 +577,14 @@ ModelStatus model_directional(const TriRotorModel *m, const double seed[VR_COUNT
     t_w[2] = -(t_sphi * dth + sphi * t_dth) + (t_cth * cphi + cth * t_cphi) * dpsi + cth * cphi * t_dpsi;
 
     for (i = 0; i < MODEL_NX; i++) {
-        sens[VR_PHI + i] = seed[VR_PHI + i]; /* the states as outputs: identity */
+        sens[model_state_vr(i)] = seed[model_state_vr(i)]; /* the states as unknowns: identity */
     }
     for (i = 0; i < 3; i++) {
         sens[VR_TAU_PHI + i] = t_tau[i];
         sens[VR_P + i] = t_w[i];
+        sens[VR_F1_APPLIED + i] = t_fa[i];
     }
+    sens[VR_ALPHA_APPLIED] = t_a;
     if (!with_derivatives) {
         return MODEL_OK;
     }
@@ -402,5 +628,6 @@ ModelStatus model_directional(const TriRotorModel *m, const double seed[VR_COUNT
     sens[VR_DER_PHI_DOT] = t_b[0] + t_s * sth / cth + s * t_th / (cth * cth) + seed[VR_H_PHI];
     sens[VR_DER_THETA_DOT] = t_cphi * b[1] + cphi * t_b[1] - (t_sphi * b[2] + sphi * t_b[2]) + seed[VR_H_THETA];
     sens[VR_DER_PSI_DOT] = t_s / cth + s * sth * t_th / (cth * cth) + seed[VR_H_PSI];
+    actuator_derivative_tangents(m, seed, sens);
     return MODEL_OK;
 }

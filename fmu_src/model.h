@@ -33,13 +33,18 @@
 /* Longest RK4 substep of a Co-Simulation step [s]: above the paper's Ts = 3 ms, so that a
  * communication step of Ts is one RK4 step of Ts, exactly the harness's own RK4. */
 #define MODEL_DEFAULT_CS_MAX_STEP 0.005
+/* Actuator defaults: the paper's ideal actuators (no limit, no lag). The limits are +-inf (HUGE_VAL
+ * in model.c), the lags 0: a zero lag is a direct feed-through of the saturated command. */
+#define MODEL_DEFAULT_TAU_MOTOR 0.0
+#define MODEL_DEFAULT_TAU_SERVO 0.0
 
 typedef struct TriRotorModel {
-    /* continuous states: phi, theta, psi [rad], phi_dot, theta_dot, psi_dot [rad/s] */
+    /* continuous states: phi, theta, psi [rad], phi_dot, theta_dot, psi_dot [rad/s], then the
+     * actuator states f1_motor, f2_motor, f3_motor [N] and alpha_servo [rad] */
     double x[MODEL_NX];
     /* inputs */
-    double f[3];      /* rotor thrusts f1, f2, f3 [N] */
-    double alpha;     /* tail-rotor tilt angle [rad] */
+    double f[3];      /* commanded rotor thrusts f1, f2, f3 [N] */
+    double alpha;     /* commanded tail-rotor tilt angle [rad] */
     double tau_d[3];  /* external body torques [N.m] */
     double h[3];      /* uncertain term h(t) of eq. (8), added to Theta'' [rad/s2] */
     /* fixed parameters */
@@ -48,6 +53,12 @@ typedef struct TriRotorModel {
     double pitch_limit; /* |theta| >= pitch_limit is refused as singular [rad] */
     /* numerical parameter, used by the Co-Simulation step only */
     double cs_max_step; /* longest internal RK4 substep [s] */
+    /* actuator limits and lags (fixed parameters) */
+    double f_min, f_max;       /* thrust range of every rotor [N]; -inf / +inf: no limit */
+    double tau_motor;          /* first-order motor lag [s]; 0: none */
+    double alpha_min, alpha_max; /* tail-servo range [rad]; -inf / +inf: no limit */
+    double alpha_rate_max;     /* tail-servo rate limit [rad/s] (> 0); +inf: none; needs tau_servo > 0 */
+    double tau_servo;          /* first-order servo lag [s]; 0: none */
 } TriRotorModel;
 
 typedef enum {
@@ -60,6 +71,7 @@ typedef enum {
 /* What a variable is; the wrapper decides from this when it may be set. */
 typedef enum {
     VAR_STATE,      /* continuous state, start value settable before initialization */
+    VAR_ACTUATOR_STATE, /* continuous state calculated at initialization (never set through SetReal) */
     VAR_DERIVATIVE, /* derivative of a state: calculated */
     VAR_INPUT,      /* continuous input: settable at any time */
     VAR_OUTPUT,     /* calculated output */
@@ -77,6 +89,9 @@ TRIROTOR_INTERNAL const char *model_variable_name(unsigned int vr);
 /* Human-readable admissible range of a settable variable, e.g. "0 < pitch_limit < pi/2". */
 TRIROTOR_INTERNAL const char *model_variable_constraint(unsigned int vr);
 
+/* True for the parameters that accept an infinite value (the limits: "no limit"). */
+TRIROTOR_INTERNAL int model_accepts_infinity(unsigned int vr);
+
 /* Check a value against the variable's admissible range without storing it. */
 TRIROTOR_INTERNAL ModelStatus model_check_value(unsigned int vr, double value);
 
@@ -87,8 +102,29 @@ TRIROTOR_INTERNAL ModelStatus model_set_real(TriRotorModel *m, unsigned int vr, 
  * MODEL_SINGULAR. */
 TRIROTOR_INTERNAL ModelStatus model_get_real(const TriRotorModel *m, unsigned int vr, double *value);
 
-/* True when every stored value is within its admissible range (for restored snapshots). */
+/* True when every stored value is within its admissible range and the parameters agree with each
+ * other (for restored snapshots). */
 TRIROTOR_INTERNAL int model_is_consistent(const TriRotorModel *m);
+
+/* NULL when the parameters agree with each other (f_min <= f_max, alpha_min <= alpha_max, a finite
+ * alpha_rate_max only with tau_servo > 0), else the reason, written into buf. */
+TRIROTOR_INTERNAL const char *model_check_combination(const TriRotorModel *m, char *buf, size_t size);
+
+/* Value reference of state i (0 <= i < MODEL_NX) and of its derivative; the state index of a
+ * derivative's value reference (-1 for other variables). */
+TRIROTOR_INTERNAL unsigned int model_state_vr(int i);
+TRIROTOR_INTERNAL int model_derivative_index(unsigned int vr);
+
+/* The actuator states' initial values: the saturated commands (initial = "calculated"). */
+TRIROTOR_INTERNAL void model_init_actuators(TriRotorModel *m);
+
+/* The applied thrusts [N] and tail tilt [rad]: the actuator states where there is a lag, else the
+ * commands clipped to their ranges (the commands themselves with the ideal defaults). */
+TRIROTOR_INTERNAL void model_applied(const TriRotorModel *m, double fa[3], double *alpha_applied);
+
+/* In Initialization Mode the actuator states are functions of the commands: fill their seeds in
+ * seed[] (VR_F1_MOTOR..VR_ALPHA_SERVO) from those of the commands and the limits. */
+TRIROTOR_INTERNAL void model_initial_seed(const TriRotorModel *m, double seed[VR_COUNT]);
 
 TRIROTOR_INTERNAL void model_get_states(const TriRotorModel *m, double x[MODEL_NX]);
 TRIROTOR_INTERNAL void model_set_states(TriRotorModel *m, const double x[MODEL_NX]);
@@ -96,7 +132,7 @@ TRIROTOR_INTERNAL void model_set_states(TriRotorModel *m, const double x[MODEL_N
 /* 1 when |theta| >= pitch_limit, else 0. */
 TRIROTOR_INTERNAL int model_is_singular(const TriRotorModel *m);
 
-/* Rotor-thrust torques tau_phi, tau_theta, tau_psi [N.m], eqs. (3)-(5). */
+/* Rotor-thrust torques tau_phi, tau_theta, tau_psi [N.m], eqs. (3)-(5), of the applied thrusts and tilt. */
 TRIROTOR_INTERNAL void model_torques(const TriRotorModel *m, double tau[3]);
 
 /* Body rates p, q, r [rad/s] = W(phi, theta) * Theta_dot, W from eq. (2). */
@@ -107,16 +143,20 @@ TRIROTOR_INTERNAL ModelStatus model_derivatives(const TriRotorModel *m, double d
 
 /* Exact first-order sensitivities (forward mode, derived by hand from the equations above).
  *
- * seed[vr] is the direction in the knowns: states (VR 0-5), inputs (12-21) and parameters
- * Ix..l3 (28-33); every other entry is ignored (pitch_limit and cs_max_step enter no value).
- * On return sens[vr] holds the directional derivative of each unknown: the state outputs (0-5),
- * tau_* (22-24), p, q, r (25-27) and, when with_derivatives is nonzero, der(...) (6-11).
+ * seed[vr] is the direction in the knowns: states (VR 0-5, 48-51), inputs (12-21) and parameters
+ * Ix..l3 (28-33), f_min..tau_servo (37-43); every other entry is ignored (pitch_limit and
+ * cs_max_step enter no value). On return sens[vr] holds the directional derivative of each unknown:
+ * the states (0-5, 48-51: identity), tau_* (22-24), p, q, r (25-27), f*_applied, alpha_applied
+ * (44-47) and, when with_derivatives is nonzero, der(...) (6-11, 52-55). Where a clamp (a limit)
+ * sits exactly at its bound, the derivative is that of the inside branch (1 for the clamped value,
+ * 0 for the bound).
  * Other entries are left untouched. MODEL_SINGULAR (der(...) not computed, the outputs are)
  * when with_derivatives is set and |theta| >= pitch_limit. */
 TRIROTOR_INTERNAL ModelStatus model_directional(const TriRotorModel *m, const double seed[VR_COUNT], double sens[VR_COUNT],
                               int with_derivatives);
 
-/* True for the value references that can be knowns / unknowns of model_directional. */
+/* True for the value references that can be knowns / unknowns of model_directional (the actuator
+ * states count as unknowns here; the wrapper allows them only in Initialization Mode). */
 TRIROTOR_INTERNAL int model_is_known(unsigned int vr);
 TRIROTOR_INTERNAL int model_is_unknown(unsigned int vr);
 

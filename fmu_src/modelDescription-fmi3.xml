@@ -49,6 +49,9 @@
     <Unit name="rad/s2">
       <BaseUnit s="-2" rad="1"/>
     </Unit>
+    <Unit name="N/s">
+      <BaseUnit kg="1" m="1" s="-3"/>
+    </Unit>
     <Unit name="N">
       <BaseUnit kg="1" m="1" s="-2"/>
     </Unit>
@@ -128,6 +131,31 @@
 
     <!-- the independent variable -->
     <Float64 name="time" valueReference="36" causality="independent" variability="continuous" description="Simulation time" unit="s"/>
+
+    <!-- actuator limits and lags (ideal defaults: no limit, no lag) -->
+    <Float64 name="f_min" valueReference="37" causality="parameter" variability="fixed" initial="exact" description="Lower limit of every rotor's thrust: a command below it is clipped; -INF (default): no limit. Must not be above f_max" unit="N" start="-INF"/>
+    <Float64 name="f_max" valueReference="38" causality="parameter" variability="fixed" initial="exact" description="Upper limit of every rotor's thrust: a command above it is clipped; INF (default): no limit" unit="N" start="INF"/>
+    <Float64 name="tau_motor" valueReference="39" causality="parameter" variability="fixed" initial="exact" description="First-order motor lag of every rotor: f_i_motor' = (clamp(f_i, f_min, f_max) - f_i_motor) / tau_motor; 0 (default): none, the applied thrust is the clipped command" unit="s" min="0" start="0"/>
+    <Float64 name="alpha_min" valueReference="40" causality="parameter" variability="fixed" initial="exact" description="Lower limit of the tail-servo tilt: a command below it is clipped; -INF (default): no limit. Must not be above alpha_max" unit="rad" start="-INF"/>
+    <Float64 name="alpha_max" valueReference="41" causality="parameter" variability="fixed" initial="exact" description="Upper limit of the tail-servo tilt: a command above it is clipped; INF (default): no limit" unit="rad" start="INF"/>
+    <Float64 name="alpha_rate_max" valueReference="42" causality="parameter" variability="fixed" initial="exact" description="Rate limit of the tail servo, |alpha_servo'| &lt;= alpha_rate_max; INF (default): none. A finite value needs tau_servo &gt; 0" unit="rad/s" start="INF"/>
+    <Float64 name="tau_servo" valueReference="43" causality="parameter" variability="fixed" initial="exact" description="First-order lag of the tail servo: alpha_servo' = clamp((clamp(alpha, alpha_min, alpha_max) - alpha_servo) / tau_servo, -alpha_rate_max, alpha_rate_max); 0 (default): none, the applied tilt is the clipped command" unit="s" min="0" start="0"/>
+
+    <!-- the applied thrusts and tilt -->
+    <Float64 name="f1_applied" valueReference="44" causality="output" variability="continuous" initial="calculated" description="Thrust rotor 1 applies: f1_motor with a motor lag, else f1 clipped to [f_min, f_max] (= f1 by default)" unit="N"/>
+    <Float64 name="f2_applied" valueReference="45" causality="output" variability="continuous" initial="calculated" description="Thrust rotor 2 applies: f2_motor with a motor lag, else f2 clipped to [f_min, f_max] (= f2 by default)" unit="N"/>
+    <Float64 name="f3_applied" valueReference="46" causality="output" variability="continuous" initial="calculated" description="Thrust rotor 3 applies: f3_motor with a motor lag, else f3 clipped to [f_min, f_max] (= f3 by default)" unit="N"/>
+    <Float64 name="alpha_applied" valueReference="47" causality="output" variability="continuous" initial="calculated" description="Tilt the tail servo applies: alpha_servo with a servo lag, else alpha clipped to [alpha_min, alpha_max] (= alpha by default)" unit="rad" displayUnit="deg"/>
+
+    <!-- actuator states 7..10 (initial: the clipped commands) and their derivatives -->
+    <Float64 name="f1_motor" valueReference="48" causality="local" variability="continuous" initial="calculated" description="Motor-lag state of rotor 1 (state 7); starts at the clipped command; inert (derivative 0) when tau_motor = 0" unit="N"/>
+    <Float64 name="f2_motor" valueReference="49" causality="local" variability="continuous" initial="calculated" description="Motor-lag state of rotor 2 (state 8); starts at the clipped command; inert (derivative 0) when tau_motor = 0" unit="N"/>
+    <Float64 name="f3_motor" valueReference="50" causality="local" variability="continuous" initial="calculated" description="Motor-lag state of rotor 3 (state 9); starts at the clipped command; inert (derivative 0) when tau_motor = 0" unit="N"/>
+    <Float64 name="alpha_servo" valueReference="51" causality="local" variability="continuous" initial="calculated" description="Tail-servo state (state 10); starts at the clipped command; inert (derivative 0) when tau_servo = 0" unit="rad" displayUnit="deg"/>
+    <Float64 name="der(f1_motor)" valueReference="52" causality="local" variability="continuous" description="Derivative of f1_motor" unit="N/s" derivative="48"/>
+    <Float64 name="der(f2_motor)" valueReference="53" causality="local" variability="continuous" description="Derivative of f2_motor" unit="N/s" derivative="49"/>
+    <Float64 name="der(f3_motor)" valueReference="54" causality="local" variability="continuous" description="Derivative of f3_motor" unit="N/s" derivative="50"/>
+    <Float64 name="der(alpha_servo)" valueReference="55" causality="local" variability="continuous" description="Derivative of alpha_servo" unit="rad/s" derivative="51"/>
   </ModelVariables>
 
   <ModelStructure>
@@ -137,30 +165,50 @@
     <Output valueReference="3" dependencies="3"/>
     <Output valueReference="4" dependencies="4"/>
     <Output valueReference="5" dependencies="5"/>
-    <Output valueReference="22" dependencies="12 13"/>
-    <Output valueReference="23" dependencies="12 13 14 15"/>
-    <Output valueReference="24" dependencies="14 15"/>
+    <Output valueReference="22" dependencies="12 13 48 49"/>
+    <Output valueReference="23" dependencies="12 13 14 15 48 49 50 51"/>
+    <Output valueReference="24" dependencies="14 15 50 51"/>
     <Output valueReference="25" dependencies="1 3 5"/>
     <Output valueReference="26" dependencies="0 1 4 5"/>
     <Output valueReference="27" dependencies="0 1 4 5"/>
+    <Output valueReference="44" dependencies="12 48"/>
+    <Output valueReference="45" dependencies="13 49"/>
+    <Output valueReference="46" dependencies="14 50"/>
+    <Output valueReference="47" dependencies="15 51"/>
     <ContinuousStateDerivative valueReference="6" dependencies="3"/>
     <ContinuousStateDerivative valueReference="7" dependencies="4"/>
     <ContinuousStateDerivative valueReference="8" dependencies="5"/>
-    <ContinuousStateDerivative valueReference="9" dependencies="0 1 3 4 5 12 13 14 15 16 17 18 19"/>
-    <ContinuousStateDerivative valueReference="10" dependencies="0 1 3 4 5 12 13 14 15 17 18 20"/>
-    <ContinuousStateDerivative valueReference="11" dependencies="0 1 3 4 5 12 13 14 15 17 18 21"/>
+    <ContinuousStateDerivative valueReference="9" dependencies="0 1 3 4 5 12 13 14 15 16 17 18 19 48 49 50 51"/>
+    <ContinuousStateDerivative valueReference="10" dependencies="0 1 3 4 5 12 13 14 15 17 18 20 48 49 50 51"/>
+    <ContinuousStateDerivative valueReference="11" dependencies="0 1 3 4 5 12 13 14 15 17 18 21 48 49 50 51"/>
+    <ContinuousStateDerivative valueReference="52" dependencies="12 48"/>
+    <ContinuousStateDerivative valueReference="53" dependencies="13 49"/>
+    <ContinuousStateDerivative valueReference="54" dependencies="14 50"/>
+    <ContinuousStateDerivative valueReference="55" dependencies="15 51"/>
     <InitialUnknown valueReference="6" dependencies="3"/>
     <InitialUnknown valueReference="7" dependencies="4"/>
     <InitialUnknown valueReference="8" dependencies="5"/>
-    <InitialUnknown valueReference="9" dependencies="0 1 3 4 5 12 13 14 15 16 17 18 19 28 29 30 31 32 33"/>
-    <InitialUnknown valueReference="10" dependencies="0 1 3 4 5 12 13 14 15 17 18 20 28 29 30 31 33"/>
-    <InitialUnknown valueReference="11" dependencies="0 1 3 4 5 12 13 14 15 17 18 21 28 29 30 31 33"/>
-    <InitialUnknown valueReference="22" dependencies="12 13 32"/>
-    <InitialUnknown valueReference="23" dependencies="12 13 14 15 31 33"/>
-    <InitialUnknown valueReference="24" dependencies="14 15 33"/>
+    <InitialUnknown valueReference="9" dependencies="0 1 3 4 5 12 13 14 15 16 17 18 19 28 29 30 31 32 33 34 37 38 40 41"/>
+    <InitialUnknown valueReference="10" dependencies="0 1 3 4 5 12 13 14 15 17 18 20 28 29 30 31 33 34 37 38 40 41"/>
+    <InitialUnknown valueReference="11" dependencies="0 1 3 4 5 12 13 14 15 17 18 21 28 29 30 31 33 34 37 38 40 41"/>
+    <InitialUnknown valueReference="22" dependencies="12 13 32 37 38"/>
+    <InitialUnknown valueReference="23" dependencies="12 13 14 15 31 33 37 38 40 41"/>
+    <InitialUnknown valueReference="24" dependencies="14 15 33 37 38 40 41"/>
     <InitialUnknown valueReference="25" dependencies="1 3 5"/>
     <InitialUnknown valueReference="26" dependencies="0 1 4 5"/>
     <InitialUnknown valueReference="27" dependencies="0 1 4 5"/>
+    <InitialUnknown valueReference="44" dependencies="12 37 38"/>
+    <InitialUnknown valueReference="45" dependencies="13 37 38"/>
+    <InitialUnknown valueReference="46" dependencies="14 37 38"/>
+    <InitialUnknown valueReference="47" dependencies="15 40 41"/>
+    <InitialUnknown valueReference="48" dependencies="12 37 38"/>
+    <InitialUnknown valueReference="49" dependencies="13 37 38"/>
+    <InitialUnknown valueReference="50" dependencies="14 37 38"/>
+    <InitialUnknown valueReference="51" dependencies="15 40 41"/>
+    <InitialUnknown valueReference="52" dependencies=""/>
+    <InitialUnknown valueReference="53" dependencies=""/>
+    <InitialUnknown valueReference="54" dependencies=""/>
+    <InitialUnknown valueReference="55" dependencies=""/>
   </ModelStructure>
 
 </fmiModelDescription>

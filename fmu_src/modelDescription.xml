@@ -60,6 +60,9 @@
     <Unit name="rad/s2">
       <BaseUnit s="-2" rad="1"/>
     </Unit>
+    <Unit name="N/s">
+      <BaseUnit kg="1" m="1" s="-3"/>
+    </Unit>
     <Unit name="N">
       <BaseUnit kg="1" m="1" s="-2"/>
     </Unit>
@@ -213,6 +216,71 @@
     <ScalarVariable name="time" valueReference="36" causality="independent" variability="continuous" description="Simulation time">
       <Real unit="s"/>
     </ScalarVariable>
+
+    <!-- index 38..44: actuator limits and lags (ideal defaults: no limit, no lag) -->
+    <ScalarVariable name="f_min" valueReference="37" causality="parameter" variability="fixed" initial="exact" description="Lower limit of every rotor's thrust: a command below it is clipped; -INF (default): no limit. Must not be above f_max">
+      <Real unit="N" start="-INF"/>
+    </ScalarVariable>
+    <ScalarVariable name="f_max" valueReference="38" causality="parameter" variability="fixed" initial="exact" description="Upper limit of every rotor's thrust: a command above it is clipped; INF (default): no limit">
+      <Real unit="N" start="INF"/>
+    </ScalarVariable>
+    <ScalarVariable name="tau_motor" valueReference="39" causality="parameter" variability="fixed" initial="exact" description="First-order motor lag of every rotor: f_i_motor' = (clamp(f_i, f_min, f_max) - f_i_motor) / tau_motor; 0 (default): none, the applied thrust is the clipped command">
+      <Real unit="s" min="0" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="alpha_min" valueReference="40" causality="parameter" variability="fixed" initial="exact" description="Lower limit of the tail-servo tilt: a command below it is clipped; -INF (default): no limit. Must not be above alpha_max">
+      <Real unit="rad" start="-INF"/>
+    </ScalarVariable>
+    <ScalarVariable name="alpha_max" valueReference="41" causality="parameter" variability="fixed" initial="exact" description="Upper limit of the tail-servo tilt: a command above it is clipped; INF (default): no limit">
+      <Real unit="rad" start="INF"/>
+    </ScalarVariable>
+    <ScalarVariable name="alpha_rate_max" valueReference="42" causality="parameter" variability="fixed" initial="exact" description="Rate limit of the tail servo, |alpha_servo'| &lt;= alpha_rate_max; INF (default): none. A finite value needs tau_servo &gt; 0">
+      <Real unit="rad/s" start="INF"/>
+    </ScalarVariable>
+    <ScalarVariable name="tau_servo" valueReference="43" causality="parameter" variability="fixed" initial="exact" description="First-order lag of the tail servo: alpha_servo' = clamp((clamp(alpha, alpha_min, alpha_max) - alpha_servo) / tau_servo, -alpha_rate_max, alpha_rate_max); 0 (default): none, the applied tilt is the clipped command">
+      <Real unit="s" min="0" start="0"/>
+    </ScalarVariable>
+
+    <!-- index 45..48: the applied thrusts and tilt -->
+    <ScalarVariable name="f1_applied" valueReference="44" causality="output" variability="continuous" initial="calculated" description="Thrust rotor 1 applies: f1_motor with a motor lag, else f1 clipped to [f_min, f_max] (= f1 by default)">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <ScalarVariable name="f2_applied" valueReference="45" causality="output" variability="continuous" initial="calculated" description="Thrust rotor 2 applies: f2_motor with a motor lag, else f2 clipped to [f_min, f_max] (= f2 by default)">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <ScalarVariable name="f3_applied" valueReference="46" causality="output" variability="continuous" initial="calculated" description="Thrust rotor 3 applies: f3_motor with a motor lag, else f3 clipped to [f_min, f_max] (= f3 by default)">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <ScalarVariable name="alpha_applied" valueReference="47" causality="output" variability="continuous" initial="calculated" description="Tilt the tail servo applies: alpha_servo with a servo lag, else alpha clipped to [alpha_min, alpha_max] (= alpha by default)">
+      <Real unit="rad" displayUnit="deg"/>
+    </ScalarVariable>
+
+    <!-- index 49..52: actuator states 7..10 (initial: the clipped commands) -->
+    <ScalarVariable name="f1_motor" valueReference="48" causality="local" variability="continuous" initial="calculated" description="Motor-lag state of rotor 1 (state 7); starts at the clipped command; inert (derivative 0) when tau_motor = 0">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <ScalarVariable name="f2_motor" valueReference="49" causality="local" variability="continuous" initial="calculated" description="Motor-lag state of rotor 2 (state 8); starts at the clipped command; inert (derivative 0) when tau_motor = 0">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <ScalarVariable name="f3_motor" valueReference="50" causality="local" variability="continuous" initial="calculated" description="Motor-lag state of rotor 3 (state 9); starts at the clipped command; inert (derivative 0) when tau_motor = 0">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <ScalarVariable name="alpha_servo" valueReference="51" causality="local" variability="continuous" initial="calculated" description="Tail-servo state (state 10); starts at the clipped command; inert (derivative 0) when tau_servo = 0">
+      <Real unit="rad" displayUnit="deg"/>
+    </ScalarVariable>
+
+    <!-- index 53..56: their derivatives -->
+    <ScalarVariable name="der(f1_motor)" valueReference="52" causality="local" variability="continuous" description="Derivative of f1_motor">
+      <Real unit="N/s" derivative="49"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(f2_motor)" valueReference="53" causality="local" variability="continuous" description="Derivative of f2_motor">
+      <Real unit="N/s" derivative="50"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(f3_motor)" valueReference="54" causality="local" variability="continuous" description="Derivative of f3_motor">
+      <Real unit="N/s" derivative="51"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(alpha_servo)" valueReference="55" causality="local" variability="continuous" description="Derivative of alpha_servo">
+      <Real unit="rad/s" derivative="52"/>
+    </ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
@@ -223,34 +291,54 @@
       <Unknown index="4" dependencies="4"/>
       <Unknown index="5" dependencies="5"/>
       <Unknown index="6" dependencies="6"/>
-      <Unknown index="23" dependencies="13 14"/>
-      <Unknown index="24" dependencies="13 14 15 16"/>
-      <Unknown index="25" dependencies="15 16"/>
+      <Unknown index="23" dependencies="13 14 49 50"/>
+      <Unknown index="24" dependencies="13 14 15 16 49 50 51 52"/>
+      <Unknown index="25" dependencies="15 16 51 52"/>
       <Unknown index="26" dependencies="2 4 6"/>
       <Unknown index="27" dependencies="1 2 5 6"/>
       <Unknown index="28" dependencies="1 2 5 6"/>
+      <Unknown index="45" dependencies="13 49"/>
+      <Unknown index="46" dependencies="14 50"/>
+      <Unknown index="47" dependencies="15 51"/>
+      <Unknown index="48" dependencies="16 52"/>
     </Outputs>
     <Derivatives>
       <Unknown index="7" dependencies="4"/>
       <Unknown index="8" dependencies="5"/>
       <Unknown index="9" dependencies="6"/>
-      <Unknown index="10" dependencies="1 2 4 5 6 13 14 15 16 17 18 19 20"/>
-      <Unknown index="11" dependencies="1 2 4 5 6 13 14 15 16 18 19 21"/>
-      <Unknown index="12" dependencies="1 2 4 5 6 13 14 15 16 18 19 22"/>
+      <Unknown index="10" dependencies="1 2 4 5 6 13 14 15 16 17 18 19 20 49 50 51 52"/>
+      <Unknown index="11" dependencies="1 2 4 5 6 13 14 15 16 18 19 21 49 50 51 52"/>
+      <Unknown index="12" dependencies="1 2 4 5 6 13 14 15 16 18 19 22 49 50 51 52"/>
+      <Unknown index="53" dependencies="13 49"/>
+      <Unknown index="54" dependencies="14 50"/>
+      <Unknown index="55" dependencies="15 51"/>
+      <Unknown index="56" dependencies="16 52"/>
     </Derivatives>
     <InitialUnknowns>
       <Unknown index="7" dependencies="4"/>
       <Unknown index="8" dependencies="5"/>
       <Unknown index="9" dependencies="6"/>
-      <Unknown index="10" dependencies="1 2 4 5 6 13 14 15 16 17 18 19 20 29 30 31 32 33 34"/>
-      <Unknown index="11" dependencies="1 2 4 5 6 13 14 15 16 18 19 21 29 30 31 32 34"/>
-      <Unknown index="12" dependencies="1 2 4 5 6 13 14 15 16 18 19 22 29 30 31 32 34"/>
-      <Unknown index="23" dependencies="13 14 33"/>
-      <Unknown index="24" dependencies="13 14 15 16 32 34"/>
-      <Unknown index="25" dependencies="15 16 34"/>
+      <Unknown index="10" dependencies="1 2 4 5 6 13 14 15 16 17 18 19 20 29 30 31 32 33 34 35 38 39 41 42"/>
+      <Unknown index="11" dependencies="1 2 4 5 6 13 14 15 16 18 19 21 29 30 31 32 34 35 38 39 41 42"/>
+      <Unknown index="12" dependencies="1 2 4 5 6 13 14 15 16 18 19 22 29 30 31 32 34 35 38 39 41 42"/>
+      <Unknown index="23" dependencies="13 14 33 38 39"/>
+      <Unknown index="24" dependencies="13 14 15 16 32 34 38 39 41 42"/>
+      <Unknown index="25" dependencies="15 16 34 38 39 41 42"/>
       <Unknown index="26" dependencies="2 4 6"/>
       <Unknown index="27" dependencies="1 2 5 6"/>
       <Unknown index="28" dependencies="1 2 5 6"/>
+      <Unknown index="45" dependencies="13 38 39"/>
+      <Unknown index="46" dependencies="14 38 39"/>
+      <Unknown index="47" dependencies="15 38 39"/>
+      <Unknown index="48" dependencies="16 41 42"/>
+      <Unknown index="49" dependencies="13 38 39"/>
+      <Unknown index="50" dependencies="14 38 39"/>
+      <Unknown index="51" dependencies="15 38 39"/>
+      <Unknown index="52" dependencies="16 41 42"/>
+      <Unknown index="53" dependencies=""/>
+      <Unknown index="54" dependencies=""/>
+      <Unknown index="55" dependencies=""/>
+      <Unknown index="56" dependencies=""/>
     </InitialUnknowns>
   </ModelStructure>
 

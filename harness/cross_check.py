@@ -5,7 +5,7 @@
     <outdir>/fmus/<2.0|3.0>/<me|cs>/<platform>/trirotor/<version>/TriRotorAttitude/
         TriRotorAttitude.fmu       the FMU of that FMI version (both interfaces inside)
         TriRotorAttitude_in.csv    the input signals (constant external torques and h(t))
-        TriRotorAttitude_ref.csv   the reference result: the states, from the master's adaptive solver
+        TriRotorAttitude_ref.csv   the reference result: the states, from the harness's adaptive solver
         TriRotorAttitude_ref.opt   StartTime, StopTime, StepSize, RelTol
         ReadMe.md                  what the experiment is and how the reference was computed
 
@@ -18,6 +18,7 @@ nothing but the FMU and the input file.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import shutil
 from pathlib import Path
@@ -49,23 +50,54 @@ def _version() -> str:
 
 
 def reference(fmu: Path) -> np.ndarray:
-    """The states on the output grid from the harness's master with scipy's DOP853 (rtol 1e-10),
-    open loop; columns: time and STATE_NAMES."""
-    from trirotor.master import Simulator
-    from trirotor.scenario import parse_scenario
+    """The states on the output grid, open loop, integrated as the harness's adaptive solver does it
+    (scipy's DOP853 over each output interval, rtol 1e-10, atol 1e-12) on the FMU's Model Exchange
+    interface, all its continuous states included; columns: time and STATE_NAMES."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+    from scipy.integrate import solve_ivp
 
-    scenario = parse_scenario({
-        "kind": "trirotor.scenario", "name": "cross_check",
-        "duration": STOP_TIME - START_TIME, "Ts": STEP_SIZE,
-        "controller": {"type": "none"},
-        "solver": {"method": "scipy", "rtol": 1e-10, "atol": 1e-12},
-        "disturbance": {name: {"type": "constant", "value": value} for name, value in INPUTS.items()},
-    }, "<cross-check>")
-    with Simulator(fmu) as sim:
-        result = sim.run(scenario)
-    if result.status != "ok":
-        raise RuntimeError(f"the cross-check reference run failed: {result.status}: {result.message}")
-    return np.column_stack([result.column("time"), *(result.column(n) for n in STATE_NAMES)])
+    md = read_model_description(str(fmu))
+    nx = md.numberOfContinuousStates
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzipdir = extract(str(fmu))
+    model = FMU2Model(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=MODEL_IDENTIFIER,
+                      instanceName="cross_check")
+    try:
+        model.instantiate()
+        inputs = {**HELD_INPUTS, **INPUTS}
+        model.setReal([vr[n] for n in inputs], list(inputs.values()))
+        model.setupExperiment(startTime=START_TIME)
+        model.enterInitializationMode()
+        model.exitInitializationMode()
+        model.newDiscreteStates()
+        model.enterContinuousTimeMode()
+        x_buf, dx_buf = (ctypes.c_double * nx)(), (ctypes.c_double * nx)()
+        model.getContinuousStates(x_buf, nx)
+
+        def rhs(t: float, y: np.ndarray) -> list[float]:
+            model.setTime(t)
+            x_buf[:] = y.tolist()
+            model.setContinuousStates(x_buf, nx)
+            model.getDerivatives(dx_buf, nx)
+            return dx_buf[:]
+
+        n = round((STOP_TIME - START_TIME) / STEP_SIZE)
+        times = [START_TIME + k * STEP_SIZE for k in range(n + 1)]
+        rows, x = [], [float(v) for v in x_buf]
+        for k, t in enumerate(times):
+            rows.append([t, *(x[vr[name]] for name in STATE_NAMES)])
+            if k == n:
+                break
+            sol = solve_ivp(rhs, (t, t + STEP_SIZE), x, method="DOP853", rtol=1e-10, atol=1e-12)
+            if not sol.success:
+                raise RuntimeError(f"the cross-check reference run failed at t = {t:g} s: {sol.message}")
+            x = [float(v) for v in sol.y[:, -1]]
+        model.terminate()
+    finally:
+        model.freeInstance()
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    return np.array(rows)
 
 
 def _write_csv(path: Path, names: list[str], rows: np.ndarray) -> None:
@@ -85,8 +117,10 @@ rates, driven by rotor thrusts, external torques tau_d and the uncertain term h(
 Experiment: t = {START_TIME:g} .. {STOP_TIME:g} s from rest, default start values and parameters, rotor
 thrusts 0, alpha = pi/6, constant inputs {inputs} (`{MODEL_IDENTIFIER}_in.csv`). Output interval {STEP_SIZE:g} s.
 
-Reference (`{MODEL_IDENTIFIER}_ref.csv`): the six states, computed with the FMI 2.0 Model Exchange
-interface by the {TOOL} master with scipy's DOP853 (rtol 1e-10, atol 1e-12). The FMI 3.0 FMU has the same
+Reference (`{MODEL_IDENTIFIER}_ref.csv`): the six attitude states, computed with the FMI 2.0 Model
+Exchange interface (all ten continuous states; the four actuator states stay at rest with the ideal
+default actuators) with scipy's DOP853 over each output interval (rtol 1e-10, atol 1e-12), as the
+{TOOL} harness's adaptive solver does it. The FMI 3.0 FMU has the same
 model core and gives the same numbers. A Co-Simulation importer should land within 1e-6 of it with
 communication steps of up to {STEP_SIZE:g} s (internal fixed-step RK4, cs_max_step = 5 ms by default).
 """

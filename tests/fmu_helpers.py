@@ -49,13 +49,29 @@ NAMES = ["phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot",
          "der(phi)", "der(theta)", "der(psi)", "der(phi_dot)", "der(theta_dot)", "der(psi_dot)",
          "f1", "f2", "f3", "alpha", "tau_d_phi", "tau_d_theta", "tau_d_psi",
          "h_phi", "h_theta", "h_psi", "tau_phi", "tau_theta", "tau_psi", "p", "q", "r",
-         "Ix", "Iy", "Iz", "l1", "l2", "l3", "pitch_limit", "cs_max_step", "time"]
+         "Ix", "Iy", "Iz", "l1", "l2", "l3", "pitch_limit", "cs_max_step", "time",
+         "f_min", "f_max", "tau_motor", "alpha_min", "alpha_max", "alpha_rate_max", "tau_servo",
+         "f1_applied", "f2_applied", "f3_applied", "alpha_applied",
+         "f1_motor", "f2_motor", "f3_motor", "alpha_servo",
+         "der(f1_motor)", "der(f2_motor)", "der(f3_motor)", "der(alpha_servo)"]
 VR = {name: i for i, name in enumerate(NAMES)}
-STATES = [0, 1, 2, 3, 4, 5]
+NX = 10  # 6 attitude states, then the 4 actuator states
+STATES = [0, 1, 2, 3, 4, 5]  # the attitude states (settable start values)
+ACTUATOR_STATES = [48, 49, 50, 51]  # f1_motor, f2_motor, f3_motor, alpha_servo (initial = calculated)
+ALL_STATES = STATES + ACTUATOR_STATES  # the state vector's order
 DERIVATIVES = [6, 7, 8, 9, 10, 11]
+ACTUATOR_DERIVATIVES = [52, 53, 54, 55]
+ALL_DERIVATIVES = DERIVATIVES + ACTUATOR_DERIVATIVES
 INPUTS = list(range(12, 22))
 OUTPUTS = [0, 1, 2, 3, 4, 5, 22, 23, 24, 25, 26, 27]
+APPLIED = [44, 45, 46, 47]  # f1_applied, f2_applied, f3_applied, alpha_applied
+ALL_OUTPUTS = OUTPUTS + APPLIED
 PARAM_VRS = list(range(28, 34))
+ACTUATOR_PARAM_VRS = list(range(37, 44))  # f_min .. tau_servo
+INF = math.inf
+#: The ideal actuators (the defaults).
+ACTUATOR_DEFAULTS = {"f_min": -INF, "f_max": INF, "tau_motor": 0.0, "alpha_min": -INF, "alpha_max": INF,
+                     "alpha_rate_max": INF, "tau_servo": 0.0}
 
 PARAMS = {"Ix": 0.111132, "Iy": 0.13282, "Iz": 0.249039, "l1": 0.275, "l2": 0.42, "l3": 0.52,
           "pitch_limit": math.radians(89.0)}
@@ -173,6 +189,16 @@ class _Common:
         assert status == OK, self.callbacks.text()
         return values
 
+    def _state_vector(self, x: Sequence[float]) -> tuple[ctypes.Array, int]:
+        """(x, nx) for SetContinuousStates: 6 attitude states are completed with the FMU's current
+        actuator states (so attitude-only tests need not carry them); any other length is passed on."""
+        x = list(x)
+        if len(x) == len(STATES):
+            buf = (ctypes.c_double * NX)()
+            if self.call(f"{self.version}GetContinuousStates", buf, NX) == OK:
+                x += list(buf)[len(STATES):]
+        return _doubles(x), len(x)
+
     def last_error(self) -> str:
         errors = [r for r in self.callbacks.records if r[2] == ERROR]
         assert errors, "no error was logged"
@@ -225,16 +251,16 @@ class Instance(_Common):
         return status, list(buf)
 
     def set_states(self, x: Sequence[float]) -> int:
-        return self.call("fmi2SetContinuousStates", _doubles(x), len(x))
+        return self.call("fmi2SetContinuousStates", *self._state_vector(x))
 
     def get_states(self) -> list[float]:
-        buf = (ctypes.c_double * 6)()
-        assert self.call("fmi2GetContinuousStates", buf, 6) == OK, self.callbacks.text()
+        buf = (ctypes.c_double * NX)()
+        assert self.call("fmi2GetContinuousStates", buf, NX) == OK, self.callbacks.text()
         return list(buf)
 
     def derivatives(self) -> tuple[int, list[float]]:
-        buf = (ctypes.c_double * 6)()
-        status = self.call("fmi2GetDerivatives", buf, 6)
+        buf = (ctypes.c_double * NX)()
+        status = self.call("fmi2GetDerivatives", buf, NX)
         return status, list(buf)
 
     def _directional(self, unknowns, n_unknowns, knowns, n_knowns, seed, n_seed, out, n_out) -> int:
@@ -347,16 +373,16 @@ class Instance3(_Common):
         return status, list(buf)
 
     def set_states(self, x: Sequence[float]) -> int:
-        return self.call("fmi3SetContinuousStates", _doubles(x), len(x))
+        return self.call("fmi3SetContinuousStates", *self._state_vector(x))
 
     def get_states(self) -> list[float]:
-        buf = (ctypes.c_double * 6)()
-        assert self.call("fmi3GetContinuousStates", buf, 6) == OK, self.callbacks.text()
+        buf = (ctypes.c_double * NX)()
+        assert self.call("fmi3GetContinuousStates", buf, NX) == OK, self.callbacks.text()
         return list(buf)
 
     def derivatives(self) -> tuple[int, list[float]]:
-        buf = (ctypes.c_double * 6)()
-        status = self.call("fmi3GetContinuousStateDerivatives", buf, 6)
+        buf = (ctypes.c_double * NX)()
+        status = self.call("fmi3GetContinuousStateDerivatives", buf, NX)
         return status, list(buf)
 
     def _directional(self, unknowns, n_unknowns, knowns, n_knowns, seed, n_seed, out, n_out) -> int:

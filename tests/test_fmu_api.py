@@ -41,8 +41,8 @@ def last_error(inst: H.Instance) -> str:
 
 # -- call sequence -----------------------------------------------------------------------------
 
-def _x6():
-    return (ctypes.c_double * 6)()
+def _x():
+    return (ctypes.c_double * H.NX)()
 
 
 CALLS = {
@@ -55,9 +55,9 @@ CALLS = {
     "fmi2CompletedIntegratorStep": lambda i: i.call(
         "fmi2CompletedIntegratorStep", 1, ctypes.byref(ctypes.c_int()), ctypes.byref(ctypes.c_int())),
     "fmi2SetTime": lambda i: i.call("fmi2SetTime", 0.5),
-    "fmi2SetContinuousStates": lambda i: i.call("fmi2SetContinuousStates", _x6(), 6),
-    "fmi2GetDerivatives": lambda i: i.call("fmi2GetDerivatives", _x6(), 6),
-    "fmi2GetContinuousStates": lambda i: i.call("fmi2GetContinuousStates", _x6(), 6),
+    "fmi2SetContinuousStates": lambda i: i.call("fmi2SetContinuousStates", _x(), H.NX),
+    "fmi2GetDerivatives": lambda i: i.call("fmi2GetDerivatives", _x(), H.NX),
+    "fmi2GetContinuousStates": lambda i: i.call("fmi2GetContinuousStates", _x(), H.NX),
     "fmi2GetReal": lambda i: i.get_real([0])[0],
     "fmi2SetReal": lambda i: i.set_real([VR["f1"]], [1.0]),
     "fmi2Terminate": lambda i: i.call("fmi2Terminate"),
@@ -157,7 +157,7 @@ def test_null_component_is_refused_without_crash():
     try:
         dll = model.dll
         assert dll.fmi2EnterInitializationMode(None) == ERROR
-        assert dll.fmi2GetDerivatives(None, _x6(), 6) == ERROR
+        assert dll.fmi2GetDerivatives(None, _x(), H.NX) == ERROR
         assert dll.fmi2SetReal(None, (ctypes.c_uint * 1)(0), 1, (ctypes.c_double * 1)(0.0)) == ERROR
         assert dll.fmi2Reset(None) == ERROR
         dll.fmi2FreeInstance(None)  # no-op
@@ -175,10 +175,10 @@ def test_null_component_is_refused_without_crash():
     (lambda i: i.call("fmi2GetReal", (ctypes.c_uint * 1)(0), 1, None), "value"),
     (lambda i: i.call("fmi2SetReal", None, 1, (ctypes.c_double * 1)()), "vr"),
     (lambda i: i.call("fmi2SetReal", (ctypes.c_uint * 1)(12), 1, None), "value"),
-    (lambda i: i.call("fmi2GetDerivatives", None, 6), "derivatives"),
-    (lambda i: i.call("fmi2SetContinuousStates", None, 6), "x"),
-    (lambda i: i.call("fmi2GetContinuousStates", None, 6), "x"),
-    (lambda i: i.call("fmi2GetNominalsOfContinuousStates", None, 6), "x_nominal"),
+    (lambda i: i.call("fmi2GetDerivatives", None, H.NX), "derivatives"),
+    (lambda i: i.call("fmi2SetContinuousStates", None, H.NX), "x"),
+    (lambda i: i.call("fmi2GetContinuousStates", None, H.NX), "x"),
+    (lambda i: i.call("fmi2GetNominalsOfContinuousStates", None, H.NX), "x_nominal"),
     (lambda i: i.call("fmi2CompletedIntegratorStep", 1, None, ctypes.byref(ctypes.c_int())), "enterEventMode"),
     (lambda i: i.call("fmi2GetFMUstate", None), "FMUstate"),
     (lambda i: i.call("fmi2SetFMUstate", None), "FMUstate"),
@@ -204,22 +204,23 @@ def test_zero_length_calls_accept_null(ct):
 
 
 @pytest.mark.parametrize("function,n", [
-    ("fmi2GetContinuousStates", 5), ("fmi2SetContinuousStates", 7), ("fmi2GetDerivatives", 0),
+    ("fmi2GetContinuousStates", 5), ("fmi2SetContinuousStates", 11), ("fmi2GetDerivatives", 0),
     ("fmi2GetNominalsOfContinuousStates", 3), ("fmi2GetEventIndicators", 1),
+    ("fmi2SetContinuousStates", 6), ("fmi2GetDerivatives", 6),  # the attitude states alone are not enough
 ])
 def test_wrong_counts(ct, function, n):
-    buf = (ctypes.c_double * 8)()
+    buf = (ctypes.c_double * 12)()
     assert ct.call(function, buf, n) == ERROR
     assert f"= {n}" in last_error(ct)
 
 
 def test_nominals(inst):
-    buf = (ctypes.c_double * 6)()
-    assert inst.call("fmi2GetNominalsOfContinuousStates", buf, 6) == OK
-    assert list(buf) == [1.0] * 6
+    buf = (ctypes.c_double * H.NX)()
+    assert inst.call("fmi2GetNominalsOfContinuousStates", buf, H.NX) == OK
+    assert list(buf) == [1.0] * H.NX
 
 
-@pytest.mark.parametrize("vr", [37, 99, 2**32 - 1])
+@pytest.mark.parametrize("vr", [56, 99, 2**32 - 1])
 def test_unknown_value_reference(ct, vr):
     assert ct.get_real([0, vr])[0] == ERROR
     assert f"unknown value reference {vr}" in last_error(ct)
@@ -264,13 +265,13 @@ def test_refused_set_real_changes_nothing(inst):
     assert inst.get("f1", "f2") == [0.0, 0.0]
 
 
-@pytest.mark.parametrize("index", range(6))
+@pytest.mark.parametrize("index", range(H.NX))
 def test_non_finite_state_is_refused(ct, index):
-    x = [0.1] * 6
+    x = [0.1] * H.NX
     x[index] = NAN
     assert ct.set_states(x) == ERROR
     message = last_error(ct)
-    assert H.NAMES[index] in message and f"x[{index}]" in message
+    assert H.NAMES[H.ALL_STATES[index]] in message and f"x[{index}]" in message
 
 
 def test_non_finite_time_is_refused(ct):
@@ -512,7 +513,7 @@ def test_get_set_fmu_state(ct):
     ct.set(f1=-3.0, h_phi=0.0)
     ct.set_states([0.0] * 6)
     assert ct.call("fmi2SetFMUstate", state) == OK
-    assert ct.get_states() == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    assert ct.get_states()[:6] == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
     assert ct.get("f1", "h_phi") == [1.5, 0.2]
     assert ct.derivatives() == (OK, before)
     # overwrite in place, then free
@@ -544,7 +545,7 @@ def test_serialize_and_deserialize_into_another_instance(ct):
         other.to_continuous_time()
         restored = other.model.deSerializeFMUstate(data)
         other.model.setFMUstate(restored)
-        assert other.get_states() == [0.3, -0.2, 0.1, 0.0, 0.4, -0.5]
+        assert other.get_states()[:6] == [0.3, -0.2, 0.1, 0.0, 0.4, -0.5]
         assert other.derivatives() == (OK, expected)
         other.model.freeFMUstate(restored)
 

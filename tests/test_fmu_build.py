@@ -130,16 +130,26 @@ def test_model_description_capabilities():
     cs = md.coSimulation
     assert cs.canHandleVariableCommunicationStepSize is True and cs.canInterpolateInputs is True
     assert cs.maxOutputDerivativeOrder == 0
-    assert [v.valueReference for v in md.modelVariables] == list(range(37))
+    assert [v.valueReference for v in md.modelVariables] == list(range(56))
     assert [v.name for v in md.modelVariables] == H.NAMES
-    assert {u.name for u in md.unitDefinitions} >= {"rad", "rad/s", "rad/s2", "N", "N.m", "kg.m2", "m"}
+    assert {u.name for u in md.unitDefinitions} >= {"rad", "rad/s", "rad/s2", "N", "N/s", "N.m", "kg.m2", "m"}
     assert {c.name for c in md.logCategories} >= {"logEvents", "logStatusWarning", "logStatusError", "logAll"}
-    # states are outputs, initial exact; derivatives point at them in state order
-    assert [d.variable.name for d in md.derivatives] == [f"der({n})" for n in H.NAMES[:6]]
-    assert [d.variable.derivative.name for d in md.derivatives] == H.NAMES[:6]
+    # attitude states are outputs, initial exact; then the actuator states (local, initial calculated);
+    # derivatives point at them in state order
+    state_names = [H.NAMES[vr] for vr in H.ALL_STATES]
+    assert md.numberOfContinuousStates == H.NX == 10
+    assert [d.variable.name for d in md.derivatives] == [f"der({n})" for n in state_names]
+    assert [d.variable.derivative.name for d in md.derivatives] == state_names
     for v in md.modelVariables[:6]:
         assert (v.causality, v.variability, v.initial) == ("output", "continuous", "exact")
+    for vr in H.ACTUATOR_STATES:
+        v = md.modelVariables[vr]
+        assert (v.causality, v.variability, v.initial, v.start) == ("local", "continuous", "calculated", None)
+    for vr in H.APPLIED:
+        assert (md.modelVariables[vr].causality, md.modelVariables[vr].initial) == ("output", "calculated")
     starts = {v.name: float(v.start) for v in md.modelVariables if v.start is not None}
+    for name, value in H.ACTUATOR_DEFAULTS.items():  # the ideal actuators: +-INF limits, zero lags
+        assert starts[name] == value and md.modelVariables[H.VR[name]].causality == "parameter"
     assert starts["alpha"] == pytest.approx(H.ALPHA_DEFAULT, abs=0, rel=1e-16)
     for name, value in H.PARAMS.items():
         assert starts[name] == value
@@ -454,7 +464,7 @@ def test_fmpy_rebuilt_binary_loads_in_a_process_without_libm(variant, tmp_path, 
                                                text=True).stdout
     rebuilt = _importer_values(no_libm_importer, library, variant)
     official = _importer_values(no_libm_importer, H.library_path(variant), variant)  # loads libm itself
-    assert len(rebuilt) == len(official) == 9
+    assert len(rebuilt) == len(official) == 13  # 10 derivatives, 3 torques
     worst = max(abs(a - b) / max(abs(b), 1e-300) for a, b in zip(rebuilt, official) if b != 0.0)
     record_property("max_relative_difference_without_libm", worst)
     assert worst < 1e-14  # own sin/cos: within an ulp or two of libm's

@@ -28,7 +28,8 @@ def inputs_of(u: dict) -> list[float]:
 
 def reference_trajectory(grids: list[np.ndarray]) -> np.ndarray:
     """Euler angles of the independent model (test_fmu_physics) on each segment's grid."""
-    y = np.concatenate([X0[:3], euler_rate_matrix(X0[0], X0[1]) @ X0[3:]])
+    # the ideal actuators' states are inert: their values (the default commands) do not matter
+    y = np.concatenate([X0[:3], euler_rate_matrix(X0[0], X0[1]) @ X0[3:], [0.0, 0.0, 0.0, H.ALPHA_DEFAULT]])
     out = []
     for (t0, t1, u), grid in zip(SEGMENTS, grids):
         sol = solve_ivp(reference_rhs(u), (t0, t1), y, t_eval=grid, **TOL)
@@ -76,7 +77,7 @@ def test_fmi3_model_exchange_tumbling_matches_the_independent_model(record_prope
     with H.make_instance("fmi3", "me", "me3") as inst:
         inst.set_real(H.STATES, X0.tolist())
         inst.start()
-        y = X0.copy()
+        y = np.array(inst.get_states())  # the 6 attitude states, then the 4 actuator states
         grids, xs = [], []
         for t0, t1, u in SEGMENTS:
             inst.set_real(H.INPUTS, inputs_of(u))
@@ -104,7 +105,7 @@ def test_co_simulation_with_a_small_internal_step_matches_model_exchange(version
     with H.make_instance(version, "me", "me") as inst:
         inst.set_real(H.STATES, X0.tolist())
         inst.start()
-        y = X0.copy()
+        y = np.array(inst.get_states())  # the 6 attitude states, then the 4 actuator states
         xs = []
         for (t0, t1, u), grid in zip(SEGMENTS, grids):
             inst.set_real(H.INPUTS, inputs_of(u))
@@ -116,7 +117,7 @@ def test_co_simulation_with_a_small_internal_step_matches_model_exchange(version
             sol = solve_ivp(rhs, (t0, t1), y, t_eval=grid, **TOL)
             y = sol.y[:, -1]
             xs.append(sol.y.T)
-    assert np.max(np.abs(x_cs - np.concatenate(xs))) < 1e-8
+    assert np.max(np.abs(x_cs - np.concatenate(xs)[:, :6])) < 1e-8
 
 
 def harness_rk4(version: str, x0: list[float], u: list[float], h: float, n: int) -> np.ndarray:
@@ -223,8 +224,8 @@ def test_input_derivatives_give_first_order_inputs():
             return inst.derivatives()[1]
 
         inst.set(**u0)
-        sol = solve_ivp(rhs, (0.0, h * n), X0, **TOL)
-    np.testing.assert_allclose(x_cs, sol.y[:, -1], rtol=0, atol=1e-8)
+        sol = solve_ivp(rhs, (0.0, h * n), inst.get_states(), **TOL)
+    np.testing.assert_allclose(x_cs, sol.y[:6, -1], rtol=0, atol=1e-8)
 
 
 # -- the pitch limit -----------------------------------------------------------------------------------
@@ -247,7 +248,7 @@ def crossing_time() -> float:
             return abs(y[1]) - LIMIT
 
         event.terminal = True
-        sol = solve_ivp(rhs, (0.0, 2.0), np.array(inst.get(*H.NAMES[:6])), events=event, **TOL)
+        sol = solve_ivp(rhs, (0.0, 2.0), np.array(inst.get_states()), events=event, **TOL)
     assert sol.status == 1
     return float(sol.t_events[0][0])
 

@@ -53,11 +53,11 @@ def test_reference_is_the_independent_model(repo):
     u = dict(f=(0.0, 0.0, 0.0), alpha=np.pi / 6,
              tau_d=tuple(cross_check.INPUTS[f"tau_d_{a}"] for a in ("phi", "theta", "psi")),
              h=tuple(cross_check.INPUTS[f"h_{a}"] for a in ("phi", "theta", "psi")))
-    sol = solve_ivp(reference_rhs(u), (0.0, cross_check.STOP_TIME), np.zeros(6), t_eval=ref["time"], **TOL)
+    sol = solve_ivp(reference_rhs(u), (0.0, cross_check.STOP_TIME), np.zeros(10), t_eval=ref["time"], **TOL)
     assert np.ptp(ref["phi"]) > 0.3 and np.max(np.abs(ref["theta"])) < 1.0  # a real motion, far from the limit
     for i, name in enumerate(("phi", "theta", "psi")):
         np.testing.assert_allclose(ref[name], sol.y[i], rtol=0, atol=1e-8)
-    rates = np.array([np.linalg.solve(euler_rate_matrix(*y[:2]), y[3:]) for y in sol.y.T])
+    rates = np.array([np.linalg.solve(euler_rate_matrix(*y[:2]), y[3:6]) for y in sol.y.T])
     np.testing.assert_allclose(ref["theta_dot"], rates[:, 1], rtol=0, atol=1e-7)
 
 

@@ -164,14 +164,15 @@ static void one_cycle(const Api *api, const char *guid, unsigned long cycle)
     fmi2FMUstate saved = NULL, restored = NULL;
     fmi2Byte *bytes;
     size_t size = 0;
-    const fmi2ValueReference params[2] = { 28u, 34u };  /* Ix, pitch_limit */
-    const fmi2Real param_values[2] = { 0.12, 1.2 };
+    const fmi2ValueReference params[4] = { 28u, 34u, 39u, 38u };  /* Ix, pitch_limit, tau_motor, f_max */
+    const fmi2Real param_values[4] = { 0.12, 1.2, 0.02, 1.1 };
     const fmi2ValueReference inputs[4] = { 12u, 13u, 14u, 19u }; /* f1, f2, f3, h_phi */
     const fmi2Real input_values[4] = { 1.0, 0.8, 1.2, 0.1 };
     const fmi2ValueReference outputs[4] = { 9u, 22u, 25u, 1u };
     const fmi2ValueReference unknown[1] = { 999u };
-    fmi2Real x[6] = { -0.4, 0.3, 0.35, 0.1, -0.2, 0.3 };
-    fmi2Real dx[6], y[4];
+    /* 6 attitude states, then the actuator states f1_motor, f2_motor, f3_motor, alpha_servo */
+    fmi2Real x[10] = { -0.4, 0.3, 0.35, 0.1, -0.2, 0.3, 0.9, 0.8, 1.0, 0.5 };
+    fmi2Real dx[10], y[4];
 
     memset(&callbacks, 0, sizeof(callbacks));
     callbacks.logger = logger;
@@ -184,7 +185,7 @@ static void one_cycle(const Api *api, const char *guid, unsigned long cycle)
         return;
     }
     expect(api->SetDebugLogging(c, fmi2True, 0, NULL) == fmi2OK, "fmi2SetDebugLogging", cycle);
-    expect(api->SetReal(c, params, 2, param_values) == fmi2OK, "fmi2SetReal(params)", cycle);
+    expect(api->SetReal(c, params, 4, param_values) == fmi2OK, "fmi2SetReal(params)", cycle);
     expect(api->SetReal(c, inputs, 4, input_values) == fmi2OK, "fmi2SetReal(inputs)", cycle);
     expect(api->SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK, "fmi2SetupExperiment", cycle);
     expect(api->EnterInitializationMode(c) == fmi2OK, "fmi2EnterInitializationMode", cycle);
@@ -192,8 +193,8 @@ static void one_cycle(const Api *api, const char *guid, unsigned long cycle)
     expect(api->NewDiscreteStates(c, &info) == fmi2OK, "fmi2NewDiscreteStates", cycle);
     expect(api->EnterContinuousTimeMode(c) == fmi2OK, "fmi2EnterContinuousTimeMode", cycle);
     expect(api->SetTime(c, 0.01) == fmi2OK, "fmi2SetTime", cycle);
-    expect(api->SetContinuousStates(c, x, 6) == fmi2OK, "fmi2SetContinuousStates", cycle);
-    expect(api->GetDerivatives(c, dx, 6) == fmi2OK, "fmi2GetDerivatives", cycle);
+    expect(api->SetContinuousStates(c, x, 10) == fmi2OK, "fmi2SetContinuousStates", cycle);
+    expect(api->GetDerivatives(c, dx, 10) == fmi2OK, "fmi2GetDerivatives", cycle);
     expect(api->GetReal(c, outputs, 4, y) == fmi2OK, "fmi2GetReal", cycle);
 
     /* FMU state round trip, through the serialized form */

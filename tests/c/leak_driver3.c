@@ -86,7 +86,7 @@ static void me_cycle(const Api *api, const char *token, unsigned long cycle)
 {
     fmi3Instance c;
     fmi3Boolean b[5];
-    fmi3Float64 next, dx[6], sens[2], adj[2];
+    fmi3Float64 next, dx[10], sens[2], adj[2];
     fmi3FMUState saved = NULL, restored = NULL;
     fmi3Byte *bytes;
     size_t size = 0;
@@ -94,7 +94,8 @@ static void me_cycle(const Api *api, const char *token, unsigned long cycle)
     const fmi3Float64 input_values[3] = { 1.0, 0.8, 1.2 };
     const fmi3ValueReference unknown[2] = { 9u, 22u }, known[2] = { 0u, 12u }, bad[1] = { 999u };
     const fmi3Float64 seed[2] = { 1.0, -0.5 };
-    const fmi3Float64 x[6] = { -0.4, 0.3, 0.35, 0.1, -0.2, 0.3 };
+    /* 6 attitude states, then the actuator states f1_motor, f2_motor, f3_motor, alpha_servo */
+    const fmi3Float64 x[10] = { -0.4, 0.3, 0.35, 0.1, -0.2, 0.3, 0.9, 0.8, 1.0, 0.5 };
 
     c = api->InstantiateModelExchange("me", token, NULL, fmi3False, cycle % 2 == 0, NULL, logger);
     expect(c != NULL, "fmi3InstantiateModelExchange", cycle);
@@ -106,8 +107,8 @@ static void me_cycle(const Api *api, const char *token, unsigned long cycle)
     expect(api->ExitInitializationMode(c) == fmi3OK, "ExitInit", cycle);
     expect(api->UpdateDiscreteStates(c, &b[0], &b[1], &b[2], &b[3], &b[4], &next) == fmi3OK, "Update", cycle);
     expect(api->EnterContinuousTimeMode(c) == fmi3OK, "EnterContinuousTimeMode", cycle);
-    expect(api->SetContinuousStates(c, x, 6) == fmi3OK, "SetContinuousStates", cycle);
-    expect(api->GetContinuousStateDerivatives(c, dx, 6) == fmi3OK, "GetContinuousStateDerivatives", cycle);
+    expect(api->SetContinuousStates(c, x, 10) == fmi3OK, "SetContinuousStates", cycle);
+    expect(api->GetContinuousStateDerivatives(c, dx, 10) == fmi3OK, "GetContinuousStateDerivatives", cycle);
     expect(api->GetDirectionalDerivative(c, unknown, 2, known, 2, seed, 2, sens, 2) == fmi3OK, "Directional", cycle);
     expect(api->GetAdjointDerivative(c, unknown, 2, known, 2, seed, 2, adj, 2) == fmi3OK, "Adjoint", cycle);
     expect(api->GetFMUState(c, &saved) == fmi3OK, "GetFMUState", cycle);

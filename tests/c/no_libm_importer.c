@@ -44,13 +44,14 @@ static void logger3(fmi3InstanceEnvironment env, fmi3Status status, fmi3String c
 
 static const unsigned int input_vr[4] = { 12u, 13u, 14u, 15u }; /* f1, f2, f3, alpha */
 static const double input_value[4] = { 1.2, 0.7, 1.6, 0.4 };
-static const double x[6] = { -0.4363, 0.3142, 0.3491, 0.3, -0.2, 0.5 };
+/* 6 attitude states, then the actuator states f1_motor, f2_motor, f3_motor, alpha_servo */
+static const double x[10] = { -0.4363, 0.3142, 0.3491, 0.3, -0.2, 0.5, 1.2, 0.7, 1.6, 0.4 };
 static const unsigned int tau_vr[3] = { 22u, 23u, 24u };
 
 static void print(const double *dx, const double *tau)
 {
     int i;
-    for (i = 0; i < 6; i++) {
+    for (i = 0; i < 10; i++) {
         printf("%.17g ", dx[i]);
     }
     for (i = 0; i < 3; i++) {
@@ -63,7 +64,7 @@ static int run2(void *handle, const char *guid)
     fmi2CallbackFunctions cb;
     fmi2Component c;
     fmi2EventInfo info;
-    double dx[6], tau[3];
+    double dx[10], tau[3];
     SYM(fmi2InstantiateTYPE, instantiate, "fmi2Instantiate")
     SYM(fmi2SetRealTYPE, set_real, "fmi2SetReal")
     SYM(fmi2GetRealTYPE, get_real, "fmi2GetReal")
@@ -80,8 +81,8 @@ static int run2(void *handle, const char *guid)
     cb.logger = logger2;
     c = instantiate("nolibm", fmi2ModelExchange, guid, NULL, &cb, fmi2False, fmi2False);
     if (c == NULL || set_real(c, input_vr, 4, input_value) != fmi2OK || setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0)
-        || enter_init(c) || exit_init(c) || new_discrete(c, &info) || enter_ct(c) || set_states(c, x, 6)
-        || get_derivatives(c, dx, 6) || get_real(c, tau_vr, 3, tau)) {
+        || enter_init(c) || exit_init(c) || new_discrete(c, &info) || enter_ct(c) || set_states(c, x, 10)
+        || get_derivatives(c, dx, 10) || get_real(c, tau_vr, 3, tau)) {
         fprintf(stderr, "an FMI 2.0 call failed\n");
         return 1;
     }
@@ -94,7 +95,7 @@ static int run3(void *handle, const char *guid)
 {
     fmi3Instance c;
     fmi3Boolean b[5];
-    double next, dx[6], tau[3];
+    double next, dx[10], tau[3];
     SYM(fmi3InstantiateModelExchangeTYPE, instantiate, "fmi3InstantiateModelExchange")
     SYM(fmi3SetFloat64TYPE, set_real, "fmi3SetFloat64")
     SYM(fmi3GetFloat64TYPE, get_real, "fmi3GetFloat64")
@@ -109,8 +110,8 @@ static int run3(void *handle, const char *guid)
     c = instantiate("nolibm", guid, NULL, fmi3False, fmi3True, NULL, logger3);
     if (c == NULL || set_real(c, input_vr, 4, input_value, 4) != fmi3OK
         || enter_init(c, fmi3False, 0.0, 0.0, fmi3False, 0.0) || exit_init(c)
-        || update(c, &b[0], &b[1], &b[2], &b[3], &b[4], &next) || enter_ct(c) || set_states(c, x, 6)
-        || get_derivatives(c, dx, 6) || get_real(c, tau_vr, 3, tau, 3)) {
+        || update(c, &b[0], &b[1], &b[2], &b[3], &b[4], &next) || enter_ct(c) || set_states(c, x, 10)
+        || get_derivatives(c, dx, 10) || get_real(c, tau_vr, 3, tau, 3)) {
         fprintf(stderr, "an FMI 3.0 call failed\n");
         return 1;
     }
