@@ -365,10 +365,12 @@ def format_summary(summary: dict[str, Any], outdir: Path | None = None) -> str:
         lines.append(f"   {s['runs_this_session']} runs in {s['wall_time_s']:.1f} s end to end "
                      f"({s['throughput_runs_per_s']:.2f} runs/s)")
         if s.get("running_s"):
+            rest = s["wall_time_s"] - s["startup_s"] - s["running_s"]
             lines.append(f"   of which {s['startup_s']:.1f} s start-up and planning, "
-                         f"{s['running_s']:.1f} s running ({s['running_runs_per_s']:.2f} runs/s; "
-                         f"{s['runs_per_task']:.1f} runs per task, workers busy "
-                         f"{100 * s['worker_utilisation']:.0f} % of the time)")
+                         f"{s['running_s']:.1f} s running ({s['running_runs_per_s']:.2f} runs/s, "
+                         f"start-up excluded; {s['runs_per_task']:.1f} runs per task, workers busy "
+                         f"{100 * s['worker_utilisation']:.0f} % of the time), {rest:.1f} s summary "
+                         "and figures")
     if s["criteria"]:
         lines.append(f"   {'criterion':<26} {'pass rate':>9} {'p5':>11} {'p50':>11} {'p95':>11} {'worst':>11}")
         for c in s["criteria"]:
@@ -518,7 +520,7 @@ def _histograms(sweep: Sweep, table: RunsTable, ok: np.ndarray, metric: str, plt
         ax.set_title(f"{metric} ({a})", fontsize=10)
         ax.set_xlabel(_metric_label(metric))
         ax.set_ylabel("runs [-]")
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper right")
     fig.suptitle(f"{sweep.name}: {int(ok.sum())} finished runs", fontsize=10)
     name = f"hist_{metric}.png"
     fig.savefig(outdir / name, dpi=90)
@@ -535,8 +537,10 @@ def _scatter(sweep: Sweep, table: RunsTable, ok: np.ndarray, dim: Dimension, met
     rows = [(m, axes) for m, axes in rows if axes]
     if not rows:
         return None
-    fig, axs = plt.subplots(len(rows), 3, figsize=(11, 2.7 * len(rows)), squeeze=False,
-                            constrained_layout=True)
+    # A fixed layout and legend place: constrained layout and legend "best" cost seconds per figure.
+    fig, axs = plt.subplots(len(rows), 3, figsize=(11, 2.7 * len(rows)), squeeze=False)
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.3 / len(rows), top=1 - 0.35 / len(rows),
+                        wspace=0.32, hspace=0.55)
     logx = dim.is_grid and log_spaced(dim.values)
     for i, (m, axes) in enumerate(rows):
         for j, a in enumerate(AXES):
@@ -563,7 +567,7 @@ def _scatter(sweep: Sweep, table: RunsTable, ok: np.ndarray, dim: Dimension, met
             ax.set_title(f"{m} ({a})", fontsize=9)
             ax.set_ylabel(_metric_label(m), fontsize=8)
             ax.set_xlabel(_axis_label(sweep, dim), fontsize=8)
-            ax.legend(fontsize=6)
+            ax.legend(fontsize=6, loc="upper right")
     skipped = table.n - int(ok.sum())
     fig.suptitle(f"{sweep.name}: metrics against {dim.column}" +
                  (f" ({skipped} runs without metrics not shown)" if skipped else ""), fontsize=10)

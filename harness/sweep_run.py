@@ -573,7 +573,8 @@ def _finish(sweep: Sweep, outdir: Path, sha: str, ran: int, t_start: float, stat
             threads: int, figures: bool) -> SweepOutcome:
     """Summary, figures and report from runs.csv; summary.json is written last (atomically)."""
     table = RunsTable.load(outdir / "runs.csv", sweep)
-    wall = time.perf_counter() - t_start
+    written = write_figures(sweep, table, outdir) if figures else []
+    wall = time.perf_counter() - t_start  # end to end: start-up, planning, runs and figures
     timing: dict[str, Any] = {}
     if stats.tasks:
         running = max(stats.last_result - stats.first_submit, 1e-9)
@@ -582,7 +583,6 @@ def _finish(sweep: Sweep, outdir: Path, sha: str, ran: int, t_start: float, stat
                   "runs_per_task": ran / stats.tasks, "worker_busy_s": stats.busy_s,
                   "worker_threads": threads, "worker_utilisation": stats.busy_s / (threads * running)}
     summary = summarize(sweep, table, wall_time=wall, ran=ran, timing=timing)
-    written = write_figures(sweep, table, outdir) if figures else []
     summary["figures"] = written
     summary["report"] = write_report(sweep, summary, written, outdir, sha)
     write_summary(outdir / "summary.json", summary)

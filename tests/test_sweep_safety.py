@@ -102,12 +102,12 @@ def http_server():
     srv.server_close()
 
 
-def test_a_server_that_never_speaks_dask_times_out_with_exit_2(finished, capsys, http_server, monkeypatch):
+def test_a_server_that_never_speaks_dask_times_out_with_exit_2(finished, fmu, capsys, http_server, monkeypatch):
     monkeypatch.setattr(sweep_run, "SCHEDULER_TIMEOUT_S", 3.0)
     path, res, out = finished
     before = snapshot(out)
     t0 = time.monotonic()
-    rc = main(["sweep", str(path), "-o", str(res), "--scheduler", http_server])
+    rc = main(["sweep", str(path), "-o", str(res), "--scheduler", http_server, "--fmu", str(fmu)])
     elapsed = time.monotonic() - t0
     err = capsys.readouterr().err
     assert rc == 2, err
@@ -117,19 +117,20 @@ def test_a_server_that_never_speaks_dask_times_out_with_exit_2(finished, capsys,
 
 
 @pytest.mark.slow
-def test_the_default_scheduler_timeout_is_under_30_s(finished, capsys, http_server):
+def test_the_default_scheduler_timeout_is_under_30_s(finished, fmu, capsys, http_server):
     path, res, out = finished
     t0 = time.monotonic()
-    rc = main(["sweep", str(path), "-o", str(res), "--scheduler", http_server])
+    rc = main(["sweep", str(path), "-o", str(res), "--scheduler", http_server, "--fmu", str(fmu)])
     assert rc == 2 and time.monotonic() - t0 < 30
     assert "cannot reach the Dask scheduler" in capsys.readouterr().err
 
 
-def test_nothing_listening_is_exit_2(finished, capsys, monkeypatch):
+def test_nothing_listening_is_exit_2(finished, fmu, capsys, monkeypatch):
     monkeypatch.setattr(sweep_run, "SCHEDULER_TIMEOUT_S", 3.0)
     path, res, out = finished
     before = snapshot(out)
-    rc = main(["sweep", str(path), "-o", str(res), "--scheduler", f"tcp://127.0.0.1:{_free_port()}"])
+    rc = main(["sweep", str(path), "-o", str(res), "--scheduler", f"tcp://127.0.0.1:{_free_port()}",
+               "--fmu", str(fmu)])
     assert rc == 2
     assert "cannot reach the Dask scheduler" in capsys.readouterr().err
     assert snapshot(out) == before
