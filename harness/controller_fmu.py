@@ -57,6 +57,7 @@ __all__ = [
     "ControllerFmuMappingError",
     "FmuController",
     "build_controller_fmu",
+    "ensure_closed_loop_ssp",
     "ensure_controller_fmu",
     "write_closed_loop_ssp",
 ]
@@ -626,3 +627,13 @@ def write_closed_loop_ssp(path: Path | str, plant_fmu: Path | str, controller_fm
                 zf.writestr(info, fmu.read_bytes())
         os.replace(partial, path)
     return path
+
+
+def ensure_closed_loop_ssp(build_dir: Path | str | None = None) -> Path:
+    """``TriRotorClosedLoop.ssp`` in ``build_dir`` (default :func:`default_build_dir`) from the
+    current plant FMU (FMI 2.0) and controller FMU, both rebuilt first when a source changed."""
+    from trirotor.fmu_build import build_fmu
+
+    out = Path(build_dir) if build_dir is not None else default_build_dir()
+    plant, controller = build_fmu(out, variant="fmi2"), build_controller_fmu(out)
+    return write_closed_loop_ssp(out / "TriRotorClosedLoop.ssp", plant, controller)
