@@ -20,7 +20,7 @@ from fmpy.util import sha256_checksum as sha256_of
 from trirotor.scenario import ScenarioError
 from trirotor.sweep_report import read_runs
 from trirotor.sweep_run import run_sweep, run_task, worker_simulator
-from trirotor.sweep_spec import LOST, load_any, load_sweep, parse_sweep, plan_runs
+from trirotor.sweep_spec import LOST, load_any, load_sweep, plan_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 
