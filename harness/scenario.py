@@ -45,13 +45,14 @@ METRIC_INFO = {
     "itae": ("rad s^2", "integral of t |e| dt from metrics.start_time"),
     "max_error": ("rad", "largest |e| from metrics.start_time"),
     "final_error": ("rad", "|e| at the last sample"),
-    "settling_time": ("s", "time after which |e| stays within metrics.settling_band"),
+    "settling_time": ("s", "time from the last reference jump (else t = 0) until |e| stays within metrics.settling_band"),
     "reaching_time": ("s", "first sample where the sliding variable S reached zero (SMC controllers)"),
     "reaching_bound": ("s", "the reaching-time bound (17) where its premise holds"),
     "reaching_margin": ("s", "reaching_bound + Ts - reaching_time (>= 0: the bound held)"),
     "control_tv": ("N m", "total variation of the applied torque, sum |u_k+1 - u_k| (chattering)"),
     "peak_torque": ("N m", "largest |applied torque|"),
-    "h_error_rms": ("rad/s^2", "RMS of the disturbance estimate's error (controllers with h_hat)"),
+    "h_error_rms": ("rad/s^2", "RMS of h_total - h_hat from metrics.start_time; h_total = h + the effect of "
+                               "tau_d and of the model mismatch (controllers with h_hat; docs/reports.md)"),
 }
 METRIC_UNITS = {name: unit for name, (unit, _) in METRIC_INFO.items()}
 

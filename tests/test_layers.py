@@ -19,7 +19,7 @@ LAYERS = {
     # 0: schema, signals and leaf tools
     "errors": 0, "schema": 0, "signals": 0, "plugins": 0, "scenario": 0, "sweep_spec": 0, "fmu_build": 0,
     # 1: simulation
-    "plant": 1, "schedule": 1, "sensors": 1, "native_engine": 1, "integrators": 1, "controllers": 1, "master": 1,
+    "plant": 1, "schedule": 1, "sensors": 1, "native_engine": 1, "controller_fmu": 1, "integrators": 1, "controllers": 1, "master": 1,
     # 2: analysis
     "metrics": 2, "evaluate": 2, "spectra": 2,
     # 3: outputs
