@@ -17,9 +17,12 @@ from typing import Any, Callable
 from trirotor_control import SmcTdeController, torques_to_thrusts
 from trirotor_control._build import CBuildError
 from trirotor_control.c_binding import CSmcTdeController
-from trirotor.errors import EXIT_BUILD, TrirotorError
+from trirotor.controller_fmu import ControllerFmuMappingError, FmuController, ensure_controller_fmu
+from trirotor.errors import EXIT_BUILD, BadInput, TrirotorError
 from trirotor.plugins import build_controller
-from trirotor.scenario import AXES, NoControlSpec, PythonControllerSpec, Scenario, SmcTdeSpec, smc_tde_params
+from trirotor.scenario import (
+    AXES, FmuControllerSpec, NoControlSpec, PythonControllerSpec, Scenario, SmcTdeSpec, smc_tde_params,
+)
 
 _NAN3 = (math.nan, math.nan, math.nan)
 #: Telemetry with columns of their own in every run (timeseries.csv); others are appended.
@@ -114,6 +117,17 @@ def _implementation(sc: Scenario) -> tuple[Any, tuple[str, ...]]:
         return SmcTdeController(smc_tde_params(sc)), BUILTIN_TELEMETRY
     if isinstance(spec, NoControlSpec):
         return _ZeroController(), ()
+    if isinstance(spec, FmuControllerSpec):
+        try:
+            path = ensure_controller_fmu() if spec.path is None else sc.base_dir / spec.path
+        except Exception as exc:  # noqa: BLE001 - the compiler, an unwritable build folder
+            raise ControllerBuildFailed(f"could not build the controller FMU: {exc}") from None
+        try:
+            impl = FmuController(path, Ts=sc.Ts, params=spec.params, mapping=spec.mapping)
+        except ControllerFmuMappingError as exc:
+            field = "params" if str(exc).startswith("params:") else "mapping"
+            raise BadInput(f"{sc.name}: controller.{field}: {exc}") from None
+        return impl, tuple(impl.telemetry)
     assert isinstance(spec, PythonControllerSpec)
     impl = build_controller(spec.class_, spec.params, sc.Ts, sc.base_dir)
     return impl, tuple(getattr(impl, "telemetry", ()))

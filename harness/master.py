@@ -209,6 +209,7 @@ class Simulator:
         columns = COLUMNS
         status, message = "ok", ""
         plant = self.plant_for(scenario)
+        ctrl = None
         try:
             ctrl = make_controller(scenario)
             columns = COLUMNS + ctrl.extra_columns + (() if scenario.sensors.ideal else MEASURED_COLUMNS)
@@ -221,6 +222,10 @@ class Simulator:
             status, message = "input-error", str(exc)
         except (ControllerFailed, PluginError) as exc:
             status, message = "controller-error", str(exc)
+        finally:
+            close = getattr(ctrl.impl, "close", None) if ctrl is not None else None
+            if close is not None:  # a controller that holds an FMU instance
+                close()
         data = np.array(rows, dtype=float) if rows else np.empty((0, len(columns)))
         if recorded:  # columns the actuation records (the commanded tail tilt)
             columns += tuple(recorded)

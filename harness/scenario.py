@@ -192,7 +192,21 @@ class PythonControllerSpec(_Strict):
     nominal: NominalModel = NominalModel()
 
 
-ControllerSpec = Annotated[Union[SmcTdeSpec, NoControlSpec, PythonControllerSpec], Field(discriminator="type")]
+class FmuControllerSpec(_Strict):
+    """A controller FMU (FMI 2.0 Co-Simulation) in the loop: ``path`` (relative to the scenario's
+    folder; default: ours, build/SmcTdeController.fmu, built from controller/c), its ``params`` by
+    variable name, and ``mapping`` from our names (phi, phi_ref, tau_phi, ...) to the FMU's
+    (docs/controller_fmu.md). ``nominal`` is the geometry for allocating its torque command."""
+
+    type: Literal["fmu"]
+    path: str | None = None
+    params: dict[str, float | int | bool | str] = {}
+    mapping: dict[str, str | None] = {}
+    nominal: NominalModel = NominalModel()
+
+
+ControllerSpec = Annotated[Union[SmcTdeSpec, NoControlSpec, PythonControllerSpec, FmuControllerSpec],
+                           Field(discriminator="type")]
 
 
 class ActuationSpec(_Strict):
@@ -360,7 +374,7 @@ class Scenario(_Strict):
         if self.solver.method == "rk4" and n * self.solver.substeps > MAX_STAGE_STEPS:
             raise ValueError(f"{n} samples x {self.solver.substeps} substeps is more than the "
                              f"{MAX_STAGE_STEPS} integration steps a run may have")
-        if not isinstance(self.controller, (SmcTdeSpec, PythonControllerSpec)) and (
+        if not isinstance(self.controller, (SmcTdeSpec, PythonControllerSpec, FmuControllerSpec)) and (
                 self.actuation.f_min is not None or self.actuation.f_max is not None):
             raise ValueError("actuation.f_min/f_max need a controller to allocate thrusts; "
                              "controller.type = 'none' applies zero thrust")
@@ -589,6 +603,9 @@ def _check_buildable(sc: Scenario) -> list[str]:
     fmu = sc.plant.fmu
     if fmu not in ("fmi2", "fmi3") and not (sc.base_dir / fmu).is_file():
         problems.append(f"plant.fmu: file not found: {sc.base_dir / fmu}")
+    ctrl = sc.controller
+    if isinstance(ctrl, FmuControllerSpec) and ctrl.path is not None and not (sc.base_dir / ctrl.path).is_file():
+        problems.append(f"controller.path: file not found: {sc.base_dir / ctrl.path}")
     return problems
 
 
