@@ -36,42 +36,57 @@ class Rk4:
     """
 
     def __init__(self, derivs: Derivs, Ts: float, m: int, schedule: InputSchedule,
-                 completed: Completed | None = None) -> None:
+                 completed: Completed | None = None, nx: int = 6) -> None:
         self.advance = self._make(derivs, Ts, m, schedule.stage_values if schedule.varying else None,
-                                  completed)
+                                  completed, nx)
 
     @staticmethod
-    def _make(derivs: Derivs, Ts: float, m: int, stages, completed: Completed | None):
-        h = Ts / m
-        h2, h6 = 0.5 * h, h / 6.0
-        no_stages = [None] * 3
-        fresh = False  # True once the FMU holds the time and inputs of the current stage
+    def _make(derivs: Derivs, Ts: float, m: int, stages, completed: Completed | None, nx: int):
+        """``advance`` with the nx state components written out: the hot path, called once a sample,
+        where a list comprehension over zip costs a quarter of the loop's time. The source is made
+        once per nx (the same operations, in the same order, as the textbook per-component RK4)."""
+        code = _rk4_source(nx)
+        scope = {"derivs": derivs, "h": Ts / m, "h2": 0.5 * (Ts / m), "h6": (Ts / m) / 6.0, "m": m,
+                 "stages": stages, "completed": completed, "no_stages": [None] * 3}
+        exec(code, scope)  # noqa: S102 - our own generated source, see _rk4_source
+        return scope["make"]()
 
-        def advance(k: int, t: float, x: list[float]) -> list[float]:
-            # The hot path, called once a sample: the six state components are written out
-            # (the same operations in the same order as x + h/2 k1 ... per component).
-            nonlocal fresh
-            for j in range(m):
-                t0 = t + j * h
-                i0 = 2 * (m * k + j)
-                s0, s1, s2 = stages[i0:i0 + 3] if stages else no_stages
-                x0, x1, x2, x3, x4, x5 = x
-                a0, a1, a2, a3, a4, a5 = derivs(t0, x, s0, fresh)
-                fresh = True
-                b0, b1, b2, b3, b4, b5 = derivs(t0 + h2, [x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2,
-                                                               x3 + h2 * a3, x4 + h2 * a4, x5 + h2 * a5], s1)
-                c0, c1, c2, c3, c4, c5 = derivs(t0 + h2, [x0 + h2 * b0, x1 + h2 * b1, x2 + h2 * b2,
-                                                          x3 + h2 * b3, x4 + h2 * b4, x5 + h2 * b5], s1, True)
-                d0, d1, d2, d3, d4, d5 = derivs(t0 + h, [x0 + h * c0, x1 + h * c1, x2 + h * c2,
-                                                         x3 + h * c3, x4 + h * c4, x5 + h * c5], s2)
-                x = [x0 + h6 * (a0 + 2.0 * (b0 + c0) + d0), x1 + h6 * (a1 + 2.0 * (b1 + c1) + d1),
-                     x2 + h6 * (a2 + 2.0 * (b2 + c2) + d2), x3 + h6 * (a3 + 2.0 * (b3 + c3) + d3),
-                     x4 + h6 * (a4 + 2.0 * (b4 + c4) + d4), x5 + h6 * (a5 + 2.0 * (b5 + c5) + d5)]
-                if completed is not None:
-                    completed(t0 + h, x)
-            return x
 
-        return advance
+def _rk4_source(nx: int) -> str:
+    """Source of ``make() -> advance(k, t, x)`` for nx states (cached by the caller's exec)."""
+    xs = ", ".join(f"x{i}" for i in range(nx))
+
+    def state(prev: str, coef: str) -> str:
+        return "[" + ", ".join(f"x{i} + {coef} * {prev}{i}" for i in range(nx)) + "]"
+
+    a = ", ".join(f"a{i}" for i in range(nx))
+    b = ", ".join(f"b{i}" for i in range(nx))
+    c = ", ".join(f"c{i}" for i in range(nx))
+    d = ", ".join(f"d{i}" for i in range(nx))
+    new = "[" + ", ".join(f"x{i} + h6 * (a{i} + 2.0 * (b{i} + c{i}) + d{i})" for i in range(nx)) + "]"
+    return f"""
+def make():
+    fresh = False
+
+    def advance(k, t, x):
+        nonlocal fresh
+        for j in range(m):
+            t0 = t + j * h
+            i0 = 2 * (m * k + j)
+            s0, s1, s2 = stages[i0:i0 + 3] if stages else no_stages
+            {xs} = x
+            {a} = derivs(t0, x, s0, fresh)
+            fresh = True
+            {b} = derivs(t0 + h2, {state("a", "h2")}, s1)
+            {c} = derivs(t0 + h2, {state("b", "h2")}, s1, True)
+            {d} = derivs(t0 + h, {state("c", "h")}, s2)
+            x = {new}
+            if completed is not None:
+                completed(t0 + h, x)
+        return x
+
+    return advance
+"""
 
 
 class Adaptive:

@@ -256,7 +256,7 @@ class Simulator:
         if sc.solver.method == "scipy":
             integrator = Adaptive(derivs, sc.Ts, schedule, sc.solver.rtol, sc.solver.atol, completed)
         else:
-            integrator = Rk4(derivs, sc.Ts, m, schedule, completed)
+            integrator = Rk4(derivs, sc.Ts, m, schedule, completed, nx=plant.nx)
         return schedule, integrator, make_actuation(sc, ctrl, plant)
 
     def _loop(self, sc: Scenario, plant: PlantFMU, ctrl: LoopController, rows: list, recorded: dict[str, list[float]],
@@ -277,7 +277,7 @@ class Simulator:
             t = k * Ts
             if not (abs(x[0]) <= max_angle and abs(x[1]) <= max_angle and abs(x[2]) <= max_angle
                     and abs(x[3]) <= max_rate and abs(x[4]) <= max_rate and abs(x[5]) <= max_rate):
-                raise Diverged(f"state left the bounds at t={t:.6g} s: " + ", ".join(f"{v:.4g}" for v in x))
+                raise Diverged(f"state left the bounds at t={t:.6g} s: " + ", ".join(f"{v:.4g}" for v in x[:6]))
             x1d = x1d_k[k]
             try:
                 if measure is None:  # ideal sensors: the controller sees the state itself
@@ -291,7 +291,7 @@ class Simulator:
             if chk - chk != 0.0:  # NaN or inf: caught here, where it enters the loop
                 raise ControllerFailed(f"step returned a non-finite command {tuple(u)!r} (t = {t:.6g} s)")
             tau, f = actuate(t, u)
-            row = (t, *x, *x1d, *tau, *f, *dist_k[k], *telemetry(), *x2d_k[k])
+            row = (t, x[0], x[1], x[2], x[3], x[4], x[5], *x1d, *tau, *f, *dist_k[k], *telemetry(), *x2d_k[k])
             if extra is not None:
                 row += extra()
             append(row if measure is None else row + y1 + y2)

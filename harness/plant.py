@@ -37,7 +37,7 @@ from fmpy.util import sha256_checksum
 
 from trirotor.errors import EXIT_BAD_INPUT, EXIT_BUILD, TrirotorError
 
-NX = 6
+NX = 6  # the attitude states, first in every plant FMU; an FMU may have more (actuator dynamics)
 STATES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
 THRUSTS = ("f1", "f2", "f3")
 TORQUES = ("tau_phi", "tau_theta", "tau_psi")
@@ -158,6 +158,11 @@ class PlantFMU:
             raise FmuError(f"{self.fmu_path}: the FMU has no "
                            f"{'Model Exchange' if interface == 'me' else 'Co-Simulation'} interface")
         self.model_description = md
+        #: Continuous states the FMU declares: the 6 attitude states first, then any others (e.g.
+        #: motor and servo lags). A Co-Simulation instance is read through its 6 attitude outputs.
+        self.nx = len(md.derivatives) if interface == "me" else NX
+        if self.nx < NX:
+            raise FmuError(f"{self.fmu_path}: the FMU has {self.nx} continuous states; the attitude needs {NX}")
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         missing = [n for n in STATES + THRUSTS + TORQUES + EXTERNAL_TORQUES if n not in self.vr]
         if missing:
@@ -257,17 +262,18 @@ class PlantFMU:
 
     def derivatives_at(self, x: Sequence[float]) -> list[float]:
         """Set the continuous states and return the derivatives (at the time last set)."""
-        xs, dx = (ctypes.c_double * NX)(*x), (ctypes.c_double * NX)()
-        self._check("fmi2SetContinuousStates", self._raw.SetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(NX)))
-        self._check("fmi2GetDerivatives", self._raw.GetDerivatives(self._c_ptr, dx, ctypes.c_size_t(NX)))
+        n = self.nx
+        xs, dx = (ctypes.c_double * n)(*x), (ctypes.c_double * n)()
+        self._check("SetContinuousStates", self._raw.SetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(n)))
+        self._check("GetDerivatives", self._raw.GetDerivatives(self._c_ptr, dx, ctypes.c_size_t(n)))
         return list(dx)
 
     def states(self) -> list[float]:
         """The continuous states (phi, theta, psi [rad], their rates [rad/s])."""
         if self.interface == "cs":
             return self.get_reals(STATES)
-        xs = (ctypes.c_double * NX)()
-        self._check("fmi2GetContinuousStates", self._raw.GetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(NX)))
+        xs = (ctypes.c_double * self.nx)()
+        self._check("GetContinuousStates", self._raw.GetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(self.nx)))
         return list(xs)
 
     # -- call sequence ---------------------------------------------------------------------------
@@ -334,13 +340,13 @@ class PlantFMU:
         ``same_time``: time and inputs are those of the previous call, so neither is set again."""
         raw, c, fail = self._raw, self._c_ptr, self.fail
         set_time, set_real, set_states, get_derivs = raw.SetTime, raw.SetReal, raw.SetContinuousStates, raw.GetDerivatives
-        nx = ctypes.c_size_t(NX)
+        nx = ctypes.c_size_t(self.nx)
         t_arg = ctypes.c_double(0.0)
         nd = len(varying)
         nd_arg = ctypes.c_size_t(nd)
         vr = self._vrs(varying)
         buf = (ctypes.c_double * max(nd, 1))()
-        xs, dx = (ctypes.c_double * NX)(), (ctypes.c_double * NX)()
+        xs, dx = (ctypes.c_double * self.nx)(), (ctypes.c_double * self.nx)()
 
         def derivs(t: float, state, values, same_time: bool = False) -> list[float]:
             if not same_time:
@@ -400,7 +406,7 @@ class PlantFMU:
     def completed_step_function(self) -> Callable[[float, Sequence[float]], None]:
         """``completed(t, x)``: hand the accepted state to the FMU, call fmi2CompletedIntegratorStep."""
         raw, c, fail = self._raw, self._c_ptr, self.fail
-        t_arg, xs, nx = ctypes.c_double(0.0), (ctypes.c_double * NX)(), ctypes.c_size_t(NX)
+        t_arg, xs, nx = ctypes.c_double(0.0), (ctypes.c_double * self.nx)(), ctypes.c_size_t(self.nx)
         flags = (ctypes.c_int(0), ctypes.c_int(0))  # enterEventMode, terminateSimulation
         args = (c, ctypes.c_int(1), *map(ctypes.byref, flags))
 
