@@ -60,8 +60,12 @@ COLUMN_INFO: dict[str, tuple[str, str]] = {
     **_axes("S_{}", "rad/s", "sliding variable S on {}, eq. (9) (empty: the controller has none)"),
     **_axes("{}_dot_ref", "rad/s", "reference rate of {}"),
 }
+#: What the plant's actuators apply, recorded when [plant] sets a limit or a lag.
+APPLIED_COLUMNS = ("f1_applied", "f2_applied", "f3_applied", "alpha_applied")
 #: Columns recorded only in some runs (after COLUMNS and the controller's telemetry).
 OPTIONAL_COLUMN_INFO: dict[str, tuple[str, str]] = {
+    **{f"f{i}_applied": ("N", f"thrust rotor {i} applies at t_k (the plant's limits and motor lag)") for i in (1, 2, 3)},
+    "alpha_applied": ("rad", "tail tilt the servo applies at t_k (its range, rate limit and lag)"),
     "alpha": ("rad", "tail tilt commanded by the tail-servo allocation on [t_k, t_k+1)"),
     **{f"{n}_meas": (u, f"{n} as the sensors measured it (noise, bias, quantization, delay)")
        for n, u in (("phi", "rad"), ("theta", "rad"), ("psi", "rad"), ("phi_dot", "rad/s"),
@@ -167,6 +171,24 @@ def _tail_servo(sc: Scenario, ctrl: LoopController, plant: PlantFMU) -> Actuate:
     return apply_servo
 
 
+def configure_plant(plant: PlantFMU, sc: Scenario, constant_inputs: dict[str, float]) -> None:
+    """Start the plant for a run: the scenario's parameters (Table I overrides, pitch limit, the
+    real actuators' limits and lags), its initial state, the tail tilt and the constant inputs."""
+    p = sc.plant
+    params = {"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3}
+    if p.pitch_limit is not None:
+        params["pitch_limit"] = p.pitch_limit
+    for name in p.ACTUATOR_FIELDS:
+        if getattr(p, name) is not None:
+            if name not in plant.vr:
+                raise FmuError(f"{plant.fmu_path}: plant.{name} is set but the FMU has no parameter {name}")
+            params[name] = getattr(p, name)
+    inputs = {"alpha": p.alpha, **constant_inputs}
+    for name in THRUSTS + EXTERNAL_TORQUES:
+        inputs.setdefault(name, 0.0)
+    plant.configure(params, sc.initial.as_tuple(), inputs, start_time=0.0)
+
+
 class Simulator:
     """Runs scenarios on one FMU instance; reuse it for many runs (the instance is reset between)."""
 
@@ -212,7 +234,8 @@ class Simulator:
         ctrl = None
         try:
             ctrl = make_controller(scenario)
-            columns = COLUMNS + ctrl.extra_columns + (() if scenario.sensors.ideal else MEASURED_COLUMNS)
+            columns = (COLUMNS + ctrl.extra_columns + (() if scenario.sensors.ideal else MEASURED_COLUMNS)
+                       + (() if scenario.plant.ideal_actuators else APPLIED_COLUMNS))
             self._loop(scenario, plant, ctrl, rows, recorded, progress)
         except FmuError as exc:
             status, message = "fmu-error", str(exc)
@@ -239,14 +262,7 @@ class Simulator:
         """Schedule, plant configuration, integrator and actuation of one run."""
         m = sc.solver.substeps if sc.solver.method == "rk4" else 1
         schedule = build_schedule(sc, m)
-        p = sc.plant
-        params = {"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3}
-        if p.pitch_limit is not None:
-            params["pitch_limit"] = p.pitch_limit
-        inputs = {"alpha": p.alpha, **schedule.constant}
-        for name in THRUSTS + EXTERNAL_TORQUES:
-            inputs.setdefault(name, 0.0)
-        plant.configure(params, sc.initial.as_tuple(), inputs, start_time=0.0)
+        configure_plant(plant, sc, schedule.constant)
         if sc.solver.method == "fmu":
             step = plant.cs_step_function(schedule.varying)
             return schedule, FmuStep(step, plant.states, sc.Ts, schedule), make_actuation(sc, ctrl, plant)
@@ -269,6 +285,7 @@ class Simulator:
         x1d_k, x2d_k, x2dd_k, dist_k = sched.x1d, sched.x2d, sched.x2d_dot, sched.at_samples
         step, telemetry, extra, advance = ctrl.step, ctrl.telemetry, ctrl.extra, integrator.advance
         measure = make_sensors(sc)
+        applied = None if sc.plant.ideal_actuators else plant.real_getter(APPLIED_COLUMNS)
         max_angle, max_rate = sc.bounds.max_abs_angle, sc.bounds.max_abs_rate
         N, Ts, append = sc.n_samples, sc.Ts, rows.append
         every = max(1, (N + 1) // 50)
@@ -294,7 +311,9 @@ class Simulator:
             row = (t, x[0], x[1], x[2], x[3], x[4], x[5], *x1d, *tau, *f, *dist_k[k], *telemetry(), *x2d_k[k])
             if extra is not None:
                 row += extra()
-            append(row if measure is None else row + y1 + y2)
+            if measure is not None:
+                row += y1 + y2
+            append(row if applied is None else row + applied())
             if progress is not None and k % every == 0:
                 progress(k / N if N else 1.0)
             if k == N:

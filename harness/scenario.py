@@ -12,7 +12,7 @@ import math
 import re
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, ClassVar, Literal, Union
 
 from pydantic import BaseModel, Field, PlainValidator, PrivateAttr, ValidationError, field_validator, model_validator
 
@@ -144,6 +144,32 @@ class PlantSpec(_InertiaGeometry):
 
     pitch_limit: Annotated[float, Field(gt=0, lt=math.pi / 2)] | None = None
     fmu: str = "fmi2"
+    # The real actuators, inside the plant FMU (docs/fmu.md): the controller does not know them.
+    f_min: float | None = Field(None, description="rotor thrust lower limit [N]")
+    f_max: float | None = Field(None, description="rotor thrust upper limit [N]")
+    tau_motor: Annotated[float, Field(ge=0)] | None = Field(None, description="motor time constant [s]")
+    alpha_min: float | None = Field(None, description="tail-servo lower limit [rad]")
+    alpha_max: float | None = Field(None, description="tail-servo upper limit [rad]")
+    alpha_rate_max: PositiveFloat | None = Field(None, description="tail-servo rate limit [rad/s]")
+    tau_servo: Annotated[float, Field(ge=0)] | None = Field(None, description="tail-servo time constant [s]")
+
+    ACTUATOR_FIELDS: ClassVar[tuple[str, ...]] = ("f_min", "f_max", "tau_motor", "alpha_min", "alpha_max",
+                                                 "alpha_rate_max", "tau_servo")
+
+    @property
+    def ideal_actuators(self) -> bool:
+        """True when the plant's rotors and servo are the paper's (no limit, no lag: the defaults)."""
+        return all(getattr(self, n) is None for n in self.ACTUATOR_FIELDS)
+
+    @model_validator(mode="after")
+    def _actuator_limits(self) -> "PlantSpec":
+        for lo, hi in (("f_min", "f_max"), ("alpha_min", "alpha_max")):
+            a, b = getattr(self, lo), getattr(self, hi)
+            if a is not None and b is not None and a >= b:
+                raise ValueError(f"{lo} ({a}) must be < {hi} ({b})")
+        if self.alpha_rate_max is not None and not self.tau_servo:
+            raise ValueError("alpha_rate_max needs tau_servo > 0 (the rate limit acts on the servo's lag)")
+        return self
 
     @field_validator("fmu")
     @classmethod
@@ -385,6 +411,15 @@ class Scenario(_Strict):
         if self.actuation.mode == "torque" and any(k.startswith("tau_d_") for k in self.disturbance):
             raise ValueError("actuation.mode = 'torque' drives the tau_d_* inputs; a tau_d_* disturbance "
                              "cannot be used with it")
+        h = self.Ts / (self.solver.substeps if self.solver.method == "rk4" else 1)
+        for name in ("tau_motor", "tau_servo"):
+            tau = getattr(self.plant, name)
+            # RK4's stability limit on a first-order lag is h / tau < 2.785: past it the integration,
+            # not the plant, blows up. The FMU's own CS step divides by cs_max_step instead.
+            if tau and self.solver.method == "rk4" and h / tau > 2.5:
+                need = math.ceil(self.Ts / (2.5 * tau))
+                raise ValueError(f"plant.{name} = {tau:g} s is too fast for RK4 steps of {h:g} s (unstable for "
+                                 f"h / tau > 2.785): set solver.substeps >= {need}")
         if self.expect_status != "ok" and self.criteria:
             raise ValueError(f"expect_status = '{self.expect_status}' takes no criteria: a run that ends "
                              "early has no metrics to judge")

@@ -104,7 +104,8 @@ def test_time_varying_disturbance_against_scipy(sim: Simulator) -> None:
         plant.set_reals(["h_phi"], [h.value(t)])
         return plant.derivatives_at(list(x))
 
-    sol = solve_ivp(rhs_me, (0.0, 2.0), list(sc.initial.as_tuple()), method="DOP853", rtol=1e-12,
+    x0 = plant.states()  # the attitude, then whatever actuator states the FMU has
+    sol = solve_ivp(rhs_me, (0.0, 2.0), x0, method="DOP853", rtol=1e-12,
                     atol=1e-12, t_eval=res.column("time"))
     for i, axis in enumerate(("phi", "theta", "psi")):
         assert np.max(np.abs(res.column(axis) - sol.y[i])) < 1e-7, axis
