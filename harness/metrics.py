@@ -122,6 +122,14 @@ def bound_17_applicability(sc: Scenario) -> str | None:
         return "an external torque tau_d adds to the uncertainty: delta_i is unknown"
     if sc.actuation.f_min is not None or sc.actuation.f_max is not None:
         return "thrust limits can saturate the control: the theorem assumes none"
+    if sc.actuation.allocation == "tail_servo" and (sc.actuation.alpha_min is not None or sc.actuation.alpha_max is not None):
+        return "tail-servo limits can saturate the control: the theorem assumes none"
+    if not sc.plant.ideal_actuators:
+        return "the plant's actuator limits or lags make the applied torque differ from the command: delta_i is unknown"
+    if not sc.sensors.ideal:
+        return "the controller sees a measured state (noise, bias, quantization or delay), not the state: delta_i is unknown"
+    if sc.solver.method == "fmu":
+        return "with the FMU's own step the disturbance is not evaluated at every stage: delta_i is not L max |dh/dt|"
     return None
 
 
