@@ -195,7 +195,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                 result = evaluate(sim, sc, progress=_progress(sc.name))
                 code = EXIT_PASS if result.passed else EXIT_FAIL
                 try:
-                    outdir = write_outputs(result, folder.outdir, figures=not args.no_figures, folder=folder)
+                    outdir = write_outputs(result, folder.outdir, figures=not args.no_figures, folder=folder,
+                                           fmu_path=sim.plant_for(sc).fmu_path)
                 except WriteError as exc:
                     _error(str(exc))
                     outdir, code = Path("(not written)"), EXIT_WRITE

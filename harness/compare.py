@@ -268,7 +268,7 @@ def run_comparison(path: Path, specs: list[str], output: Path, fmu: Path | None 
         for c, sc in scenarios:
             print(f"== {base.name} with {c.label}", flush=True)
             res = evaluate(sim, sc)
-            write_outputs(res, outdir / sc.name, figures=False)
+            write_outputs(res, outdir / sc.name, figures=False, fmu_path=sim.plant_for(sc).fmu_path)
             results.append((c, res))
             print(f"   {'PASS' if res.passed else 'FAIL'} ({res.status}; {res.wall_time:.2f} s)", flush=True)
     try:
