@@ -565,8 +565,10 @@ def require_kind(data: dict[str, Any], path: Path, expected: str) -> None:
     raise ScenarioError(path, [f"kind: expected \"{expected}\", got {kind!r}"])
 
 
-def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>") -> Scenario:
-    """Validate a scenario dictionary; ``path`` is used for messages and for the default name."""
+def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>", check_buildable: bool = True) -> Scenario:
+    """Validate a scenario dictionary; ``path`` is used for messages and for the default name.
+    ``check_buildable=False`` skips building every signal and the controller once (for a sweep
+    worker: the client validated the same dict when it planned the run)."""
     path = Path(path)
     require_kind(data, path, SCENARIO_KIND)
     try:
@@ -580,7 +582,7 @@ def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>") -> Sce
             raise ScenarioError(path, [f"name: not given, and the file name cannot be used instead: {exc}"]) from None
         scenario = scenario.model_copy(update={"name": path.stem})
     scenario._base_dir = path.parent.resolve()
-    problems = _check_buildable(scenario)
+    problems = _check_buildable(scenario) if check_buildable else []
     if problems:
         raise ScenarioError(path, problems)
     return scenario

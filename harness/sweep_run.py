@@ -98,7 +98,8 @@ def run_task(fmu_path: str, fmu_sha: str, scenario_data: dict, scenario_path: st
     t0 = time.perf_counter()
     try:
         sim = worker_simulator(fmu_path, fmu_sha)
-        sc = parse_scenario(scenario_data, scenario_path)
+        # The client validated this very dict while planning: no second build of every signal.
+        sc = parse_scenario(scenario_data, scenario_path, check_buildable=False)
         res = evaluate(sim, sc)
         failed = [f"{v.metric}.{v.axis}" for v in res.verdicts if not v.passed]
         return {"run_id": run_id, "status": res.status, "message": res.message,
