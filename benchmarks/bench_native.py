@@ -44,7 +44,7 @@ import numpy as np  # noqa: E402
 from trirotor_control._build import C_FLAGS, CBuildError, build_shared_library  # noqa: E402
 from trirotor import native_engine as ne  # noqa: E402
 from trirotor.evaluate import judge  # noqa: E402
-from trirotor.master import COLUMNS, Simulator, Trajectory  # noqa: E402
+from trirotor.master import COLUMNS, Simulator, Trajectory, configure_plant  # noqa: E402
 from trirotor.scenario import is_scenario_file, load_scenario  # noqa: E402
 
 # Plain C adapters with the fmi2 signatures of loop.h on top of the model core (model.h), for the
@@ -189,7 +189,7 @@ def main() -> int:
         m = sc.solver.substeps
         t_sched = best(lambda: ne._schedule(sc, m), args.repeats)
         sched = ne._schedule(sc, m)
-        t_conf = best(lambda: ne._configure(plant, sc, sched.constant), args.repeats)
+        t_conf = best(lambda: configure_plant(plant, sc, sched.constant), args.repeats)
         loop_times = []
         for _ in range(args.repeats):
             rows = np.empty((sc.n_samples + 1, len(COLUMNS)))

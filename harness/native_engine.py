@@ -39,7 +39,7 @@ from trirotor_control import SmcTdeParams
 from trirotor_control._build import C_FLAGS, build_shared_library
 from trirotor_control.c_binding import _Params, c_params, c_sources
 from trirotor.controllers import ControllerFailed, make_controller
-from trirotor.master import COLUMNS, make_actuation
+from trirotor.master import COLUMNS, configure_plant, make_actuation
 from trirotor.plant import EXTERNAL_TORQUES, NX, THRUSTS, TORQUES, FmuError, PlantFMU
 from trirotor.schedule import InputError, _references
 from trirotor.scenario import DISTURBANCE_INPUTS, NoControlSpec, Scenario, SmcTdeSpec, smc_tde_params
@@ -49,6 +49,7 @@ __all__ = ["NativeEngine", "NativeUnsupported", "native_sources", "unsupported"]
 
 NATIVE_DIR = Path(__file__).resolve().parent / "native"
 _DEFAULT_MAX_DELAY = 16  # SMC_TDE_MAX_DELAY of smc_tde.h
+MAX_NX = 16  # TRN_MAX_NX of loop.h: the most continuous states a plant may have
 _TIME_TOLERANCE = 1e-3  # SmcTdeController's default, which controllers.make_controller uses
 
 # enum trn_result and enum trn_call of loop.h
@@ -70,6 +71,12 @@ def native_sources() -> tuple[Path, ...]:
     return (NATIVE_DIR / "loop.h", NATIVE_DIR / "loop.c", header, source)
 
 
+def plant_nx(plant: PlantFMU) -> int:
+    """The plant's number of continuous states (its model description's <Derivatives>); the
+    attitude states phi..psi_dot are the first NX of them."""
+    return getattr(plant, "nx", None) or len(plant.model_description.derivatives)
+
+
 def unsupported(sc: Scenario, plant: PlantFMU | None = None) -> str | None:
     """Why the native engine cannot run ``sc`` (on ``plant``, when given), or None when it can."""
     ctrl = sc.controller
@@ -83,6 +90,9 @@ def unsupported(sc: Scenario, plant: PlantFMU | None = None) -> str | None:
     if sc.actuation.mode == "thrust" and allocation != "fixed_tilt":
         return (f"actuation.allocation = {allocation!r}: the native engine allocates with the fixed tail "
                 "tilt only (the tail-servo allocator needs engine = 'python')")
+    if not getattr(sc.plant, "ideal_actuators", True):
+        return ("plant: actuator limits and lags (f_min, f_max, tau_motor, alpha_*, tau_servo) are not set or "
+                "recorded by the native engine (use engine = 'python')")
     if not sc.sensors.ideal:
         return "sensors: the native engine has no sensor model (non-ideal sensors need engine = 'python')"
     if getattr(sc.plant, "fmu", "fmi2") == "fmi3":
@@ -93,6 +103,9 @@ def unsupported(sc: Scenario, plant: PlantFMU | None = None) -> str | None:
     if plant is not None and plant.needs_completed_integrator_step:
         return (f"the FMU {plant.fmu_path.name} needs fmi2CompletedIntegratorStep, which the native "
                 "engine does not call (use engine = 'python')")
+    if plant is not None and not NX <= plant_nx(plant) <= MAX_NX:
+        return (f"the FMU {plant.fmu_path.name} has {plant_nx(plant)} continuous states; the native engine "
+                f"integrates {NX} to {MAX_NX} (use engine = 'python')")
     return None
 
 
@@ -115,9 +128,9 @@ class _Run(ctypes.Structure):
         ("Ts", _D), ("max_abs_angle", _D), ("max_abs_rate", _D), ("f_min", _D), ("f_max", _D),
         ("geometry", _D * 4), ("n_samples", ctypes.c_longlong),
         ("substeps", ctypes.c_int), ("n_varying", ctypes.c_int), ("actuation", ctypes.c_int),
-        ("controller_kind", ctypes.c_int),
+        ("controller_kind", ctypes.c_int), ("nx", ctypes.c_int), ("reserved0", ctypes.c_int),
         ("vr_actuators", ctypes.c_uint * 3), ("vr_torques", ctypes.c_uint * 3), ("vr_varying", ctypes.c_uint * 6),
-        ("x", _D * NX), ("k", ctypes.c_longlong), ("fresh", ctypes.c_int), ("reserved", ctypes.c_int),
+        ("x", _D * MAX_NX), ("k", ctypes.c_longlong), ("fresh", ctypes.c_int), ("reserved", ctypes.c_int),
         ("error_call", ctypes.c_int), ("fmi_status", ctypes.c_int), ("controller_status", ctypes.c_int),
         ("reserved2", ctypes.c_int), ("error_t", _D),
     ]
@@ -138,13 +151,15 @@ def load_native_library(build_dir: Path | str | None = None, max_delay: int = _D
     lib.trn_run_samples.argtypes = (_P, ctypes.c_longlong)
     lib.trn_run_samples.restype = ctypes.c_int
     lib.trn_sizeof_run.restype = ctypes.c_ulong
+    lib.trn_max_nx.restype = ctypes.c_int
     lib.smc_tde_sizeof.restype = ctypes.c_ulong
     lib.smc_tde_init.argtypes = (_P, _P, _D)
     lib.smc_tde_init.restype = ctypes.c_int
     lib.smc_tde_status_string.restype = ctypes.c_char_p
-    if lib.trn_sizeof_run() != ctypes.sizeof(_Run) or lib.trn_max_delay() != max_delay:
-        raise RuntimeError(f"{path}: struct trn_run has {lib.trn_sizeof_run()} bytes and SMC_TDE_MAX_DELAY "
-                           f"{lib.trn_max_delay()}; the binding expects {ctypes.sizeof(_Run)} and {max_delay}")
+    if lib.trn_sizeof_run() != ctypes.sizeof(_Run) or lib.trn_max_delay() != max_delay or lib.trn_max_nx() != MAX_NX:
+        raise RuntimeError(f"{path}: struct trn_run has {lib.trn_sizeof_run()} bytes, SMC_TDE_MAX_DELAY "
+                           f"{lib.trn_max_delay()} and TRN_MAX_NX {lib.trn_max_nx()}; the binding expects "
+                           f"{ctypes.sizeof(_Run)}, {max_delay} and {MAX_NX}")
     return lib
 
 
@@ -183,18 +198,6 @@ def _schedule(sc: Scenario, m: int) -> _Schedule:
     return s
 
 
-def _configure(plant: PlantFMU, sc: Scenario, constant: dict[str, float]) -> None:
-    """The FMU's configuration of Simulator._setup: parameters, start state, inputs, initialize."""
-    p = sc.plant
-    params = {"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3}
-    if p.pitch_limit is not None:
-        params["pitch_limit"] = p.pitch_limit
-    inputs = {"alpha": p.alpha, **constant}
-    for name in THRUSTS + EXTERNAL_TORQUES:
-        inputs.setdefault(name, 0.0)
-    plant.configure(params, sc.initial.as_tuple(), inputs, start_time=0.0)
-
-
 def _address(a: np.ndarray) -> int:
     return a.ctypes.data
 
@@ -209,13 +212,19 @@ class NativeEngine:
         if getattr(plant, "fmi3", False) or getattr(plant, "interface", "me") != "me":
             raise NativeUnsupported(f"{plant.fmu_path.name}: the native engine drives FMI 2.0 Model Exchange "
                                     "instances only")
+        nx = plant_nx(plant)
+        if not NX <= nx <= MAX_NX:
+            raise NativeUnsupported(f"{plant.fmu_path.name}: {nx} continuous states; the native engine integrates "
+                                    f"{NX} to {MAX_NX}")
         self.plant = plant
+        self.nx = nx
         self._build_dir = build_dir
         self._libs: dict[int, tuple[ctypes.CDLL, ctypes.Array]] = {}
         self._lib(_DEFAULT_MAX_DELAY)  # build and check once, up front
         h = plant.native_handles()
         self._run = _Run()
         r = self._run
+        r.nx = nx
         r.plant = _Plant(h["component"], h["fmi2SetReal"], h["fmi2GetReal"], h["fmi2SetTime"],
                          h["fmi2SetContinuousStates"], h["fmi2GetDerivatives"])
         vr = plant.value_reference
@@ -279,9 +288,12 @@ class NativeEngine:
         m = sc.solver.substeps
         sched = _schedule(sc, m)
         plant = self.plant
-        _configure(plant, sc, sched.constant)
+        configure_plant(plant, sc, sched.constant)  # as Simulator._setup
         r = self._run
-        r.x[:] = plant.states()
+        x0 = plant.states()  # all nx states (actuator states are calculated at initialization)
+        if len(x0) != self.nx:
+            raise RuntimeError(f"{plant.fmu_path.name}: {len(x0)} states read, {self.nx} expected")
+        r.x[:self.nx] = x0
         r.k, r.fresh = 0, 0
         lib = self._setup_controller(sc, r)
         r.x1d, r.x2d, r.x2d_dot = _address(sched.x1d), _address(sched.x2d), _address(sched.x2d_dot)
@@ -324,7 +336,7 @@ class NativeEngine:
         r = self._run
         t = r.error_t
         if result == _DIVERGED:
-            return "diverged", f"state left the bounds at t={t:.6g} s: " + ", ".join(f"{v:.4g}" for v in r.x)
+            return "diverged", f"state left the bounds at t={t:.6g} s: " + ", ".join(f"{v:.4g}" for v in r.x[:NX])
         if result == _NONFINITE_STATE:
             return "diverged", f"the state became non-finite at t={t:.6g} s"
         if result == _FMU_ERROR:
@@ -355,7 +367,7 @@ class NativeEngine:
     def _fresh_controller_message(self, sc: Scenario, k: int, t: float) -> str | None:
         """The master's message for a step the inputs alone make fail: a fresh controller of the
         scenario's implementation raises the same exception (None if it does not)."""
-        s, x = self._sched, list(self._run.x)
+        s, x = self._sched, self._run.x[:NX]
         step = make_controller(sc).step
         try:
             step(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), *(tuple(a[k].tolist()) for a in (s.x1d, s.x2d, s.x2d_dot)))
@@ -374,7 +386,7 @@ class NativeEngine:
         s, k_fail, Ts = self._sched, int(self._run.k), sc.Ts
         for k in range(k_fail + 1):
             t = k * Ts
-            x = data[k, 1:7].tolist() if k < k_fail else list(self._run.x)
+            x = data[k, 1:7].tolist() if k < k_fail else self._run.x[:NX]
             refs = (tuple(a[k].tolist()) for a in (s.x1d, s.x2d, s.x2d_dot))
             try:  # the words of Simulator._loop
                 u = ctrl.step(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), *refs)

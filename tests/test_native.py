@@ -93,12 +93,15 @@ def test_the_c_implementation_setting_gives_the_same_run(engines, path: Path) ->
 # -- random draws: the shipped sweeps and perturbations of the shipped scenarios ---------------------
 
 def sweep_draws(limit: int | None = None):
-    """Scenarios of the shipped sweeps' runs (the first ``limit`` of each)."""
+    """Scenarios of the shipped sweeps' runs that the native engine runs (the first ``limit`` of
+    each); a sweep of what only the Python master runs (e.g. actuator lags) is skipped here."""
     for path in SWEEPS:
         sweep = load_sweep(path)
         n = sweep.n_runs if limit is None else min(limit, sweep.n_runs)
         for run in iter_runs(sweep, range(n)):
-            yield parse_scenario(run.data, sweep.base_path)
+            sc = parse_scenario(run.data, sweep.base_path)
+            if unsupported(sc) is None:
+                yield sc
 
 
 def _perturbed(rng: np.random.Generator, i: int) -> dict:
@@ -295,6 +298,13 @@ def test_refusal_reasons() -> None:
     assert "FMI 2.0 Model Exchange" in unsupported(base, other)
     needs_completed = types.SimpleNamespace(needs_completed_integrator_step=True, fmu_path=Path("other.fmu"))
     assert "fmi2CompletedIntegratorStep" in unsupported(base, needs_completed)
+    for nx, ok in ((5, False), (6, True), (10, True), (16, True), (17, False)):
+        plant = types.SimpleNamespace(needs_completed_integrator_step=False, fmu_path=Path("other.fmu"), nx=nx)
+        assert (unsupported(base, plant) is None) == ok, nx
+        if not ok:
+            assert f"has {nx} continuous states" in unsupported(base, plant)
+    if "tau_motor" in type(base.plant).model_fields:  # the plant's actuators, once the schema has them
+        assert "actuator limits and lags" in unsupported(_variant(**{"plant.tau_motor": 0.02}))
 
 
 def test_run_refuses_what_it_cannot_run(engines) -> None:

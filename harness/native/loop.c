@@ -33,8 +33,8 @@ static int fail_call(trn_run *r, int result, int call, int status, double t)
 
 /* PlantFMU.derivative_function's derivs(t, state, values, same_time): dx at (t, state) with the
  * varying disturbances `values` (n_varying doubles), time and inputs set unless same_time. */
-static int derivs(trn_run *r, double t, const double state[TRN_NX], const double *values, int same_time,
-                  double dx[TRN_NX])
+static int derivs(trn_run *r, double t, const double *state, const double *values, int same_time,
+                  double *dx)
 {
     const trn_plant *p = &r->plant;
     int st;
@@ -50,27 +50,27 @@ static int derivs(trn_run *r, double t, const double state[TRN_NX], const double
             }
         }
     }
-    st = p->set_states(p->component, state, TRN_NX);
+    st = p->set_states(p->component, state, (size_t)r->nx);
     if (st > 1) {
-        return fail_call(r, all_finite(state, TRN_NX) ? TRN_FMU_ERROR : TRN_NONFINITE_STATE,
+        return fail_call(r, all_finite(state, r->nx) ? TRN_FMU_ERROR : TRN_NONFINITE_STATE,
                          TRN_CALL_SET_STATES, st, t);
     }
-    st = p->get_derivatives(p->component, dx, TRN_NX);
+    st = p->get_derivatives(p->component, dx, (size_t)r->nx);
     if (st > 1) {
         return fail_call(r, TRN_FMU_ERROR, TRN_CALL_GET_DERIVATIVES, st, t);
     }
     return TRN_OK;
 }
 
-/* integrators.Rk4's advance(k, t, x): `substeps` classic RK4 steps of h = Ts / substeps; the
- * state components are written out as there (x0 + h2 * a0, ..., x0 + h6 * (a0 + 2 (b0 + c0) + d0)). */
+/* integrators.Rk4's advance(k, t, x): `substeps` classic RK4 steps of h = Ts / substeps over all
+ * nx components, each as there (x0 + h2 * a0, ..., x0 + h6 * (a0 + 2 (b0 + c0) + d0)). */
 static int advance(trn_run *r, long long k, double t)
 {
-    const int m = r->substeps, nd = r->n_varying;
+    const int m = r->substeps, nd = r->n_varying, nx = r->nx;
     const double h = r->Ts / (double)m;
     const double h2 = 0.5 * h, h6 = h / 6.0;
     double *x = r->x;
-    double a[TRN_NX], b[TRN_NX], c[TRN_NX], d[TRN_NX], y[TRN_NX];
+    double a[TRN_MAX_NX], b[TRN_MAX_NX], c[TRN_MAX_NX], d[TRN_MAX_NX], y[TRN_MAX_NX];
     int j, i, st;
     for (j = 0; j < m; j++) {
         const double t0 = t + (double)j * h;
@@ -84,16 +84,16 @@ static int advance(trn_run *r, long long k, double t)
         st = derivs(r, t0, x, s0, r->fresh, a);
         if (st) return st;
         r->fresh = 1;
-        for (i = 0; i < TRN_NX; i++) y[i] = x[i] + h2 * a[i];
+        for (i = 0; i < nx; i++) y[i] = x[i] + h2 * a[i];
         st = derivs(r, t0 + h2, y, s1, 0, b);
         if (st) return st;
-        for (i = 0; i < TRN_NX; i++) y[i] = x[i] + h2 * b[i];
+        for (i = 0; i < nx; i++) y[i] = x[i] + h2 * b[i];
         st = derivs(r, t0 + h2, y, s1, 1, c);
         if (st) return st;
-        for (i = 0; i < TRN_NX; i++) y[i] = x[i] + h * c[i];
+        for (i = 0; i < nx; i++) y[i] = x[i] + h * c[i];
         st = derivs(r, t0 + h, y, s2, 0, d);
         if (st) return st;
-        for (i = 0; i < TRN_NX; i++) x[i] = x[i] + h6 * (a[i] + 2.0 * (b[i] + c[i]) + d[i]);
+        for (i = 0; i < nx; i++) x[i] = x[i] + h6 * (a[i] + 2.0 * (b[i] + c[i]) + d[i]);
     }
     return TRN_OK;
 }
@@ -160,7 +160,8 @@ static int config_ok(const trn_run *r, long long k_end)
         return 0;
     }
     if (r->n_samples < 0 || r->k < 0 || k_end < r->k || k_end > r->n_samples + 1 || r->substeps < 1
-        || r->n_varying < 0 || r->n_varying > TRN_MAX_VARYING || (r->n_varying && r->stage_values == 0)) {
+        || r->n_varying < 0 || r->n_varying > TRN_MAX_VARYING || (r->n_varying && r->stage_values == 0)
+        || r->nx < TRN_N_ATTITUDE || r->nx > TRN_MAX_NX) {
         return 0;
     }
     if (r->controller_kind == TRN_CONTROLLER_SMC_TDE) {
@@ -222,7 +223,7 @@ int trn_run_samples(trn_run *r, long long k_end)
         /* The row of COLUMNS: time, x, x1d, tau, f, disturbances, h_hat, S, x2d. */
         row = r->rows + TRN_N_COLUMNS * k;
         row[0] = t;
-        for (i = 0; i < 6; i++) row[1 + i] = x[i];
+        for (i = 0; i < TRN_N_ATTITUDE; i++) row[1 + i] = x[i];
         for (i = 0; i < 3; i++) {
             row[7 + i] = x1d[i];
             row[10 + i] = tau[i];
@@ -248,3 +249,5 @@ int trn_run_samples(trn_run *r, long long k_end)
 unsigned long trn_sizeof_run(void) { return (unsigned long)sizeof(trn_run); }
 
 int trn_max_delay(void) { return SMC_TDE_MAX_DELAY; }
+
+int trn_max_nx(void) { return TRN_MAX_NX; }

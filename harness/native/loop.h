@@ -6,13 +6,16 @@
  *
  * Per sample t_k = k Ts (k = 0 .. N):
  *   1. bounds: |phi|, |theta|, |psi| <= max_abs_angle and the rates <= max_abs_rate, else DIVERGED;
- *   2. controller step (the C SMC+TDE law of controller/c/smc_tde.c, or zero torque);
+ *   2. controller step (the C SMC+TDE law of controller/c/smc_tde.c, or zero torque) on the first
+ *      TRN_N_ATTITUDE states;
  *   3. actuation: thrust mode allocates the torque with the nominal geometry (inverse of eq. (6)),
  *      clips the thrusts to [f_min, f_max] and reports the achieved torque (eq. (6) of the clipped
  *      thrusts) to the controller, sets f1..f3 and reads tau_phi..tau_psi back from the FMU;
  *      torque mode sets the command on the tau_d_* inputs;
- *   4. the row of trirotor.master.COLUMNS (31 doubles; NaN where the Python master records NaN);
- *   5. unless k = N: `substeps` RK4 steps through the FMU's own fmi2 functions, in the Python
+ *   4. the row of trirotor.master.COLUMNS (31 doubles, the first TRN_N_ATTITUDE states only; NaN
+ *      where the Python master records NaN);
+ *   5. unless k = N: `substeps` RK4 steps over all nx continuous states (the attitude states
+ *      first, then any the plant adds, e.g. actuator lags) through the FMU's own fmi2 functions, in the Python
  *      master's call sequence (the first stage of a run sets time and disturbances; later first
  *      stages do not, the FMU already holds them; the third stage shares the second's time).
  *
@@ -34,7 +37,8 @@
 extern "C" {
 #endif
 
-#define TRN_NX 6
+#define TRN_N_ATTITUDE 6 /* phi, theta, psi, their rates: the first states of every plant */
+#define TRN_MAX_NX 16 /* the most continuous states a plant may have (the binding mirrors it) */
 #define TRN_N_COLUMNS 31 /* len(trirotor.master.COLUMNS) */
 #define TRN_MAX_VARYING 6 /* len(trirotor.scenario.DISTURBANCE_INPUTS) */
 
@@ -102,11 +106,13 @@ typedef struct trn_run {
     int n_varying;                     /* disturbance inputs set at every stage (0 .. 6) */
     int actuation;                     /* enum trn_actuation */
     int controller_kind;               /* enum trn_controller */
+    int nx;                            /* the plant's continuous states, TRN_N_ATTITUDE .. TRN_MAX_NX */
+    int reserved0;
     unsigned int vr_actuators[3];      /* f1, f2, f3 (thrust) or tau_d_phi.. (torque) */
     unsigned int vr_torques[3];        /* tau_phi, tau_theta, tau_psi (thrust mode) */
     unsigned int vr_varying[TRN_MAX_VARYING];
     /* -- state -------------------------------------------------------------------------------- */
-    double x[TRN_NX]; /* state at sample k (initially the FMU's start state) */
+    double x[TRN_MAX_NX]; /* state at sample k, nx values (initially the FMU's start state) */
     long long k;      /* next sample to run (initially 0) */
     int fresh;        /* the FMU holds the time and inputs of the next step's first stage (initially 0) */
     int reserved;
@@ -121,9 +127,10 @@ typedef struct trn_run {
 /* Run samples r->k .. k_end - 1 (k_end <= n_samples + 1). Returns TRN_OK or a trn_result. */
 int trn_run_samples(trn_run *r, long long k_end);
 
-/* sizeof(trn_run) and SMC_TDE_MAX_DELAY as compiled (for bindings to check their layout). */
+/* sizeof(trn_run), SMC_TDE_MAX_DELAY and TRN_MAX_NX as compiled (for bindings to check their layout). */
 unsigned long trn_sizeof_run(void);
 int trn_max_delay(void);
+int trn_max_nx(void);
 
 #ifdef __cplusplus
 }
