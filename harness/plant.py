@@ -264,8 +264,10 @@ class PlantFMU:
         """Set the continuous states and return the derivatives (at the time last set)."""
         n = self.nx
         xs, dx = (ctypes.c_double * n)(*x), (ctypes.c_double * n)()
-        self._check("SetContinuousStates", self._raw.SetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(n)))
-        self._check("GetDerivatives", self._raw.GetDerivatives(self._c_ptr, dx, ctypes.c_size_t(n)))
+        v = "fmi3" if self.fmi3 else "fmi2"
+        self._check(f"{v}SetContinuousStates", self._raw.SetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(n)))
+        self._check(f"{v}GetContinuous{'StateDerivatives' if self.fmi3 else 'Derivatives'}",
+                    self._raw.GetDerivatives(self._c_ptr, dx, ctypes.c_size_t(n)))
         return list(dx)
 
     def states(self) -> list[float]:
@@ -273,7 +275,8 @@ class PlantFMU:
         if self.interface == "cs":
             return self.get_reals(STATES)
         xs = (ctypes.c_double * self.nx)()
-        self._check("GetContinuousStates", self._raw.GetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(self.nx)))
+        self._check(f"{'fmi3' if self.fmi3 else 'fmi2'}GetContinuousStates",
+                    self._raw.GetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(self.nx)))
         return list(xs)
 
     # -- call sequence ---------------------------------------------------------------------------
