@@ -266,7 +266,7 @@ class PlantFMU:
         xs, dx = (ctypes.c_double * n)(*x), (ctypes.c_double * n)()
         v = "fmi3" if self.fmi3 else "fmi2"
         self._check(f"{v}SetContinuousStates", self._raw.SetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(n)))
-        self._check(f"{v}GetContinuous{'StateDerivatives' if self.fmi3 else 'Derivatives'}",
+        self._check("fmi3GetContinuousStateDerivatives" if self.fmi3 else "fmi2GetDerivatives",
                     self._raw.GetDerivatives(self._c_ptr, dx, ctypes.c_size_t(n)))
         return list(dx)
 
