@@ -58,7 +58,7 @@ import numpy as np  # noqa: E402
 from trirotor.controllers import make_controller  # noqa: E402
 from trirotor.evaluate import evaluate, judge  # noqa: E402
 from trirotor.integrators import Rk4  # noqa: E402
-from trirotor.master import Simulator  # noqa: E402
+from trirotor.master import Simulator, configure_plant  # noqa: E402
 from trirotor.plant import STATES, THRUSTS, TORQUES, resolve_fmu  # noqa: E402
 from trirotor.scenario import AXES, parse_scenario, read_toml  # noqa: E402
 from trirotor.schedule import build_schedule  # noqa: E402
@@ -215,13 +215,11 @@ def breakdown(sim: Simulator, sc, res, repeats: int) -> dict[str, float]:
 
     # (a) the plant I/O closures in the loop's pattern: thrusts set and torques read once a sample,
     # then per RK4 step four derivative calls (k1 and k3 without setting time or disturbances).
-    p = sc.plant
-    plant.configure({"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3},
-                    sc.initial.as_tuple(), {"alpha": p.alpha, **schedule.constant}, 0.0)
+    configure_plant(plant, sc, schedule.constant)
     derivs = plant.derivative_function(schedule.varying)
     set_f, get_tau = plant.real_setter(THRUSTS), plant.real_getter(TORQUES)
     stages = schedule.stage_values or [None] * (2 * m * N + 1)
-    state = [0.01, 0.02, 0.03, 0.0, 0.0, 0.0]
+    state = plant.states()  # the attitude, then any actuator states the FMU has
     f = (0.1, 0.2, 0.3)
 
     def plant_io():
@@ -240,15 +238,15 @@ def breakdown(sim: Simulator, sc, res, repeats: int) -> dict[str, float]:
     out[f"plant I/O: FMU calls through PlantFMU's closures ({n_calls} a sample)"] = _per_sample(plant_io, N, repeats)
 
     # (b) the integrator's own arithmetic and glue: integrators.Rk4 with the FMU stubbed out.
-    const = [0.1, -0.2, 0.3, 0.01, 0.02, -0.03]
-    advance = Rk4(lambda t, x, v, same=False: const[:], sc.Ts, m, schedule).advance
+    const = ([0.1, -0.2, 0.3, 0.01, 0.02, -0.03] + [0.0] * plant.nx)[: plant.nx]
+    advance = Rk4(lambda t, x, v, same=False: const[:], sc.Ts, m, schedule, nx=plant.nx).advance
 
     def rk4():
         x = state[:]
         for k in range(N):
             x = advance(k, k * sc.Ts, x)
 
-    out["integrator: Rk4.advance, FMU stubbed"] = _per_sample(rk4, N, repeats)
+    out[f"integrator: Rk4.advance over {plant.nx} states, FMU stubbed"] = _per_sample(rk4, N, repeats)
 
     # (c) the controller in the loop (step + allocation), fed the recorded trajectory.
     X = [tuple(r) for r in np.column_stack([res.column(n) for n in STATES]).tolist()]
