@@ -89,6 +89,7 @@ def result_summary(result: RunResult, fmu_path: Path | str | None = None) -> dic
         "passed": result.passed,
         "summary": summary_line(result),
         "t_end": result.t_end,
+        "engine": result.engine,
         "wall_time_s": result.wall_time,
         "real_time_factor": (result.t_end / result.wall_time) if result.wall_time > 0 else None,
         "metrics": result.metrics,
@@ -507,7 +508,8 @@ def _parameter_rows(result: RunResult, fmu_path: Path | str | None) -> list[list
         rows.append(["nominal model (the controller's)", _values(nom)])
     rows += [["plant", _plant_text(sc)],
              ["actuation", _values(sc.actuation, skip=_unused_actuation_fields(sc))],
-             ["solver", _values(sc.solver, skip=() if sc.solver.method == "scipy" else ("rtol", "atol"))],
+             ["solver", _values(sc.solver, skip=() if sc.solver.method == "scipy" else ("rtol", "atol"))
+              + f"; ran on the {result.engine} engine"],
              ["Ts, duration", f"Ts = {sc.Ts:g} s, duration = {sc.duration:g} s ({sc.n_samples} samples)"],
              ["initial state", _values(sc.initial)]]
     sensors = getattr(sc, "sensors", None)
