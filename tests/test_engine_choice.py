@@ -65,3 +65,50 @@ def test_the_cli_refuses_before_anything_runs_and_records_the_engine(tmp_path: P
     assert main(["run", str(good), "-o", str(tmp_path / "r"), "--no-figures"]) == 0
     summary = json.loads((tmp_path / "r" / "good" / "metrics.json").read_text())
     assert summary["scenario_spec"]["solver"]["engine"] == "native"
+
+
+def test_a_sweep_on_the_native_engine_writes_the_same_runs_csv(tmp_path: Path) -> None:
+    """The same sweep through the Python master and through the native engine: runs.csv equal,
+    less the wall times."""
+    import csv
+
+    base = tmp_path / "base.toml"
+    base.write_text(textwrap.dedent("""
+        kind = "trirotor.scenario"
+        name = "tiny"
+        duration = 0.3
+        Ts = 0.003
+        [initial]
+        phi = 0.1
+        [controller]
+        type = "smc_tde"
+        [disturbance.h_phi]
+        type = "sine"
+        amplitude = 2.0
+        frequency = 1.0
+        [[criteria]]
+        metric = "max_error"
+        axis = "phi"
+        max = 0.2
+    """))
+    tables = {}
+    for engine in ("python", "native"):
+        sweep = tmp_path / f"{engine}.toml"
+        sweep.write_text(textwrap.dedent(f"""
+            kind = "trirotor.sweep"
+            name = "{engine}"
+            base = "base.toml"
+            runs = 6
+            seed = 3
+            [override.solver]
+            engine = "{engine}"
+            [[dimension]]
+            path = "plant.Ix"
+            uniform = {{ low = 0.7, high = 1.3 }}
+            relative = true
+        """))
+        assert main(["sweep", str(sweep), "-o", str(tmp_path / "r"), "--workers", "1", "--no-figures"]) == 0
+        with open(tmp_path / "r" / engine / "runs.csv", newline="") as fh:
+            rows = sorted(csv.DictReader(fh), key=lambda r: int(r["run_id"]))
+            tables[engine] = [{k: v for k, v in row.items() if k != "wall_time"} for row in rows]
+    assert len(tables["python"]) == 6 and tables["python"] == tables["native"]
