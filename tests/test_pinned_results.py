@@ -16,7 +16,7 @@ from trirotor.scenario import is_scenario_file, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCES = ROOT / "tests" / "reference"
-SCENARIOS = sorted(p for p in (ROOT / "scenarios").glob("*.toml") if is_scenario_file(p))
+SCENARIOS = sorted(p for p in (ROOT / "scenarios").rglob("*.toml") if is_scenario_file(p))
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,7 @@ def main(names: list[str]) -> int:
     from trirotor.scenario import is_scenario_file, load_scenario
 
     with Simulator() as sim:
-        for path in sorted((ROOT / "scenarios").glob("*.toml")):
+        for path in sorted((ROOT / "scenarios").rglob("*.toml")):
             if not is_scenario_file(path):
                 continue
             if (names and path.stem not in names) or (not names and (HERE / f"{path.stem}.npz").exists()):
