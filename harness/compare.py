@@ -36,7 +36,7 @@ from trirotor.evaluate import RunResult, evaluate
 from trirotor.master import Simulator
 from trirotor.plant import resolve_fmu
 from trirotor.report import write_outputs
-from trirotor.scenario import AXES, METRIC_UNITS, ScenarioError, parse_scenario, read_toml
+from trirotor.scenario import AXES, METRIC_UNITS, SWEEP_KIND, ScenarioError, parse_scenario, read_toml
 from trirotor.schema import check_folder_name, did_you_mean
 from trirotor.spectra import CHATTER_CUTOFF_HZ, rms_above
 
@@ -280,19 +280,85 @@ def run_comparison(path: Path, specs: list[str], output: Path, fmu: Path | None 
     return results, outdir
 
 
+def run_sweep_comparison(path: Path, specs: list[str], output: Path, fmu: Path | None = None,
+                         workers: int | None = None) -> tuple[list[tuple[Contender, dict]], Path]:
+    """The sweep at ``path`` once per controller, with the same draws for every one (the same seed
+    and dimensions: only ``[controller]`` differs, through the sweep's override), each into
+    ``<output>/<sweep>/compare/<label>/``; then comparison.md with pass rates and percentiles."""
+    from trirotor.sweep_run import run_sweep
+    from trirotor.sweep_spec import load_sweep, parse_sweep
+
+    sweep = load_sweep(path)
+    data = read_toml(path)
+    own = read_toml(sweep.base_path).get("controller", {})
+    cs = contenders({"controller": own, "compare": {}}, specs)
+    sweeps = []
+    for c in cs:
+        d = copy.deepcopy(data)
+        d.setdefault("override", {})["controller"] = c.controller
+        d["name"] = check_folder_name(re.sub(r"[^A-Za-z0-9_.-]+", "_", c.label))
+        try:
+            sweeps.append((c, parse_sweep(d, path)))
+        except ScenarioError as exc:
+            raise ScenarioError(path, [f"--controller {c.label}: {p}" for p in exc.problems]) from None
+    outdir = output / sweep.name / "compare"
+    fmu_path = resolve_fmu(fmu)
+    results = []
+    for c, sw in sweeps:
+        print(f"== sweep {sweep.name} with {c.label}: {sw.n_runs} runs", flush=True)
+        outcome = run_sweep(sw, outdir / sw.name, fmu_path, workers=workers, figures=False, progress=False)
+        results.append((c, outcome.summary))
+    try:
+        _write_sweep_comparison(sweep.name, results, outdir)
+    except OSError as exc:
+        raise WriteError(f"cannot write the comparison to {outdir}: {exc}") from None
+    return results, outdir
+
+
+SWEEP_TABLE = ("max_error", "rms_error", "settling_time", "control_tv", "peak_torque")
+
+
+def _write_sweep_comparison(name: str, results: list[tuple[Contender, dict]], outdir: Path) -> None:
+    lines = [f"# Comparison on the sweep {name}", "",
+             "Every controller ran the same draws (the sweep's seed and dimensions; only `[controller]` "
+             "differs). Cells: the median and the 95th percentile over the finished runs of the largest of "
+             "the three axes' values.", "",
+             "| controller | runs passed | " + " | ".join(f"{m} [{UNITS[m]}] p50 / p95" for m in SWEEP_TABLE) + " |",
+             "|---|---|" + "---|" * len(SWEEP_TABLE)]
+    for c, s in results:
+        cells = []
+        for m in SWEEP_TABLE:
+            stats = [s["metrics"].get(f"{m}.{a}", {}) for a in AXES]
+            p50 = [x.get("p50") for x in stats if x.get("n")]
+            p95 = [x.get("p95") for x in stats if x.get("n")]
+            cells.append(f"{_fmt(max(p50)) if p50 else '-'} / {_fmt(max(p95)) if p95 else '-'}")
+        rate = s["pass_rate"]
+        lines.append(f"| {c.label} | {s['passed']}/{s['runs_recorded']} ({100 * (rate or 0):.0f} %) | "
+                     + " | ".join(cells) + " |")
+    lines += ["", "Each controller's runs: " + ", ".join(f"`{c.label}/runs.csv`" for c, _ in results), ""]
+    with _atomic(outdir / "comparison.md") as fh:
+        fh.write("\n".join(lines))
+
+
 def add_compare_arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``trirotor compare`` (the parser lives in trirotor.cli)."""
-    p.add_argument("scenario", type=Path, metavar="SCENARIO")
+    p.add_argument("scenario", type=Path, metavar="SCENARIO_OR_SWEEP",
+                   help="a scenario file, or a sweep file: the sweep per controller, with the same draws")
     p.add_argument("--controller", action="append", default=[], metavar="NAME[:param=value,...]",
                    help="a controller to compare (repeatable): scenario, " + ", ".join(BASELINES)
                         + " or package.module:Class")
     p.add_argument("-o", "--output", type=Path, default=Path("results"))
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--fmu", type=Path, default=None, help="use this FMU instead of building ours")
+    p.add_argument("--workers", type=int, default=None, help="local Dask workers for a sweep (default: one per core)")
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """0 every controller passed the scenario's criteria, 1 some did not, 2 bad input, 3 FMU, 4 write."""
+    if read_toml(args.scenario).get("kind") == SWEEP_KIND:
+        sweeps, outdir = run_sweep_comparison(args.scenario, args.controller, args.output, args.fmu, args.workers)
+        print((outdir / "comparison.md").read_text())
+        return EXIT_PASS if all(s["pass_rate"] == 1.0 for _, s in sweeps) else EXIT_FAIL
     results, outdir = run_comparison(args.scenario, args.controller, args.output, args.fmu,
                                      figures=not args.no_figures)
     width = max(len(c.label) for c, _ in results)

@@ -520,9 +520,13 @@ def _copy_data(v: Any) -> Any:
 
 
 def _deep_merge(base: dict, extra: dict) -> dict:
+    """``extra`` merged into a copy of ``base``, table by table. A table whose ``type`` differs from
+    the base's replaces it whole: another type is another schema (a python controller in place of
+    smc_tde keeps none of its fields)."""
     out = copy.deepcopy(base)
     for k, v in extra.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
+        if (isinstance(v, dict) and isinstance(out.get(k), dict)
+                and ("type" not in v or v["type"] == out[k].get("type"))):
             out[k] = _deep_merge(out[k], v)
         else:
             out[k] = copy.deepcopy(v)

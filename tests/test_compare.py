@@ -134,3 +134,29 @@ def test_contender_grammar() -> None:
     assert [x.label for x in contenders({"controller": own}, ["pid"])] == ["scenario", "pid"]
     with pytest.raises(BadInput, match="names the same controller twice"):
         contenders({"controller": own}, ["pid", "pid"])
+
+
+def test_a_sweep_is_compared_on_the_same_draws(tmp_path: Path) -> None:
+    (tmp_path / "cmp.toml").write_text(SHORT.split("[compare]")[0])
+    sweep = tmp_path / "sw.toml"
+    sweep.write_text(textwrap.dedent("""
+        kind = "trirotor.sweep"
+        name = "sw"
+        base = "cmp.toml"
+        runs = 3
+        seed = 5
+        [[dimension]]
+        path = "plant.Ix"
+        uniform = { low = 0.7, high = 1.3 }
+        relative = true
+    """))
+    code = main(["compare", str(sweep), "--controller", "pid", "-o", str(tmp_path / "r"), "--workers", "1"])
+    assert code in (0, 1)
+    out = tmp_path / "r" / "sw" / "compare"
+    drawn = {}
+    for label in ("scenario", "pid"):
+        with open(out / label / "runs.csv", newline="") as fh:
+            drawn[label] = sorted((r["run_id"], r["plant.Ix"]) for r in csv.DictReader(fh))
+    assert len(drawn["pid"]) == 3 and drawn["pid"] == drawn["scenario"]
+    md = (out / "comparison.md").read_text()
+    assert "| scenario |" in md and "| pid |" in md
