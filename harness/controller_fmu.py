@@ -2,10 +2,12 @@
 write the closed loop (plant FMU + controller FMU) as an SSP 1.0 file.
 
 =============================  ================================================================
-``build_controller_fmu``       FMI 2.0 Co-Simulation FMU of the SMC+TDE law, compiled from
-                               ``fmu_src/controller/`` and the controller's own C source
-                               ``controller/c/smc_tde.c`` (the one the Python package ships), stamped
-                               and written atomically like :mod:`trirotor.fmu_build` does
+``build_controller_fmu``       FMI 2.0 (``SmcTdeController.fmu``) or, with ``fmi_version="3.0"``,
+                               FMI 3.0 (``SmcTdeController-fmi3.fmu``) Co-Simulation FMU of the
+                               SMC+TDE law, compiled from ``fmu_src/controller/`` (one core,
+                               ``ctl_instance.c``, a wrapper per version) and the controller's own C
+                               source ``controller/c/smc_tde.c`` (the one the Python package ships),
+                               stamped and written atomically like :mod:`trirotor.fmu_build` does
 ``FmuController``              the controller protocol (docs/controllers.md) on an instance of a
                                controller FMU, through a variable mapping (defaults: our names)
 ``write_closed_loop_ssp``      ``TriRotorClosedLoop.ssp``: both FMUs, their connections and the
@@ -13,8 +15,8 @@ write the closed loop (plant FMU + controller FMU) as an SSP 1.0 file.
 =============================  ================================================================
 
 The FMU's sample semantics (docs/controller_fmu.md): after the inputs of t_k are set, the outputs
-are u_k (direct feedthrough); ``fmi2DoStep(t_k, Ts)`` commits the sample and advances the clock by
-exactly Ts (another step size is an error).
+are u_k (direct feedthrough); ``fmi2DoStep(t_k, Ts)`` / ``fmi3DoStep(t_k, Ts)`` commits the sample
+and advances the clock by exactly Ts (another step size is an error).
 
 Layer 1 (simulation): imports trirotor.fmu_build, trirotor.plant, trirotor_control and fmpy only.
 """
@@ -31,6 +33,7 @@ import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -50,6 +53,7 @@ from trirotor_control.c_binding import C_SOURCE_DIR
 
 __all__ = [
     "CONTROLLER_FMU",
+    "CONTROLLER_FMU3",
     "CONTROLLER_IDENTIFIER",
     "CONTROLLER_SRC",
     "DEFAULT_MAPPING",
@@ -64,12 +68,11 @@ __all__ = [
 
 CONTROLLER_IDENTIFIER = "SmcTdeController"
 CONTROLLER_FMU = f"{CONTROLLER_IDENTIFIER}.fmu"
+CONTROLLER_FMU3 = f"{CONTROLLER_IDENTIFIER}-fmi3.fmu"
 #: The FMU's own C sources (wrapper, machinery, model description); the law is controller/c/.
 CONTROLLER_SRC: Path = FMU_SRC / "controller"
 
-_WRAPPER_SOURCES = ("ctl_instance.c", "ctl_fmi2.c")
 _WRAPPER_HEADERS = ("ctl_instance.h", "ctl_config.h")
-_FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 _STAMP_PREFIX = b"trirotor-controller-fmu-build sha256="
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
@@ -77,50 +80,108 @@ _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 # ---- build -------------------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class _Variant:
+    """One controller FMU: its FMI version, file, model description, wrapper and FMI headers."""
+
+    fmi_version: str
+    file_name: str
+    model_description: str  # in fmu_src/controller/, shipped as modelDescription.xml
+    wrapper_sources: tuple[str, ...]
+    fmi_headers: tuple[str, ...]
+
+    @property
+    def token_attribute(self) -> str:
+        return "guid" if self.fmi_version == "2.0" else "instantiationToken"
+
+
+_VARIANTS: dict[str, _Variant] = {
+    "2.0": _Variant("2.0", CONTROLLER_FMU, "modelDescription.xml", ("ctl_instance.c", "ctl_fmi2.c"),
+                    ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")),
+    "3.0": _Variant("3.0", CONTROLLER_FMU3, "modelDescription-fmi3.xml", ("ctl_instance.c", "ctl_fmi3.c"),
+                    ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")),
+}
+
+
+def _variant(fmi_version: str) -> _Variant:
+    try:
+        return _VARIANTS[fmi_version]
+    except (KeyError, TypeError):
+        raise FmuBuildError(f"fmi_version {fmi_version!r}: the controller FMU is built for "
+                            f"{' or '.join(map(repr, _VARIANTS))}") from None
+
+
 def _law_sources() -> tuple[Path, Path]:
     return C_SOURCE_DIR / "smc_tde.c", C_SOURCE_DIR / "smc_tde.h"
 
 
-def _inputs() -> list[Path]:
+def _inputs(v: _Variant) -> list[Path]:
     """Every file the FMU's bytes depend on, in a fixed order."""
     law_c, law_h = _law_sources()
     own = sorted((p for p in CONTROLLER_SRC.rglob("*") if p.is_file() and "__pycache__" not in p.parts
                   and not p.name.startswith(".")), key=lambda p: p.relative_to(CONTROLLER_SRC).as_posix())
-    return [law_c, law_h, *own, *(FMU_SRC / "include" / h for h in _FMI2_HEADERS)]
+    return [law_c, law_h, *own, *(FMU_SRC / "include" / h for h in v.fmi_headers)]
 
 
-def _compile_command(output: Path, src: Path, law: Path, include: Path) -> list[str]:
+def _compile_command(v: _Variant, output: Path, src: Path, law: Path, include: Path) -> list[str]:
     cc = os.environ.get("CC", "").strip() or "cc"
     return [*cc.split(), *COMPILE_FLAGS, "-shared", f"-I{include}", f"-I{src}", f"-I{law}", "-o", str(output),
-            str(law / "smc_tde.c"), *(str(src / s) for s in _WRAPPER_SOURCES),
+            str(law / "smc_tde.c"), *(str(src / s) for s in v.wrapper_sources),
             "-Wl,--no-undefined", "-Wl,--no-as-needed", "-lm"]
 
 
-def _stamp() -> bytes:
+def _stamp(v: _Variant) -> bytes:
     h = hashlib.sha256()
-    for path in _inputs():
+    for path in _inputs(v):
         h.update(path.name.encode() + b"\0")
         h.update(hashlib.sha256(path.read_bytes()).digest())
     h.update(Path(__file__).read_bytes())
-    h.update("\0".join(_compile_command(Path("OUT"), Path("SRC"), Path("LAW"), Path("INC"))).encode())
+    h.update("\0".join(_compile_command(v, Path("OUT"), Path("SRC"), Path("LAW"), Path("INC"))).encode())
     return _STAMP_PREFIX + h.hexdigest().encode()
 
 
-def _check_description() -> None:
-    """modelDescription.xml and ctl_config.h must agree on the GUID, the identifier and the sources."""
-    md = CONTROLLER_SRC / "modelDescription.xml"
+def _check_description(v: _Variant) -> None:
+    """The model description and ctl_config.h must agree on the GUID (FMI 3.0: instantiation
+    token), the identifier and (FMI 2.0) the sources."""
+    md = CONTROLLER_SRC / v.model_description
     root = ET.parse(md).getroot()
     config = (CONTROLLER_SRC / "ctl_config.h").read_text(encoding="utf-8")
-    guid = root.get("guid", "")
+    if root.get("fmiVersion") != v.fmi_version:
+        raise FmuBuildError(f"{md}: fmiVersion is {root.get('fmiVersion')!r}, expected {v.fmi_version!r}")
+    guid = root.get(v.token_attribute, "")
     if f'#define CTL_GUID "{guid}"' not in config:
-        raise FmuBuildError(f"{md}: guid {guid!r} is not CTL_GUID of ctl_config.h")
+        raise FmuBuildError(f"{md}: {v.token_attribute} {guid!r} is not CTL_GUID of ctl_config.h")
     cs = root.find("CoSimulation")
     if cs is None or cs.get("modelIdentifier") != CONTROLLER_IDENTIFIER:
         raise FmuBuildError(f"{md} must declare CoSimulation with modelIdentifier={CONTROLLER_IDENTIFIER!r}")
-    listed = tuple(f.get("name") for f in cs.findall("SourceFiles/File"))
-    if listed != ("smc_tde.c", *_WRAPPER_SOURCES):
-        raise FmuBuildError(f"{md}: <SourceFiles> lists {listed}, the build compiles smc_tde.c, "
-                            f"{', '.join(_WRAPPER_SOURCES)}")
+    if v.fmi_version == "2.0":
+        listed = tuple(f.get("name") for f in cs.findall("SourceFiles/File"))
+        if listed != ("smc_tde.c", *v.wrapper_sources):
+            raise FmuBuildError(f"{md}: <SourceFiles> lists {listed}, the build compiles smc_tde.c, "
+                                f"{', '.join(v.wrapper_sources)}")
+
+
+def _build_description(v: _Variant) -> bytes:
+    """FMI 3.0 ``sources/buildDescription.xml``: written from the list the build compiles, so the
+    two cannot disagree."""
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=CONTROLLER_IDENTIFIER,
+                           description=f"{CONTROLLER_IDENTIFIER}, FMI 3.0 Co-Simulation")
+    files = ET.SubElement(config, "SourceFileSet", language="C99")
+    for name in ("smc_tde.c", *v.wrapper_sources):
+        ET.SubElement(files, "SourceFile", name=name)
+    ET.SubElement(config, "Library", name="m", external="true",
+                  description="the C math library: link with -lm where it is separate from the C library")
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def _binary_folder(v: _Variant) -> str:
+    import platform
+
+    if v.fmi_version == "2.0":
+        return "linux64"
+    return f"{'aarch64' if platform.machine() == 'aarch64' else 'x86_64'}-linux"
 
 
 def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> None:
@@ -130,46 +191,59 @@ def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> N
     zf.writestr(info, data)
 
 
-def build_controller_fmu(build_dir: Path | str | None = None, force: bool = False) -> Path:
-    """Compile ``SmcTdeController.fmu`` (FMI 2.0 Co-Simulation) into ``build_dir`` (default
-    :func:`trirotor_control._build.default_build_dir`) and return its path.
+def _compile(v: _Variant, library: Path) -> None:
+    command = _compile_command(v, library, CONTROLLER_SRC, C_SOURCE_DIR, FMU_SRC / "include")
+    try:
+        result = subprocess.run(command, capture_output=True, text=True, check=False)
+    except OSError as e:
+        raise FmuBuildError(f"cannot run the C compiler {command[0]!r} (set CC?): {e}") from e
+    if result.returncode != 0:
+        raise FmuBuildError(f"compiling the controller FMU failed (exit code {result.returncode}): "
+                            f"{' '.join(command)}", (result.stdout + result.stderr).strip())
+
+
+def _write_zip(v: _Variant, partial: Path, library: Path, stamp: bytes) -> None:
+    with zipfile.ZipFile(partial, "w") as zf:
+        _add(zf, "modelDescription.xml", (CONTROLLER_SRC / v.model_description).read_bytes())
+        _add(zf, f"binaries/{_binary_folder(v)}/{library.name}", library.read_bytes(), 0o755)
+        for path in (*_law_sources(), *(CONTROLLER_SRC / n for n in (*v.wrapper_sources, *_WRAPPER_HEADERS)),
+                     *(FMU_SRC / "include" / h for h in v.fmi_headers)):
+            _add(zf, f"sources/{path.name}", path.read_bytes())
+        if v.fmi_version == "3.0":
+            _add(zf, "sources/buildDescription.xml", _build_description(v))
+        for path in sorted((CONTROLLER_SRC / "documentation").glob("*")):
+            _add(zf, f"documentation/{path.name}", path.read_bytes())
+        zf.comment = stamp
+
+
+def build_controller_fmu(build_dir: Path | str | None = None, force: bool = False, fmi_version: str = "2.0") -> Path:
+    """Compile the controller FMU into ``build_dir`` (default
+    :func:`trirotor_control._build.default_build_dir`) and return its path: ``SmcTdeController.fmu``
+    (FMI 2.0 Co-Simulation) or, with ``fmi_version="3.0"``, ``SmcTdeController-fmi3.fmu`` (FMI 3.0
+    Co-Simulation, the same core and value references).
 
     Skipped when the FMU there carries the stamp of the current sources (the zip comment: sha256 of
     every source, this module and the compiler command). Raises :class:`FmuBuildError` with the
     compiler's output when compiling fails, or when model description and sources disagree.
     """
+    v = _variant(fmi_version)
     if not _platform_supported():
         raise FmuBuildError("building the controller FMU is supported on 64-bit Linux only")
     out_dir = Path(build_dir) if build_dir is not None else default_build_dir()
-    fmu = out_dir / CONTROLLER_FMU
-    stamp = _stamp()
+    fmu = out_dir / v.file_name
+    stamp = _stamp(v)
     if not force and fmu.is_file() and _zip_comment(fmu) == stamp:
         return fmu
-    _check_description()
+    _check_description(v)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise FmuBuildError(f"cannot create the build folder {out_dir}: {e}") from e
     with tempfile.TemporaryDirectory(dir=out_dir, prefix=".controller-fmu-build-") as tmp:
         library = Path(tmp) / f"{CONTROLLER_IDENTIFIER}.so"
-        command = _compile_command(library, CONTROLLER_SRC, C_SOURCE_DIR, FMU_SRC / "include")
-        try:
-            result = subprocess.run(command, capture_output=True, text=True, check=False)
-        except OSError as e:
-            raise FmuBuildError(f"cannot run the C compiler {command[0]!r} (set CC?): {e}") from e
-        if result.returncode != 0:
-            raise FmuBuildError(f"compiling the controller FMU failed (exit code {result.returncode}): "
-                                f"{' '.join(command)}", (result.stdout + result.stderr).strip())
-        partial = Path(tmp) / f"{CONTROLLER_FMU}.partial"
-        with zipfile.ZipFile(partial, "w") as zf:
-            _add(zf, "modelDescription.xml", (CONTROLLER_SRC / "modelDescription.xml").read_bytes())
-            _add(zf, f"binaries/linux64/{library.name}", library.read_bytes(), 0o755)
-            for path in (*_law_sources(), *(CONTROLLER_SRC / n for n in (*_WRAPPER_SOURCES, *_WRAPPER_HEADERS)),
-                         *(FMU_SRC / "include" / h for h in _FMI2_HEADERS)):
-                _add(zf, f"sources/{path.name}", path.read_bytes())
-            for path in sorted((CONTROLLER_SRC / "documentation").glob("*")):
-                _add(zf, f"documentation/{path.name}", path.read_bytes())
-            zf.comment = stamp
+        _compile(v, library)
+        partial = Path(tmp) / f"{v.file_name}.partial"
+        _write_zip(v, partial, library, stamp)
         os.replace(partial, fmu)  # atomic: same folder
     return fmu
 
@@ -189,9 +263,10 @@ def _zip_comment(path: Path) -> bytes | None:
         return None
 
 
-def ensure_controller_fmu() -> Path:
-    """``SmcTdeController.fmu`` in the default build folder, rebuilt first if a source changed."""
-    return build_controller_fmu(default_build_dir())
+def ensure_controller_fmu(fmi_version: str = "2.0") -> Path:
+    """The controller FMU of ``fmi_version`` ("2.0": ``SmcTdeController.fmu``, "3.0":
+    ``SmcTdeController-fmi3.fmu``) in the default build folder, rebuilt first if a source changed."""
+    return build_controller_fmu(default_build_dir(), fmi_version=fmi_version)
 
 
 # ---- the controller protocol on a controller FMU -------------------------------------------------
