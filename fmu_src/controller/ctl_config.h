@@ -74,7 +74,7 @@ typedef enum {
     CVR_USE_TDE = 48,
     /* Boolean input: tau_*_applied are valid for the current sample */
     CVR_TAU_APPLIED_VALID = 49,
-    CVR_COUNT = 50
+    CVR_COUNT = 50 /* 50 is reserved for FMI 3.0's independent variable "time" (ctl_fmi3.c) */
 } CtlValueReference;
 
 #define CTL_N_INPUTS 15  /* the inputs the torque depends on: CVR_PHI .. CVR_PSI_DDOT_REF */
