@@ -61,6 +61,11 @@ class Contender:
     label: str
     controller: dict[str, Any]
 
+    @property
+    def folder(self) -> str:
+        """The label as a folder (and scenario) name: other characters become '_'."""
+        return check_folder_name(re.sub(r"[^A-Za-z0-9_.-]+", "_", self.label))
+
 
 def _value(text: str, where: str) -> Any:
     try:
@@ -142,7 +147,7 @@ def scenario_for(data: dict[str, Any], path: Path, c: Contender):
     d = copy.deepcopy(data)
     d.pop("compare", None)
     d["controller"] = c.controller
-    d["name"] = check_folder_name(re.sub(r"[^A-Za-z0-9_.-]+", "_", c.label))
+    d["name"] = c.folder
     return parse_scenario(d, path)
 
 
@@ -296,7 +301,7 @@ def run_sweep_comparison(path: Path, specs: list[str], output: Path, fmu: Path |
     for c in cs:
         d = copy.deepcopy(data)
         d.setdefault("override", {})["controller"] = c.controller
-        d["name"] = check_folder_name(re.sub(r"[^A-Za-z0-9_.-]+", "_", c.label))
+        d["name"] = c.folder
         try:
             sweeps.append((c, parse_sweep(d, path)))
         except ScenarioError as exc:
