@@ -8,8 +8,8 @@ inputs set on the FMU (and the applied torques read back in thrust mode), the ro
 the addresses :meth:`trirotor.plant.PlantFMU.native_handles` gives, in the same call sequence. Every
 recorded column equals the Python master's bit for bit (tests/test_native.py).
 
-Python does the rest once per run: the input schedule on the sample and stage grids (vectorised
-numpy, the same samples as :func:`trirotor.schedule.build_schedule`), the FMU's configuration (as
+Python does the rest once per run: the input schedule on the sample and stage grids
+(:func:`trirotor.schedule.sample_inputs`, the arrays the Python master's lists come from), the FMU's configuration (as
 ``Simulator._setup``), the buffers, and after a failure the message, with the same status and text
 as the Python master: the FMU's log lines are collected by the Python logger callback, so the C loop
 returns at the failing call and the message is made here.
@@ -41,9 +41,8 @@ from trirotor_control.c_binding import _Params, c_params, c_sources
 from trirotor.controllers import ControllerFailed, make_controller
 from trirotor.master import COLUMNS, configure_plant, make_actuation
 from trirotor.plant import EXTERNAL_TORQUES, NX, THRUSTS, TORQUES, FmuError, PlantFMU
-from trirotor.schedule import InputError, _references
-from trirotor.scenario import DISTURBANCE_INPUTS, NoControlSpec, Scenario, SmcTdeSpec, smc_tde_params
-from trirotor.signals import BuildContext
+from trirotor.schedule import InputError, sample_inputs
+from trirotor.scenario import NoControlSpec, Scenario, SmcTdeSpec, smc_tde_params
 
 __all__ = ["NativeEngine", "NativeUnsupported", "native_sources", "unsupported"]
 
@@ -165,37 +164,7 @@ def load_native_library(build_dir: Path | str | None = None, max_delay: int = _D
 
 # -- per-run preparation -------------------------------------------------------------------------
 
-class _Schedule:
-    """The arrays of :func:`trirotor.schedule.build_schedule`, as C-contiguous float64 arrays."""
-
-    __slots__ = ("x1d", "x2d", "x2d_dot", "at_samples", "stage_values", "constant", "varying")
-
-
-def _schedule(sc: Scenario, m: int) -> _Schedule:
-    """build_schedule's samples without the lists: the same signals sampled on the same grids
-    (so the same doubles), the same finiteness check and InputError text."""
-    N, Ts = sc.n_samples, sc.Ts
-    ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + Ts)
-    ref = _references(sc, ctx, np.arange(N + 1) * Ts)
-    signals = {name: spec.build(ctx) for name, spec in sc.disturbance.items()}
-    varying = tuple(n for n in DISTURBANCE_INPUTS if n in signals and not signals[n].is_constant)
-    s = _Schedule()
-    s.constant = {n: sig.value(0.0) for n, sig in signals.items() if sig.is_constant}
-    s.varying = varying
-    stage_t = np.arange(2 * m * N + 1) * (Ts / m / 2)
-    cols = {n: signals[n].sample(stage_t) for n in signals}
-    for name, col in cols.items():
-        if not np.all(np.isfinite(col)):
-            i = int(np.nonzero(~np.isfinite(col))[0][0])
-            raise InputError(f"disturbance.{name} is not finite at t = {stage_t[i]:.6g} s")
-    s.at_samples = np.zeros((N + 1, len(DISTURBANCE_INPUTS)))
-    for j, n in enumerate(DISTURBANCE_INPUTS):
-        if n in cols:
-            s.at_samples[:, j] = cols[n][:: 2 * m]
-    s.stage_values = (np.ascontiguousarray(np.column_stack([cols[n] for n in varying]), dtype=float)
-                      if varying else np.zeros((1, 1)))
-    s.x1d, s.x2d, s.x2d_dot = (np.ascontiguousarray(ref[i].T) for i in range(3))
-    return s
+_NO_VARYING = np.zeros((1, 1))  # a valid address for a run whose disturbances are all constant
 
 
 def _address(a: np.ndarray) -> int:
@@ -286,7 +255,7 @@ class NativeEngine:
     def _prepare(self, sc: Scenario, rows: np.ndarray) -> ctypes.CDLL:
         """Schedule, FMU configuration, controller and the run struct; the library to call."""
         m = sc.solver.substeps
-        sched = _schedule(sc, m)
+        sched = sample_inputs(sc, m)
         plant = self.plant
         configure_plant(plant, sc, sched.constant)  # as Simulator._setup
         r = self._run
@@ -297,7 +266,8 @@ class NativeEngine:
         r.k, r.fresh = 0, 0
         lib = self._setup_controller(sc, r)
         r.x1d, r.x2d, r.x2d_dot = _address(sched.x1d), _address(sched.x2d), _address(sched.x2d_dot)
-        r.at_samples, r.stage_values, r.rows = _address(sched.at_samples), _address(sched.stage_values), _address(rows)
+        r.at_samples, r.rows = _address(sched.at_samples), _address(rows)
+        r.stage_values = _address(sched.stage_values if sched.varying else _NO_VARYING)
         r.Ts, r.n_samples, r.substeps = sc.Ts, sc.n_samples, m
         r.max_abs_angle, r.max_abs_rate = sc.bounds.max_abs_angle, sc.bounds.max_abs_rate
         a = sc.actuation

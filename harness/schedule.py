@@ -2,8 +2,9 @@
 
 References (value, first and second derivative) are needed at the samples t_k = k Ts only; the
 disturbance inputs are continuous-time signals that the RK4 integrator evaluates at every stage,
-t_i = i h / 2 with h = Ts / substeps. Both are sampled once per run with vectorised numpy, then
-handed to the sample loop as lists of tuples (a Python loop indexes those faster than arrays).
+t_i = i h / 2 with h = Ts / substeps. Both are sampled once per run with vectorised numpy
+(:func:`sample_inputs`: arrays, which the native engine reads), then handed to the Python sample
+loop as lists of tuples (:func:`build_schedule`: a Python loop indexes those faster than arrays).
 """
 
 from __future__ import annotations
@@ -21,8 +22,23 @@ class InputError(RuntimeError):
 
 
 @dataclass(frozen=True)
+class SampledInputs:
+    """The schedule as C-contiguous float64 arrays (the native engine reads these directly)."""
+
+    x1d: np.ndarray  # (n_samples + 1, 3) reference angles [rad]
+    x2d: np.ndarray  # (n_samples + 1, 3) reference rates [rad/s]
+    x2d_dot: np.ndarray  # (n_samples + 1, 3) reference accelerations [rad/s^2]
+    at_samples: np.ndarray  # (n_samples + 1, 6) every disturbance input at t_k, DISTURBANCE_INPUTS order
+    constant: dict[str, float]  # disturbance inputs that never change, set once
+    varying: tuple[str, ...]  # the other disturbance inputs, set at every stage
+    stage_values: np.ndarray  # (2 substeps n_samples + 1, len(varying)) the varying inputs at t_i = i h / 2
+    signals: dict[str, Signal]  # every disturbance signal, for solvers with their own stages
+
+
+@dataclass(frozen=True)
 class InputSchedule:
-    """What the sample loop reads; per-sample lists have n_samples + 1 entries."""
+    """What the Python sample loop reads; per-sample lists have n_samples + 1 entries (the same
+    doubles as :class:`SampledInputs`, as lists of tuples)."""
 
     x1d: list[tuple[float, float, float]]  # reference angles [rad]
     x2d: list[tuple[float, float, float]]  # reference rates [rad/s]
@@ -35,17 +51,19 @@ class InputSchedule:
 
 
 def _references(sc: Scenario, ctx: BuildContext, t_grid: np.ndarray) -> np.ndarray:
-    ref = np.zeros((3, 3, len(t_grid)))  # [derivative order, axis, k]
+    """(3, n, 3): reference value, rate and acceleration, each (n, 3) C-contiguous [k, axis]."""
+    ref = np.zeros((3, len(t_grid), 3))  # [derivative order, k, axis]
     for i, axis in enumerate(AXES):
         spec = sc.reference.get(axis)
         if spec is not None:
             v, dv, ddv = spec.build(ctx).sample_derivs(t_grid)
-            ref[0, i], ref[1, i], ref[2, i] = v, dv, ddv
+            ref[0, :, i], ref[1, :, i], ref[2, :, i] = v, dv, ddv
     return ref
 
 
-def build_schedule(sc: Scenario, substeps: int) -> InputSchedule:
-    """Sample the scenario's references and disturbances for a run with ``substeps`` RK4 steps per Ts."""
+def sample_inputs(sc: Scenario, substeps: int) -> SampledInputs:
+    """Sample the scenario's references and disturbances for a run with ``substeps`` RK4 steps
+    per Ts; InputError when a disturbance is not finite at a stage."""
     N, Ts = sc.n_samples, sc.Ts
     ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + Ts)
     ref = _references(sc, ctx, np.arange(N + 1) * Ts)
@@ -53,18 +71,28 @@ def build_schedule(sc: Scenario, substeps: int) -> InputSchedule:
     varying = tuple(n for n in DISTURBANCE_INPUTS if n in signals and not signals[n].is_constant)
     constant = {n: s.value(0.0) for n, s in signals.items() if s.is_constant}
     stage_t = np.arange(2 * substeps * N + 1) * (Ts / substeps / 2)
-    cols = {n: signals[n].sample(stage_t) for n in signals if n in varying or n in constant}
-    for name, col in cols.items():  # parse_scenario checked the samples; this, every stage
-        if not np.all(np.isfinite(col)):
-            i = int(np.nonzero(~np.isfinite(col))[0][0])
-            raise InputError(f"disturbance.{name} is not finite at t = {stage_t[i]:.6g} s")
+    stage_values = np.empty((len(stage_t), len(varying)))
     at_samples = np.zeros((N + 1, len(DISTURBANCE_INPUTS)))
-    for j, n in enumerate(DISTURBANCE_INPUTS):
-        if n in cols:
-            at_samples[:, j] = cols[n][:: 2 * substeps]
-    stage_values = list(zip(*[cols[n].tolist() for n in varying])) if varying else []
+    for n, sig in signals.items():
+        col = sig.sample(stage_t)
+        if not np.all(np.isfinite(col)):  # parse_scenario checked the samples; this, every stage
+            i = int(np.nonzero(~np.isfinite(col))[0][0])
+            raise InputError(f"disturbance.{n} is not finite at t = {stage_t[i]:.6g} s")
+        at_samples[:, DISTURBANCE_INPUTS.index(n)] = col[:: 2 * substeps]
+        if n in varying:
+            stage_values[:, varying.index(n)] = col
+    return SampledInputs(ref[0], ref[1], ref[2], at_samples, constant, varying, stage_values, signals)
+
+
+def build_schedule(sc: Scenario, substeps: int) -> InputSchedule:
+    """:func:`sample_inputs` as the lists of tuples the Python sample loop indexes."""
+    s = sample_inputs(sc, substeps)
     return InputSchedule(
-        x1d=list(zip(*ref[0].tolist())), x2d=list(zip(*ref[1].tolist())), x2d_dot=list(zip(*ref[2].tolist())),
-        at_samples=[tuple(r) for r in at_samples.tolist()], constant=constant, varying=varying,
-        stage_values=stage_values, signals=signals,
+        x1d=_tuples(s.x1d), x2d=_tuples(s.x2d), x2d_dot=_tuples(s.x2d_dot), at_samples=_tuples(s.at_samples),
+        constant=s.constant, varying=s.varying,
+        stage_values=_tuples(s.stage_values) if s.varying else [], signals=s.signals,
     )
+
+
+def _tuples(a: np.ndarray) -> list[tuple[float, ...]]:
+    return list(map(tuple, a.tolist()))
