@@ -146,21 +146,33 @@ def model_acceleration(x: np.ndarray, v: np.ndarray, Ix: float, Iy: float, Iz: f
     (n, 6) (angles [rad], rates [rad/s]), ``v`` (n, 3) torques [N m]. The same closed forms as
     trirotor_control.model.f_and_g (f + g v = W^-1 J^-1 (v - N(x))), on arrays, because a
     per-sample Python call would cost a mismatch sweep ~30 ms a run (tests compare the two)."""
+    return _acceleration(_kinematics(x), v, Ix, Iy, Iz)
+
+
+def _kinematics(x: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The parts of :func:`model_acceleration` that depend on the state alone (computed once when
+    the plant's and the nominal model's accelerations are both needed)."""
     phi, th, dphi, dth, dpsi = x[:, 0], x[:, 1], x[:, 3], x[:, 4], x[:, 5]
     sf, cf, st, ct = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
     p, q, r = dphi - st * dpsi, cf * dth + ct * sf * dpsi, -sf * dth + ct * cf * dpsi  # omega = W x2
     wd1 = -ct * dth * dpsi  # W' x2
     wd2 = -sf * dphi * dth + (ct * cf * dphi - st * sf * dth) * dpsi
     wd3 = -cf * dphi * dth - (st * cf * dth + ct * sf * dphi) * dpsi
+    tt, sec = np.tan(th), 1.0 / ct  # W^-1, closed form (det W = cos theta)
+    return sf, cf, p, q, r, wd1, wd2, wd3, tt, sec
+
+
+def _acceleration(kin: tuple[np.ndarray, ...], v: np.ndarray, Ix: float, Iy: float, Iz: float) -> np.ndarray:
+    sf, cf, p, q, r, wd1, wd2, wd3, tt, sec = kin
     a1 = (v[:, 0] - Ix * wd1 - (Iz - Iy) * q * r) / Ix  # J^-1 (v - N)
     a2 = (v[:, 1] - Iy * wd2 - (Ix - Iz) * r * p) / Iy
     a3 = (v[:, 2] - Iz * wd3 - (Iy - Ix) * p * q) / Iz
-    tt, sec = np.tan(th), 1.0 / ct  # W^-1, closed form (det W = cos theta)
     return np.column_stack((a1 + sf * tt * a2 + cf * tt * a3, cf * a2 - sf * a3, (sf * a2 + cf * a3) * sec))
 
 
 def _columns(result: Trajectory, names: list[str]) -> np.ndarray:
-    return np.column_stack([result.column(n) for n in names])
+    """(n, len(names)): the named columns, copied side by side."""
+    return result.data[:, [result.columns.index(n) for n in names]]
 
 
 def _tail_tilt_commanded(sc: Scenario) -> bool:
@@ -213,10 +225,16 @@ def lumped_disturbance(result: Trajectory) -> np.ndarray:
     nom, p = getattr(sc.controller, "nominal", None), sc.plant
     if nom is None or (not _model_differs(sc) and not np.any(tau_d)):
         return h
-    x = _columns(result, list(AXES) + [f"{a}_dot" for a in AXES])
+    kin = _kinematics(_columns(result, list(AXES) + [f"{a}_dot" for a in AXES]))
     tau = _columns(result, [f"tau_{a}" for a in AXES])
-    plant_side = model_acceleration(x, tau + tau_d, p.Ix, p.Iy, p.Iz)
-    return h + plant_side - model_acceleration(x, _believed_torque(result), nom.Ix, nom.Iy, nom.Iz)
+    plant_side = _acceleration(kin, tau + tau_d, p.Ix, p.Iy, p.Iz)
+    return h + plant_side - _acceleration(kin, _believed_torque(result), nom.Ix, nom.Iy, nom.Iz)
+
+
+def _delta(L: float, h: np.ndarray, t: np.ndarray) -> float:
+    """delta_i of eq. (17): L max |dh_i/dt| [rad/s^2] from the recorded h (central differences)."""
+    dh = np.gradient(h, t) if len(t) > 1 else np.zeros_like(h)
+    return L * float(np.max(np.abs(dh))) if len(dh) else 0.0
 
 
 def compute_metrics(result: Trajectory) -> dict[str, Any]:
@@ -247,11 +265,8 @@ def compute_metrics(result: Trajectory) -> dict[str, Any]:
         m["settling_time"] = settling_time(t, e, sc.metrics.settling_band, settling_start(result, axis))
         S = col(f"S_{axis}")
         if ctrl is not None:
-            h = col(f"h_{axis}")
-            dh = np.gradient(h, t) if len(t) > 1 else np.zeros_like(h)
-            delta = L * float(np.max(np.abs(dh))) if len(dh) else 0.0
             m["reaching_time"] = reaching_time(t, S, K[i], sc.Ts)
-            m["reaching_bound"] = _bound_17(float(S[0]), K[i], delta) if bound_ok else None
+            m["reaching_bound"] = _bound_17(float(S[0]), K[i], _delta(L, col(f"h_{axis}"), t)) if bound_ok else None
             if m["reaching_time"] is not None and m["reaching_bound"] is not None:
                 m["reaching_margin"] = m["reaching_bound"] + sc.Ts - m["reaching_time"]
             else:
