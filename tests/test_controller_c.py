@@ -187,8 +187,10 @@ def test_c_equals_python_on_every_shipped_scenario(path: Path) -> None:
     geometry = r["geometry"]
     if not r["servo"]:  # the tail-servo allocation is not the controller's fixed-tilt thrusts
         diffs["f"] = rel_diff([torques_to_thrusts(u, *geometry) for u in r["u_py"].tolist()], f_c)
-    else:  # the C allocator on the C torques gives the recorded thrusts (1 ulp: hypot, see its test)
+    else:  # the C allocator on the C torques gives the recorded thrusts
         assert rel_diff(r["f_alloc_c"], r["f_py"]) <= RTOL
+        if BIT_IDENTICAL:
+            assert np.array_equal(r["f_alloc_c"], r["f_py"])
     assert max(diffs.values()) <= RTOL, diffs
     if BIT_IDENTICAL:
         assert max(diffs.values()) == 0.0, diffs

@@ -256,22 +256,19 @@ def _rel(a, b) -> float:
                                               for c in C_CONFIGS])
 def test_c_allocator_equals_python(kw):
     """Random demands (most of them saturating when there are limits): f, alpha, the achieved torque
-    and thrust agree to 1e-12 relative and the unmet demands are the same. They are bit-identical
-    but where CPython's math.hypot and the C library's hypot round f3 differently (1 ulp)."""
+    and thrust are bit-identical and the unmet demands are the same (the C f3 is CPython's
+    math.hypot algorithm, thrust_alloc_hypot, not the C library's hypot)."""
     py, cc = ThrustAllocator(**kw), CThrustAllocator(**kw)
     rng = np.random.default_rng(len(str(kw)))
-    n, worst, bit_equal, saturated = 2500, 0.0, 0, 0
+    n, saturated = 2500, 0
     for k in range(n):
         scale = 10.0 ** rng.uniform(-3, 1)
         tau = tuple(float(v) for v in rng.uniform(-4.0, 4.0, 3) * scale)
         T = None if k % 7 == 0 else float(rng.uniform(-5.0, 40.0))
         a, b = py.allocate(tau, T), cc.allocate(tau, T)
         assert a.limited == b.limited, (tau, T, a, b)
-        worst = max(worst, _rel((*a.f, a.alpha, *a.tau, a.T), (*b.f, b.alpha, *b.tau, b.T)))
-        bit_equal += (a.f, a.alpha, a.tau, a.T) == (b.f, b.alpha, b.tau, b.T)
+        assert (a.f, a.alpha, a.tau, a.T) == (b.f, b.alpha, b.tau, b.T), (kw, tau, T, a, b)
         saturated += a.saturated
-    assert worst <= 1e-12
-    assert bit_equal >= 0.95 * n
     if py.limited:
         assert saturated > n // 10  # the saturation path is exercised, not just the closed form
     for name in ("l1", "l2", "l3", "mass", "g", "f_min", "f_max", "alpha_min", "alpha_max", "alpha_rest",
@@ -325,7 +322,6 @@ def test_c_closed_form_equals_python():
     lib = c_binding.load_allocation_library()
     ct = c_binding.ctypes
     rng = np.random.default_rng(1)
-    worst = 0.0
     for _ in range(2000):
         tau = rng.uniform(-3.0, 3.0, 3)
         T = float(rng.uniform(-5.0, 40.0))
@@ -335,5 +331,55 @@ def test_c_closed_form_equals_python():
         st = lib.thrust_alloc_closed_form((ct.c_double * 3)(*tau), d(T), d(L1), d(L2), d(L3), d(0.0), f,
                                           ct.byref(alpha))
         assert st == 0
-        worst = max(worst, _rel((*f_py, alpha_py), (*f, alpha.value)))
-    assert worst <= 1e-12
+        assert (*f_py, alpha_py) == (*f, alpha.value), (tau, T)
+
+
+def _hypot_inputs(n: int, seed: int) -> list[tuple[float, float]]:
+    """Pairs over the whole double range: the allocator's magnitudes, tiny and huge ones, subnormals,
+    random bit patterns (NaNs included), signed zeros and infinities."""
+    rng = np.random.default_rng(seed)
+    pairs = [tuple(float(v) for v in rng.uniform(-20.0, 20.0, 2) * 10.0 ** rng.uniform(-3, 1, 2))
+             for _ in range(n)]
+    pairs += [tuple(float(v) for v in rng.uniform(-1.0, 1.0, 2) * 10.0 ** rng.integers(-323, 308, 2).astype(float))
+              for _ in range(n // 4)]
+    pairs += [tuple(float(v) for v in rng.integers(0, 2**63, 2, dtype=np.uint64).view(np.float64)) for _ in range(n // 4)]
+    special = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1.7976931348623157e308, math.inf, -math.inf,
+               math.nan, 3.0, 4.0]
+    return pairs + [(a, b) for a in special for b in special]
+
+
+def _same_double(a: float, b: float) -> bool:
+    return (math.isnan(a) and math.isnan(b)) or (a == b and math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
+def test_c_hypot_is_cpythons_math_hypot():
+    """thrust_alloc_hypot, the allocator's f3, gives math.hypot's double for every input (the C
+    library's hypot differs from it in the last bit on some of these: the test would catch its use)."""
+    lib = c_binding.load_allocation_library()
+    lib.thrust_alloc_hypot.restype = c_binding.ctypes.c_double
+    lib.thrust_alloc_hypot.argtypes = (c_binding.ctypes.c_double, c_binding.ctypes.c_double)
+    pairs = _hypot_inputs(20000, 7)
+    bad = [(x, y) for x, y in pairs if not _same_double(lib.thrust_alloc_hypot(x, y), math.hypot(x, y))]
+    assert not bad, bad[:5]
+    libm = c_binding.ctypes.CDLL(None).hypot  # the C library's, which the allocator used before
+    libm.restype = c_binding.ctypes.c_double
+    libm.argtypes = lib.thrust_alloc_hypot.argtypes
+    assert sum(libm(x, y) != math.hypot(x, y) for x, y in pairs[:20000]) > 5  # the inputs tell them apart
+
+
+@pytest.mark.parametrize("version", [311, 312])
+def test_both_cpython_hypot_variants_compile_and_agree(version, tmp_path):
+    """-DTHRUST_ALLOC_CPYTHON=311 (CPython 3.10, 3.11) and =312 (3.12 on) build with the strict
+    flags and give this interpreter's math.hypot (the two CPython algorithms agree on these inputs;
+    each is the interpreter's own on its versions)."""
+    from trirotor_control._build import C_FLAGS, build_shared_library
+    from trirotor_control.c_binding import allocation_sources
+
+    header, source = allocation_sources()
+    path = build_shared_library("thrust_allocation", [source], depends=[header], build_dir=tmp_path,
+                                flags=(*C_FLAGS, f"-DTHRUST_ALLOC_CPYTHON={version}"))
+    lib = c_binding.ctypes.CDLL(str(path))
+    lib.thrust_alloc_hypot.restype = c_binding.ctypes.c_double
+    lib.thrust_alloc_hypot.argtypes = (c_binding.ctypes.c_double, c_binding.ctypes.c_double)
+    bad = [(x, y) for x, y in _hypot_inputs(5000, version) if not _same_double(lib.thrust_alloc_hypot(x, y), math.hypot(x, y))]
+    assert not bad, bad[:5]

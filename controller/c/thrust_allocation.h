@@ -2,8 +2,8 @@
  * thrust_allocation.h - thrust-aware allocation of a tri-rotor with the tail servo as a fourth
  * actuator (issue 12). The same algorithm, operation for operation, as the Python class
  * trirotor_control.ThrustAllocator (controller/thrust_allocation.py, where the derivation is
- * written out); tests/test_controller_c.py asks for 1e-12 relative agreement on thousands of
- * random demands, saturated ones included.
+ * written out); tests/test_thrust_allocation.py asks for bit identity on thousands of random
+ * demands, saturated ones included.
  *
  * C99, no allocation, no globals, no I/O, reentrant; it uses only <math.h>. Independent of
  * smc_tde.h: compile thrust_allocation.c on its own or next to smc_tde.c.
@@ -30,9 +30,9 @@
  * Errors: every function returns THRUST_ALLOC_OK (0) or a negative code below; on error nothing
  * is written. A NaN or infinity in tau or T is rejected. thrust_alloc_status_string() names each.
  *
- * Build: any C99 compiler; link with -lm; -ffp-contract=off for the Python package's numbers to
- * the last bit (they differ from it only where CPython's own math.hypot and the C library's hypot
- * round the tail's thrust f3 differently, by one unit in the last place).
+ * Build: any C99 compiler; link with -lm; -ffp-contract=off, and -DTHRUST_ALLOC_CPYTHON=312 for
+ * CPython 3.12 and later (311, the default, for 3.10 and 3.11): then every result equals the Python
+ * package's bit for bit (the tail's thrust f3 is math.hypot's algorithm, thrust_alloc_hypot()).
  */
 #ifndef THRUST_ALLOCATION_H
 #define THRUST_ALLOCATION_H
@@ -118,6 +118,11 @@ int thrust_alloc_closed_form(const double tau[3], double T, double l1, double l2
 /* Forward map, eqs. (3)-(5) and T: f [N], alpha [rad] -> tau [N m] and *T [N] (T may be NULL). */
 int thrust_alloc_forward(const double f[3], double alpha, double l1, double l2, double l3, double tau[3],
                          double *T);
+
+/* math.hypot(x, y) as CPython computes it (its own algorithm, not the C library's hypot, which
+ * rounds differently in the last bit for about 0.2 % of inputs); the allocator's f3. Compiled for
+ * CPython 3.10/3.11 (THRUST_ALLOC_CPYTHON=311, the default) or 3.12 and later (=312). */
+double thrust_alloc_hypot(double x, double y);
 
 /* A short, static English description of a status code. */
 const char *thrust_alloc_status_string(int status);
