@@ -7,10 +7,12 @@ fails early leaves the folder as it was.
 
 Execution: a Dask task runs a batch of runs (about :data:`TARGET_TASK_S` of work, sized from the
 measured run times, so that scheduling stays a small fraction of the work), and at most a few tasks
-per worker thread are in flight, so the client's memory does not grow with the sweep: each run's
-scenario dict is derived when its batch is submitted. Only paths, dicts and numbers cross process
-boundaries; each worker process keeps one :class:`trirotor.master.Simulator` per FMU (path,
-sha256) and reuses it. Rows stream to ``runs.csv`` as each batch finishes (flushed per batch), so a
+per worker thread are in flight, so the client's memory does not grow with the sweep. A task carries
+the sweep (pickled once by the client) and its run ids; the worker derives each run's scenario and
+makes its runs.csv row, so that the client's work per run is writing that row (on a machine where
+the client shares the cores with the workers, its time is theirs). Otherwise only paths, dicts and
+numbers cross process boundaries; each worker process keeps one :class:`trirotor.master.Simulator`
+per FMU (path, sha256) and reuses it. Rows stream to ``runs.csv`` as each batch finishes (flushed per batch), so a
 crash loses at most the batches in flight and ``--resume`` redoes only what is missing; a worker
 killed mid-batch is replaced by Dask and the batch rescheduled.
 """
@@ -22,6 +24,7 @@ import asyncio
 import atexit
 import json
 import os
+import pickle
 import shutil
 import sys
 import time
@@ -41,7 +44,7 @@ from trirotor.sweep_report import (
     RunsTable, RunsWriter, export_run, format_summary, run_row, scan_runs, summarize, write_figures,
     write_report, write_summary,
 )
-from trirotor.sweep_spec import LOST, PlannedRun, Sweep, load_sweep, planned_run, validate_runs
+from trirotor.sweep_spec import LOST, Sweep, load_sweep, planned_run, validate_runs
 
 #: Seconds of work a task aims at (a batch of runs): Dask's cost per task is a few ms.
 TARGET_TASK_S = 0.5
@@ -111,13 +114,24 @@ def run_task(fmu_path: str, fmu_sha: str, scenario_data: dict, scenario_path: st
                 "metrics": {}, "pid": os.getpid()}
 
 
-def run_batch(fmu_path: str, fmu_sha: str, runs: list[tuple[int, dict]], scenario_path: str,
+def run_batch(fmu_path: str, fmu_sha: str, sweep_blob: bytes, run_ids: list[int], scenario_path: str,
               task: Callable[..., dict] | None = None) -> dict[str, Any]:
-    """A Dask task: the runs of one batch, one after the other, with the seconds they took."""
+    """A Dask task: the runs ``run_ids`` of the sweep (``sweep_blob``: the client's Sweep,
+    pickled), one after the other. Each run's scenario is
+    derived here (planned_run: the client validated every draw while planning), and its runs.csv
+    row is made here too, so that the client only writes rows. Returns the rows, whether each run
+    passed, and the seconds the batch took."""
     t0 = time.perf_counter()
     task = task or run_task
-    results = [task(fmu_path, fmu_sha, data, scenario_path, rid) for rid, data in runs]
-    return {"results": results, "busy_s": time.perf_counter() - t0}
+    sweep: Sweep = pickle.loads(sweep_blob)
+    rows, passed = [], []
+    for rid in run_ids:
+        plan = planned_run(sweep, rid)
+        res = task(fmu_path, fmu_sha, plan.data, scenario_path, rid)
+        plan.data = None
+        rows.append(run_row(plan, res))
+        passed.append(bool(res["passed"]))
+    return {"rows": rows, "passed": passed, "busy_s": time.perf_counter() - t0}
 
 
 # --------------------------------------------------------------------------------------------
@@ -456,7 +470,11 @@ def _execute(client, sweep: Sweep, todo: Iterator[int], n_todo: int, writer: Run
     window = TASKS_PER_THREAD * threads
     tag = sweep.definition_hash()[:10]
     base = str(sweep.base_path)
-    in_flight: dict[str, list[PlannedRun]] = {}
+    # Tasks carry the sweep (pickled once, ~10 kB, opaque to Dask) and run ids: a scenario dict
+    # per run would cost the client its derivation and Dask's walk through every argument. Not
+    # scattered: a scattered value dies with its worker, and a replaced worker must go on.
+    sweep_blob = pickle.dumps(sweep, protocol=pickle.HIGHEST_PROTOCOL)
+    in_flight: dict[str, list[int]] = {}
     futures: dict[str, Any] = {}
     stats = _Stats(first_submit=time.perf_counter())
     pending = as_completed()
@@ -465,13 +483,9 @@ def _execute(client, sweep: Sweep, todo: Iterator[int], n_todo: int, writer: Run
         ids = list(islice(todo, batcher.next_size()))
         if not ids:
             return False
-        plans = [planned_run(sweep, rid) for rid in ids]
-        payload = [(p.run_id, p.data) for p in plans]
-        for p in plans:
-            p.data = None  # only drawn values are needed for the rows
         key = f"trirotor-batch-{tag}-{ids[0]}-{len(ids)}"
-        fut = client.submit(run_batch, fmu, sha, payload, base, task, key=key, pure=False)
-        in_flight[fut.key] = plans
+        fut = client.submit(run_batch, fmu, sha, sweep_blob, ids, base, task, key=key, pure=False)
+        in_flight[fut.key] = ids
         futures[fut.key] = fut
         pending.add(fut)
         return True
@@ -481,21 +495,20 @@ def _execute(client, sweep: Sweep, todo: Iterator[int], n_todo: int, writer: Run
             if not submit():
                 break
         for fut in pending:
-            plans = in_flight.pop(fut.key)
+            ids = in_flight.pop(fut.key)
             futures.pop(fut.key, None)
             try:
                 out = fut.result()
-                results = out["results"]
-                batcher.observe(len(plans), out["busy_s"])
+                rows, passed = out["rows"], out["passed"]
+                batcher.observe(len(ids), out["busy_s"])
                 stats.busy_s += out["busy_s"]
             except Exception as exc:  # KilledWorker after Dask's allowed failures, a lost client...
-                results = [{"status": LOST, "message": f"{type(exc).__name__}: {exc}", "passed": False,
-                            "failed": [], "wall_time": None, "t_end": None, "metrics": {}}] * len(plans)
+                rows, passed = _lost_rows(sweep, ids, f"{type(exc).__name__}: {exc}"), [False] * len(ids)
             fut.release()
             submit()  # keep the window full before writing
-            for plan, res in zip(plans, results):
-                writer.write(run_row(plan, res))
-                progress.update(bool(res["passed"]))
+            for row, ok in zip(rows, passed):
+                writer.write(row)
+                progress.update(ok)
             writer.flush()
             stats.tasks += 1
             stats.last_result = time.perf_counter()
@@ -503,6 +516,18 @@ def _execute(client, sweep: Sweep, todo: Iterator[int], n_todo: int, writer: Run
         client.cancel(list(futures.values()))
         raise
     return stats
+
+
+def _lost_rows(sweep: Sweep, ids: list[int], message: str) -> list[dict[str, str]]:
+    """The rows of a batch whose task was lost (its draws derived here, the outcome LOST)."""
+    res = {"status": LOST, "message": message, "passed": False, "failed": [], "wall_time": None,
+           "t_end": None, "metrics": {}}
+    rows = []
+    for rid in ids:
+        plan = planned_run(sweep, rid)
+        plan.data = None
+        rows.append(run_row(plan, res))
+    return rows
 
 
 def run_sweep(
