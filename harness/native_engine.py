@@ -15,9 +15,11 @@ as the Python master: the FMU's log lines are collected by the Python logger cal
 returns at the failing call and the message is made here.
 
 What it runs: the smc_tde controller (``implementation`` python or c: the same law) and ``none``,
-RK4 with any substeps, torque actuation or thrusts through the fixed-tilt allocation with thrust
-limits, ideal sensors. Anything else
-(:func:`unsupported` says what) stays with the Python master.
+RK4 with any substeps, torque actuation, thrusts through the fixed-tilt allocation with thrust
+limits or through the tail-servo allocator (controller/c/thrust_allocation.c), the sensor model of
+:mod:`trirotor.sensors` (noise drawn here with numpy as there, the rest per sample in C) and the
+plant's actuator limits and lags (their applied values read from the FMU and recorded). Anything
+else (:func:`unsupported` says what) stays with the Python master.
 
     >>> engine = NativeEngine(plant)                  # builds the C library once (build cache)
     >>> data, status, message = engine.run(scenario)  # data: float64, one row per sample t_k
@@ -30,31 +32,41 @@ from __future__ import annotations
 
 import ctypes
 import math
+import sys
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from trirotor_control import SmcTdeParams
+from trirotor_control import SmcTdeParams, ThrustAllocator
 from trirotor_control._build import C_FLAGS, build_shared_library
-from trirotor_control.c_binding import _Params, c_params, c_sources
+from trirotor_control.thrust_allocation import STANDARD_GRAVITY
+from trirotor_control.c_binding import _AllocParams, _Params, allocation_sources, c_params, c_sources
 from trirotor.controllers import ControllerFailed, make_controller
-from trirotor.master import COLUMNS, configure_plant, make_actuation
+from trirotor.master import APPLIED_COLUMNS, COLUMNS, configure_plant, make_actuation
 from trirotor.plant import EXTERNAL_TORQUES, NX, THRUSTS, TORQUES, FmuError, PlantFMU
 from trirotor.schedule import InputError, sample_inputs
 from trirotor.scenario import NoControlSpec, Scenario, SmcTdeSpec, smc_tde_params
+from trirotor.sensors import MEASURED_COLUMNS
 
-__all__ = ["NativeEngine", "NativeUnsupported", "native_sources", "unsupported"]
+__all__ = ["NativeEngine", "NativeUnsupported", "native_columns", "native_sources", "unsupported"]
 
 NATIVE_DIR = Path(__file__).resolve().parent / "native"
 _DEFAULT_MAX_DELAY = 16  # SMC_TDE_MAX_DELAY of smc_tde.h
 MAX_NX = 16  # TRN_MAX_NX of loop.h: the most continuous states a plant may have
 _TIME_TOLERANCE = 1e-3  # SmcTdeController's default, which controllers.make_controller uses
 
-# enum trn_result and enum trn_call of loop.h
+# enum trn_result, enum trn_call, enum trn_actuation and enum trn_sensor_error of loop.h
 _OK, _DIVERGED, _NONFINITE_STATE, _FMU_ERROR, _CONTROLLER_ERROR = 0, 1, 2, 3, 4
+_SENSOR_ERROR = 8
 _CALL_SET_TIME, _CALL_SET_DISTURBANCE, _CALL_SET_STATES, _CALL_GET_DERIVATIVES = 1, 2, 3, 4
-_CALL_SET_ACTUATORS, _CALL_GET_TORQUES = 5, 6
+_CALL_SET_ACTUATORS, _CALL_GET_TORQUES, _CALL_GET_APPLIED = 5, 6, 7
+_THRUST, _TORQUE, _TAIL_SERVO = 0, 1, 2
+# What trirotor.sensors raises where the C sensor model stops (round() of inf or NaN, math.sin(inf)).
+_SENSOR_EXCEPTIONS = {1: "OverflowError: cannot convert float infinity to integer",
+                      2: "ValueError: cannot convert float NaN to integer", 3: "ValueError: math domain error"}
+# thrust_allocation.c's hypot: CPython's math.hypot algorithm of the running interpreter's version.
+_HYPOT_FLAG = f"-DTHRUST_ALLOC_CPYTHON={312 if sys.version_info >= (3, 12) else 311}"
 # smc_tde statuses whose exception a fresh controller raises with the same text (the inputs
 # alone decide them: non-finite inputs, the Euler singularity); the others depend on its history.
 _STATELESS_STATUSES = frozenset({-40, -41, -42, -43, -44, -45, -48})
@@ -65,9 +77,21 @@ class NativeUnsupported(ValueError):
 
 
 def native_sources() -> tuple[Path, ...]:
-    """The C files of the native loop: loop.h, loop.c, then smc_tde.h, smc_tde.c."""
-    header, source = c_sources()
-    return (NATIVE_DIR / "loop.h", NATIVE_DIR / "loop.c", header, source)
+    """The C files of the native loop: loop.h, loop.c, smc_tde.h, smc_tde.c, thrust_allocation.h,
+    thrust_allocation.c."""
+    return (NATIVE_DIR / "loop.h", NATIVE_DIR / "loop.c", *c_sources(), *allocation_sources())
+
+
+def _tail_servo(sc: Scenario) -> bool:
+    return sc.actuation.mode == "thrust" and getattr(sc.actuation, "allocation", "fixed_tilt") == "tail_servo"
+
+
+def native_columns(sc: Scenario) -> tuple[str, ...]:
+    """The columns of the rows :meth:`NativeEngine.run` returns for ``sc``, those of the Python
+    master's Trajectory: COLUMNS, the measured state (non-ideal sensors), the actuators' applied
+    values (plant actuator limits or lags) and the commanded tail tilt (tail-servo allocation)."""
+    return (COLUMNS + (() if sc.sensors.ideal else MEASURED_COLUMNS)
+            + (() if sc.plant.ideal_actuators else APPLIED_COLUMNS) + (("alpha",) if _tail_servo(sc) else ()))
 
 
 def plant_nx(plant: PlantFMU) -> int:
@@ -85,15 +109,9 @@ def unsupported(sc: Scenario, plant: PlantFMU | None = None) -> str | None:
     if sc.solver.method != "rk4":
         return (f"solver.method = {sc.solver.method!r}: the native engine integrates with rk4 only "
                 "(scipy's solver needs engine = 'python')")
-    allocation = getattr(sc.actuation, "allocation", "fixed_tilt")
-    if sc.actuation.mode == "thrust" and allocation != "fixed_tilt":
-        return (f"actuation.allocation = {allocation!r}: the native engine allocates with the fixed tail "
-                "tilt only (the tail-servo allocator needs engine = 'python')")
-    if not getattr(sc.plant, "ideal_actuators", True):
-        return ("plant: actuator limits and lags (f_min, f_max, tau_motor, alpha_*, tau_servo) are not set or "
-                "recorded by the native engine (use engine = 'python')")
-    if not sc.sensors.ideal:
-        return "sensors: the native engine has no sensor model (non-ideal sensors need engine = 'python')"
+    if _tail_servo(sc) and isinstance(ctrl, NoControlSpec):
+        return ("actuation.allocation = 'tail_servo' with controller.type = 'none': the allocator needs the "
+                "controller's nominal geometry, which 'none' has not (use engine = 'python')")
     if getattr(sc.plant, "fmu", "fmi2") == "fmi3":
         return "plant.fmu = 'fmi3': the native engine drives FMI 2.0 Model Exchange plants only (use engine = 'python')"
     if plant is not None and (getattr(plant, "fmi3", False) or getattr(plant, "interface", "me") != "me"):
@@ -118,6 +136,14 @@ class _Plant(ctypes.Structure):
                 ("set_states", _P), ("get_derivatives", _P)]
 
 
+class _Sensors(ctypes.Structure):
+    """struct trn_sensors of loop.h."""
+
+    _fields_ = [("angle_noise", _P), ("rate_noise", _P), ("angle_bias", _D * 3), ("rate_bias", _D * 3),
+                ("angle_step", _D * 3), ("rate_step", _D * 3), ("delay", ctypes.c_longlong),
+                ("gyro", ctypes.c_int), ("reserved", ctypes.c_int)]
+
+
 class _Run(ctypes.Structure):
     """struct trn_run of loop.h (checked against trn_sizeof_run at load)."""
 
@@ -128,8 +154,12 @@ class _Run(ctypes.Structure):
         ("geometry", _D * 4), ("n_samples", ctypes.c_longlong),
         ("substeps", ctypes.c_int), ("n_varying", ctypes.c_int), ("actuation", ctypes.c_int),
         ("controller_kind", ctypes.c_int), ("nx", ctypes.c_int), ("reserved0", ctypes.c_int),
-        ("vr_actuators", ctypes.c_uint * 3), ("vr_torques", ctypes.c_uint * 3), ("vr_varying", ctypes.c_uint * 6),
+        ("vr_actuators", ctypes.c_uint * 4), ("vr_torques", ctypes.c_uint * 3), ("vr_varying", ctypes.c_uint * 6),
+        ("vr_applied", ctypes.c_uint * 4), ("row_width", ctypes.c_int), ("use_sensors", ctypes.c_int),
+        ("record_applied", ctypes.c_int), ("reserved1", ctypes.c_int), ("sensors", _Sensors),
+        ("servo", _P), ("servo_thrust", _D),
         ("x", _D * MAX_NX), ("k", ctypes.c_longlong), ("fresh", ctypes.c_int), ("reserved", ctypes.c_int),
+        ("y", _D * 6),
         ("error_call", ctypes.c_int), ("fmi_status", ctypes.c_int), ("controller_status", ctypes.c_int),
         ("reserved2", ctypes.c_int), ("error_t", _D),
     ]
@@ -142,9 +172,11 @@ def _max_delay(n: int) -> int:
 
 def load_native_library(build_dir: Path | str | None = None, max_delay: int = _DEFAULT_MAX_DELAY) -> ctypes.CDLL:
     """Build (once, content-addressed in the build folder) and load the native loop library."""
-    loop_h, loop_c, smc_h, smc_c = native_sources()
-    flags = C_FLAGS if max_delay == _DEFAULT_MAX_DELAY else (*C_FLAGS, f"-DSMC_TDE_MAX_DELAY={max_delay}")
-    path = build_shared_library("trirotor_native", [loop_c, smc_c], depends=[loop_h, smc_h],
+    loop_h, loop_c, smc_h, smc_c, alloc_h, alloc_c = native_sources()
+    flags = (*C_FLAGS, _HYPOT_FLAG)
+    if max_delay != _DEFAULT_MAX_DELAY:
+        flags += (f"-DSMC_TDE_MAX_DELAY={max_delay}",)
+    path = build_shared_library("trirotor_native", [loop_c, smc_c, alloc_c], depends=[loop_h, smc_h, alloc_h],
                                 build_dir=build_dir, flags=flags)
     lib = ctypes.CDLL(str(path))
     lib.trn_run_samples.argtypes = (_P, ctypes.c_longlong)
@@ -155,6 +187,8 @@ def load_native_library(build_dir: Path | str | None = None, max_delay: int = _D
     lib.smc_tde_init.argtypes = (_P, _P, _D)
     lib.smc_tde_init.restype = ctypes.c_int
     lib.smc_tde_status_string.restype = ctypes.c_char_p
+    lib.thrust_alloc_init.argtypes = (_P, _P)
+    lib.thrust_alloc_init.restype = ctypes.c_int
     if lib.trn_sizeof_run() != ctypes.sizeof(_Run) or lib.trn_max_delay() != max_delay or lib.trn_max_nx() != MAX_NX:
         raise RuntimeError(f"{path}: struct trn_run has {lib.trn_sizeof_run()} bytes, SMC_TDE_MAX_DELAY "
                            f"{lib.trn_max_delay()} and TRN_MAX_NX {lib.trn_max_nx()}; the binding expects "
@@ -165,6 +199,16 @@ def load_native_library(build_dir: Path | str | None = None, max_delay: int = _D
 # -- per-run preparation -------------------------------------------------------------------------
 
 _NO_VARYING = np.zeros((1, 1))  # a valid address for a run whose disturbances are all constant
+_ALLOC_BYTES = 16 * 8  # struct thrust_alloc (10 doubles, 2 ints) with room to spare, as c_binding
+
+
+def _noise(spec, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """make_sensors' noise for n samples: (n_a, n_r), each n x 3, the same doubles (one
+    default_rng(seed); angles drawn first, then rates, each scaled by its standard deviation)."""
+    rng = np.random.default_rng(spec.seed)
+    n_a = rng.standard_normal((n, 3)) * np.array(spec.angle_noise)
+    n_r = rng.standard_normal((n, 3)) * np.array(spec.rate_noise)
+    return n_a, n_r
 
 
 def _address(a: np.ndarray) -> int:
@@ -201,6 +245,13 @@ class NativeEngine:
         self._vr_thrusts = [vr(n) for n in THRUSTS]
         self._vr_external = [vr(n) for n in EXTERNAL_TORQUES]
         self._vr = vr
+        self._alloc = (ctypes.c_double * (_ALLOC_BYTES // 8))()  # struct thrust_alloc, 8-byte aligned
+        self._alloc_key: tuple | None = None  # the parameters self._alloc holds
+        self._noise_key: tuple | None = None  # the sensor noise self._noise holds (a sweep reuses it)
+        self._noise: tuple[np.ndarray, np.ndarray] | None = None
+        #: The columns of the rows the last :meth:`run` returned (:func:`native_columns`, less the
+        #: tail tilt when the run failed before its actuation was made, as the Python master's).
+        self.columns: tuple[str, ...] = COLUMNS
 
     def _lib(self, max_delay: int) -> tuple[ctypes.CDLL, ctypes.Array]:
         """The library built with SMC_TDE_MAX_DELAY = max_delay and a controller buffer for it."""
@@ -216,19 +267,21 @@ class NativeEngine:
         return unsupported(sc, self.plant)
 
     def run(self, sc: Scenario, progress: Callable[[float], None] | None = None) -> tuple[np.ndarray, str, str]:
-        """Co-simulate ``sc``: (rows with the COLUMNS columns [SI units], status, message), the
-        status and message as Simulator.run gives them; rows before a failure are kept.
-        Raises NativeUnsupported when :func:`unsupported` names a reason."""
+        """Co-simulate ``sc``: (rows with the columns :attr:`columns` [SI units]: those of
+        :func:`native_columns`, status, message), the status and message as Simulator.run gives
+        them; rows before a failure are kept. Raises NativeUnsupported when :func:`unsupported`
+        names a reason."""
         why = self.unsupported(sc)
         if why is not None:
             raise NativeUnsupported(why)
-        rows = np.empty((sc.n_samples + 1, len(COLUMNS)))
+        self.columns = columns = native_columns(sc)
+        rows = np.empty((sc.n_samples + 1, len(columns)))
         try:
             result = self._simulate(sc, rows, progress)
-        except FmuError as exc:
-            return rows[:0].copy(), "fmu-error", str(exc)
-        except InputError as exc:
-            return rows[:0].copy(), "input-error", str(exc)
+        except (FmuError, InputError) as exc:  # before the loop: the master has made no actuation yet
+            if _tail_servo(sc):
+                self.columns = columns = columns[:-1]
+            return np.empty((0, len(columns))), "fmu-error" if isinstance(exc, FmuError) else "input-error", str(exc)
         n = self._run.k
         data = rows if n == len(rows) else rows[:n].copy()
         if result == _OK:
@@ -271,15 +324,61 @@ class NativeEngine:
         r.Ts, r.n_samples, r.substeps = sc.Ts, sc.n_samples, m
         r.max_abs_angle, r.max_abs_rate = sc.bounds.max_abs_angle, sc.bounds.max_abs_rate
         a = sc.actuation
-        r.actuation = 1 if a.mode == "torque" else 0
-        r.vr_actuators[:] = self._vr_external if a.mode == "torque" else self._vr_thrusts
+        if a.mode == "torque":
+            r.actuation, r.vr_actuators[:3] = _TORQUE, self._vr_external
+        elif _tail_servo(sc):
+            r.actuation, r.vr_actuators[:] = _TAIL_SERVO, (*self._vr_thrusts, self._vr("alpha"))
+            self._setup_servo(sc, lib, r)
+        else:
+            r.actuation, r.vr_actuators[:3] = _THRUST, self._vr_thrusts
         r.f_min = -math.inf if a.f_min is None else a.f_min
         r.f_max = math.inf if a.f_max is None else a.f_max
         r.n_varying = len(sched.varying)
         for i, name in enumerate(sched.varying):
             r.vr_varying[i] = self._vr(name)
+        r.use_sensors = 0 if sc.sensors.ideal else 1
+        if r.use_sensors:
+            self._setup_sensors(sc, r.sensors)
+        r.record_applied = 0 if sc.plant.ideal_actuators else 1
+        if r.record_applied:  # the master's plant.real_getter(APPLIED_COLUMNS)
+            r.vr_applied[:] = [self._vr(n) for n in APPLIED_COLUMNS]
+        r.row_width = rows.shape[1]
         self._sched = sched  # keeps the arrays alive for the call (and for a message afterwards)
         return lib
+
+    def _setup_servo(self, sc: Scenario, lib: ctypes.CDLL, r: _Run) -> None:
+        """The C ThrustAllocator of master._tail_servo (initialised again only when its parameters
+        change) and the total thrust demand T."""
+        a, nom = sc.actuation, sc.controller.nominal
+        key = (nom.l1, nom.l2, nom.l3, a.mass, a.f_min, a.f_max, a.alpha_min, a.alpha_max)
+        if key != self._alloc_key:
+            self._alloc_key = None
+            inf = math.inf
+            params = _AllocParams(nom.l1, nom.l2, nom.l3, a.mass, STANDARD_GRAVITY,
+                                  -inf if a.f_min is None else a.f_min, inf if a.f_max is None else a.f_max,
+                                  -inf if a.alpha_min is None else a.alpha_min,
+                                  inf if a.alpha_max is None else a.alpha_max, 0.0)
+            st = lib.thrust_alloc_init(self._alloc, ctypes.byref(params))
+            if st:  # the master's ThrustAllocator raises its ParameterError for the same parameters
+                ThrustAllocator(l1=nom.l1, l2=nom.l2, l3=nom.l3, mass=a.mass, f_min=a.f_min, f_max=a.f_max,
+                                alpha_min=a.alpha_min, alpha_max=a.alpha_max)
+                raise RuntimeError(f"the C allocator refused parameters ThrustAllocator accepts (status {st})")
+            self._alloc_key = key
+        r.servo = ctypes.addressof(self._alloc)
+        r.servo_thrust = a.mass * STANDARD_GRAVITY if a.thrust is None else a.thrust  # hover_thrust: m g
+
+    def _setup_sensors(self, sc: Scenario, m: _Sensors) -> None:
+        """The sensor model of trirotor.sensors.make_sensors: the noise drawn here (once for a
+        seed, length and standard deviations: a sweep's runs share it), the rest set for C."""
+        spec = sc.sensors
+        key = (spec.seed, sc.n_samples + 1, tuple(spec.angle_noise), tuple(spec.rate_noise))
+        if key != self._noise_key:
+            self._noise, self._noise_key = _noise(spec, sc.n_samples + 1), key
+        n_a, n_r = self._noise
+        m.angle_noise, m.rate_noise = _address(n_a), _address(n_r)
+        m.angle_bias[:], m.rate_bias[:] = spec.angle_bias, spec.rate_bias
+        m.angle_step[:], m.rate_step[:] = spec.angle_quantization, spec.rate_quantization
+        m.delay, m.gyro = spec.delay, 1 if spec.gyro else 0
 
     def _setup_controller(self, sc: Scenario, r: _Run) -> ctypes.CDLL:
         """Initialise the C controller of ``sc`` in the engine's buffer; the library for its delay."""
@@ -311,6 +410,8 @@ class NativeEngine:
             return "diverged", f"the state became non-finite at t={t:.6g} s"
         if result == _FMU_ERROR:
             return "fmu-error", str(self.plant.fail(self._call_label(sc, r.error_call, t), r.fmi_status))
+        if result == _SENSOR_ERROR:  # what measure() raised inside the master's try
+            return "controller-error", f"{_SENSOR_EXCEPTIONS[r.controller_status]} (t = {t:.6g} s)"
         if result == _CONTROLLER_ERROR and r.controller_status in _STATELESS_STATUSES:
             message = self._fresh_controller_message(sc, int(r.k), t)
             if message is not None:
@@ -329,15 +430,18 @@ class NativeEngine:
             return f"fmi2GetDerivatives at t={t:.6g}"
         if call == _CALL_SET_ACTUATORS:
             names = EXTERNAL_TORQUES if sc.actuation.mode == "torque" else THRUSTS
-            return f"fmi2SetReal({', '.join(names)}) at t={t:.6g}"
+            return f"fmi2SetReal({', '.join(names + (('alpha',) if _tail_servo(sc) else ()))}) at t={t:.6g}"
         if call == _CALL_GET_TORQUES:
             return f"fmi2GetReal({', '.join(TORQUES)})"
+        if call == _CALL_GET_APPLIED:
+            return f"fmi2GetReal({', '.join(APPLIED_COLUMNS)})"
         return f"fmi2 call {call}"
 
     def _fresh_controller_message(self, sc: Scenario, k: int, t: float) -> str | None:
         """The master's message for a step the inputs alone make fail: a fresh controller of the
-        scenario's implementation raises the same exception (None if it does not)."""
-        s, x = self._sched, self._run.x[:NX]
+        scenario's implementation raises the same exception (None if it does not). Its inputs are
+        what the loop gave the controller (the state, or the sensors' output)."""
+        s, x = self._sched, self._run.y[:]
         step = make_controller(sc).step
         try:
             step(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), *(tuple(a[k].tolist()) for a in (s.x1d, s.x2d, s.x2d_dot)))
@@ -354,9 +458,10 @@ class NativeEngine:
         ctrl = make_controller(sc)
         actuate = make_actuation(sc, ctrl, _NoPlant())
         s, k_fail, Ts = self._sched, int(self._run.k), sc.Ts
+        seen = data[:, 1:7] if sc.sensors.ideal else data[:, len(COLUMNS):len(COLUMNS) + 6]  # the controller's inputs
         for k in range(k_fail + 1):
             t = k * Ts
-            x = data[k, 1:7].tolist() if k < k_fail else self._run.x[:NX]
+            x = seen[k].tolist() if k < k_fail else self._run.y[:]
             refs = (tuple(a[k].tolist()) for a in (s.x1d, s.x2d, s.x2d_dot))
             try:  # the words of Simulator._loop
                 u = ctrl.step(t, (x[0], x[1], x[2]), (x[3], x[4], x[5]), *refs)

@@ -1,7 +1,8 @@
 /*
  * loop.c - the compiled closed loop of the native engine; see loop.h. Every expression is written
- * as in harness/master.py, harness/integrators.py (Rk4) and trirotor_control.allocation, in the
- * same order, so that the results equal the Python master's bit for bit (with -ffp-contract=off).
+ * as in harness/master.py, harness/integrators.py (Rk4), harness/sensors.py, trirotor_control.model
+ * and trirotor_control.allocation, in the same order, so that the results equal the Python
+ * master's bit for bit (with -ffp-contract=off).
  */
 #include "loop.h"
 
@@ -98,8 +99,118 @@ static int advance(trn_run *r, long long k, double t)
     return TRN_OK;
 }
 
-/* make_actuation's actuate(t, u): the command on the FMU's inputs; tau and f as recorded. */
-static int actuate(trn_run *r, double t, const double u[3], double tau[3], double f[3])
+/* sensors._quantizer's q(i, v): step * round(v / step), or v for a step of 0. Python's round()
+ * is half-to-even (nearbyint in the default rounding mode) and gives an int, so a zero is +0 and
+ * an infinite or NaN quotient raises (*err). */
+static double quantize(double step, double v, int *err)
+{
+    double q, n;
+    if (!(step > 0.0)) {
+        return v;
+    }
+    q = v / step;
+    if (isinf(q)) {
+        *err = TRN_SENSOR_ROUND_INFINITY;
+        return v;
+    }
+    if (isnan(q)) {
+        *err = TRN_SENSOR_ROUND_NAN;
+        return v;
+    }
+    n = nearbyint(q);
+    return step * (n == 0.0 ? 0.0 : n);
+}
+
+/* trirotor_control.model.euler_to_body_rates(phi, theta, euler_rates), as written there. */
+static void euler_to_body(double phi, double theta, const double e[3], double w[3])
+{
+    const double sf = sin(phi), cf = cos(phi), st = sin(theta), ct = cos(theta);
+    w[0] = e[0] - st * e[2];
+    w[1] = cf * e[1] + ct * sf * e[2];
+    w[2] = -sf * e[1] + ct * cf * e[2];
+}
+
+/* trirotor_control.model.body_to_euler_rates(phi, theta, pqr), as written there. */
+static void body_to_euler(double phi, double theta, const double w[3], double e[3])
+{
+    const double sf = sin(phi), cf = cos(phi), ct = cos(theta), tt = tan(theta);
+    e[0] = w[0] + (sf * w[1] + cf * w[2]) * tt;
+    e[1] = cf * w[1] - sf * w[2];
+    e[2] = (sf * w[1] + cf * w[2]) / ct;
+}
+
+/* make_sensors' measure(k, x): y = (y1, y2) from the state s of sample k - delay (the first
+ * state before that; earlier states are the recorded rows), in the Python expression order. */
+static int measure(trn_run *r, long long k, double y[6])
+{
+    const trn_sensors *m = &r->sensors;
+    const long long j = k >= m->delay ? k - m->delay : 0;
+    const double *s = j == k ? r->x : r->rows + (long long)r->row_width * j + 1;
+    const double *n_a = m->angle_noise + 3 * k, *n_r = m->rate_noise + 3 * k;
+    int err = 0, i;
+    for (i = 0; i < 3 && !err; i++) {
+        y[i] = quantize(m->angle_step[i], s[i] + m->angle_bias[i] + n_a[i], &err);
+    }
+    if (m->gyro) {
+        double w[3], w_m[3];
+        euler_to_body(s[0], s[1], s + 3, w);
+        for (i = 0; i < 3 && !err; i++) {
+            w_m[i] = quantize(m->rate_step[i], w[i] + m->rate_bias[i] + n_r[i], &err);
+        }
+        if (!err && (isinf(y[0]) || isinf(y[1]))) {
+            err = TRN_SENSOR_DOMAIN; /* math.sin/cos/tan raise for an infinite argument */
+        }
+        if (!err) {
+            body_to_euler(y[0], y[1], w_m, y + 3);
+        }
+    } else {
+        for (i = 0; i < 3 && !err; i++) {
+            y[3 + i] = quantize(m->rate_step[i], s[3 + i] + m->rate_bias[i] + n_r[i], &err);
+        }
+    }
+    return err;
+}
+
+/* master._tail_servo's apply_servo(t, u): ThrustAllocator.allocate(u, T), the achieved torque
+ * reported when any demand was not met, (f1, f2, f3, alpha) set on the FMU, the torques read back;
+ * f and the commanded tilt (f[3]) as recorded. */
+static int actuate_servo(trn_run *r, double t, const double u[3], double tau[3], double f[4])
+{
+    const trn_plant *p = &r->plant;
+    thrust_alloc_result out;
+    int st, i;
+    st = thrust_alloc_allocate(r->servo, u, r->servo_thrust, &out);
+    if (st) { /* u is finite (checked) and T positive: not reached unless the allocator is bad */
+        r->controller_status = st;
+        r->error_t = t;
+        return TRN_ALLOCATION_ERROR;
+    }
+    if (out.limited && r->controller_kind == TRN_CONTROLLER_SMC_TDE) {
+        st = smc_tde_report_applied(r->controller, out.tau);
+        if (st) {
+            r->controller_status = st;
+            r->error_t = t;
+            return TRN_REPORT_ERROR;
+        }
+    }
+    for (i = 0; i < 3; i++) {
+        f[i] = out.f[i];
+    }
+    f[3] = out.alpha;
+    st = p->set_real(p->component, r->vr_actuators, 4, f);
+    if (st > 1) {
+        return fail_call(r, TRN_FMU_ERROR, TRN_CALL_SET_ACTUATORS, st, t);
+    }
+    st = p->get_real(p->component, r->vr_torques, 3, tau);
+    if (st > 1) {
+        return fail_call(r, TRN_FMU_ERROR, TRN_CALL_GET_TORQUES, st, t);
+    }
+    return TRN_OK;
+}
+
+/* make_actuation's actuate(t, u): the command on the FMU's inputs; tau and f as recorded
+ * (f[3]: the tail servo's commanded tilt). */
+static int actuate(trn_run *r, double t, const double u[3], double tau[3], double f[4])
 {
     const trn_plant *p = &r->plant;
     const double lo = r->f_min, hi = r->f_max;
@@ -114,6 +225,9 @@ static int actuate(trn_run *r, double t, const double u[3], double tau[3], doubl
             f[i] = NAN;
         }
         return TRN_OK;
+    }
+    if (r->actuation == TRN_ACTUATION_TAIL_SERVO) {
+        return actuate_servo(r, t, u, tau, f);
     }
     if (r->controller_kind == TRN_CONTROLLER_ZERO) {
         f[0] = f[1] = f[2] = 0.0; /* zero torque is zero thrust (no limits with controller 'none') */
@@ -164,6 +278,19 @@ static int config_ok(const trn_run *r, long long k_end)
         || r->nx < TRN_N_ATTITUDE || r->nx > TRN_MAX_NX) {
         return 0;
     }
+    if (r->row_width != TRN_N_COLUMNS + (r->use_sensors ? 6 : 0) + (r->record_applied ? 4 : 0)
+                            + (r->actuation == TRN_ACTUATION_TAIL_SERVO ? 1 : 0)) {
+        return 0;
+    }
+    if (r->use_sensors && (r->sensors.angle_noise == 0 || r->sensors.rate_noise == 0 || r->sensors.delay < 0)) {
+        return 0;
+    }
+    if (r->actuation == TRN_ACTUATION_TAIL_SERVO && r->servo == 0) {
+        return 0;
+    }
+    if (r->actuation < TRN_ACTUATION_THRUST || r->actuation > TRN_ACTUATION_TAIL_SERVO) {
+        return 0;
+    }
     if (r->controller_kind == TRN_CONTROLLER_SMC_TDE) {
         return r->controller != 0;
     }
@@ -175,7 +302,7 @@ int trn_run_samples(trn_run *r, long long k_end)
 {
     static const double zero3[3] = {0.0, 0.0, 0.0};
     const double nan3[3] = {NAN, NAN, NAN};
-    double u[3], tau[3], f[3];
+    double u[3], tau[3], f[4];
     long long k;
     int st, i;
 
@@ -187,7 +314,9 @@ int trn_run_samples(trn_run *r, long long k_end)
         const double t = (double)k * r->Ts;
         const double *x = r->x, *x1d = r->x1d + 3 * k, *x2d = r->x2d + 3 * k;
         const double *h_hat = nan3, *S = nan3;
+        const double *y1 = x, *y2 = x + 3; /* what the controller sees */
         double *row, chk;
+        int col;
         r->k = k;
         if (!(fabs(x[0]) <= r->max_abs_angle && fabs(x[1]) <= r->max_abs_angle
               && fabs(x[2]) <= r->max_abs_angle && fabs(x[3]) <= r->max_abs_rate
@@ -195,9 +324,21 @@ int trn_run_samples(trn_run *r, long long k_end)
             r->error_t = t;
             return TRN_DIVERGED;
         }
+        if (r->use_sensors) {
+            st = measure(r, k, r->y);
+            if (st) {
+                r->controller_status = st;
+                r->error_t = t;
+                return TRN_SENSOR_ERROR;
+            }
+            y1 = r->y;
+            y2 = r->y + 3;
+        } else {
+            for (i = 0; i < 6; i++) r->y[i] = x[i];
+        }
         if (r->controller_kind == TRN_CONTROLLER_SMC_TDE) {
             const smc_tde_result *last;
-            st = smc_tde_step(r->controller, t, x, x + 3, x1d, x2d, r->x2d_dot + 3 * k, u);
+            st = smc_tde_step(r->controller, t, y1, y2, x1d, x2d, r->x2d_dot + 3 * k, u);
             if (st) {
                 r->controller_status = st;
                 r->error_t = t;
@@ -220,8 +361,9 @@ int trn_run_samples(trn_run *r, long long k_end)
         if (st) {
             return st;
         }
-        /* The row of COLUMNS: time, x, x1d, tau, f, disturbances, h_hat, S, x2d. */
-        row = r->rows + TRN_N_COLUMNS * k;
+        /* The row of COLUMNS: time, x, x1d, tau, f, disturbances, h_hat, S, x2d; then the measured
+         * y, the applied actuator values and the commanded tilt, where the run records them. */
+        row = r->rows + (long long)r->row_width * k;
         row[0] = t;
         for (i = 0; i < TRN_N_ATTITUDE; i++) row[1 + i] = x[i];
         for (i = 0; i < 3; i++) {
@@ -233,6 +375,22 @@ int trn_run_samples(trn_run *r, long long k_end)
             row[28 + i] = x2d[i];
         }
         for (i = 0; i < 6; i++) row[16 + i] = r->at_samples[6 * k + i];
+        col = TRN_N_COLUMNS;
+        if (r->use_sensors) {
+            for (i = 0; i < 6; i++) row[col + i] = r->y[i];
+            col += 6;
+        }
+        if (r->record_applied) {
+            const trn_plant *p = &r->plant;
+            st = p->get_real(p->component, r->vr_applied, 4, row + col);
+            if (st > 1) {
+                return fail_call(r, TRN_FMU_ERROR, TRN_CALL_GET_APPLIED, st, t); /* row k not recorded */
+            }
+            col += 4;
+        }
+        if (r->actuation == TRN_ACTUATION_TAIL_SERVO) {
+            row[col] = f[3];
+        }
         if (k == r->n_samples) {
             continue; /* the last sample: recorded, not integrated past */
         }

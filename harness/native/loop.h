@@ -6,15 +6,21 @@
  *
  * Per sample t_k = k Ts (k = 0 .. N):
  *   1. bounds: |phi|, |theta|, |psi| <= max_abs_angle and the rates <= max_abs_rate, else DIVERGED;
- *   2. controller step (the C SMC+TDE law of controller/c/smc_tde.c, or zero torque) on the first
- *      TRN_N_ATTITUDE states;
- *   3. actuation: thrust mode allocates the torque with the nominal geometry (inverse of eq. (6)),
+ *   2. the sensors (trirotor.sensors.make_sensors), when on: the state of sample k - delay through
+ *      bias, the noise drawn in Python, quantization and (gyro) the body-rate conversion;
+ *   3. controller step (the C SMC+TDE law of controller/c/smc_tde.c, or zero torque) on the first
+ *      TRN_N_ATTITUDE states, or on the sensors' output;
+ *   4. actuation: thrust mode allocates the torque with the nominal geometry (inverse of eq. (6)),
  *      clips the thrusts to [f_min, f_max] and reports the achieved torque (eq. (6) of the clipped
  *      thrusts) to the controller, sets f1..f3 and reads tau_phi..tau_psi back from the FMU;
- *      torque mode sets the command on the tau_d_* inputs;
- *   4. the row of trirotor.master.COLUMNS (31 doubles, the first TRN_N_ATTITUDE states only; NaN
- *      where the Python master records NaN);
- *   5. unless k = N: `substeps` RK4 steps over all nx continuous states (the attitude states
+ *      tail-servo mode allocates f1..f3 and the tilt alpha with the thrust-aware allocator
+ *      (controller/c/thrust_allocation.c), reports the achieved torque when it saturated, sets
+ *      f1, f2, f3, alpha and reads the torques back; torque mode sets the command on tau_d_*;
+ *   5. the row: trirotor.master.COLUMNS (31 doubles, the first TRN_N_ATTITUDE states only; NaN
+ *      where the Python master records NaN), then the measured y (6, sensors on), the actuators'
+ *      f1_applied..alpha_applied read from the FMU (4, plant actuator limits or lags on) and the
+ *      commanded alpha (1, tail servo), as the Python master appends them;
+ *   6. unless k = N: `substeps` RK4 steps over all nx continuous states (the attitude states
  *      first, then any the plant adds, e.g. actuator lags) through the FMU's own fmi2 functions, in the Python
  *      master's call sequence (the first stage of a run sets time and disturbances; later first
  *      stages do not, the FMU already holds them; the third stage shares the second's time).
@@ -32,6 +38,7 @@
 #include <stddef.h>
 
 #include "smc_tde.h"
+#include "thrust_allocation.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -40,6 +47,7 @@ extern "C" {
 #define TRN_N_ATTITUDE 6 /* phi, theta, psi, their rates: the first states of every plant */
 #define TRN_MAX_NX 16 /* the most continuous states a plant may have (the binding mirrors it) */
 #define TRN_N_COLUMNS 31 /* len(trirotor.master.COLUMNS) */
+#define TRN_MAX_COLUMNS (TRN_N_COLUMNS + 6 + 4 + 1) /* with the measured, applied and alpha columns */
 #define TRN_MAX_VARYING 6 /* len(trirotor.scenario.DISTURBANCE_INPUTS) */
 
 /* The fmi2 functions the loop calls, with the FMI 2.0 signatures (fmi2Status is returned as int,
@@ -61,7 +69,7 @@ typedef struct trn_plant {
 } trn_plant;
 
 enum trn_controller { TRN_CONTROLLER_SMC_TDE = 0, TRN_CONTROLLER_ZERO = 1 };
-enum trn_actuation { TRN_ACTUATION_THRUST = 0, TRN_ACTUATION_TORQUE = 1 };
+enum trn_actuation { TRN_ACTUATION_THRUST = 0, TRN_ACTUATION_TORQUE = 1, TRN_ACTUATION_TAIL_SERVO = 2 };
 
 /* Return values of trn_run_samples. */
 enum trn_result {
@@ -72,7 +80,8 @@ enum trn_result {
     TRN_CONTROLLER_ERROR = 4,  /* smc_tde_step refused sample k: controller_status */
     TRN_REPORT_ERROR = 5,      /* smc_tde_report_applied refused the achieved torque */
     TRN_NONFINITE_COMMAND = 6, /* the controller returned a non-finite torque (u) */
-    TRN_ALLOCATION_ERROR = 7,  /* the allocation (6) is singular for the nominal geometry */
+    TRN_ALLOCATION_ERROR = 7,  /* the allocation refused the demand (controller_status) */
+    TRN_SENSOR_ERROR = 8,      /* the sensor model raised where Python's would: controller_status */
     TRN_BAD_RUN = -1           /* a NULL pointer, k_end out of range or a bad field */
 };
 
@@ -83,9 +92,27 @@ enum trn_call {
     TRN_CALL_SET_DISTURBANCE = 2, /* integrator stage: fmi2SetReal of the varying disturbances */
     TRN_CALL_SET_STATES = 3,      /* integrator stage at error_t */
     TRN_CALL_GET_DERIVATIVES = 4, /* integrator stage at error_t */
-    TRN_CALL_SET_ACTUATORS = 5,   /* fmi2SetReal(f1, f2, f3) or (tau_d_*) at sample time error_t */
-    TRN_CALL_GET_TORQUES = 6      /* fmi2GetReal(tau_phi, tau_theta, tau_psi) */
+    TRN_CALL_SET_ACTUATORS = 5,   /* fmi2SetReal(f1, f2, f3 [, alpha]) or (tau_d_*) at sample time error_t */
+    TRN_CALL_GET_TORQUES = 6,     /* fmi2GetReal(tau_phi, tau_theta, tau_psi) */
+    TRN_CALL_GET_APPLIED = 7      /* fmi2GetReal(f1_applied, f2_applied, f3_applied, alpha_applied) */
 };
+
+/* controller_status of TRN_SENSOR_ERROR: the exception trirotor.sensors raises there. */
+enum trn_sensor_error {
+    TRN_SENSOR_ROUND_INFINITY = 1, /* round() of an infinite v / step: OverflowError */
+    TRN_SENSOR_ROUND_NAN = 2,      /* round() of a NaN v / step: ValueError */
+    TRN_SENSOR_DOMAIN = 3          /* sin/cos/tan of an infinite measured angle (gyro): ValueError */
+};
+
+/* The sensor model (trirotor.sensors.make_sensors), per axis i = 0..2; noise drawn in Python. */
+typedef struct trn_sensors {
+    const double *angle_noise, *rate_noise; /* (n_samples + 1) x 3 each: n_a, n_r [rad, rad/s] */
+    double angle_bias[3], rate_bias[3];     /* b_a [rad], b_r [rad/s] (body rates with gyro) */
+    double angle_step[3], rate_step[3];     /* quantization steps (0: none) */
+    long long delay;                        /* d [samples] */
+    int gyro;                               /* 1: rates measured as body rates p, q, r */
+    int reserved;
+} trn_sensors;
 
 /* One run. The caller fills the configuration and the state, then calls trn_run_samples until
  * k = n_samples + 1 or an error. */
@@ -96,7 +123,7 @@ typedef struct trn_run {
     const double *x1d, *x2d, *x2d_dot; /* (n_samples + 1) x 3: reference at t_k [rad, rad/s, rad/s^2] */
     const double *at_samples;          /* (n_samples + 1) x 6: disturbance inputs at t_k (row columns) */
     const double *stage_values;        /* (2 substeps n_samples + 1) x n_varying: at t_i = i h / 2 */
-    double *rows;                      /* (n_samples + 1) x TRN_N_COLUMNS, written row by row */
+    double *rows;                      /* (n_samples + 1) x row_width, written row by row */
     double Ts;                         /* sample period [s] */
     double max_abs_angle, max_abs_rate; /* bounds [rad], [rad/s] */
     double f_min, f_max;               /* thrust limits [N] (-inf / +inf: none) */
@@ -108,18 +135,27 @@ typedef struct trn_run {
     int controller_kind;               /* enum trn_controller */
     int nx;                            /* the plant's continuous states, TRN_N_ATTITUDE .. TRN_MAX_NX */
     int reserved0;
-    unsigned int vr_actuators[3];      /* f1, f2, f3 (thrust) or tau_d_phi.. (torque) */
+    unsigned int vr_actuators[4];      /* f1, f2, f3 [, alpha] (thrust, tail servo) or tau_d_phi.. (torque) */
     unsigned int vr_torques[3];        /* tau_phi, tau_theta, tau_psi (thrust mode) */
     unsigned int vr_varying[TRN_MAX_VARYING];
+    unsigned int vr_applied[4];        /* f1_applied .. alpha_applied (record_applied) */
+    int row_width;                     /* doubles a row: TRN_N_COLUMNS + 6 sensors + 4 applied + 1 servo */
+    int use_sensors;                   /* 1: the controller sees the sensor model's output, recorded */
+    int record_applied;                /* 1: read and record the actuators' applied values */
+    int reserved1;
+    trn_sensors sensors;               /* used when use_sensors */
+    const thrust_alloc *servo;         /* the tail-servo allocator (TRN_ACTUATION_TAIL_SERVO) */
+    double servo_thrust;               /* its total thrust demand T [N] */
     /* -- state -------------------------------------------------------------------------------- */
     double x[TRN_MAX_NX]; /* state at sample k, nx values (initially the FMU's start state) */
     long long k;      /* next sample to run (initially 0) */
     int fresh;        /* the FMU holds the time and inputs of the next step's first stage (initially 0) */
     int reserved;
+    double y[6];      /* what the controller was given at sample k (the state, or measured) */
     /* -- outcome of the last call (written on an error) --------------------------------------- */
     int error_call;        /* enum trn_call */
     int fmi_status;        /* the failing call's fmi2Status */
-    int controller_status; /* the smc_tde status (or of the allocation) */
+    int controller_status; /* the smc_tde status (or the allocation's, or enum trn_sensor_error) */
     int reserved2;
     double error_t;        /* time [s] of the failing call (stage time for the integrator) */
 } trn_run;
