@@ -5,8 +5,12 @@
 1. scenarios/sweep_inertia_mismatch.toml (200 runs) as shipped (engine = python) and with
    `override.solver.engine = "auto"` (native where it can: every run here), on the same local Dask
    workers: runs/s end to end (as `trirotor sweep` prints it: start-up, planning, runs, summary;
-   figures off) and with start-up excluded.
-2. A sweep of paper_tracking with plant.Ix drawn, on the native engine, of --runs-tracking runs: its
+   figures off) and with start-up excluded (from the first task submitted to the last result: the
+   issue's "9.5 s of runs, 21 runs/s").
+2. The same sweep with --runs-long draws (default 2,000), both engines, end to end: the fixed
+   start-up (about a second: the cluster, the workers' imports and FMU) weighs on 200 native runs,
+   which take well under a second of work, and not on a study of thousands.
+3. A sweep of paper_tracking with plant.Ix drawn, on the native engine, of --runs-tracking runs: its
    rate, and the time 10^5 runs take at that rate.
 Prints a table. Not a test: the numbers depend on the machine and its load.
 """
@@ -39,13 +43,15 @@ relative = true
 """
 
 
-def shipped(engine: str, tmp: Path) -> Path:
-    """The shipped inertia sweep, with the engine overridden."""
+def shipped(engine: str, tmp: Path, runs: int | None = None) -> Path:
+    """The shipped inertia sweep, with the engine overridden (and ``runs`` draws, if given)."""
     text = (ROOT / "scenarios" / "sweep_inertia_mismatch.toml").read_text()
+    if runs is not None:
+        text = text.replace("runs = 200\n", f"runs = {runs}\n")
     text = text.replace('base = "paper_tracking.toml"', f'base = "{(ROOT / "scenarios" / "paper_tracking.toml").as_posix()}"')
     if engine != "python":
         text += f'\n[override.solver]\nengine = "{engine}"\n'
-    path = tmp / f"inertia_{engine}.toml"
+    path = tmp / f"inertia_{engine}_{runs or 200}.toml"
     path.write_text(text)
     return path
 
@@ -68,6 +74,7 @@ def run(path: Path, out: Path, workers: int) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs-tracking", type=int, default=10_000)
+    ap.add_argument("--runs-long", type=int, default=2_000, help="draws of the long inertia sweep (0: skip)")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
     print(f"# bench_sweep: {datetime.datetime.now().astimezone():%Y-%m-%d %H:%M %Z}; {platform.platform()}, "
@@ -80,6 +87,13 @@ def main(argv=None) -> int:
             print(f"{'engine = ' + e:<40} {r['end_to_end']:20.1f} {r['running']:27.1f}")
         print(f"{'ratio native / python':<40} {res['auto']['end_to_end'] / res['python']['end_to_end']:20.1f} "
               f"{res['auto']['running'] / res['python']['running']:27.1f}")
+        if args.runs_long:
+            long = {e: run(shipped(e, tmp, args.runs_long), tmp / f"long_{e}", args.workers) for e in ("python", "auto")}
+            print(f"\n{f'the same sweep, {args.runs_long} runs':<40} {'end to end [runs/s]':>20} {'start-up excluded [runs/s]':>27}")
+            for e, r in long.items():
+                print(f"{'engine = ' + e:<40} {r['end_to_end']:20.1f} {r['running']:27.1f}")
+            print(f"{'ratio native / python':<40} {long['auto']['end_to_end'] / long['python']['end_to_end']:20.1f} "
+                  f"{long['auto']['running'] / long['python']['running']:27.1f}")
         track = tmp / "tracking.toml"
         track.write_text(TRACKING.format(base=(ROOT / "scenarios" / "paper_tracking.toml").as_posix(), runs=args.runs_tracking))
         r = run(track, tmp / "tracking", args.workers)

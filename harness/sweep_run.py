@@ -395,11 +395,31 @@ def _start_outdir(sweep: Sweep, outdir: Path, resume: bool, fmu_sha: str) -> Non
 # --------------------------------------------------------------------------------------------
 
 class _Connection:
-    """The client of a sweep: the one given, or one to ``scheduler``, or a LocalCluster's."""
+    """The client of a sweep: the one given, or one to ``scheduler``, or a LocalCluster's. A local
+    cluster may be started early (:meth:`start_local`), in a thread, so that its worker processes
+    start while the client checks the sweep; :meth:`abandon` closes it when no run is needed."""
 
     def __init__(self, client=None, scheduler: str | None = None, workers: int | None = None):
         self.client, self.scheduler, self.workers = client, scheduler, workers
-        self._own = self._cluster = None
+        self._own = self._cluster = self._starting = None
+
+    def start_local(self) -> None:
+        if self.client is None and not self.scheduler and self._starting is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="trirotor-cluster")
+            self._starting = pool.submit(_local_cluster, self.workers)
+            pool.shutdown(wait=False)
+
+    def abandon(self) -> None:
+        """Close a cluster started early (after its start finished: a half-started cluster cannot
+        be stopped cleanly)."""
+        starting, self._starting = self._starting, None
+        if starting is not None:
+            try:
+                starting.result().close()
+            except Exception:  # noqa: BLE001 - it failed to start: nothing to close
+                pass
 
     def __enter__(self):
         if self.client is not None:
@@ -413,7 +433,8 @@ class _Connection:
             except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError from distributed
                 raise SweepRefused(f"cannot reach the Dask scheduler {self.scheduler}: {exc}") from None
         else:
-            self._cluster = _local_cluster(self.workers)
+            starting, self._starting = self._starting, None
+            self._cluster = starting.result() if starting is not None else _local_cluster(self.workers)
             self._own = Client(self._cluster)
         return self._own
 
@@ -561,15 +582,23 @@ def run_sweep(
     if scheduler and client is None:
         check_scheduler_address(scheduler)
     fmu = Path(fmu).resolve()
-    sha = sha256_checksum(fmu)
-    if client is None and not scheduler:
-        Simulator(fmu).close()  # local workers load this file: FmuUnavailable (exit 3) now, not later
-    validate_runs(sweep, _PlanProgress(sweep.n_runs, progress))
-    done = _resume_state(sweep, outdir, sha) if resume else None
+    conn = _Connection(client, scheduler, workers)
+    conn.start_local()  # the local workers start while the checks below run
+    try:
+        sha = sha256_checksum(fmu)
+        if client is None and not scheduler:
+            Simulator(fmu).close()  # local workers load this file: FmuUnavailable (exit 3) now, not later
+        validate_runs(sweep, _PlanProgress(sweep.n_runs, progress))
+        done = _resume_state(sweep, outdir, sha) if resume else None
+    except BaseException:
+        conn.abandon()
+        raise
     n_done = sum(done) if done is not None else 0
     n_todo = sweep.n_runs - n_done
+    if not n_todo:
+        conn.abandon()
     stats = _Stats()
-    with (_Connection(client, scheduler, workers) if n_todo else _NoConnection()) as cl:
+    with (conn if n_todo else _NoConnection()) as cl:
         if n_todo:
             _check_workers(cl, str(fmu), sha)
         _start_outdir(sweep, outdir, resume, sha)  # every check passed: now the folder changes
