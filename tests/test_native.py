@@ -4,8 +4,9 @@ Every recorded column must equal the Python engine's: to 1e-13 relative everywhe
 bound), and bit for bit on Linux/glibc, where both call the same libm with the same operations in
 the same order. A mismatch is a bug in the engine, never a tolerance to widen. Compared: every
 shipped scenario, draws of the shipped sweeps and random perturbations of the shipped scenarios
-(controllers, switching modes, delays, actuation modes and thrust limits, substeps, bounds), the
-statuses and messages of every failure class, and the refusals.
+(controllers, switching modes, delays, actuation modes, thrust limits and the tail-servo allocation,
+sensors, the plant's actuator limits and lags, substeps, bounds), the statuses and messages of
+every failure class, and the refusals.
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trirotor.master import COLUMNS, Simulator
-from trirotor.native_engine import NativeEngine, NativeUnsupported, unsupported
+from trirotor.master import APPLIED_COLUMNS, COLUMNS, Simulator
+from trirotor.native_engine import NativeEngine, NativeUnsupported, native_columns, unsupported
+from trirotor.sensors import MEASURED_COLUMNS
 from trirotor.scenario import ScenarioError, SmcTdeSpec, is_scenario_file, load_scenario, parse_scenario, read_toml
 from trirotor.sweep_spec import iter_runs, load_sweep
 
@@ -39,14 +41,15 @@ def engines():
 
 
 def max_relative_difference(got: np.ndarray, want: np.ndarray) -> float:
-    """Largest |got - want| / |want| over all cells (NaN cells must coincide; 0/0 counts as 0)."""
+    """Largest |got - want| / |want| over all cells (NaN cells must coincide; equal cells, infinite
+    ones included, count as 0)."""
     assert got.shape == want.shape, f"{got.shape} rows, Python {want.shape}"
     nan = np.isnan(want)
     assert np.array_equal(np.isnan(got), nan), "NaN cells differ"
-    diff = np.abs(np.where(nan, 0.0, got - want))
-    scale = np.abs(np.where(nan, 1.0, want))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = np.where(diff == 0.0, 0.0, diff / scale)
+    equal = nan | (got == want)  # infinities included
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        diff = np.abs(np.where(equal, 0.0, got - want))
+        rel = np.where(equal, 0.0, diff / np.abs(np.where(equal, 1.0, want)))
     return float(rel.max()) if rel.size else 0.0
 
 
@@ -55,7 +58,7 @@ def assert_same_run(engines, sc) -> tuple[str, float]:
     sim, native = engines
     data, status, message = native.run(sc)
     ref = sim.run(sc)
-    assert ref.columns == COLUMNS
+    assert native.columns == ref.columns, sc.name
     assert (status, message) == (ref.status, ref.message), sc.name
     rel = max_relative_difference(data, ref.data)
     assert rel <= REL_TOL, f"{sc.name}: max relative difference {rel:.3g}"
@@ -63,7 +66,7 @@ def assert_same_run(engines, sc) -> tuple[str, float]:
         same = (data == ref.data) | (np.isnan(data) & np.isnan(ref.data))
         if not same.all():
             k, j = (int(v[0]) for v in np.nonzero(~same))
-            pytest.fail(f"{sc.name}: {COLUMNS[j]} differs first at sample {k}: {data[k, j]!r} != {ref.data[k, j]!r}")
+            pytest.fail(f"{sc.name}: {ref.columns[j]} differs first at sample {k}: {data[k, j]!r} != {ref.data[k, j]!r}")
     return status, rel
 
 
@@ -94,7 +97,7 @@ def test_the_c_implementation_setting_gives_the_same_run(engines, path: Path) ->
 
 def sweep_draws(limit: int | None = None):
     """Scenarios of the shipped sweeps' runs that the native engine runs (the first ``limit`` of
-    each); a sweep of what only the Python master runs (e.g. actuator lags) is skipped here."""
+    each)."""
     for path in SWEEPS:
         sweep = load_sweep(path)
         n = sweep.n_runs if limit is None else min(limit, sweep.n_runs)
@@ -107,13 +110,15 @@ def sweep_draws(limit: int | None = None):
 def _perturbed(rng: np.random.Generator, i: int) -> dict:
     """A shipped scenario with random controller, plant, actuation, solver and bounds settings."""
     d = read_toml(SCENARIOS[int(rng.integers(len(SCENARIOS)))])
-    for key in ("criteria", "metrics", "sensors", "expect_status"):
+    for key in ("criteria", "metrics", "sensors", "expect_status", "actuation"):
         d.pop(key, None)
     d["name"] = f"draw-{i}"
     d["Ts"] = float(rng.choice([0.001, 0.002, 0.003, 0.005]))
     d["duration"] = float(rng.uniform(0.2, 1.5))
     d["plant"] = {n: v * float(rng.uniform(0.7, 1.3)) for n, v in
                   (("Ix", 0.111132), ("Iy", 0.13282), ("Iz", 0.249039))}
+    if rng.random() < 0.3:
+        d["plant"].update(_plant_actuators(rng))
     d["initial"] = {n: float(rng.uniform(-0.3, 0.3)) for n in ("phi", "theta", "psi")}
     d["initial"].update({n: float(rng.uniform(-1.0, 1.0)) for n in ("phi_dot", "theta_dot", "psi_dot")})
     d["solver"] = {"substeps": int(rng.choice([1, 1, 2, 3, 5]))}
@@ -135,16 +140,74 @@ def _perturbed(rng: np.random.Generator, i: int) -> dict:
     if mode < 0.2:
         d["actuation"] = {"mode": "torque"}
         d["disturbance"] = {k: v for k, v in d.get("disturbance", {}).items() if not k.startswith("tau_d_")}
-    elif mode < 0.55 and d["controller"]["type"] != "none":
+    elif mode < 0.5 and d["controller"]["type"] != "none":
         limit = float(rng.uniform(0.5, 20.0))
         d["actuation"] = {"f_min": -limit, "f_max": limit} if rng.random() < 0.7 else {"f_max": limit}
+    elif mode < 0.7 and d["controller"]["type"] != "none":
+        d["actuation"] = _tail_servo(rng)
     else:
         d["actuation"] = {}
+    if rng.random() < 0.35:
+        d["sensors"] = _sensors(rng)
     for spec in d.get("disturbance", {}).values():
         if "amplitude" in spec:
             spec["amplitude"] *= float(rng.uniform(0.5, 2.0))
     if rng.random() < 0.15:
         d["bounds"] = {"max_abs_rate": float(rng.uniform(0.5, 3.0))}  # some runs diverge
+    return d
+
+
+def _plant_actuators(rng: np.random.Generator) -> dict:
+    """The plant's real actuators (inside the FMU): a motor lag, thrust limits, a servo."""
+    d: dict = {}
+    if rng.random() < 0.7:
+        d["tau_motor"] = float(rng.uniform(0.001, 0.03))
+    if rng.random() < 0.4:
+        d["f_min"], d["f_max"] = float(rng.uniform(-1.0, 1.0)), float(rng.uniform(4.0, 12.0))
+    if rng.random() < 0.4:
+        d["tau_servo"] = float(rng.uniform(0.002, 0.03))
+        if rng.random() < 0.6:
+            d["alpha_rate_max"] = float(rng.uniform(1.0, 8.0))
+    if rng.random() < 0.3:
+        d["alpha_min"], d["alpha_max"] = -float(rng.uniform(0.2, 0.9)), float(rng.uniform(0.2, 0.9))
+    return d or {"tau_motor": 0.0}  # tau_motor = 0 is not ideal: the applied columns are recorded
+
+
+def _tail_servo(rng: np.random.Generator) -> dict:
+    """The thrust-aware allocation: limits on either side or none, the tilt range, the thrust."""
+    d: dict = {"allocation": "tail_servo"}
+    if rng.random() < 0.7:
+        d["f_min"] = float(rng.uniform(-0.5, 1.5))
+    if rng.random() < 0.7:
+        d["f_max"] = float(rng.uniform(3.0, 10.0))
+    if rng.random() < 0.6:
+        d["alpha_min"] = -float(rng.uniform(0.1, 1.2))
+    if rng.random() < 0.6:
+        d["alpha_max"] = float(rng.uniform(0.1, 1.2))
+    if rng.random() < 0.3:
+        d["thrust"] = float(rng.uniform(5.0, 25.0))
+    if rng.random() < 0.3:
+        d["mass"] = float(rng.uniform(0.8, 2.5))
+    return d
+
+
+def _sensors(rng: np.random.Generator) -> dict:
+    """Noise, bias, quantization (coarse steps too, where ties of round() occur), delay, gyro."""
+    d: dict = {"gyro": bool(rng.random() < 0.5), "seed": int(rng.integers(0, 1000))}
+    if rng.random() < 0.5:
+        d["angle_noise"] = [float(v) for v in rng.uniform(0.0, 0.003, 3)]
+    if rng.random() < 0.5:
+        d["rate_noise"] = float(rng.uniform(0.0, 0.05))
+    if rng.random() < 0.3:
+        d["angle_bias"] = [float(v) for v in rng.uniform(-0.01, 0.01, 3)]
+    if rng.random() < 0.3:
+        d["rate_bias"] = float(rng.uniform(-0.05, 0.05))
+    if rng.random() < 0.3:
+        d["angle_quantization"] = float(rng.choice([2.0**-12, 1e-4, 1e-3]))
+    if rng.random() < 0.3:
+        d["rate_quantization"] = [float(v) for v in rng.choice([2.0**-8, 1e-3, 0.01], 3)]
+    if rng.random() < 0.3:
+        d["delay"] = int(rng.integers(1, 4))
     return d
 
 
@@ -169,8 +232,14 @@ def test_sweep_draws_equal_the_python_engine(engines) -> None:
 
 
 def test_random_perturbations_equal_the_python_engine(engines) -> None:
-    statuses = [assert_same_run(engines, sc)[0] for sc in perturbed_draws(40)]
+    draws = list(perturbed_draws(60))
+    statuses = [assert_same_run(engines, sc)[0] for sc in draws]
     assert "ok" in statuses
+    # the draws cover what the engine has to match: sensors (gyro and delay), actuators, tail servo
+    assert any(not sc.sensors.ideal and sc.sensors.gyro for sc in draws)
+    assert any(sc.sensors.delay for sc in draws)
+    assert any(not sc.plant.ideal_actuators for sc in draws)
+    assert any(sc.actuation.allocation == "tail_servo" for sc in draws)
 
 
 @pytest.mark.slow
@@ -186,6 +255,7 @@ def test_a_thousand_random_draws_equal_the_python_engine(engines) -> None:
         statuses[status] = statuses.get(status, 0) + 1
     assert sum(statuses.values()) + n == 1000
     assert statuses.get("ok", 0) > 500 and statuses.get("diverged", 0) > 0, statuses
+    print(f"{n} sweep runs, {1000 - n} perturbations: {statuses}")
 
 
 # -- failures: the same status, message and rows as the Python engine ---------------------------------
@@ -243,6 +313,64 @@ def test_a_controller_error_is_reported_as_by_the_python_engine(engines, changes
     assert message.startswith(exception + ": ") and message.endswith("(t = 0 s)")
 
 
+@pytest.mark.parametrize("changes, message", [
+    ({"sensors.angle_quantization": 1e-310}, "OverflowError: cannot convert float infinity to integer (t = "),
+    ({"sensors.gyro": True, "sensors.angle_bias": 1.7e308, "sensors.angle_noise": 1e307},
+     "ValueError: math domain error (t = "),
+    ({"sensors.angle_bias": 1.7e308, "sensors.angle_noise": 1e307}, "NonFiniteInputError: "),
+], ids=["round-overflow", "gyro-domain", "non-finite-measurement"])
+def test_a_sensor_error_is_reported_as_by_the_python_engine(engines, changes, message) -> None:
+    """What trirotor.sensors (round() of an infinite quotient, math.sin of an infinite angle) or the
+    controller (an infinite measurement) raises, with the time; the rows before it kept."""
+    sc = _variant(**changes)
+    assert assert_same_run(engines, sc)[0] == "controller-error"
+    data, _, got = engines[1].run(sc)
+    assert got.startswith(message), got
+    if "quantization" in str(changes):  # |phi| / 1e-310 overflows once |phi| > 0.018 rad: mid-run
+        assert 0 < len(data) < sc.n_samples + 1
+
+
+@pytest.mark.parametrize("changes", [
+    {"sensors.rate_noise": 0.01, "sensors.gyro": True, "sensors.delay": 2},
+    {"actuation": {"allocation": "tail_servo", "f_min": 0.5, "f_max": 8.0}},
+    {"actuation": {"allocation": "tail_servo"}, "sensors.angle_noise": 0.001, "plant.tau_motor": 0.01},
+], ids=["sensors", "tail-servo", "all-three"])
+def test_a_history_dependent_controller_error_with_the_new_features(engines, changes) -> None:
+    """The overflowing torque (a controller failure whose words the Python controller's history
+    decides): replayed through the measured inputs and the tail-servo allocation."""
+    sc = _variant(**changes, **{"initial.phi_dot": 1e160, "initial.theta_dot": 1e160, "bounds.max_abs_rate": 1e300})
+    assert assert_same_run(engines, sc)[0] == "controller-error"
+    assert engines[1].run(sc)[2].startswith("NonFiniteOutputError: ")
+
+
+def test_an_fmu_error_with_actuator_lags_keeps_the_applied_columns(engines) -> None:
+    sc = _variant(**{"plant.pitch_limit": 0.05, "reference.theta.amplitude": 0.2, "plant.tau_motor": 0.02,
+                     "plant.tau_servo": 0.01, "actuation": {"allocation": "tail_servo"}, "sensors.delay": 1})
+    status, _ = assert_same_run(engines, sc)
+    assert status == "fmu-error"
+    assert engines[1].columns == COLUMNS + MEASURED_COLUMNS + APPLIED_COLUMNS + ("alpha",)
+
+
+def test_quantization_rounds_half_to_even_and_records_positive_zeros(engines) -> None:
+    """Angles on exact half steps: round() goes to the even neighbour (0.5 -> 0, 1.5 -> 2) and a
+    zero is Python's int 0, so -0.125 quantizes to +0.0, not -0.0."""
+    sc = _variant(**{"initial.phi": 0.125, "initial.theta": 0.375, "initial.psi": -0.125,
+                     "sensors.angle_quantization": 0.25, "duration": 0.05})
+    assert_same_run(engines, sc)
+    data = engines[1].run(sc)[0]
+    meas = data[0, len(COLUMNS):len(COLUMNS) + 3]
+    assert meas.tolist() == [0.0, 0.5, 0.0] and not np.signbit(meas).any()
+
+
+def test_the_columns_are_the_python_masters(engines) -> None:
+    """COLUMNS, then the measured state, the applied actuator values and the commanded tilt."""
+    sc = _variant(**{"sensors.delay": 1, "plant.tau_motor": 0.01, "actuation": {"allocation": "tail_servo"},
+                     "duration": 0.05})
+    assert native_columns(sc) == COLUMNS + MEASURED_COLUMNS + APPLIED_COLUMNS + ("alpha",)
+    assert native_columns(_variant()) == COLUMNS
+    assert_same_run(engines, sc)
+
+
 def test_a_controller_error_later_in_the_run(engines) -> None:
     """theta driven towards 90 degrees: the Euler check of the step refuses mid-run."""
     sc = _variant(**{"reference.theta": {"type": "ramp", "slope": 2.0}, "bounds.max_abs_rate": 1e3})
@@ -285,11 +413,13 @@ def test_refusal_reasons() -> None:
     base = load_scenario(ROOT / "scenarios" / "paper_tracking.toml")
     scipy = base.model_copy(update={"solver": base.solver.model_copy(update={"method": "scipy"})})
     assert "scipy" in unsupported(scipy)
-    noisy = _variant(**{"sensors.angle_noise": 0.001})
-    assert "sensor" in unsupported(noisy)
-    servo = _variant(**{"actuation.allocation": "tail_servo"})
-    assert "tail-servo allocator" in unsupported(servo)
+    assert unsupported(_variant(**{"sensors.angle_noise": 0.001, "sensors.gyro": True})) is None
+    assert unsupported(_variant(**{"actuation.allocation": "tail_servo"})) is None
+    assert unsupported(_variant(**{"plant.tau_motor": 0.02, "plant.alpha_rate_max": 3.0,
+                                   "plant.tau_servo": 0.01})) is None
     assert unsupported(_variant(**{"sensors.seed": 3})) is None  # ideal sensors, explicitly
+    servo_none = _variant(**{"actuation": {"allocation": "tail_servo"}, "controller": {"type": "none"}})
+    assert "nominal geometry" in unsupported(servo_none)  # the master fails on it (no geometry)
     assert unsupported(_variant(**{"controller": {"type": "none"}})) is None
     if "fmu" in type(base.plant).model_fields:  # plant.fmu: which FMU the scenario runs on
         assert "FMI 2.0 Model Exchange" in unsupported(_variant(**{"plant.fmu": "fmi3"}))
@@ -303,8 +433,6 @@ def test_refusal_reasons() -> None:
         assert (unsupported(base, plant) is None) == ok, nx
         if not ok:
             assert f"has {nx} continuous states" in unsupported(base, plant)
-    if "tau_motor" in type(base.plant).model_fields:  # the plant's actuators, once the schema has them
-        assert "actuator limits and lags" in unsupported(_variant(**{"plant.tau_motor": 0.02}))
 
 
 def test_run_refuses_what_it_cannot_run(engines) -> None:
@@ -312,3 +440,20 @@ def test_run_refuses_what_it_cannot_run(engines) -> None:
     with pytest.raises(NativeUnsupported, match="Python plugin controller"):
         engines[1].run(plugin)
     assert math.isfinite(engines[1].run(load_scenario(SCENARIOS[0]))[0][-1, 0])  # still usable
+
+
+@pytest.mark.xfail(strict=True, reason="trirotor.evaluate.simulate labels the native rows with COLUMNS; it needs "
+                                       "engine.columns (the change is in docs/native.md, API)")
+def test_evaluate_records_the_native_columns() -> None:
+    """engine = 'auto' on a scenario with sensors, actuator lags and the tail servo: the same
+    columns and rows as the Python master through trirotor.evaluate."""
+    from trirotor.evaluate import simulate
+
+    sc = _variant(**{"sensors.rate_noise": 0.01, "plant.tau_motor": 0.01, "actuation": {"allocation": "tail_servo"},
+                     "solver.engine": "auto"})
+    with Simulator() as sim:
+        native = simulate(sim, sc)
+        python = simulate(sim, sc.model_copy(update={"solver": sc.solver.model_copy(update={"engine": "python"})}))
+    assert native.engine == "native"
+    assert native.columns == python.columns
+    assert np.array_equal(native.data, python.data, equal_nan=True)
