@@ -9,12 +9,14 @@ Measured in one run on one machine, on the same FMU instance:
    the native engine (NativeEngine.run: schedule, FMU configuration, the C loop, the rows) and the
    Python master (Simulator.run), each also with the metrics (evaluate.judge) as evaluate() runs
    them; the real-time factor is simulated time over wall time, and the ratio native / Python;
-2. the native run broken down: the input schedule, the FMU configuration, and the C loop alone
-   (per sample); and the pure-C limit of the same loop (the same loop.c and smc_tde.c) with
+2. the native run broken down: the input schedule, the FMU configuration, the whole Python
+   preparation of a run (NativeEngine._prepare: schedule, configuration, controller, struct), and
+   the C loop alone (per sample); and the pure-C limit of the same loop (the same loop.c and smc_tde.c) with
    (a) the tri-rotor model called directly (the FMU's own sources/model.c, compiled here, with
    plain C adapters instead of the FMI wrapper) and (b) a stub plant (dx = 0, no model at all);
 3. every shipped scenario: the largest relative difference of any recorded column, native against
-   Python (0 means bit for bit), and both engines' times;
+   Python (0 means bit for bit; the columns must be the same), both engines' times and the
+   preparation's;
 4. memory: the process's resident set size over ``memory-runs`` native runs of paper_tracking
    (growth after the first 100 runs, which warm the allocator and the caches).
 
@@ -45,6 +47,7 @@ from trirotor_control._build import C_FLAGS, CBuildError, build_shared_library  
 from trirotor import native_engine as ne  # noqa: E402
 from trirotor.evaluate import judge  # noqa: E402
 from trirotor.master import COLUMNS, Simulator, Trajectory, configure_plant  # noqa: E402
+from trirotor.schedule import sample_inputs  # noqa: E402
 from trirotor.scenario import is_scenario_file, load_scenario  # noqa: E402
 
 # Plain C adapters with the fmi2 signatures of loop.h on top of the model core (model.h), for the
@@ -99,20 +102,21 @@ def max_rel(got: np.ndarray, want: np.ndarray) -> float:
     nan = np.isnan(want)
     if not np.array_equal(np.isnan(got), nan):
         return float("inf")
-    diff = np.abs(np.where(nan, 0.0, got - want))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = np.where(diff == 0.0, 0.0, diff / np.abs(np.where(nan, 1.0, want)))
+    equal = nan | (got == want)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        rel = np.where(equal, 0.0, np.abs(got - want) / np.abs(np.where(equal, 1.0, want)))
     return float(rel.max()) if rel.size else 0.0
 
 
 def direct_library(fmu: Path, build_dir: Path, stub: bool) -> ctypes.CDLL:
-    """loop.c + smc_tde.c + the adapters (+ the FMU's model.c unless ``stub``), built and loaded."""
-    loop_h, loop_c, smc_h, smc_c = ne.native_sources()
+    """loop.c, smc_tde.c, thrust_allocation.c + the adapters (+ the FMU's model.c unless ``stub``),
+    built and loaded."""
+    loop_h, loop_c, smc_h, smc_c, alloc_h, alloc_c = ne.native_sources()
     src = build_dir / ("direct-stub" if stub else "direct-model")
     src.mkdir(parents=True, exist_ok=True)
     (src / "direct_plant.c").write_text(ADAPTER_C)
-    sources = [loop_c, smc_c, src / "direct_plant.c"]
-    depends = [loop_h, smc_h]
+    sources = [loop_c, smc_c, alloc_c, src / "direct_plant.c"]
+    depends = [loop_h, smc_h, alloc_h]
     if not stub:
         with zipfile.ZipFile(fmu) as z:
             names = [n for n in z.namelist() if n.startswith("sources/")]
@@ -121,7 +125,7 @@ def direct_library(fmu: Path, build_dir: Path, stub: bool) -> ctypes.CDLL:
         model = [src / Path(n).name for n in names if Path(n).name in ("model.c", "trig.c")]
         sources += model
         depends += [src / Path(n).name for n in names if n.endswith(".h")]
-    flags = (*C_FLAGS, "-DDIRECT_STUB") if stub else C_FLAGS
+    flags = (*C_FLAGS, ne._HYPOT_FLAG, *(("-DDIRECT_STUB",) if stub else ()))
     lib = ctypes.CDLL(str(build_shared_library("trirotor_native_direct", sources, depends=depends,
                                                build_dir=build_dir, flags=flags)))
     lib.trn_run_samples.argtypes = (ctypes.c_void_p, ctypes.c_longlong)
@@ -187,9 +191,11 @@ def main() -> int:
 
         # Breakdown of the native run.
         m = sc.solver.substeps
-        t_sched = best(lambda: ne._schedule(sc, m), args.repeats)
-        sched = ne._schedule(sc, m)
+        t_sched = best(lambda: sample_inputs(sc, m), args.repeats)
+        sched = sample_inputs(sc, m)
         t_conf = best(lambda: configure_plant(plant, sc, sched.constant), args.repeats)
+        prep_rows = np.empty((sc.n_samples + 1, len(COLUMNS)))
+        t_prep = best(lambda: engine._prepare(sc, prep_rows), args.repeats)
         loop_times = []
         for _ in range(args.repeats):
             rows = np.empty((sc.n_samples + 1, len(COLUMNS)))
@@ -220,14 +226,18 @@ def main() -> int:
                 continue
             s = load_scenario(path)
             if ne.unsupported(s) is not None:
-                table.append((path.stem, "Python engine only", None, None, s.n_samples * s.Ts, None, None))
+                table.append((path.stem, "Python engine only", None, None, s.n_samples * s.Ts, None, None, None))
                 continue
             data, st, _ = engine.run(s)
             ref = sim.run(s)
+            same_columns = engine.columns == ref.columns
             tn = best(lambda: engine.run(s), max(5, args.repeats // 2))
             tp = best(lambda: sim.run(s), max(2, args.repeats // 8))
-            table.append((path.stem, st, max_rel(data, ref.data), bool(np.array_equal(data, ref.data, equal_nan=True)),
-                          s.n_samples * s.Ts, tn, tp))
+            rows = np.empty((s.n_samples + 1, len(ne.native_columns(s))))
+            tprep = best(lambda: engine._prepare(s, rows), max(5, args.repeats // 2))
+            table.append((path.stem, st, max_rel(data, ref.data) if same_columns else float("inf"),
+                          same_columns and bool(np.array_equal(data, ref.data, equal_nan=True)),
+                          s.n_samples * s.Ts, tn, tp, tprep))
 
         # Memory over many runs.
         gc.collect()
@@ -255,20 +265,23 @@ def main() -> int:
     print("|---|---:|---:|")
     print(f"| input schedule (vectorised) | {1e3 * t_sched:.3f} | {1e9 * t_sched / N:.0f} |")
     print(f"| FMU configuration (reset, parameters, initialize) | {1e3 * t_conf:.3f} | {1e9 * t_conf / N:.0f} |")
+    print(f"| the whole Python preparation (_prepare: the two above, controller, struct) | {1e3 * t_prep:.3f} | "
+          f"{1e9 * t_prep / N:.0f} |")
     print(f"| C loop through the FMU's fmi2 functions | {1e3 * t_loop:.3f} | {1e9 * t_loop / N:.0f} |")
     for label, (t, note) in limits.items():
         if t is None:
             print(f"| pure-C limit, {label} | {note} | |")
         else:
             print(f"| pure-C limit, {label}{note} | {1e3 * t:.3f} | {1e9 * t / N:.0f} |")
-    print("\n| scenario | status | max rel. difference | bit-identical | native [ms] | Python [ms] | x real time native | ratio |")
-    print("|---|---|---:|---|---:|---:|---:|---:|")
-    for name, st, rel, same, dur, tn, tp in table:
+    print("\n| scenario | status | max rel. difference | bit-identical | native [ms] | of it _prepare [ms] | "
+          "Python [ms] | x real time native | ratio |")
+    print("|---|---|---:|---|---:|---:|---:|---:|---:|")
+    for name, st, rel, same, dur, tn, tp, tprep in table:
         if rel is None:
-            print(f"| {name} | {st} | | | | | | |")
+            print(f"| {name} | {st} | | | | | | | |")
             continue
-        print(f"| {name} | {st} | {rel:.3g} | {'yes' if same else 'NO'} | {1e3 * tn:.2f} | {1e3 * tp:.1f} | "
-              f"{dur / tn:,.0f} | {tp / tn:.1f} |")
+        print(f"| {name} | {st} | {rel:.3g} | {'yes' if same else 'NO'} | {1e3 * tn:.2f} | {1e3 * tprep:.3f} | "
+              f"{1e3 * tp:.1f} | {dur / tn:,.0f} | {tp / tn:.1f} |")
     print("\n| native runs of paper_tracking | RSS [MiB] |")
     print("|---:|---:|")
     for i, b in marks.items():
