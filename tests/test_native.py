@@ -457,3 +457,22 @@ def test_evaluate_records_the_native_columns() -> None:
     assert native.engine == "native"
     assert native.columns == python.columns
     assert np.array_equal(native.data, python.data, equal_nan=True)
+
+
+def test_the_noise_is_reused_only_for_the_same_seed_length_and_deviations(engines) -> None:
+    """The engine keeps the last run's noise (a sweep's runs share it); any change draws it anew."""
+    base = {"sensors.rate_noise": 0.01, "sensors.seed": 4, "duration": 0.3}
+    for changes in ({}, {"sensors.rate_noise": 0.02}, {"sensors.seed": 5}, {"duration": 0.4},
+                    {"sensors.angle_noise": 0.001}, {}):
+        assert_same_run(engines, _variant(**{**base, **changes}))
+
+
+def test_a_configuration_failure_gives_no_rows_and_no_alpha_column(engines) -> None:
+    """The FMU refuses to initialise (theta beyond the pitch limit): fmu-error before the loop, no
+    rows, and no alpha column (the master's actuation, which records it, is made after)."""
+    sc = _variant(**{"plant.pitch_limit": 0.01, "initial.theta": 0.3, "actuation": {"allocation": "tail_servo"},
+                     "sensors.delay": 1, "plant.tau_motor": 0.01})
+    assert assert_same_run(engines, sc)[0] == "fmu-error"
+    data, _, message = engines[1].run(sc)
+    assert message.startswith("fmi2ExitInitializationMode returned fmi2Error (3)")
+    assert data.shape == (0, len(COLUMNS) + 10) and engines[1].columns == COLUMNS + MEASURED_COLUMNS + APPLIED_COLUMNS
