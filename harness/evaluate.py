@@ -15,7 +15,7 @@ import numpy as np
 from trirotor_control._build import CBuildError
 from trirotor.controllers import ControllerBuildFailed
 from trirotor.errors import BadInput
-from trirotor.master import COLUMNS, Simulator, Trajectory
+from trirotor.master import Simulator, Trajectory
 from trirotor.native_engine import NativeEngine, unsupported
 from trirotor.plant import PlantFMU
 from trirotor.metrics import Verdict, compute_metrics, evaluate_criteria
@@ -68,8 +68,8 @@ def simulate(sim: Simulator, sc: Scenario, progress: Callable[[float], None] | N
     wall0 = time.perf_counter()
     data, status, message = engine.run(sc, progress=progress)
     t_end = float(data[-1, 0]) if len(data) else 0.0
-    return Trajectory(sc, status, message, t_end, data, plant.sha256, time.perf_counter() - wall0, COLUMNS,
-                      engine="native")
+    return Trajectory(sc, status, message, t_end, data, plant.sha256, time.perf_counter() - wall0,
+                      engine.columns, engine="native")
 
 
 def evaluate(sim: Simulator, scenario: Scenario, progress: Callable[[float], None] | None = None) -> RunResult:
