@@ -442,8 +442,6 @@ def test_run_refuses_what_it_cannot_run(engines) -> None:
     assert math.isfinite(engines[1].run(load_scenario(SCENARIOS[0]))[0][-1, 0])  # still usable
 
 
-@pytest.mark.xfail(strict=True, reason="trirotor.evaluate.simulate labels the native rows with COLUMNS; it needs "
-                                       "engine.columns (the change is in docs/native.md, API)")
 def test_evaluate_records_the_native_columns() -> None:
     """engine = 'auto' on a scenario with sensors, actuator lags and the tail servo: the same
     columns and rows as the Python master through trirotor.evaluate."""
