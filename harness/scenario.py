@@ -404,6 +404,9 @@ class Scenario(_Strict):
                 self.actuation.f_min is not None or self.actuation.f_max is not None):
             raise ValueError("actuation.f_min/f_max need a controller to allocate thrusts; "
                              "controller.type = 'none' applies zero thrust")
+        if isinstance(self.controller, NoControlSpec) and self.actuation.allocation == "tail_servo":
+            raise ValueError("actuation.allocation = 'tail_servo' needs a controller with a nominal geometry "
+                             "to allocate with; controller.type = 'none' applies zero thrust (use fixed_tilt)")
         if isinstance(self.controller, SmcTdeSpec) and self.controller.L is not None:
             m = self.controller.L / self.Ts
             if round(m) < 1 or abs(m - round(m)) > 1e-9 * max(1.0, m):

@@ -103,3 +103,11 @@ def test_servo_settings_need_the_servo_allocation() -> None:
     with pytest.raises(ScenarioError, match="thrust apply only with allocation = 'tail_servo'"):
         parse_scenario(tomllib.loads(textwrap.dedent(text)), Path("x.toml"))
     assert math.isclose(scenario("thrust = 12.0").actuation.thrust, 12.0)
+
+
+def test_the_servo_allocation_needs_a_controller_with_a_geometry() -> None:
+    # controller 'none' has no nominal geometry to allocate with: refused at load (exit 2), not an
+    # AttributeError in the run
+    text = BASE.format(actuation="").replace('type = "smc_tde"\nswitching = "tanh"\nphi_b = 0.5', 'type = "none"')
+    with pytest.raises(ScenarioError, match="allocation = 'tail_servo' needs a controller with a nominal geometry"):
+        parse_scenario(tomllib.loads(textwrap.dedent(text)), Path("x.toml"))
