@@ -109,9 +109,6 @@ def unsupported(sc: Scenario, plant: PlantFMU | None = None) -> str | None:
     if sc.solver.method != "rk4":
         return (f"solver.method = {sc.solver.method!r}: the native engine integrates with rk4 only "
                 "(scipy's solver needs engine = 'python')")
-    if _tail_servo(sc) and isinstance(ctrl, NoControlSpec):
-        return ("actuation.allocation = 'tail_servo' with controller.type = 'none': the allocator needs the "
-                "controller's nominal geometry, which 'none' has not (use engine = 'python')")
     if getattr(sc.plant, "fmu", "fmi2") == "fmi3":
         return "plant.fmu = 'fmi3': the native engine drives FMI 2.0 Model Exchange plants only (use engine = 'python')"
     if plant is not None and (getattr(plant, "fmi3", False) or getattr(plant, "interface", "me") != "me"):

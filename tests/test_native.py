@@ -418,8 +418,8 @@ def test_refusal_reasons() -> None:
     assert unsupported(_variant(**{"plant.tau_motor": 0.02, "plant.alpha_rate_max": 3.0,
                                    "plant.tau_servo": 0.01})) is None
     assert unsupported(_variant(**{"sensors.seed": 3})) is None  # ideal sensors, explicitly
-    servo_none = _variant(**{"actuation": {"allocation": "tail_servo"}, "controller": {"type": "none"}})
-    assert "nominal geometry" in unsupported(servo_none)  # the master fails on it (no geometry)
+    with pytest.raises(ScenarioError, match="nominal geometry"):  # refused at load, for both engines
+        _variant(**{"actuation": {"allocation": "tail_servo"}, "controller": {"type": "none"}})
     assert unsupported(_variant(**{"controller": {"type": "none"}})) is None
     if "fmu" in type(base.plant).model_fields:  # plant.fmu: which FMU the scenario runs on
         assert "FMI 2.0 Model Exchange" in unsupported(_variant(**{"plant.fmu": "fmi3"}))
