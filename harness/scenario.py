@@ -568,10 +568,13 @@ def require_kind(data: dict[str, Any], path: Path, expected: str) -> None:
     raise ScenarioError(path, [f"kind: expected \"{expected}\", got {kind!r}"])
 
 
-def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>", check_buildable: bool = True) -> Scenario:
+def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>", check_buildable: bool = True,
+                   checked: dict | None = None) -> Scenario:
     """Validate a scenario dictionary; ``path`` is used for messages and for the default name.
     ``check_buildable=False`` skips building every signal and the controller once (for a sweep
-    worker: the client validated the same dict when it planned the run)."""
+    worker: the client validated the same dict when it planned the run). ``checked``: a dict that
+    the parses of one sweep's planning share, so that a signal every draw has unchanged is built
+    and sampled once, not once per draw."""
     path = Path(path)
     require_kind(data, path, SCENARIO_KIND)
     try:
@@ -585,7 +588,7 @@ def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>", check_
             raise ScenarioError(path, [f"name: not given, and the file name cannot be used instead: {exc}"]) from None
         scenario = scenario.model_copy(update={"name": path.stem})
     scenario._base_dir = path.parent.resolve()
-    problems = _check_buildable(scenario) if check_buildable else []
+    problems = _check_buildable(scenario, checked) if check_buildable else []
     if problems:
         raise ScenarioError(path, problems)
     return scenario
@@ -613,32 +616,30 @@ def smc_tde_params(scenario: Scenario) -> SmcTdeParams:
     return SmcTdeParams(**kwargs)
 
 
-def _check_buildable(sc: Scenario) -> list[str]:
+#: Signals a planning's ``checked`` dict remembers (the first draws' unchanged ones; a drawn
+#: signal differs in every draw and is not worth keeping).
+_CHECKED_SIGNALS_MAX = 256
+
+
+def _check_buildable(sc: Scenario, checked: dict | None = None) -> list[str]:
     """What validation alone cannot see: every signal builds (table files, noise horizons) and is
     finite on the run's sample grid, with finite reference derivatives; the controller accepts its
-    parameters. Returns problems as ``field.path: message`` lines."""
-    import numpy as np
-
-    from trirotor.signals import BuildContext, SignalError
-
+    parameters. Returns problems as ``field.path: message`` lines. ``checked`` (see
+    parse_scenario) holds the problems of signals already checked on the same grid."""
     problems: list[str] = []
-    ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + sc.Ts)
-    t = np.arange(sc.n_samples + 1) * sc.Ts
+    grid = (sc.n_samples, sc.Ts, sc.duration, str(sc.base_dir))
     for group, table in (("reference", sc.reference), ("disturbance", sc.disturbance)):
         for name, spec in table.items():
-            try:
-                sig = spec.build(ctx)
-            except SignalError as exc:
-                problems.append(f"{group}.{name}: {exc}")
+            if checked is None:
+                problems += _check_signal(sc, group, name, spec)
                 continue
-            with np.errstate(all="ignore"):
-                arrays = sig.sample_derivs(t) if group == "reference" else (sig.sample(t),)
-            for order, arr in enumerate(arrays):
-                bad = np.nonzero(~np.isfinite(arr))[0]
-                if len(bad):
-                    what = ("value", "first derivative", "second derivative")[order]
-                    problems.append(f"{group}.{name}: the {what} is not finite at t = {t[bad[0]]:g} s")
-                    break
+            key = (group, name, spec.model_dump_json(), grid)
+            found = checked.get(key)
+            if found is None:
+                found = _check_signal(sc, group, name, spec)
+                if len(checked) < _CHECKED_SIGNALS_MAX:
+                    checked[key] = found
+            problems += found
     problems += _check_controller(sc)
     fmu = sc.plant.fmu
     if fmu not in ("fmi2", "fmi3") and not (sc.base_dir / fmu).is_file():
@@ -647,6 +648,29 @@ def _check_buildable(sc: Scenario) -> list[str]:
     if isinstance(ctrl, FmuControllerSpec) and ctrl.path is not None and not (sc.base_dir / ctrl.path).is_file():
         problems.append(f"controller.path: file not found: {sc.base_dir / ctrl.path}")
     return problems
+
+
+def _check_signal(sc: Scenario, group: str, name: str, spec: Any) -> list[str]:
+    """One signal of ``sc`` builds and is finite on the run's sample grid (a reference's first and
+    second derivatives too)."""
+    import numpy as np
+
+    from trirotor.signals import BuildContext, SignalError
+
+    ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + sc.Ts)
+    try:
+        sig = spec.build(ctx)
+    except SignalError as exc:
+        return [f"{group}.{name}: {exc}"]
+    t = np.arange(sc.n_samples + 1) * sc.Ts
+    with np.errstate(all="ignore"):
+        arrays = sig.sample_derivs(t) if group == "reference" else (sig.sample(t),)
+    for order, arr in enumerate(arrays):
+        bad = np.nonzero(~np.isfinite(arr))[0]
+        if len(bad):
+            what = ("value", "first derivative", "second derivative")[order]
+            return [f"{group}.{name}: the {what} is not finite at t = {t[bad[0]]:g} s"]
+    return []
 
 
 def _check_controller(sc: Scenario) -> list[str]:

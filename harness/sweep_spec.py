@@ -713,8 +713,9 @@ def validate_runs(sweep: Sweep, progress: Callable[[int, int], None] | None = No
         return
     problems: list[str] = []
     n = sweep.n_runs
+    checked: dict = {}  # signals the draws leave unchanged are sampled once (parse_scenario)
     for rid in range(n):
-        msg = _check_run(sweep, rid)
+        msg = _check_run(sweep, rid, checked)
         if msg:
             problems.append(msg)
             if len(problems) >= 5:
@@ -727,12 +728,12 @@ def validate_runs(sweep: Sweep, progress: Callable[[int, int], None] | None = No
     sweep._validated = True
 
 
-def _check_run(sweep: Sweep, run_id: int) -> str | None:
+def _check_run(sweep: Sweep, run_id: int, checked: dict | None = None) -> str | None:
     _, _, ordered = _run_values(sweep, run_id)
     try:
         data, _ = _scenario_dict(sweep, ordered)
         data["name"] = run_name(sweep, run_id)
-        parse_scenario(data, sweep.base_path)
+        parse_scenario(data, sweep.base_path, checked=checked)
     except (PathError, ScenarioError) as exc:
         what = ", ".join(f"{d.column} = {format_value(v)}" for d, v in ordered)
         msg = "; ".join(exc.problems) if isinstance(exc, ScenarioError) else str(exc)

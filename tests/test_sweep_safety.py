@@ -161,7 +161,7 @@ def test_a_bad_draw_found_when_planning_leaves_the_folder_alone(finished, fmu, c
     before = snapshot(out)
     sweep = load_sweep(path)
     sweep._validated = False
-    monkeypatch.setattr("trirotor.sweep_spec._check_run", lambda s, rid: "run 4 (x = 1): bad" if rid == 4 else None)
+    monkeypatch.setattr("trirotor.sweep_spec._check_run", lambda s, rid, checked=None: "run 4 (x = 1): bad" if rid == 4 else None)
     from trirotor.scenario import ScenarioError
 
     with pytest.raises(ScenarioError, match="run 4"):
