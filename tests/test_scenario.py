@@ -180,3 +180,22 @@ def test_kind_line_may_carry_a_comment(tmp_path: Path) -> None:
     p = write(tmp_path, MINIMAL.replace('kind = "trirotor.scenario"', "kind = 'trirotor.scenario'  # ours"))
     assert is_scenario_file(p)
     assert not is_scenario_file(write(tmp_path, 'kind = "trirotor.scenarios"\n', "other.toml"))
+
+
+def test_a_shared_check_cache_still_finds_every_bad_signal() -> None:
+    # the planning of a sweep shares one `checked` dict: a signal checked once is not sampled
+    # again, but a different (drawn) signal is, and a cached problem is reported again
+    from trirotor.scenario import parse_scenario
+
+    def data(slope: float) -> dict:
+        return {"kind": "trirotor.scenario", "name": "ramp", "duration": 2.0, "Ts": 0.01,
+                "controller": {"type": "none"}, "reference": {"phi": {"type": "ramp", "slope": slope}}}
+
+    checked: dict = {}
+    parse_scenario(data(1.0), "ramp.toml", checked=checked)
+    assert len(checked) == 1
+    for _ in range(2):
+        with pytest.raises(ScenarioError, match="reference.phi: the value is not finite"):
+            parse_scenario(data(1.7e308), "ramp.toml", checked=checked)  # inf from t = 1.06 s
+    parse_scenario(data(1.0), "ramp.toml", checked=checked)  # the good one still passes
+    assert len(checked) == 2
