@@ -1,7 +1,7 @@
-"""Client and worker memory over a long native sweep, as run_sweep runs it and with Dask's low-level logs off.
+"""Client and worker memory over a long native sweep, as run_sweep runs it and with Dask's default logs.
 
     .venv/bin/python benchmarks/bench_sweep_memory.py [--runs 20000] [--workers 2] [--batch-size N]
-                                                      [--variant both|as-is|logs-off] [--samples 8]
+                                                      [--variant both|shipped|dask-default] [--samples 8]
                                                       [--tracemalloc]
 
 A sweep of paper_tracking with plant.Ix drawn on the native engine (bench_sweep.TRACKING) runs
@@ -14,22 +14,20 @@ their entries, the batches' update-graph and compute-task messages among them, a
 those carry (the serialized graph, the pickled sweep in each task's arguments).
 
 Variants, each in its own process (a second sweep in one process would grow into the first's
-freed memory unseen): ``as-is`` runs sweep_run unchanged; ``logs-off`` runs it with the change
-proposed for sweep_run.run_sweep (distributed.admin.low-level-log-length = 0 while it runs, see
-:func:`_dask_logs_off`), applied here by decorating it, so that sweep_run.py itself is untouched.
-Growth is measured from the first sample (start-up and the one-run first batches excluded) to the
-last. What it showed (2 cores, distributed 2026.11.0): as-is the client grows ~30 kB per task
-(~0.5 MiB per 1,000 runs at the Batcher's batch sizes) until each comm log holds 1000 messages,
-which a 10^5-run sweep does not reach; with the logs off it is flat (tens of KiB per 1,000 runs,
-one allocator arena over 40,000 runs). Not a test: RSS depends on the machine, the allocator and
-the load.
+freed memory unseen): ``shipped`` runs sweep_run as it is, with Dask's low-level logs off while a
+sweep runs (sweep_run.DASK_LOG_LENGTH = 0); ``dask-default`` sets sweep_run.DASK_LOG_LENGTH back to
+Dask's default (1000 entries per log), as sweeps ran before. Growth is measured from the first
+sample (start-up and the one-run first batches excluded) to the last. What it showed (2 cores,
+distributed 2026.11.0): with Dask's default the client grows ~30 kB per task (~0.5 MiB per 1,000
+runs at the Batcher's batch sizes) until each comm log holds 1000 messages, which a 10^5-run sweep
+does not reach; with the logs off it is flat (tens of KiB per 1,000 runs, one allocator arena over
+40,000 runs). Not a test: RSS depends on the machine, the allocator and the load.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
-import functools
 import gc
 import os
 import platform
@@ -38,7 +36,7 @@ import sys
 import tempfile
 import time
 import tracemalloc
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -52,28 +50,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_sweep import TRACKING
 
 MIB = 1 << 20
-
-#: The value the proposed change sets: Dask keeps every message under 1 MB in these logs (1000 per
-#: comm by default), and each task's messages carry its arguments (see the module docstring).
-PROPOSED_LOG_LENGTH = 0
-
-
-def _dask_logs_off(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """The proposed change to sweep_run.py (the same code as the diff in the report): run_sweep
-    decorated with it runs with Dask's low-level logs off, from the cluster's start (in a thread:
-    dask.config is global) to its close; the worker processes inherit the setting from the nannies,
-    and the scheduler's comm to a worker Dask replaces is made while it holds."""
-
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        import dask
-        import distributed  # noqa: F401 - its defaults first, or set() would undo them on exit
-
-        with dask.config.set({"distributed.admin.low-level-log-length": PROPOSED_LOG_LENGTH}):
-            return fn(*args, **kwargs)
-
-    return wrapper
-
 
 def _message_logs(client) -> list:
     """The BatchedSend logs in this process: client -> scheduler, scheduler -> each worker and client."""
@@ -165,14 +141,17 @@ def instrumented(sampler: Sampler) -> Iterator[None]:
         sr.Progress, sr.RunsWriter, sr._Connection = saved
 
 
-def run_variant(n_runs: int, workers: int, batch_size: int | None, patched: bool, samples: int,
+def run_variant(n_runs: int, workers: int, batch_size: int | None, shipped: bool, samples: int,
                 tmp: Path) -> tuple[Sampler, float]:
+    import dask
+
+    from trirotor import sweep_run
     from trirotor.plant import resolve_fmu
     from trirotor.sweep_run import run_sweep
     from trirotor.sweep_spec import load_sweep
 
-    if patched:
-        run_sweep = _dask_logs_off(run_sweep)
+    if not shipped:
+        sweep_run.DASK_LOG_LENGTH = dask.config.get("distributed.admin.low-level-log-length")
 
     path = tmp / "tracking.toml"
     path.write_text(TRACKING.format(base=(ROOT / "scenarios" / "paper_tracking.toml").as_posix(), runs=n_runs))
@@ -181,7 +160,7 @@ def run_variant(n_runs: int, workers: int, batch_size: int | None, patched: bool
     sampler = Sampler(sorted({max(1, round(step * k)) for k in range(1, samples + 1)}))
     t0 = time.perf_counter()
     with instrumented(sampler):
-        outcome = run_sweep(sweep, tmp / ("logs-off" if patched else "as-is"), resolve_fmu(), workers=workers,
+        outcome = run_sweep(sweep, tmp / ("shipped" if shipped else "dask-default"), resolve_fmu(), workers=workers,
                             figures=False, progress=False, batch_size=batch_size)
     assert outcome.summary["runs_recorded"] == n_runs, outcome.summary["runs_recorded"]
     return sampler, time.perf_counter() - t0
@@ -240,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=20_000)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--batch-size", type=int, default=None, help="runs per task (default: sweep_run's Batcher)")
-    ap.add_argument("--variant", choices=("both", "as-is", "logs-off"), default="both",
+    ap.add_argument("--variant", choices=("both", "shipped", "dask-default"), default="both",
                     help="both: each in its own process")
     ap.add_argument("--samples", type=int, default=8)
     ap.add_argument("--tracemalloc", action="store_true", help="also the Python heap traced (slower)")
@@ -257,15 +236,17 @@ def main(argv: list[str] | None = None) -> int:
               f"dask/distributed {distributed.__version__}, {args.workers} local workers, batch size "
               f"{args.batch_size or 'auto'}; low-level-log-length default "
               f"{dask.config.get('distributed.admin.low-level-log-length')}", flush=True)
-    names = {"as-is": "as-is", "logs-off": f"logs-off (low-level-log-length = {PROPOSED_LOG_LENGTH})"}
+    names = {"shipped": "shipped (Dask's low-level logs off while the sweep runs)",
+             "dask-default": f"Dask's default low-level-log-length "
+                             f"({dask.config.get('distributed.admin.low-level-log-length')})"}
     if args.variant == "both":
-        growth = {names[v]: _in_child(args, v) for v in ("as-is", "logs-off")}
+        growth = {names[v]: _in_child(args, v) for v in ("dask-default", "shipped")}
         print("\nclient RSS growth per 1,000 runs: " + "; ".join(f"{k}: {v:.0f} KiB" for k, v in growth.items()))
         return 0
     if args.tracemalloc:
         tracemalloc.start()
     with tempfile.TemporaryDirectory(prefix="bench-sweep-memory-") as tmp:
-        sampler, wall = run_variant(args.runs, args.workers, args.batch_size, args.variant == "logs-off",
+        sampler, wall = run_variant(args.runs, args.workers, args.batch_size, args.variant == "shipped",
                                     args.samples, Path(tmp))
     per_k = print_table(names[args.variant], sampler, wall)
     if args.child:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import atexit
+import functools
 import json
 import os
 import pickle
@@ -54,6 +55,12 @@ TASKS_PER_THREAD = 2
 SCHEDULER_TIMEOUT_S = 20.0
 #: Seconds between progress lines when stderr is not a terminal (CI logs).
 PROGRESS_INTERVAL_S = 5.0
+#: Dask's low-level logs while a sweep runs (distributed.admin.low-level-log-length, default
+#: 1000 entries each): every comm's recent messages, the scheduler's transitions and events, the
+#: workers' stories. A comm log keeps each message under 1 MB whole, and a task's messages carry
+#: its arguments (the pickled sweep, ~10 kB): in the client process, which runs a LocalCluster's
+#: scheduler, they held ~30 kB per task until 1000 messages per comm (benchmarks/bench_sweep_memory.py).
+DASK_LOG_LENGTH = 0
 
 # --------------------------------------------------------------------------------------------
 # The worker side
@@ -551,6 +558,23 @@ def _lost_rows(sweep: Sweep, ids: list[int], message: str) -> list[dict[str, str
     return rows
 
 
+def _dask_logs_off(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Run ``fn`` with Dask's low-level logs at :data:`DASK_LOG_LENGTH`: from the local cluster's
+    start (in a thread; dask.config is global) to its close. The worker processes inherit the
+    setting from their nannies; a scheduler or client given from outside keeps its own."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        import dask
+        import distributed  # noqa: F401 - its defaults first, or set() would undo them on exit
+
+        with dask.config.set({"distributed.admin.low-level-log-length": DASK_LOG_LENGTH}):
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
+@_dask_logs_off
 def run_sweep(
     sweep: Sweep,
     outdir: Path,
