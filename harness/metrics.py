@@ -45,12 +45,6 @@ def _finite_or_none(v: float | None) -> float | None:
     return float(v)
 
 
-def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
-    if len(t) < 2:
-        return 0.0
-    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
-
-
 def settling_time(t: np.ndarray, e: np.ndarray, band: float, t0: float = 0.0) -> float | None:
     """Time [s] from ``t0`` to the earliest t_k >= t0 from which |e| <= band until the end; None if
     the last sample is outside the band (or no sample lies at or after t0)."""
@@ -231,55 +225,75 @@ def lumped_disturbance(result: Trajectory) -> np.ndarray:
     return h + plant_side - _acceleration(kin, _believed_torque(result), nom.Ix, nom.Iy, nom.Iz)
 
 
-def _delta(L: float, h: np.ndarray, t: np.ndarray) -> float:
-    """delta_i of eq. (17): L max |dh_i/dt| [rad/s^2] from the recorded h (central differences)."""
-    dh = np.gradient(h, t) if len(t) > 1 else np.zeros_like(h)
-    return L * float(np.max(np.abs(dh))) if len(dh) else 0.0
+def _delta(L: float, H: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """delta_i of eq. (17) per axis: L max |dh_i/dt| [rad/s^2] from the recorded h (rows of ``H``;
+    central differences)."""
+    if H.shape[1] < 2:
+        return np.zeros(len(H))
+    return L * np.max(np.abs(np.gradient(H, t, axis=1)), axis=1)
+
+
+def _rows(result: Trajectory, names: list[str]) -> np.ndarray:
+    """The named columns as the contiguous rows of a (len(names), n) array: the per-axis metrics
+    are computed for the three axes at once, and a row reduces exactly as a 1-D column would."""
+    return np.ascontiguousarray(_columns(result, names).T)
+
+
+def _error_metrics(t: np.ndarray, sel: np.ndarray, E: np.ndarray) -> dict[str, Any]:
+    """rms_error, iae, itae, max_error and final_error of the errors ``E`` (3, n) [rad] per axis,
+    on the samples ``sel`` (None where no sample is selected)."""
+    Es, ts = np.ascontiguousarray(E[:, sel]), t[sel]
+    n = Es.shape[1]
+    AE = np.abs(Es)
+    none = [None] * len(E)
+    m: dict[str, Any] = {"rms_error": np.sqrt(np.mean(Es**2, axis=1)) if n else none}
+    if n >= 2:
+        dt = np.diff(ts)
+        TAE = ts * AE
+        m["iae"] = np.sum(0.5 * (AE[:, 1:] + AE[:, :-1]) * dt, axis=1)
+        m["itae"] = np.sum(0.5 * (TAE[:, 1:] + TAE[:, :-1]) * dt, axis=1)
+    else:
+        m["iae"] = m["itae"] = [0.0] * len(E)
+    m["max_error"] = np.max(AE, axis=1) if n else none
+    m["final_error"] = np.abs(E[:, -1])
+    return m
+
+
+def _reaching(result: Trajectory, ctrl: SmcTdeSpec | None) -> dict[str, list]:
+    """reaching_time, reaching_bound (eq. (17), where it applies) and reaching_margin per axis."""
+    sc = result.scenario
+    if ctrl is None:
+        return {"reaching_time": [None] * 3, "reaching_bound": [None] * 3, "reaching_margin": [None] * 3}
+    t, S = result.column("time"), _rows(result, [f"S_{a}" for a in AXES])
+    K = list(ctrl.K)
+    times = [reaching_time(t, S[i], K[i], sc.Ts) for i in range(3)]
+    bounds: list = [None] * 3
+    if bound_17_applicability(sc) is None:
+        delta = _delta(tde_delay(sc), _rows(result, [f"h_{a}" for a in AXES]), t)
+        bounds = [_bound_17(float(S[i, 0]), K[i], float(delta[i])) for i in range(3)]
+    margins = [b + sc.Ts - r if r is not None and b is not None else None for r, b in zip(times, bounds)]
+    return {"reaching_time": times, "reaching_bound": bounds, "reaching_margin": margins}
 
 
 def compute_metrics(result: Trajectory) -> dict[str, Any]:
     """All metrics of a run, per axis: ``{"phi": {"rms_error": ..., ...}, ...}`` (None = undefined)."""
     sc: Scenario = result.scenario
-    data = result.data
-    out: dict[str, Any] = {}
-    if data.shape[0] == 0:
+    if result.data.shape[0] == 0:
         return {axis: {name: None for name in METRIC_UNITS} for axis in AXES}
-    col = result.column
-    t = col("time")
+    t = result.column("time")
     sel = t >= sc.metrics.start_time - 1e-12
-    ctrl = sc.controller if isinstance(sc.controller, SmcTdeSpec) else None
-    bound_ok = bound_17_applicability(sc) is None
-    h_total = lumped_disturbance(result)
-    K = list(ctrl.K) if ctrl else [math.nan] * 3
-    L = tde_delay(sc) if ctrl else math.nan
-    for i, axis in enumerate(AXES):
-        e = col(axis) - col(f"{axis}_ref")
-        es, ts = e[sel], t[sel]
-        ae = np.abs(es)
-        m: dict[str, Any] = {}
-        m["rms_error"] = float(np.sqrt(np.mean(es**2))) if len(es) else None
-        m["iae"] = _trapezoid(ae, ts)
-        m["itae"] = _trapezoid(ts * ae, ts)
-        m["max_error"] = float(np.max(ae)) if len(ae) else None
-        m["final_error"] = float(abs(e[-1]))
-        m["settling_time"] = settling_time(t, e, sc.metrics.settling_band, settling_start(result, axis))
-        S = col(f"S_{axis}")
-        if ctrl is not None:
-            m["reaching_time"] = reaching_time(t, S, K[i], sc.Ts)
-            m["reaching_bound"] = _bound_17(float(S[0]), K[i], _delta(L, col(f"h_{axis}"), t)) if bound_ok else None
-            if m["reaching_time"] is not None and m["reaching_bound"] is not None:
-                m["reaching_margin"] = m["reaching_bound"] + sc.Ts - m["reaching_time"]
-            else:
-                m["reaching_margin"] = None
-        else:
-            m["reaching_time"] = m["reaching_bound"] = m["reaching_margin"] = None
-        u = col(f"tau_{axis}")
-        m["control_tv"] = float(np.sum(np.abs(np.diff(u)))) if len(u) > 1 else 0.0
-        m["peak_torque"] = float(np.max(np.abs(u)))
-        herr = (h_total[:, i] - col(f"h_hat_{axis}"))[sel]
-        m["h_error_rms"] = float(np.sqrt(np.mean(herr**2))) if len(herr) else None
-        out[axis] = {k: _finite_or_none(v) for k, v in m.items()}
-    return out
+    E = _rows(result, list(AXES)) - _rows(result, [f"{a}_ref" for a in AXES])
+    m = _error_metrics(t, sel, E)
+    band = sc.metrics.settling_band
+    m["settling_time"] = [settling_time(t, E[i], band, settling_start(result, a)) for i, a in enumerate(AXES)]
+    m.update(_reaching(result, sc.controller if isinstance(sc.controller, SmcTdeSpec) else None))
+    U = _rows(result, [f"tau_{a}" for a in AXES])
+    m["control_tv"] = np.sum(np.abs(np.diff(U, axis=1)), axis=1) if U.shape[1] > 1 else [0.0] * 3
+    m["peak_torque"] = np.max(np.abs(U), axis=1)
+    herr = np.ascontiguousarray((lumped_disturbance(result).T - _rows(result, [f"h_hat_{a}" for a in AXES]))[:, sel])
+    m["h_error_rms"] = np.sqrt(np.mean(herr**2, axis=1)) if herr.shape[1] else [None] * 3
+    return {axis: {k: _finite_or_none(None if v[i] is None else float(v[i])) for k, v in m.items()}
+            for i, axis in enumerate(AXES)}
 
 
 @dataclass(frozen=True)
