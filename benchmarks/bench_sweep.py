@@ -2,8 +2,8 @@
 
     .venv/bin/python benchmarks/bench_sweep.py [--runs-tracking 10000] [--workers 2]
 
-1. scenarios/sweep_inertia_mismatch.toml (200 runs) as shipped (engine = python) and with
-   `override.solver.engine = "auto"` (native where it can: every run here), on the same local Dask
+1. scenarios/sweep_inertia_mismatch.toml (200 runs) with `override.solver.engine = "python"` (the
+   Python master) and as shipped, `engine = "auto"` (native where it can: every run here), on the same local Dask
    workers: runs/s end to end (as `trirotor sweep` prints it: start-up, planning, runs, summary;
    figures off) and with start-up excluded (from the first task submitted to the last result: the
    issue's "9.5 s of runs, 21 runs/s").
@@ -49,8 +49,8 @@ def shipped(engine: str, tmp: Path, runs: int | None = None) -> Path:
     if runs is not None:
         text = text.replace("runs = 200\n", f"runs = {runs}\n")
     text = text.replace('base = "paper_tracking.toml"', f'base = "{(ROOT / "scenarios" / "paper_tracking.toml").as_posix()}"')
-    if engine != "python":
-        text += f'\n[override.solver]\nengine = "{engine}"\n'
+    assert '[override.solver]\nengine = "auto"\n' in text, "the shipped sweep's engine line moved"
+    text = text.replace('[override.solver]\nengine = "auto"\n', f'[override.solver]\nengine = "{engine}"\n')
     path = tmp / f"inertia_{engine}_{runs or 200}.toml"
     path.write_text(text)
     return path
