@@ -171,12 +171,27 @@ static int measure(trn_run *r, long long k, double y[6])
     return err;
 }
 
+/* The n actuator inputs set on the FMU (thrusts, and the tail tilt for the servo), then the applied
+ * torques read back, as make_actuation's set_f and get_tau. */
+static int set_actuators_get_torques(trn_run *r, double t, const double *f, size_t n, double tau[3])
+{
+    const trn_plant *p = &r->plant;
+    int st = p->set_real(p->component, r->vr_actuators, n, f);
+    if (st > 1) {
+        return fail_call(r, TRN_FMU_ERROR, TRN_CALL_SET_ACTUATORS, st, t);
+    }
+    st = p->get_real(p->component, r->vr_torques, 3, tau);
+    if (st > 1) {
+        return fail_call(r, TRN_FMU_ERROR, TRN_CALL_GET_TORQUES, st, t);
+    }
+    return TRN_OK;
+}
+
 /* master._tail_servo's apply_servo(t, u): ThrustAllocator.allocate(u, T), the achieved torque
  * reported when any demand was not met, (f1, f2, f3, alpha) set on the FMU, the torques read back;
  * f and the commanded tilt (f[3]) as recorded. */
 static int actuate_servo(trn_run *r, double t, const double u[3], double tau[3], double f[4])
 {
-    const trn_plant *p = &r->plant;
     thrust_alloc_result out;
     int st, i;
     st = thrust_alloc_allocate(r->servo, u, r->servo_thrust, &out);
@@ -197,15 +212,7 @@ static int actuate_servo(trn_run *r, double t, const double u[3], double tau[3],
         f[i] = out.f[i];
     }
     f[3] = out.alpha;
-    st = p->set_real(p->component, r->vr_actuators, 4, f);
-    if (st > 1) {
-        return fail_call(r, TRN_FMU_ERROR, TRN_CALL_SET_ACTUATORS, st, t);
-    }
-    st = p->get_real(p->component, r->vr_torques, 3, tau);
-    if (st > 1) {
-        return fail_call(r, TRN_FMU_ERROR, TRN_CALL_GET_TORQUES, st, t);
-    }
-    return TRN_OK;
+    return set_actuators_get_torques(r, t, f, 4, tau);
 }
 
 /* make_actuation's actuate(t, u): the command on the FMU's inputs; tau and f as recorded
@@ -254,15 +261,7 @@ static int actuate(trn_run *r, double t, const double u[3], double tau[3], doubl
             }
         }
     }
-    st = p->set_real(p->component, r->vr_actuators, 3, f);
-    if (st > 1) {
-        return fail_call(r, TRN_FMU_ERROR, TRN_CALL_SET_ACTUATORS, st, t);
-    }
-    st = p->get_real(p->component, r->vr_torques, 3, tau);
-    if (st > 1) {
-        return fail_call(r, TRN_FMU_ERROR, TRN_CALL_GET_TORQUES, st, t);
-    }
-    return TRN_OK;
+    return set_actuators_get_torques(r, t, f, 3, tau);
 }
 
 static int config_ok(const trn_run *r, long long k_end)
