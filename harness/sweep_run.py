@@ -607,7 +607,8 @@ def run_sweep(
         check_scheduler_address(scheduler)
     fmu = Path(fmu).resolve()
     conn = _Connection(client, scheduler, workers)
-    conn.start_local()  # the local workers start while the checks below run
+    if not resume:  # (a resume may find nothing left to run: no cluster for it)
+        conn.start_local()  # the local workers start while the checks below run
     try:
         sha = sha256_checksum(fmu)
         if client is None and not scheduler:
