@@ -12,8 +12,8 @@ the sweep (pickled once by the client) and its run ids; the worker derives each 
 makes its runs.csv row, so that the client's work per run is writing that row (on a machine where
 the client shares the cores with the workers, its time is theirs). Otherwise only paths, dicts and
 numbers cross process boundaries; each worker process keeps one :class:`trirotor.master.Simulator`
-per FMU (path, sha256) and reuses it. Rows stream to ``runs.csv`` as each batch finishes (flushed per batch), so a
-crash loses at most the batches in flight and ``--resume`` redoes only what is missing; a worker
+per FMU (path, sha256) and reuses it. Rows stream to ``runs.csv`` as each batch finishes (flushed
+per batch), so a crash loses at most the batches in flight and ``--resume`` redoes only what is missing; a worker
 killed mid-batch is replaced by Dask and the batch rescheduled.
 """
 
@@ -124,10 +124,10 @@ def run_task(fmu_path: str, fmu_sha: str, scenario_data: dict, scenario_path: st
 def run_batch(fmu_path: str, fmu_sha: str, sweep_blob: bytes, run_ids: list[int], scenario_path: str,
               task: Callable[..., dict] | None = None) -> dict[str, Any]:
     """A Dask task: the runs ``run_ids`` of the sweep (``sweep_blob``: the client's Sweep,
-    pickled), one after the other. Each run's scenario is
-    derived here (planned_run: the client validated every draw while planning), and its runs.csv
-    row is made here too, so that the client only writes rows. Returns the rows, whether each run
-    passed, and the seconds the batch took."""
+    pickled), one after the other. Each run's scenario is derived here (planned_run: the client
+    validated every draw while planning), and its runs.csv row is made here too, so that the
+    client only writes rows. Returns the rows, whether each run passed, and the seconds the batch
+    took."""
     t0 = time.perf_counter()
     task = task or run_task
     sweep: Sweep = pickle.loads(sweep_blob)
