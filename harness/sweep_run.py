@@ -13,8 +13,9 @@ makes its runs.csv row, so that the client's work per run is writing that row (o
 the client shares the cores with the workers, its time is theirs). Otherwise only paths, dicts and
 numbers cross process boundaries; each worker process keeps one :class:`trirotor.master.Simulator`
 per FMU (path, sha256) and reuses it. Rows stream to ``runs.csv`` as each batch finishes (flushed
-per batch), so a crash loses at most the batches in flight and ``--resume`` redoes only what is missing; a worker
-killed mid-batch is replaced by Dask and the batch rescheduled.
+per batch), so a crash loses at most the batches in flight and ``--resume`` redoes only what is
+missing; a worker killed mid-batch is replaced by Dask and the batch rescheduled. Dask's
+low-level logs are off while a sweep runs (:data:`DASK_LOG_LENGTH`), so that memory stays flat.
 """
 
 from __future__ import annotations
