@@ -46,7 +46,7 @@ from trirotor.sweep_report import (
     RunsTable, RunsWriter, export_run, format_summary, run_row, scan_runs, summarize, write_figures,
     write_report, write_summary,
 )
-from trirotor.sweep_spec import LOST, Sweep, load_sweep, planned_run, validate_runs
+from trirotor.sweep_spec import LOST, Chunk, Sweep, check_runs, load_sweep, planned_run, validate_runs
 
 #: Seconds of work a task aims at (a batch of runs): Dask's cost per task is a few ms.
 TARGET_TASK_S = 0.5
@@ -56,6 +56,10 @@ TASKS_PER_THREAD = 2
 SCHEDULER_TIMEOUT_S = 20.0
 #: Seconds between progress lines when stderr is not a terminal (CI logs).
 PROGRESS_INTERVAL_S = 5.0
+#: A sweep of this many runs or more whose draws were not validated at load (sweep_spec.PLAN_AT_LOAD)
+#: has them validated on the workers, in chunks, before anything is written: on one client core
+#: 10^6 draws take minutes, on the cluster's cores a fraction of that.
+PLAN_ON_WORKERS_MIN = 20_000
 #: Dask's low-level logs while a sweep runs (distributed.admin.low-level-log-length, default
 #: 1000 entries each): every comm's recent messages, the scheduler's transitions and events, the
 #: workers' stories. A comm log keeps each message under 1 MB whole, and a task's messages carry
@@ -120,6 +124,11 @@ def run_task(fmu_path: str, fmu_sha: str, scenario_data: dict, scenario_path: st
         return {"run_id": run_id, "status": "error", "message": f"{type(exc).__name__}: {exc}",
                 "passed": False, "failed": [], "wall_time": time.perf_counter() - t0, "t_end": 0.0,
                 "metrics": {}, "pid": os.getpid()}
+
+
+def check_chunk(sweep_blob: bytes, start: int, stop: int) -> list[str]:
+    """A Dask task of planning: the problems of runs start..stop-1 (sweep_spec.check_runs)."""
+    return check_runs(pickle.loads(sweep_blob), start, stop)
 
 
 def run_batch(fmu_path: str, fmu_sha: str, sweep_blob: bytes, run_ids: list[int], scenario_path: str,
@@ -547,6 +556,23 @@ def _execute(client, sweep: Sweep, todo: Iterator[int], n_todo: int, writer: Run
     return stats
 
 
+def _checks_on(client, sweep: Sweep) -> Callable[[list[Chunk]], Iterator[tuple[Chunk, list[str]]]]:
+    """validate_runs' ``map_chunks`` on the cluster: every chunk a task, yielded as they finish."""
+    from distributed import as_completed
+
+    blob = pickle.dumps(sweep, protocol=pickle.HIGHEST_PROTOCOL)
+
+    def map_chunks(chunks: list[Chunk]) -> Iterator[tuple[Chunk, list[str]]]:
+        futures = {client.submit(check_chunk, blob, a, b, pure=False): (a, b) for a, b in chunks}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        finally:
+            client.cancel(list(futures))
+
+    return map_chunks
+
+
 def _lost_rows(sweep: Sweep, ids: list[int], message: str) -> list[dict[str, str]]:
     """The rows of a batch whose task was lost (its draws derived here, the outcome LOST)."""
     res = {"status": LOST, "message": message, "passed": False, "failed": [], "wall_time": None,
@@ -614,7 +640,9 @@ def run_sweep(
         sha = sha256_checksum(fmu)
         if client is None and not scheduler:
             Simulator(fmu).close()  # local workers load this file: FmuUnavailable (exit 3) now, not later
-        validate_runs(sweep, _PlanProgress(sweep.n_runs, progress))
+        on_workers = sweep.n_runs >= PLAN_ON_WORKERS_MIN  # (validate_runs knows a sweep validated at load)
+        if not on_workers:
+            validate_runs(sweep, _PlanProgress(sweep.n_runs, progress))
         done = _resume_state(sweep, outdir, sha) if resume else None
     except BaseException:
         conn.abandon()
@@ -627,6 +655,8 @@ def run_sweep(
     with (conn if n_todo else _NoConnection()) as cl:
         if n_todo:
             _check_workers(cl, str(fmu), sha)
+            if on_workers:
+                validate_runs(sweep, _PlanProgress(sweep.n_runs, progress), map_chunks=_checks_on(cl, sweep))
         _start_outdir(sweep, outdir, resume, sha)  # every check passed: now the folder changes
         writer = RunsWriter(outdir / "runs.csv", sweep.columns, keep=done, keep_from=outdir / "runs.csv")
         if done is not None and n_done:

@@ -705,27 +705,57 @@ def plan_runs(sweep: Sweep) -> list[PlannedRun]:
     return list(iter_runs(sweep))
 
 
-def validate_runs(sweep: Sweep, progress: Callable[[int, int], None] | None = None) -> None:
+#: Runs per chunk when the draws are checked elsewhere (validate_runs' ``map_chunks``).
+PLAN_CHUNK = 2_000
+#: Problems a validation reports before it stops.
+MAX_PROBLEMS = 5
+
+Chunk = tuple[int, int]
+
+
+def validate_runs(sweep: Sweep, progress: Callable[[int, int], None] | None = None,
+                  map_chunks: Callable[[list[Chunk]], Iterable[tuple[Chunk, list[str]]]] | None = None) -> None:
     """Build and validate every run's scenario with parse_scenario, streaming (nothing is kept);
-    ScenarioError with up to 5 bad draws. ``progress(done, total)`` is called after each run.
-    Done once per Sweep object."""
+    ScenarioError with up to 5 bad draws. ``progress(done, total)`` is called as runs are checked.
+    ``map_chunks(chunks)``, given, checks the chunks [start, stop) of run ids elsewhere (with
+    :func:`check_runs`: on a Dask cluster's workers) and yields ``(chunk, problems)`` as each
+    finishes; the problems are reported in run order either way. Done once per Sweep object."""
     if sweep._validated:
         return
-    problems: list[str] = []
     n = sweep.n_runs
-    checked: dict = {}  # signals the draws leave unchanged are sampled once (parse_scenario)
-    for rid in range(n):
-        msg = _check_run(sweep, rid, checked)
-        if msg:
-            problems.append(msg)
-            if len(problems) >= 5:
-                problems.append("(further runs not checked)")
-                break
-        if progress is not None:
-            progress(rid + 1, n)
+    if map_chunks is None:
+        problems = check_runs(sweep, 0, n, progress)
+    else:
+        found: dict[int, list[str]] = {}
+        chunks = [(a, min(a + PLAN_CHUNK, n)) for a in range(0, n, PLAN_CHUNK)]
+        done = 0
+        for (a, b), chunk_problems in map_chunks(chunks):
+            found[a] = chunk_problems
+            done += b - a
+            if progress is not None:
+                progress(done, n)
+        problems = [p for a in sorted(found) for p in found[a]][:MAX_PROBLEMS]
+    if len(problems) >= MAX_PROBLEMS:
+        problems.append("(further runs not checked)")
     if problems:
         raise ScenarioError(sweep.path, problems)
     sweep._validated = True
+
+
+def check_runs(sweep: Sweep, start: int, stop: int, progress: Callable[[int, int], None] | None = None) -> list[str]:
+    """The problems of runs start..stop-1 (``run N (values): message``), in run order, stopping
+    at the MAX_PROBLEMS-th; ``progress(done, n_runs)`` after each run."""
+    problems: list[str] = []
+    checked: dict = {}  # signals the draws leave unchanged are sampled once (parse_scenario)
+    for rid in range(start, stop):
+        msg = _check_run(sweep, rid, checked)
+        if msg:
+            problems.append(msg)
+            if len(problems) >= MAX_PROBLEMS:
+                break
+        if progress is not None:
+            progress(rid + 1, sweep.n_runs)
+    return problems
 
 
 def _check_run(sweep: Sweep, run_id: int, checked: dict | None = None) -> str | None:

@@ -376,3 +376,48 @@ def test_progress_lines_every_few_seconds_without_a_terminal():
     assert len(lines) == 4, lines
     assert lines[0].startswith("runs: 25/100 done, 3 failed, 75 remaining (5.0 s, 5.0 runs/s, ETA 15 s)")
     assert lines[-1].startswith("runs: 100/100 done, 10 failed, 0 remaining (20.0 s, 5.0 runs/s")
+
+
+CROSSED_LIMITS = """\
+kind = "trirotor.sweep"
+name = "crossed"
+base = "base.toml"
+runs = 12
+seed = 3
+
+[[dimension]]
+path = "actuation.f_min"
+uniform = { low = 0.0, high = 4.0 }
+
+[[dimension]]
+path = "actuation.f_max"
+uniform = { low = 1.0, high = 5.0 }
+"""
+
+
+def test_draws_validated_on_the_workers_report_the_client_s_problems(tmp_path, fmu, client2, monkeypatch):
+    # A sweep too large to validate at load has its draws checked on the workers in chunks: the
+    # same problems, in run order, as the client finds alone, and the folder untouched.
+    monkeypatch.setattr("trirotor.sweep_spec.PLAN_AT_LOAD", 0)  # as for a sweep of 10^5 runs
+    path = write_sweep(tmp_path, CROSSED_LIMITS, name="crossed")
+    sweep = load_sweep(path)
+    with pytest.raises(Exception) as on_client:
+        validate_runs(sweep)
+    assert "run " in str(on_client.value) and "f_min" in str(on_client.value)
+    monkeypatch.setattr(sweep_run, "PLAN_ON_WORKERS_MIN", 1)
+    monkeypatch.setattr("trirotor.sweep_spec.PLAN_CHUNK", 5)
+    out = tmp_path / "res"
+    with pytest.raises(Exception) as on_workers:
+        run_sweep(load_sweep(path), out, fmu, client=client2, progress=False)
+    assert str(on_workers.value) == str(on_client.value)
+    assert not out.exists()
+
+
+def test_a_sweep_validated_on_the_workers_runs(tmp_path, fmu, client2, monkeypatch):
+    monkeypatch.setattr(sweep_run, "PLAN_ON_WORKERS_MIN", 1)
+    monkeypatch.setattr("trirotor.sweep_spec.PLAN_CHUNK", 2)
+    path = write_sweep(tmp_path)
+    sweep = load_sweep(path)
+    sweep._validated = False  # as a sweep over PLAN_AT_LOAD runs is after loading
+    res = run_sweep(sweep, tmp_path / "res", fmu, client=client2, figures=False, progress=False)
+    assert res.summary["runs_recorded"] == sweep.n_runs
