@@ -145,7 +145,6 @@ def run_batch(fmu_path: str, fmu_sha: str, sweep_blob: bytes, run_ids: list[int]
     for rid in run_ids:
         plan = planned_run(sweep, rid)
         res = task(fmu_path, fmu_sha, plan.data, scenario_path, rid)
-        plan.data = None
         rows.append(run_row(plan, res))
         passed.append(bool(res["passed"]))
     return {"rows": rows, "passed": passed, "busy_s": time.perf_counter() - t0}
@@ -497,10 +496,11 @@ class _Stats:
     last_result: float = 0.0
 
 
-def _execute(client, sweep: Sweep, todo: Iterator[int], n_todo: int, writer: RunsWriter, fmu: str,
-             sha: str, task: Callable[..., dict] | None, progress: Progress,
+def _execute(client, sweep: Sweep, sweep_blob: bytes, todo: Iterator[int], n_todo: int, writer: RunsWriter,
+             fmu: str, sha: str, task: Callable[..., dict] | None, progress: Progress,
              batch_size: int | None) -> _Stats:
-    """Submit batches through a bounded window and write their rows as each batch finishes."""
+    """Submit batches through a bounded window and write their rows as each batch finishes
+    (``sweep_blob``: the sweep pickled, as run_batch takes it)."""
     from distributed import as_completed
 
     threads = max(1, sum(client.nthreads().values()))
@@ -508,10 +508,6 @@ def _execute(client, sweep: Sweep, todo: Iterator[int], n_todo: int, writer: Run
     window = TASKS_PER_THREAD * threads
     tag = sweep.definition_hash()[:10]
     base = str(sweep.base_path)
-    # Tasks carry the sweep (pickled once, ~10 kB, opaque to Dask) and run ids: a scenario dict
-    # per run would cost the client its derivation and Dask's walk through every argument. Not
-    # scattered: a scattered value dies with its worker, and a replaced worker must go on.
-    sweep_blob = pickle.dumps(sweep, protocol=pickle.HIGHEST_PROTOCOL)
     in_flight: dict[str, list[int]] = {}
     futures: dict[str, Any] = {}
     stats = _Stats(first_submit=time.perf_counter())
@@ -556,11 +552,10 @@ def _execute(client, sweep: Sweep, todo: Iterator[int], n_todo: int, writer: Run
     return stats
 
 
-def _checks_on(client, sweep: Sweep) -> Callable[[list[Chunk]], Iterator[tuple[Chunk, list[str]]]]:
-    """validate_runs' ``map_chunks`` on the cluster: every chunk a task, yielded as they finish."""
+def _checks_on(client, blob: bytes) -> Callable[[list[Chunk]], Iterator[tuple[Chunk, list[str]]]]:
+    """validate_runs' ``map_chunks`` on the cluster (``blob``: the sweep pickled): every chunk a
+    task, yielded as they finish."""
     from distributed import as_completed
-
-    blob = pickle.dumps(sweep, protocol=pickle.HIGHEST_PROTOCOL)
 
     def map_chunks(chunks: list[Chunk]) -> Iterator[tuple[Chunk, list[str]]]:
         futures = {client.submit(check_chunk, blob, a, b, pure=False): (a, b) for a, b in chunks}
@@ -577,12 +572,7 @@ def _lost_rows(sweep: Sweep, ids: list[int], message: str) -> list[dict[str, str
     """The rows of a batch whose task was lost (its draws derived here, the outcome LOST)."""
     res = {"status": LOST, "message": message, "passed": False, "failed": [], "wall_time": None,
            "t_end": None, "metrics": {}}
-    rows = []
-    for rid in ids:
-        plan = planned_run(sweep, rid)
-        plan.data = None
-        rows.append(run_row(plan, res))
-    return rows
+    return [run_row(planned_run(sweep, rid), res) for rid in ids]
 
 
 def _dask_logs_off(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -655,8 +645,13 @@ def run_sweep(
     with (conn if n_todo else _NoConnection()) as cl:
         if n_todo:
             _check_workers(cl, str(fmu), sha)
+            # Tasks carry the sweep (pickled once, ~10 kB, opaque to Dask) and run ids: a scenario
+            # dict per run would cost the client its derivation and Dask's walk through every
+            # argument. Not scattered: a scattered value dies with its worker, and a replaced
+            # worker must go on.
+            blob = pickle.dumps(sweep, protocol=pickle.HIGHEST_PROTOCOL)
             if on_workers:
-                validate_runs(sweep, _PlanProgress(sweep.n_runs, progress), map_chunks=_checks_on(cl, sweep))
+                validate_runs(sweep, _PlanProgress(sweep.n_runs, progress), map_chunks=_checks_on(cl, blob))
         _start_outdir(sweep, outdir, resume, sha)  # every check passed: now the folder changes
         writer = RunsWriter(outdir / "runs.csv", sweep.columns, keep=done, keep_from=outdir / "runs.csv")
         if done is not None and n_done:
@@ -665,7 +660,7 @@ def run_sweep(
             if n_todo:
                 todo = (i for i in range(sweep.n_runs) if done is None or not done[i])
                 prog = Progress(sweep.n_runs, n_done, enabled=progress)
-                stats = _execute(cl, sweep, todo, n_todo, writer, str(fmu), sha, task, prog, batch_size)
+                stats = _execute(cl, sweep, blob, todo, n_todo, writer, str(fmu), sha, task, prog, batch_size)
         finally:
             writer.close()
         threads = max(1, sum(cl.nthreads().values())) if n_todo else 1
