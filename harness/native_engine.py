@@ -41,13 +41,13 @@ import numpy as np
 from trirotor_control import SmcTdeParams, ThrustAllocator
 from trirotor_control._build import C_FLAGS, build_shared_library
 from trirotor_control.thrust_allocation import STANDARD_GRAVITY
-from trirotor_control.c_binding import _AllocParams, _Params, allocation_sources, c_params, c_sources
+from trirotor_control.c_binding import _AllocParams, allocation_sources, c_params, c_sources
 from trirotor.controllers import ControllerFailed, make_controller
 from trirotor.master import APPLIED_COLUMNS, COLUMNS, configure_plant, make_actuation
 from trirotor.plant import EXTERNAL_TORQUES, NX, THRUSTS, TORQUES, FmuError, PlantFMU
 from trirotor.schedule import InputError, sample_inputs
 from trirotor.scenario import NoControlSpec, Scenario, SmcTdeSpec, smc_tde_params
-from trirotor.sensors import MEASURED_COLUMNS
+from trirotor.sensors import MEASURED_COLUMNS, sensor_noise
 
 __all__ = ["NativeEngine", "NativeUnsupported", "native_columns", "native_sources", "unsupported"]
 
@@ -197,16 +197,6 @@ def load_native_library(build_dir: Path | str | None = None, max_delay: int = _D
 
 _NO_VARYING = np.zeros((1, 1))  # a valid address for a run whose disturbances are all constant
 _ALLOC_BYTES = 16 * 8  # struct thrust_alloc (10 doubles, 2 ints) with room to spare, as c_binding
-
-
-def _noise(spec, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """make_sensors' noise for n samples: (n_a, n_r), each n x 3, the same doubles (one
-    default_rng(seed); angles drawn first, then rates, each scaled by its standard deviation).
-    One draw of both (the same stream in the same order) and the scaling in place: 20 % faster."""
-    z = np.random.default_rng(spec.seed).standard_normal((2, n, 3))
-    z[0] *= spec.angle_noise
-    z[1] *= spec.rate_noise
-    return z[0], z[1]
 
 
 def _address(a: np.ndarray) -> int:
@@ -371,7 +361,7 @@ class NativeEngine:
         spec = sc.sensors
         key = (spec.seed, sc.n_samples + 1, tuple(spec.angle_noise), tuple(spec.rate_noise))
         if key != self._noise_key:
-            self._noise, self._noise_key = _noise(spec, sc.n_samples + 1), key
+            self._noise, self._noise_key = sensor_noise(spec, sc.n_samples + 1), key
         n_a, n_r = self._noise
         m.angle_noise, m.rate_noise = _address(n_a), _address(n_r)
         m.angle_bias[:], m.rate_bias[:] = spec.angle_bias, spec.rate_bias

@@ -35,16 +35,23 @@ def _quantizer(step: tuple[float, float, float]) -> Callable[[int, float], float
     return q
 
 
+def sensor_noise(spec, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The noise of ``n`` samples: (n_a [rad], n_r [rad/s]), each n x 3, from one
+    ``default_rng(spec.seed)``: angles drawn first, then rates (one draw of both, the same stream
+    in the same order), each scaled by its standard deviation."""
+    z = np.random.default_rng(spec.seed).standard_normal((2, n, 3))
+    z[0] *= spec.angle_noise
+    z[1] *= spec.rate_noise
+    return z[0], z[1]
+
+
 def make_sensors(sc: Scenario) -> Measure | None:
     """``measure(k, x) -> (y1, y2)`` for a run (called once per sample, in order), or None for
     ideal sensors (the controller then gets the state itself)."""
     spec = sc.sensors
     if spec.ideal:
         return None
-    n = sc.n_samples + 1
-    rng = np.random.default_rng(spec.seed)
-    n_a = (rng.standard_normal((n, 3)) * np.array(spec.angle_noise)).tolist()
-    n_r = (rng.standard_normal((n, 3)) * np.array(spec.rate_noise)).tolist()
+    n_a, n_r = (z.tolist() for z in sensor_noise(spec, sc.n_samples + 1))
     b_a, b_r, d, gyro = spec.angle_bias, spec.rate_bias, spec.delay, spec.gyro
     qa, qr = _quantizer(spec.angle_quantization), _quantizer(spec.rate_quantization)
     history: list = []
