@@ -121,16 +121,9 @@ static double quantize(double step, double v, int *err)
     return step * (n == 0.0 ? 0.0 : n);
 }
 
-/* trirotor_control.model.euler_to_body_rates(phi, theta, euler_rates), as written there. */
-static void euler_to_body(double phi, double theta, const double e[3], double w[3])
-{
-    const double sf = sin(phi), cf = cos(phi), st = sin(theta), ct = cos(theta);
-    w[0] = e[0] - st * e[2];
-    w[1] = cf * e[1] + ct * sf * e[2];
-    w[2] = -sf * e[1] + ct * cf * e[2];
-}
-
-/* trirotor_control.model.body_to_euler_rates(phi, theta, pqr), as written there. */
+/* trirotor_control.model.body_to_euler_rates(phi, theta, pqr), as written there (tan theta, not
+ * smc_tde_body_to_euler_rates' sin/cos quotient: the Python master's rounding). The other way,
+ * euler_to_body_rates, is smc_tde_euler_to_body_rates, the same expressions. */
 static void body_to_euler(double phi, double theta, const double w[3], double e[3])
 {
     const double sf = sin(phi), cf = cos(phi), ct = cos(theta), tt = tan(theta);
@@ -153,7 +146,7 @@ static int measure(trn_run *r, long long k, double y[6])
     }
     if (m->gyro) {
         double w[3], w_m[3];
-        euler_to_body(s[0], s[1], s + 3, w);
+        smc_tde_euler_to_body_rates(s[0], s[1], s + 3, w);
         for (i = 0; i < 3 && !err; i++) {
             w_m[i] = quantize(m->rate_step[i], w[i] + m->rate_bias[i] + n_r[i], &err);
         }
