@@ -5,7 +5,7 @@
 
 Measured in one run on one machine:
 
-1. our master (trirotor.master.Simulator) on scenarios/paper_tracking.toml (10 s simulated at
+1. our master (trirotor.sim.master.Simulator) on scenarios/paper_tracking.toml (10 s simulated at
    Ts = 3 ms, recording on): best of ``repeats``; the real-time factor is simulated time over wall
    time (the run loop as Trajectory.wall_time reports it, and evaluate() end to end with the
    metrics). With ``--baseline REV`` the same measurement of the master at git revision REV, on
@@ -55,14 +55,14 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from trirotor.controllers import make_controller  # noqa: E402
-from trirotor.evaluate import evaluate, judge  # noqa: E402
-from trirotor.integrators import Rk4  # noqa: E402
-from trirotor.master import Simulator, configure_plant  # noqa: E402
-from trirotor.plant import STATES, THRUSTS, TORQUES, resolve_fmu  # noqa: E402
-from trirotor.scenario import AXES, parse_scenario, read_toml  # noqa: E402
-from trirotor.schedule import build_schedule  # noqa: E402
-from trirotor.signals import BuildContext  # noqa: E402
+from trirotor.sim.controllers import make_controller  # noqa: E402
+from trirotor.analysis.evaluate import evaluate, judge  # noqa: E402
+from trirotor.sim.integrators import Rk4  # noqa: E402
+from trirotor.sim.master import Simulator, configure_plant  # noqa: E402
+from trirotor.fmi.plant import STATES, THRUSTS, TORQUES, resolve_fmu  # noqa: E402
+from trirotor.spec.scenario import AXES, parse_scenario, read_toml  # noqa: E402
+from trirotor.sim.schedule import build_schedule  # noqa: E402
+from trirotor.spec.signals import BuildContext  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "paper_tracking.toml"
 TARGET_RTF = 100.0
@@ -289,10 +289,10 @@ def breakdown(sim: Simulator, sc, res, repeats: int) -> dict[str, float]:
 
 _DRIVER = textwrap.dedent("""
     import gc, json, sys, time
-    from trirotor.master import Simulator
-    from trirotor.scenario import load_scenario
+    from trirotor.sim.master import Simulator
+    from trirotor.spec.scenario import load_scenario
     try:
-        from trirotor.evaluate import evaluate
+        from trirotor.analysis.evaluate import evaluate
     except ImportError:  # before the restructure, Simulator.run computed the metrics itself
         def evaluate(sim, sc):
             return sim.run(sc)
@@ -370,8 +370,8 @@ def bench_sweep(fmu: Path, runs: int, repeats: int = 2) -> dict[int, dict]:
 
     from fmpy.util import sha256_checksum as sha256_of
 
-    from trirotor.sweep_run import _local_cluster, run_sweep, worker_probe
-    from trirotor.sweep_spec import load_sweep, plan_runs
+    from trirotor.app.sweep_run import _local_cluster, run_sweep, worker_probe
+    from trirotor.spec.sweep_spec import load_sweep, plan_runs
 
     import logging
 

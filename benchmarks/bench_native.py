@@ -1,4 +1,4 @@
-"""Speed, equality and memory of the native engine (trirotor.native_engine) next to the Python master.
+"""Speed, equality and memory of the native engine (trirotor.sim.native_engine) next to the Python master.
 
     .venv/bin/python benchmarks/bench_native.py [--repeats 20] [--memory-runs 2000] [--fmu PATH]
 
@@ -44,11 +44,11 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from trirotor_control._build import C_FLAGS, CBuildError, build_shared_library  # noqa: E402
-from trirotor import native_engine as ne  # noqa: E402
-from trirotor.evaluate import judge  # noqa: E402
-from trirotor.master import COLUMNS, Simulator, Trajectory, configure_plant  # noqa: E402
-from trirotor.schedule import sample_inputs  # noqa: E402
-from trirotor.scenario import is_scenario_file, load_scenario  # noqa: E402
+from trirotor.sim import native_engine as ne  # noqa: E402
+from trirotor.analysis.evaluate import judge  # noqa: E402
+from trirotor.sim.master import COLUMNS, Simulator, Trajectory, configure_plant  # noqa: E402
+from trirotor.sim.schedule import sample_inputs  # noqa: E402
+from trirotor.spec.scenario import is_scenario_file, load_scenario  # noqa: E402
 
 # Plain C adapters with the fmi2 signatures of loop.h on top of the model core (model.h), for the
 # pure-C limit: the same loop, no FMI wrapper in between. DIRECT_STUB: no model at all (dx = 0).

@@ -57,9 +57,9 @@ def shipped(engine: str, tmp: Path, runs: int | None = None) -> Path:
 
 
 def run(path: Path, out: Path, workers: int) -> dict:
-    from trirotor.plant import resolve_fmu
-    from trirotor.sweep_run import run_sweep
-    from trirotor.sweep_spec import load_sweep
+    from trirotor.fmi.plant import resolve_fmu
+    from trirotor.app.sweep_run import run_sweep
+    from trirotor.spec.sweep_spec import load_sweep
 
     t0 = time.perf_counter()
     sweep = load_sweep(path)

@@ -5,7 +5,7 @@
                                                       [--tracemalloc]
 
 A sweep of paper_tracking with plant.Ix drawn on the native engine (bench_sweep.TRACKING) runs
-through trirotor.sweep_run.run_sweep on a LocalCluster (the scheduler lives in this, the client's,
+through trirotor.app.sweep_run.run_sweep on a LocalCluster (the scheduler lives in this, the client's,
 process). At evenly spaced run counts it prints the client's RSS and its growth per 1,000 runs
 since the last sample, the workers' RSS, and the state that could grow with the sweep: the
 scheduler's tasks, task groups and prefixes, transition log and event topics, the client's futures,
@@ -113,7 +113,7 @@ class Sampler:
 @contextmanager
 def instrumented(sampler: Sampler) -> Iterator[None]:
     """Hooks into sweep_run for one sweep (Progress, RunsWriter, _Connection), undone after."""
-    import trirotor.sweep_run as sr
+    import trirotor.app.sweep_run as sr
 
     saved = sr.Progress, sr.RunsWriter, sr._Connection
 
@@ -145,10 +145,10 @@ def run_variant(n_runs: int, workers: int, batch_size: int | None, shipped: bool
                 tmp: Path) -> tuple[Sampler, float]:
     import dask
 
-    from trirotor import sweep_run
-    from trirotor.plant import resolve_fmu
-    from trirotor.sweep_run import run_sweep
-    from trirotor.sweep_spec import load_sweep
+    from trirotor.app import sweep_run
+    from trirotor.fmi.plant import resolve_fmu
+    from trirotor.app.sweep_run import run_sweep
+    from trirotor.spec.sweep_spec import load_sweep
 
     if not shipped:
         sweep_run.DASK_LOG_LENGTH = dask.config.get("distributed.admin.low-level-log-length")

@@ -30,7 +30,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi3 import FMU3Model, FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
 
-from trirotor.fmu_build import build_fmu
+from trirotor.fmi.fmu_build import build_fmu
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 GUID = "{d522ec3b-47d6-48dc-b413-c16f01d79cd1}"

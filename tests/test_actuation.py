@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trirotor.evaluate import evaluate
-from trirotor.master import Simulator
-from trirotor.scenario import ScenarioError, parse_scenario
+from trirotor.analysis.evaluate import evaluate
+from trirotor.sim.master import Simulator
+from trirotor.spec.scenario import ScenarioError, parse_scenario
 
 BASE = """
 kind = "trirotor.scenario"

@@ -10,7 +10,7 @@ tracking case IV.B as shipped in scenarios/paper_tracking.toml: x1d = (0.17, -0.
 from rest at zero attitude, 10 s, and its disturbance h = (3 sin(2 pi 0.25 t), 1 + 2 sin(2 pi 0.15 t),
 2.5 cos(2 pi 0.2 t)) rad/s^2, whose peaks exceed the paper's K = 2.
 
-Metrics as in the harness (trirotor.metrics), per axis: e = angle - reference; RMS and max |e| for
+Metrics as in the harness (trirotor.analysis.metrics), per axis: e = angle - reference; RMS and max |e| for
 t >= 2 s; settling time into the 5 mrad band; control total variation TV = sum |u_k+1 - u_k| [N m].
 
 Tuning (docs/baselines.md): ``python tests/test_baselines.py --tune`` runs the grid search of each

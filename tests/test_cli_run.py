@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trirotor.cli import main
-from trirotor.master import COLUMNS
+from trirotor.app.cli import main
+from trirotor.sim.master import COLUMNS
 
 SHORT = """
 kind = "trirotor.scenario"
@@ -126,7 +126,7 @@ def test_version_and_list(capsys) -> None:
     with pytest.raises(SystemExit) as ex:
         main(["--version"])
     assert ex.value.code == 0 and capsys.readouterr().out.startswith("trirotor 0.2.0 (trirotor-control 0.2.0")
-    from trirotor.scenario import METRIC_UNITS
+    from trirotor.spec.scenario import METRIC_UNITS
 
     assert main(["list", "metrics"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()

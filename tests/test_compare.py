@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from trirotor.cli import main
-from trirotor.compare import contenders, parse_contender
+from trirotor.app.cli import main
+from trirotor.app.compare import contenders, parse_contender
 from trirotor.errors import BadInput
 
 ROOT = Path(__file__).resolve().parents[1]

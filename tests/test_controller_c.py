@@ -76,7 +76,7 @@ def rel_diff(a, b) -> float:
 
 # ------------------------------------------------------------ scenario replays
 def _scenarios() -> list[Path]:
-    from trirotor.scenario import is_scenario_file
+    from trirotor.spec.scenario import is_scenario_file
 
     return sorted(p for p in (ROOT / "scenarios").glob("*.toml") if is_scenario_file(p))
 
@@ -85,9 +85,9 @@ SCENARIOS = _scenarios()
 
 
 def _reference_derivatives(sc, n: int) -> np.ndarray:
-    """[order, axis, k] of the scenario's reference on t_k = k Ts, as trirotor.master computes it."""
-    from trirotor.scenario import AXES
-    from trirotor.signals import BuildContext
+    """[order, axis, k] of the scenario's reference on t_k = k Ts, as trirotor.sim.master computes it."""
+    from trirotor.spec.scenario import AXES
+    from trirotor.spec.signals import BuildContext
 
     ctx = BuildContext(base_dir=sc.base_dir, duration=sc.duration + sc.Ts)
     t_grid = np.arange(sc.n_samples + 1) * sc.Ts
@@ -101,7 +101,7 @@ def _reference_derivatives(sc, n: int) -> np.ndarray:
 
 def replay(path: Path) -> dict:
     """Feed one scenario's recorded states through both controllers; returns their outputs."""
-    from trirotor.scenario import load_scenario, smc_tde_params
+    from trirotor.spec.scenario import load_scenario, smc_tde_params
 
     sc = load_scenario(path)
     if getattr(sc.controller, "type", None) != "smc_tde":
@@ -136,7 +136,7 @@ def replay(path: Path) -> dict:
         out["u_py"][k], out["u_c"][k] = py.step(*args), cc.step(*args)
         f_py, f_c = py.thrusts, cc.thrusts
         out["f_py"][k], out["f_c"][k] = f_py, f_c
-        if servo is not None:  # trirotor.master._tail_servo: the achieved torque when limited
+        if servo is not None:  # trirotor.sim.master._tail_servo: the achieved torque when limited
             allocator, T = servo
             alloc = allocator.allocate(out["u_py"][k].tolist(), T)
             out["f_py"][k] = alloc.f
@@ -145,7 +145,7 @@ def replay(path: Path) -> dict:
                 py.report_applied(alloc.tau)
                 cc.report_applied(alloc.tau)
                 reported += 1
-        # trirotor.master: clip the thrusts and feed the torque they make back to the TDE
+        # trirotor.sim.master: clip the thrusts and feed the torque they make back to the TDE
         elif thrust_mode and not (lo <= f_py[0] <= hi and lo <= f_py[1] <= hi and lo <= f_py[2] <= hi):
             f = tuple(min(max(v, lo), hi) for v in f_py)
             out["f_py"][k] = f
@@ -160,7 +160,7 @@ def replay(path: Path) -> dict:
 
 
 def _tail_servo_allocator(sc, cls=None):
-    """The ThrustAllocator (or ``cls``) and total thrust of trirotor.master._tail_servo for ``sc``."""
+    """The ThrustAllocator (or ``cls``) and total thrust of trirotor.sim.master._tail_servo for ``sc``."""
     from trirotor_control import ThrustAllocator
 
     a, nom = sc.actuation, sc.controller.nominal
@@ -199,7 +199,7 @@ def test_c_equals_python_on_every_shipped_scenario(path: Path) -> None:
 def test_the_replays_cover_the_features() -> None:
     """The shipped scenarios exercise what the C code has to match: every switching mode used by a
     scenario, n > 1, use_tde off and report_applied (fast_reference clips the thrusts)."""
-    from trirotor.scenario import load_scenario, smc_tde_params
+    from trirotor.spec.scenario import load_scenario, smc_tde_params
 
     params = [smc_tde_params(sc) for sc in map(load_scenario, SCENARIOS) if getattr(sc.controller, "type", "") == "smc_tde"]
     assert {"sign", "tanh"} <= {p.switching for p in params}

@@ -18,7 +18,7 @@ import pytest
 from fmpy import extract
 from fmpy.validation import validate_fmu
 
-from trirotor.controller_fmu import (
+from trirotor.fmi.controller_fmu import (
     DEFAULT_MAPPING,
     ControllerFmuCallError,
     ControllerFmuMappingError,
@@ -26,11 +26,11 @@ from trirotor.controller_fmu import (
     build_controller_fmu,
     ensure_controller_fmu,
 )
-from trirotor.fmu_build import FMU_SRC
-from trirotor.master import COLUMNS, Simulator
-from trirotor.plant import FmuFileMissing
-from trirotor.scenario import load_scenario, parse_scenario, smc_tde_params
-from trirotor.schedule import build_schedule
+from trirotor.fmi.fmu_build import FMU_SRC
+from trirotor.sim.master import COLUMNS, Simulator
+from trirotor.fmi.plant import FmuFileMissing
+from trirotor.spec.scenario import load_scenario, parse_scenario, smc_tde_params
+from trirotor.sim.schedule import build_schedule
 from trirotor_control import SmcTdeController
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -136,7 +136,7 @@ def test_replayed_sample_by_sample_it_equals_the_python_controller(fmu_path: Pat
 
 
 ADAPTER = '''
-from trirotor.controller_fmu import FmuController
+from trirotor.fmi.controller_fmu import FmuController
 
 
 class FmuInTheLoop(FmuController):
@@ -158,7 +158,7 @@ def _plugin_scenario(name: str, fmu: Path, folder: Path):
 @pytest.mark.parametrize("name", (*PAPER, "fast_reference"))
 def test_in_the_closed_loop_it_gives_the_pinned_columns(fmu_path: Path, tmp_path: Path, name: str,
                                                         record_property) -> None:
-    """The plant FMU through trirotor.master.Simulator, the controller FMU in the loop: every recorded
+    """The plant FMU through trirotor.sim.master.Simulator, the controller FMU in the loop: every recorded
     column equals the Python controller's pinned trace to 1e-12 relative (fast_reference saturates the
     thrusts, so report_applied reaches the FMU's TDE through tau_*_applied)."""
     sc = _plugin_scenario(name, fmu_path, tmp_path)

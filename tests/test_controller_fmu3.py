@@ -18,14 +18,14 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from trirotor.controller_fmu import (
+from trirotor.fmi.controller_fmu import (
     CONTROLLER_FMU3,
     FmuBuildError,
     build_controller_fmu,
     ensure_controller_fmu,
 )
-from trirotor.scenario import load_scenario, smc_tde_params
-from trirotor.schedule import build_schedule
+from trirotor.spec.scenario import load_scenario, smc_tde_params
+from trirotor.sim.schedule import build_schedule
 from trirotor_control import SmcTdeController
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -385,7 +385,7 @@ VALGRIND = ["--leak-check=full", "--errors-for-leak-kinds=definite,indirect,poss
 def leak_driver(fmu_path: Path, tmp_path_factory) -> tuple[Path, Path]:
     import os
 
-    from trirotor.fmu_build import FMU_SRC
+    from trirotor.fmi.fmu_build import FMU_SRC
 
     folder = tmp_path_factory.mktemp("ctl3_leaks")
     (folder / "driver.c").write_text(LEAK_DRIVER, encoding="utf-8")

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from trirotor.errors import BadInput
-from trirotor.evaluate import evaluate
-from trirotor.master import Simulator
-from trirotor.scenario import ScenarioError, parse_scenario
+from trirotor.analysis.evaluate import evaluate
+from trirotor.sim.master import Simulator
+from trirotor.spec.scenario import ScenarioError, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 

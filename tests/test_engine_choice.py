@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trirotor.cli import main
+from trirotor.app.cli import main
 from trirotor.errors import BadInput
-from trirotor.evaluate import evaluate
-from trirotor.master import Simulator
-from trirotor.scenario import parse_scenario
+from trirotor.analysis.evaluate import evaluate
+from trirotor.sim.master import Simulator
+from trirotor.spec.scenario import parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACKING = ROOT / "scenarios" / "paper_tracking.toml"

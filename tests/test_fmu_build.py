@@ -1,4 +1,4 @@
-"""The FMU build (harness/fmu_build.py) and the artefact: zip layout, stamp, errors, fmpy validate,
+"""The FMU build (harness/trirotor/fmi/fmu_build.py) and the artefact: zip layout, stamp, errors, fmpy validate,
 exported symbols, and the shipped sources compiled by another tool (fmpy + cmake)."""
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import fmu_helpers as H  # noqa: E402
 
-from trirotor import fmu_build  # noqa: E402
-from trirotor.fmu_build import FmuBuildError, build_fmu  # noqa: E402
+from trirotor.fmi import fmu_build  # noqa: E402
+from trirotor.fmi.fmu_build import FmuBuildError, build_fmu  # noqa: E402
 
 EXPECTED_SYMBOLS_FMI2 = {
     "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
@@ -418,7 +418,7 @@ def test_shipped_sources_compile_with_fmpy_build(tmp_path, monkeypatch):
         assert status == H.OK
         assert dx[0] == pytest.approx(0.3)
         assert dx[3] != 0.0
-        # the same numbers as the binary built by harness/fmu_build.py: libm is in this process
+        # the same numbers as the binary built by harness/trirotor/fmi/fmu_build.py: libm is in this process
         with H.Instance("reference") as ref:
             ref.set(phi=0.1, theta=0.2, phi_dot=0.3, f1=2.0)
             ref.to_continuous_time()

@@ -121,7 +121,7 @@ def test_co_simulation_with_a_small_internal_step_matches_model_exchange(version
 
 
 def harness_rk4(version: str, x0: list[float], u: list[float], h: float, n: int) -> np.ndarray:
-    """The harness's RK4 (harness/master.py, Simulator._run), same operations, on the ME interface."""
+    """The harness's RK4 (harness/trirotor/sim/master.py, Simulator._run), same operations, on the ME interface."""
     with H.make_instance(version, "me", "rk4") as inst:
         inst.set_real(H.INPUTS, u)
         inst.start()

@@ -1,4 +1,4 @@
-"""trirotor.cross_check: the FMI Cross-Check layout for both FMUs and interfaces passes fmpy's vendor
+"""trirotor.fmi.cross_check: the FMI Cross-Check layout for both FMUs and interfaces passes fmpy's vendor
 repository validation, and an importer (fmpy) run on each folder's FMU and input file reproduces the
 folder's reference."""
 
@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_fmu_physics import TOL, euler_rate_matrix, reference_rhs  # noqa: E402
 
-from trirotor import cross_check  # noqa: E402
+from trirotor.fmi import cross_check  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import fmu_helpers as H  # noqa: E402
 
-from trirotor.fmu_build import FMU_SRC  # noqa: E402
+from trirotor.fmi.fmu_build import FMU_SRC  # noqa: E402
 
 DRIVERS = {"fmi2": Path(__file__).resolve().parent / "c" / "leak_driver.c",
            "fmi3": Path(__file__).resolve().parent / "c" / "leak_driver3.c"}

@@ -1,8 +1,11 @@
 """Imports in the harness flow one way: no module imports a higher layer, not even inside a function.
 
-Layers, bottom up: schema and signals -> simulation -> analysis -> outputs -> front ends. Every module
-of the harness must be listed here (a new module declares its layer), and the import graph has no
-cycle, so each layer can be read, tested and replaced without the ones above it.
+The package ``trirotor`` (folder harness/trirotor/) has one subpackage a layer, bottom up:
+spec (what users write) -> fmi (FMU building and loading) -> sim (one run) -> analysis -> outputs ->
+app (front ends). ``errors`` sits below them all, ``__init__``/``__main__`` above. Every module must be in
+a layer (a new subpackage declares its place here), no private name (``_x``) is imported from another
+package, and the import graph has no cycle, so each layer can be read, tested and replaced without the
+ones above it.
 """
 
 from __future__ import annotations
@@ -12,61 +15,76 @@ from pathlib import Path
 
 import pytest
 
-HARNESS = Path(__file__).resolve().parents[1] / "harness"
+HARNESS = Path(__file__).resolve().parents[1] / "harness" / "trirotor"
 PACKAGE = "trirotor"
 
-LAYERS = {
-    # 0: schema, signals and leaf tools
-    "errors": 0, "schema": 0, "signals": 0, "plugins": 0, "scenario": 0, "sweep_spec": 0, "fmu_build": 0,
-    # 1: simulation
-    "plant": 1, "schedule": 1, "sensors": 1, "native_engine": 1, "controller_fmu": 1, "integrators": 1, "controllers": 1, "master": 1,
-    # 2: analysis
-    "metrics": 2, "evaluate": 2, "spectra": 2,
-    # 3: outputs
-    "report": 3, "sweep_report": 3,
-    # 4: front ends
-    "cli": 4, "compare": 4, "pytest_plugin": 4, "sweep_run": 4, "cross_check": 4, "__main__": 4, "__init__": 4,
-}
+#: the layer of each subpackage (and of the top-level modules)
+LAYERS = {"errors": 0, "spec": 1, "fmi": 2, "sim": 3, "analysis": 4, "outputs": 5, "app": 6,
+          "__init__": 7, "__main__": 7}
 
 
 def _modules() -> list[str]:
-    return sorted(p.stem for p in HARNESS.glob("*.py"))
+    """Dotted names below trirotor: 'errors', 'spec.scenario', ..."""
+    return sorted(".".join(p.relative_to(HARNESS).with_suffix("").parts) for p in HARNESS.rglob("*.py"))
 
 
-def _imports(module: str, path: Path | None = None) -> list[tuple[int, str]]:
-    """(line, imported harness module) for every import in the file, at any depth."""
-    tree = ast.parse((path or HARNESS / f"{module}.py").read_text(encoding="utf-8"))
+def _layer(module: str) -> int | None:
+    head = module.split(".")[0]
+    return LAYERS.get(head)
+
+
+def _path(module: str) -> Path:
+    return HARNESS.joinpath(*module.split(".")).with_suffix(".py")
+
+
+def _imports(module: str, path: Path | None = None) -> list[tuple[int, str, list[str]]]:
+    """(line, imported module below trirotor, names taken from it) for every import, at any depth."""
+    tree = ast.parse((path or _path(module)).read_text(encoding="utf-8"))
     out = []
     for node in ast.walk(tree):
-        names: list[str] = []
         if isinstance(node, ast.Import):
-            names = [a.name for a in node.names]
+            targets = [(a.name, []) for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module:
             if node.level:
-                raise AssertionError(f"{module}.py:{node.lineno}: relative import; use {PACKAGE}.<module>")
-            names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
-        found = {parts[1] for parts in (n.split(".") for n in names)
-                 if parts[0] == PACKAGE and len(parts) > 1 and parts[1] in LAYERS}
-        out += [(node.lineno, m) for m in sorted(found)]
+                raise AssertionError(f"{module}:{node.lineno}: relative import; use {PACKAGE}.<module>")
+            names = [a.name for a in node.names]
+            targets = [(node.module, names)] + [(f"{node.module}.{n}", []) for n in names]
+        else:
+            continue
+        for name, taken in targets:
+            parts = name.split(".")
+            if parts[0] == PACKAGE and len(parts) > 1 and parts[1] in LAYERS:
+                out.append((node.lineno, ".".join(parts[1:]), taken))
     return out
 
 
 def test_every_module_has_a_layer() -> None:
-    missing = [m for m in _modules() if m not in LAYERS]
-    assert not missing, f"add these harness modules to LAYERS in {Path(__file__).name}: {missing}"
+    missing = [m for m in _modules() if _layer(m) is None]
+    assert not missing, f"put these modules in a layer's subpackage (LAYERS in {Path(__file__).name}): {missing}"
 
 
 @pytest.mark.parametrize("module", _modules())
 def test_no_module_imports_a_higher_layer(module: str) -> None:
-    if module not in LAYERS:
+    if _layer(module) is None:
         pytest.skip("no layer declared (see test_every_module_has_a_layer)")
-    up = [f"{module}.py:{line} imports {PACKAGE}.{target} (layer {LAYERS[target]} > {LAYERS[module]})"
-          for line, target in _imports(module) if LAYERS[target] > LAYERS[module]]
+    up = [f"{module}:{line} imports {PACKAGE}.{target} (layer {_layer(target)} > {_layer(module)})"
+          for line, target, _ in _imports(module) if (_layer(target) or 0) > _layer(module)]
     assert not up, "\n".join(up)
 
 
+@pytest.mark.parametrize("module", _modules())
+def test_no_private_name_crosses_a_package(module: str) -> None:
+    """``from trirotor.x.y import _z`` only inside the subpackage x."""
+    own = module.split(".")[0]
+    bad = [f"{module}:{line} imports {n} from {PACKAGE}.{target}"
+           for line, target, names in _imports(module) for n in names
+           if n.startswith("_") and target.split(".")[0] != own]
+    assert not bad, "\n".join(bad)
+
+
 def test_the_import_graph_has_no_cycle() -> None:
-    graph = {m: {t for _, t in _imports(m) if t != m} for m in _modules() if m in LAYERS}
+    mods = set(_modules())
+    graph = {m: {t for _, t, _ in _imports(m) if t != m and t in mods} for m in mods}
     state: dict[str, int] = {}
 
     def visit(m: str, path: list[str]) -> None:
@@ -86,6 +104,8 @@ def test_the_import_graph_has_no_cycle() -> None:
 def test_the_checker_sees_function_level_imports(tmp_path: Path) -> None:
     """The rule covers imports hidden inside functions and methods, in both import forms."""
     f = tmp_path / "hidden.py"
-    f.write_text("class A:\n    def f(self):\n        from trirotor.cli import main\n"
-                 "        import trirotor.report\n        from trirotor import sweep_run\n")
-    assert _imports("master", f) == [(3, "cli"), (4, "report"), (5, "sweep_run")]
+    f.write_text("class A:\n    def f(self):\n        from trirotor.app.cli import main\n"
+                 "        import trirotor.outputs.report\n        from trirotor.app import sweep_run\n")
+    found = [(line, target) for line, target, _ in _imports("sim.master", f)]
+    assert (3, "app.cli") in found and (4, "outputs.report") in found and (5, "app.sweep_run") in found
+    assert all(_layer(t) > _layer("sim.master") for _, t in found)

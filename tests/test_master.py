@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trirotor.evaluate import evaluate
-from trirotor.master import COLUMNS, Simulator
-from trirotor.scenario import load_scenario, parse_scenario
-from trirotor.signals import BuildContext
+from trirotor.analysis.evaluate import evaluate
+from trirotor.sim.master import COLUMNS, Simulator
+from trirotor.spec.scenario import load_scenario, parse_scenario
+from trirotor.spec.signals import BuildContext
 
 ROOT = Path(__file__).resolve().parents[1]
 REQUIRED_COLUMNS = (

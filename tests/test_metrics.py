@@ -14,12 +14,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from trirotor.master import COLUMNS, Trajectory
-from trirotor.metrics import (
+from trirotor.sim.master import COLUMNS, Trajectory
+from trirotor.analysis.metrics import (
     METRIC_UNITS, Verdict, compute_metrics, evaluate_criteria, lumped_disturbance, model_acceleration,
     reaching_time, reference_jumps, settling_start, settling_time, worst_verdict,
 )
-from trirotor.scenario import TABLE_I, load_scenario, parse_scenario
+from trirotor.spec.scenario import TABLE_I, load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 Ts = 0.001
@@ -289,7 +289,7 @@ def test_criteria_fail_on_undefined_values_and_unfinished_runs() -> None:
 
 
 def test_bound_17_applies_only_where_its_premise_is_known() -> None:
-    from trirotor.metrics import bound_17_applicability
+    from trirotor.analysis.metrics import bound_17_applicability
 
     root = ROOT / "scenarios"
     assert bound_17_applicability(load_scenario(root / "paper_tracking.toml")) is None

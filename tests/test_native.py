@@ -1,4 +1,4 @@
-"""The native engine (trirotor.native_engine) against the Python master (trirotor.master.Simulator).
+"""The native engine (trirotor.sim.native_engine) against the Python master (trirotor.sim.master.Simulator).
 
 Every recorded column must equal the Python engine's: to 1e-13 relative everywhere (the issue's
 bound), and bit for bit on Linux/glibc, where both call the same libm with the same operations in
@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trirotor.master import APPLIED_COLUMNS, COLUMNS, Simulator
-from trirotor.native_engine import NativeEngine, NativeUnsupported, native_columns, unsupported
-from trirotor.sensors import MEASURED_COLUMNS
-from trirotor.scenario import ScenarioError, SmcTdeSpec, is_scenario_file, load_scenario, parse_scenario, read_toml
-from trirotor.sweep_spec import iter_runs, load_sweep
+from trirotor.sim.master import APPLIED_COLUMNS, COLUMNS, Simulator
+from trirotor.sim.native_engine import NativeEngine, NativeUnsupported, native_columns, unsupported
+from trirotor.sim.sensors import MEASURED_COLUMNS
+from trirotor.spec.scenario import ScenarioError, SmcTdeSpec, is_scenario_file, load_scenario, parse_scenario, read_toml
+from trirotor.spec.sweep_spec import iter_runs, load_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted(p for p in (ROOT / "scenarios").glob("*.toml") if is_scenario_file(p))
@@ -320,7 +320,7 @@ def test_a_controller_error_is_reported_as_by_the_python_engine(engines, changes
     ({"sensors.angle_bias": 1.7e308, "sensors.angle_noise": 1e307}, "NonFiniteInputError: "),
 ], ids=["round-overflow", "gyro-domain", "non-finite-measurement"])
 def test_a_sensor_error_is_reported_as_by_the_python_engine(engines, changes, message) -> None:
-    """What trirotor.sensors (round() of an infinite quotient, math.sin of an infinite angle) or the
+    """What trirotor.sim.sensors (round() of an infinite quotient, math.sin of an infinite angle) or the
     controller (an infinite measurement) raises, with the time; the rows before it kept."""
     sc = _variant(**changes)
     assert assert_same_run(engines, sc)[0] == "controller-error"
@@ -444,8 +444,8 @@ def test_run_refuses_what_it_cannot_run(engines) -> None:
 
 def test_evaluate_records_the_native_columns() -> None:
     """engine = 'auto' on a scenario with sensors, actuator lags and the tail servo: the same
-    columns and rows as the Python master through trirotor.evaluate."""
-    from trirotor.evaluate import simulate
+    columns and rows as the Python master through trirotor.analysis.evaluate."""
+    from trirotor.analysis.evaluate import simulate
 
     sc = _variant(**{"sensors.rate_noise": 0.01, "plant.tau_motor": 0.01, "actuation": {"allocation": "tail_servo"},
                      "solver.engine": "auto"})

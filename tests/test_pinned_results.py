@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trirotor.master import COLUMNS, Simulator
-from trirotor.scenario import is_scenario_file, load_scenario
+from trirotor.sim.master import COLUMNS, Simulator
+from trirotor.spec.scenario import is_scenario_file, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCES = ROOT / "tests" / "reference"

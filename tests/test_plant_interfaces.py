@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trirotor.master import Simulator
-from trirotor.scenario import ScenarioError, is_scenario_file, load_scenario, parse_scenario
+from trirotor.sim.master import Simulator
+from trirotor.spec.scenario import ScenarioError, is_scenario_file, load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted(p for p in (ROOT / "scenarios").glob("*.toml") if is_scenario_file(p))

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trirotor.cli import main
-from trirotor.evaluate import evaluate
-from trirotor.master import Simulator
-from trirotor.scenario import ScenarioError, load_scenario
-from trirotor.sweep_spec import load_sweep, plan_runs
+from trirotor.app.cli import main
+from trirotor.analysis.evaluate import evaluate
+from trirotor.sim.master import Simulator
+from trirotor.spec.scenario import ScenarioError, load_scenario
+from trirotor.spec.sweep_spec import load_sweep, plan_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "pd_controller"
@@ -172,7 +172,7 @@ def test_a_plugin_from_an_installed_package_gives_the_builtin_controllers_column
     adapter) records exactly the pinned columns of the builtin smc_tde path on paper_tracking."""
     import tomllib
 
-    from trirotor.scenario import parse_scenario
+    from trirotor.spec.scenario import parse_scenario
 
     path = ROOT / "scenarios" / "paper_tracking.toml"
     data = tomllib.loads(path.read_text())

@@ -13,10 +13,10 @@ from pathlib import Path
 import matplotlib
 import pytest
 
-from trirotor import report
-from trirotor.evaluate import RunResult, evaluate
-from trirotor.master import Simulator
-from trirotor.scenario import parse_scenario
+from trirotor.outputs import report
+from trirotor.analysis.evaluate import RunResult, evaluate
+from trirotor.sim.master import Simulator
+from trirotor.spec.scenario import parse_scenario
 
 matplotlib.use("Agg")
 pytest_plugins = ["pytester"]
@@ -84,7 +84,7 @@ mode = "torque"
 def _load(text: str, tmp_path: Path, name: str):
     path = tmp_path / f"{name}.toml"
     path.write_text(textwrap.dedent(text), encoding="utf-8")
-    from trirotor.scenario import load_scenario
+    from trirotor.spec.scenario import load_scenario
 
     return load_scenario(path)
 
@@ -244,7 +244,7 @@ def _torque_like(result: RunResult) -> RunResult:
     """The same trajectory judged as if the scenario had a tau_d input (bound (17) then not defined)."""
     from dataclasses import replace
 
-    from trirotor.evaluate import judge
+    from trirotor.analysis.evaluate import judge
 
     spec = result.scenario.model_dump(mode="json", by_alias=True)
     spec["disturbance"] = {"tau_d_psi": {"type": "constant", "value": 0.0}}

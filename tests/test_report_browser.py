@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trirotor.evaluate import evaluate
-from trirotor.master import Simulator
-from trirotor.report import write_outputs
-from trirotor.scenario import load_scenario
+from trirotor.analysis.evaluate import evaluate
+from trirotor.sim.master import Simulator
+from trirotor.outputs.report import write_outputs
+from trirotor.spec.scenario import load_scenario
 
 SCENARIO = """
 kind = "trirotor.scenario"

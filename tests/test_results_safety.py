@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from trirotor import report
-from trirotor.cli import main
+from trirotor.outputs import report
+from trirotor.app.cli import main
 
 pytest_plugins = ["pytester"]
 
@@ -130,7 +130,7 @@ def test_a_write_failure_is_reported_as_such(tmp_path: Path, capsys, monkeypatch
 
 
 def test_several_scenarios_interrupted_leave_no_empty_folders(tmp_path: Path, monkeypatch) -> None:
-    from trirotor import cli
+    from trirotor.app import cli
 
     calls = []
 
@@ -138,9 +138,9 @@ def test_several_scenarios_interrupted_leave_no_empty_folders(tmp_path: Path, mo
         calls.append(sc.name)
         raise KeyboardInterrupt
 
-    import trirotor.evaluate
+    import trirotor.analysis.evaluate
 
-    monkeypatch.setattr(trirotor.evaluate, "evaluate", interrupted)
+    monkeypatch.setattr(trirotor.analysis.evaluate, "evaluate", interrupted)
     assert cli.main(["run", str(write(tmp_path, "a")), str(write(tmp_path, "b")), "-o", str(tmp_path / "r")]) == 130
     assert calls == ["a"] and list((tmp_path / "r").iterdir()) == []
 
@@ -198,7 +198,7 @@ def test_a_broken_fmu_file_is_exit_3(tmp_path: Path, capsys, content: bytes) -> 
 
 
 def test_an_fmu_with_a_corrupted_binary_is_exit_3(tmp_path: Path, capsys) -> None:
-    from trirotor.plant import resolve_fmu
+    from trirotor.fmi.plant import resolve_fmu
 
     good = resolve_fmu()
     bad = tmp_path / "corrupt.fmu"
@@ -245,7 +245,7 @@ def test_did_you_mean_for_values(tmp_path: Path, capsys, old: str, new: str, exp
 
 
 def test_an_internal_error_is_said_briefly(monkeypatch, capsys) -> None:
-    from trirotor import cli
+    from trirotor.app import cli
 
     def bug(args):
         raise RuntimeError("a bug")
@@ -268,8 +268,8 @@ def test_the_plugin_collects_whatever_check_accepts(pytester: pytest.Pytester) -
     (pytester.path / "other.toml").write_text("[tool.x]\nkind = 'trirotor.scenario'\n")
     # Tests run as root here, so a file cannot be made unreadable: the reader says it is.
     pytester.makeconftest("""
-        import trirotor.scenario as s
-        from trirotor.schema import FileProblem
+        import trirotor.spec.scenario as s
+        from trirotor.spec.schema import FileProblem
         real = s.read_text_file
         def read(path, *a, **k):
             if path.name == "locked.toml":

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from trirotor.cli import main
-from trirotor.scenario import ScenarioError, is_scenario_file, load_scenario
-from trirotor.sweep_spec import load_any
+from trirotor.app.cli import main
+from trirotor.spec.scenario import ScenarioError, is_scenario_file, load_scenario
+from trirotor.spec.sweep_spec import load_any
 
 ROOT = Path(__file__).resolve().parents[1]
 MINIMAL = """
@@ -91,7 +91,7 @@ def test_non_finite_numbers_are_refused(tmp_path: Path) -> None:
 
 
 def test_syntax_error_and_missing_file(tmp_path: Path) -> None:
-    bad = write(tmp_path, "kind = \"trirotor.scenario\"\nduration = = 1\n")
+    bad = write(tmp_path, "kind = \"trirotor.spec.scenario\"\nduration = = 1\n")
     (line,) = problems(bad)
     assert line.startswith("TOML syntax error:") and "line 2" in line
     assert problems(tmp_path / "nope.toml") == ["file not found"]
@@ -117,7 +117,7 @@ def test_cross_field_rules(tmp_path: Path) -> None:
 
 def test_is_scenario_file(tmp_path: Path) -> None:
     assert is_scenario_file(write(tmp_path, MINIMAL))
-    assert not is_scenario_file(write(tmp_path, "[project]\nname = 'x'\nkind = \"trirotor.scenario\"\n",
+    assert not is_scenario_file(write(tmp_path, "[project]\nname = 'x'\nkind = \"trirotor.spec.scenario\"\n",
                                       "pyproject.toml"))
     assert not is_scenario_file(ROOT / "pyproject.toml")
 
@@ -185,7 +185,7 @@ def test_kind_line_may_carry_a_comment(tmp_path: Path) -> None:
 def test_a_shared_check_cache_still_finds_every_bad_signal() -> None:
     # the planning of a sweep shares one `checked` dict: a signal checked once is not sampled
     # again, but a different (drawn) signal is, and a cached problem is reported again
-    from trirotor.scenario import parse_scenario
+    from trirotor.spec.scenario import parse_scenario
 
     def data(slope: float) -> dict:
         return {"kind": "trirotor.scenario", "name": "ramp", "duration": 2.0, "Ts": 0.01,

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trirotor.master import Simulator
-from trirotor.scenario import ScenarioError, parse_scenario
-from trirotor.sensors import MEASURED_COLUMNS
+from trirotor.sim.master import Simulator
+from trirotor.spec.scenario import ScenarioError, parse_scenario
+from trirotor.sim.sensors import MEASURED_COLUMNS
 from trirotor_control import body_to_euler_rates, euler_to_body_rates
 
 BASE = """
@@ -129,7 +129,7 @@ def test_bad_sensor_fields(line: str, expected: str) -> None:
 
 def test_the_tde_filter_reaches_the_controller_in_every_implementation(sim: Simulator) -> None:
     """[controller] tde_filter_tau: h_hat's noise drops; the C library and the native engine agree."""
-    from trirotor.evaluate import evaluate
+    from trirotor.analysis.evaluate import evaluate
 
     import tomllib
 

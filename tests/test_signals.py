@@ -1,9 +1,9 @@
-"""Tests for trirotor.signals: closed forms, finite differences, scalar/vector agreement, tables,
+"""Tests for trirotor.spec.signals: closed forms, finite differences, scalar/vector agreement, tables,
 noise determinism, spec validation, and bad input (one test per class of failure: exceptions and
 non-finite results while building, strict values, the per-scenario budget, table file safety).
 
 Micro-benchmark (by hand, never asserted):
-    .venv/bin/python -m timeit -s "from trirotor.signals import parse_signal, BuildContext; \
+    .venv/bin/python -m timeit -s "from trirotor.spec.signals import parse_signal, BuildContext; \
 s = parse_signal({'type': 'sine', 'amplitude': 0.17, 'frequency': 0.5}).build(BuildContext()); \
 f = s.value" "f(1.234)"
 """
@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from trirotor.signals import (
+from trirotor.spec.signals import (
     DEFAULT_MAX_KNOTS,
     DEFAULT_MAX_TABLE_BYTES,
     BuildContext,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from trirotor.spectra import rms_above
+from trirotor.analysis.spectra import rms_above
 
 Ts = 0.003
 

@@ -23,16 +23,16 @@ import pytest
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import read_ssd, read_ssv
 
-from trirotor.controller_fmu import (
+from trirotor.fmi.controller_fmu import (
     PAPER_STABILIZATION,
     ensure_closed_loop_ssp,
     ensure_controller_fmu,
     write_closed_loop_ssp,
 )
-from trirotor.fmu_build import ensure_fmu
-from trirotor.master import Simulator
-from trirotor.plant import FmuFileMissing
-from trirotor.scenario import parse_scenario
+from trirotor.fmi.fmu_build import ensure_fmu
+from trirotor.sim.master import Simulator
+from trirotor.fmi.plant import FmuFileMissing
+from trirotor.spec.scenario import parse_scenario
 from trirotor_control import SmcTdeController
 
 ROOT = Path(__file__).resolve().parents[1]

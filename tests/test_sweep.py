@@ -14,13 +14,13 @@ from pathlib import Path
 
 import pytest
 
-from trirotor.cli import main
+from trirotor.app.cli import main
 from fmpy.util import sha256_checksum as sha256_of
 
-from trirotor.scenario import ScenarioError
-from trirotor.sweep_report import read_runs
-from trirotor.sweep_run import run_sweep, run_task, worker_simulator
-from trirotor.sweep_spec import LOST, load_any, load_sweep, plan_runs
+from trirotor.spec.scenario import ScenarioError
+from trirotor.outputs.sweep_report import read_runs
+from trirotor.app.sweep_run import run_sweep, run_task, worker_simulator
+from trirotor.spec.sweep_spec import LOST, load_any, load_sweep, plan_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -98,13 +98,13 @@ def comparable(rows: list[dict[str, str]]) -> list[dict[str, str]]:
 
 @pytest.fixture(scope="module")
 def fmu() -> Path:
-    from trirotor.fmu_build import ensure_fmu
+    from trirotor.fmi.fmu_build import ensure_fmu
 
     return ensure_fmu()
 
 
 def _client(n: int):
-    from trirotor.sweep_run import _local_cluster
+    from trirotor.app.sweep_run import _local_cluster
 
     from distributed import Client
 

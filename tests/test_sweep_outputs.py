@@ -17,13 +17,13 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_sweep import TINY_BASE, write_sweep  # noqa: E402
 
-from trirotor.cli import main  # noqa: E402
-from trirotor.scenario import ScenarioError, load_scenario  # noqa: E402
-from trirotor.sweep_report import (  # noqa: E402
+from trirotor.app.cli import main  # noqa: E402
+from trirotor.spec.scenario import ScenarioError, load_scenario  # noqa: E402
+from trirotor.outputs.sweep_report import (  # noqa: E402
     RunsTable, RunsWriter, _pass_masks, dimension_unit, log_spaced, read_runs, run_row, scenario_toml,
     summarize, write_figures, write_report,
 )
-from trirotor.sweep_spec import iter_runs, load_sweep, plan_runs  # noqa: E402
+from trirotor.spec.sweep_spec import iter_runs, load_sweep, plan_runs  # noqa: E402
 
 GRID_2D = """\
 kind = "trirotor.sweep"
@@ -90,14 +90,14 @@ def test_a_constant_metric_plots_without_offset_ticks(tmp_path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from trirotor.sweep_report import _histograms
+    from trirotor.outputs.sweep_report import _histograms
 
     sweep, table = synthetic(tmp_path, GRID_2D, lambda p: result(0.258, 0.258, []))
     name = _histograms(sweep, table, table.status_ok(), "max_error", plt, tmp_path)
     assert name == "hist_max_error.png"
     fig = plt.figure()
     ax = fig.add_subplot()
-    from trirotor.sweep_report import _tidy_axis
+    from trirotor.outputs.sweep_report import _tidy_axis
 
     ax.plot([0.258, 0.258], [0.258 + 1e-15, 0.258])
     _tidy_axis(ax.yaxis, np.array([0.258, 0.258]), [], ax.set_ylim)
@@ -109,7 +109,7 @@ def test_a_constant_metric_plots_without_offset_ticks(tmp_path):
 
 
 def test_only_axes_with_data_are_drawn(tmp_path):
-    from trirotor.sweep_report import _axes_with_data
+    from trirotor.outputs.sweep_report import _axes_with_data
 
     def res(plan):
         r = result(0.1, 0.2, [])
@@ -208,7 +208,7 @@ def test_scenario_toml_round_trips_nested_tables_and_arrays():
 
 @pytest.fixture(scope="module")
 def fmu() -> Path:
-    from trirotor.fmu_build import ensure_fmu
+    from trirotor.fmi.fmu_build import ensure_fmu
 
     return ensure_fmu()
 

@@ -20,11 +20,11 @@ from fmpy.util import sha256_checksum
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_sweep import TINY_BASE, comparable, write_sweep  # noqa: E402
 
-from trirotor import sweep_run  # noqa: E402
-from trirotor.cli import main  # noqa: E402
-from trirotor.sweep_report import RunsWriter, read_runs, run_row, scan_runs  # noqa: E402
-from trirotor.sweep_run import Progress, _start_outdir, run_sweep  # noqa: E402
-from trirotor.sweep_spec import (  # noqa: E402
+from trirotor.app import sweep_run  # noqa: E402
+from trirotor.app.cli import main  # noqa: E402
+from trirotor.outputs.sweep_report import RunsWriter, read_runs, run_row, scan_runs  # noqa: E402
+from trirotor.app.sweep_run import Progress, _start_outdir, run_sweep  # noqa: E402
+from trirotor.spec.sweep_spec import (  # noqa: E402
     PLAN_AT_LOAD, iter_runs, load_sweep, plan_runs, planned_run, validate_runs,
 )
 
@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def fmu() -> Path:
-    from trirotor.fmu_build import ensure_fmu
+    from trirotor.fmi.fmu_build import ensure_fmu
 
     return ensure_fmu()
 
@@ -161,8 +161,8 @@ def test_a_bad_draw_found_when_planning_leaves_the_folder_alone(finished, fmu, c
     before = snapshot(out)
     sweep = load_sweep(path)
     sweep._validated = False
-    monkeypatch.setattr("trirotor.sweep_spec._check_run", lambda s, rid, checked=None: "run 4 (x = 1): bad" if rid == 4 else None)
-    from trirotor.scenario import ScenarioError
+    monkeypatch.setattr("trirotor.spec.sweep_spec._check_run", lambda s, rid, checked=None: "run 4 (x = 1): bad" if rid == 4 else None)
+    from trirotor.spec.scenario import ScenarioError
 
     with pytest.raises(ScenarioError, match="run 4"):
         run_sweep(sweep, out, fmu, client=client2, progress=False)
@@ -398,14 +398,14 @@ uniform = { low = 1.0, high = 5.0 }
 def test_draws_validated_on_the_workers_report_the_client_s_problems(tmp_path, fmu, client2, monkeypatch):
     # A sweep too large to validate at load has its draws checked on the workers in chunks: the
     # same problems, in run order, as the client finds alone, and the folder untouched.
-    monkeypatch.setattr("trirotor.sweep_spec.PLAN_AT_LOAD", 0)  # as for a sweep of 10^5 runs
+    monkeypatch.setattr("trirotor.spec.sweep_spec.PLAN_AT_LOAD", 0)  # as for a sweep of 10^5 runs
     path = write_sweep(tmp_path, CROSSED_LIMITS, name="crossed")
     sweep = load_sweep(path)
     with pytest.raises(Exception) as on_client:
         validate_runs(sweep)
     assert "run " in str(on_client.value) and "f_min" in str(on_client.value)
     monkeypatch.setattr(sweep_run, "PLAN_ON_WORKERS_MIN", 1)
-    monkeypatch.setattr("trirotor.sweep_spec.PLAN_CHUNK", 5)
+    monkeypatch.setattr("trirotor.spec.sweep_spec.PLAN_CHUNK", 5)
     out = tmp_path / "res"
     with pytest.raises(Exception) as on_workers:
         run_sweep(load_sweep(path), out, fmu, client=client2, progress=False)
@@ -415,7 +415,7 @@ def test_draws_validated_on_the_workers_report_the_client_s_problems(tmp_path, f
 
 def test_a_sweep_validated_on_the_workers_runs(tmp_path, fmu, client2, monkeypatch):
     monkeypatch.setattr(sweep_run, "PLAN_ON_WORKERS_MIN", 1)
-    monkeypatch.setattr("trirotor.sweep_spec.PLAN_CHUNK", 2)
+    monkeypatch.setattr("trirotor.spec.sweep_spec.PLAN_CHUNK", 2)
     path = write_sweep(tmp_path)
     sweep = load_sweep(path)
     sweep._validated = False  # as a sweep over PLAN_AT_LOAD runs is after loading

@@ -30,8 +30,8 @@ SCRIPT = r"""
 import json, os, sys
 from pathlib import Path
 import trirotor, trirotor_control
-from trirotor import fmu_build
-from trirotor.fmu_build import build_all, build_fmu, ensure_fmu
+from trirotor.fmi import fmu_build
+from trirotor.fmi.fmu_build import build_all, build_fmu, ensure_fmu
 import fmpy
 
 paths = build_all()                                    # the default folder

@@ -35,7 +35,7 @@ def tracking_ok(res) -> bool:
 
 
 def comparisons(out: Path) -> None:
-    from trirotor.compare import run_comparison, table_metrics
+    from trirotor.app.compare import run_comparison, table_metrics
 
     print("| scenario | controller | tracking criteria | max error [mrad] | RMS error [mrad] | hf torque RMS > 20 Hz [N m] | control TV [N m] | peak torque [N m] |")
     print("|---|---|---|---|---|---|---|---|")
@@ -51,10 +51,10 @@ def comparisons(out: Path) -> None:
 
 
 def k_boundary() -> None:
-    from trirotor.evaluate import evaluate
-    from trirotor.master import Simulator
-    from trirotor.scenario import parse_scenario
-    from trirotor.sweep_spec import load_sweep
+    from trirotor.analysis.evaluate import evaluate
+    from trirotor.sim.master import Simulator
+    from trirotor.spec.scenario import parse_scenario
+    from trirotor.spec.sweep_spec import load_sweep
 
     sweep = load_sweep(ROOT / "scenarios" / "sweep_K_tde.toml")
     grid = {d.path: d.values for d in sweep.dimension}

@@ -1,5 +1,5 @@
 /*
- * Unit tests of the C controller (controller/c/smc_tde.c), compiled and run by
+ * Unit tests of the C controller (controller/trirotor_control/c/smc_tde.c), compiled and run by
  * tests/test_controller_c.py with -std=c99 -Wall -Wextra -Wpedantic -Wconversion -Wshadow -Werror
  * (and -fanalyzer, and again under AddressSanitizer + UBSan).
  *

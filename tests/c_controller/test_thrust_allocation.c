@@ -1,5 +1,5 @@
 /*
- * Unit tests of the C thrust allocator (controller/c/thrust_allocation.c), compiled and run by
+ * Unit tests of the C thrust allocator (controller/trirotor_control/c/thrust_allocation.c), compiled and run by
  * tests/test_controller_c.py with the strict warning set (and -fanalyzer, and under AddressSanitizer
  * + UBSan). Exit code 0: every check passed. The equality with the Python ThrustAllocator is tested
  * from Python (tests/test_thrust_allocation.py); this program checks the C API on its own: status

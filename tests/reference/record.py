@@ -18,8 +18,8 @@ HERE = Path(__file__).resolve().parent
 
 
 def main(names: list[str]) -> int:
-    from trirotor.master import Simulator
-    from trirotor.scenario import is_scenario_file, load_scenario
+    from trirotor.sim.master import Simulator
+    from trirotor.spec.scenario import is_scenario_file, load_scenario
 
     with Simulator() as sim:
         for path in sorted((ROOT / "scenarios").rglob("*.toml")):

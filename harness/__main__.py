@@ -1,5 +1,0 @@
-"""``python -m trirotor`` is the ``trirotor`` command."""
-
-from trirotor.cli import main
-
-raise SystemExit(main())

@@ -1,0 +1,757 @@
+"""Sweeps on Dask: the worker side, the results folder, and the run of a whole sweep.
+
+Order of a sweep: everything that can fail before the first run is checked first (the sweep file
+and every draw, the scheduler's address and that it speaks Dask, the workers loading the FMU, a
+--resume's sweep.json and runs.csv), and only then is the results folder touched; a rerun that
+fails early leaves the folder as it was.
+
+Execution: a Dask task runs a batch of runs (about :data:`TARGET_TASK_S` of work, sized from the
+measured run times, so that scheduling stays a small fraction of the work), and at most a few tasks
+per worker thread are in flight, so the client's memory does not grow with the sweep. A task carries
+the sweep (pickled once by the client) and its run ids; the worker derives each run's scenario and
+makes its runs.csv row, so that the client's work per run is writing that row (on a machine where
+the client shares the cores with the workers, its time is theirs). Otherwise only paths, dicts and
+numbers cross process boundaries; each worker process keeps one :class:`trirotor.sim.master.Simulator`
+per FMU (path, sha256) and reuses it. Rows stream to ``runs.csv`` as each batch finishes (flushed
+per batch), so a crash loses at most the batches in flight and ``--resume`` redoes only what is
+missing; a worker killed mid-batch is replaced by Dask and the batch rescheduled. Dask's
+low-level logs are off while a sweep runs (:data:`DASK_LOG_LENGTH`), so that memory stays flat.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import atexit
+import functools
+import json
+import os
+import pickle
+import shutil
+import sys
+import time
+from dataclasses import dataclass
+from itertools import islice
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+from fmpy.util import sha256_checksum
+
+from trirotor.errors import EXIT_BUILD, EXIT_FAIL, EXIT_PASS, EXIT_WRITE, BadInput, TrirotorError
+from trirotor.analysis.evaluate import evaluate
+from trirotor.sim.master import Simulator
+from trirotor.fmi.plant import resolve_fmu
+from trirotor.spec.scenario import parse_scenario
+from trirotor.outputs.sweep_report import (
+    RunsTable, RunsWriter, export_run, format_summary, run_row, scan_runs, summarize, write_figures,
+    write_report, write_summary,
+)
+from trirotor.spec.sweep_spec import LOST, Chunk, Sweep, check_runs, load_sweep, planned_run, validate_runs
+
+#: Seconds of work a task aims at (a batch of runs): Dask's cost per task is a few ms.
+TARGET_TASK_S = 0.5
+#: Tasks in flight per worker thread: enough to keep workers busy while results travel back.
+TASKS_PER_THREAD = 2
+#: Seconds to reach a scheduler and hear it answer as one.
+SCHEDULER_TIMEOUT_S = 20.0
+#: Seconds between progress lines when stderr is not a terminal (CI logs).
+PROGRESS_INTERVAL_S = 5.0
+#: A sweep of this many runs or more whose draws were not validated at load (sweep_spec.PLAN_AT_LOAD)
+#: has them validated on the workers, in chunks, before anything is written: on one client core
+#: 10^6 draws take minutes, on the cluster's cores a fraction of that.
+PLAN_ON_WORKERS_MIN = 20_000
+#: Dask's low-level logs while a sweep runs (distributed.admin.low-level-log-length, default
+#: 1000 entries each): every comm's recent messages, the scheduler's transitions and events, the
+#: workers' stories. A comm log keeps each message under 1 MB whole, and a task's messages carry
+#: its arguments (the pickled sweep, ~10 kB): in the client process, which runs a LocalCluster's
+#: scheduler, they held ~30 kB per task until 1000 messages per comm (benchmarks/bench_sweep_memory.py).
+DASK_LOG_LENGTH = 0
+
+# --------------------------------------------------------------------------------------------
+# The worker side
+# --------------------------------------------------------------------------------------------
+
+_SIMULATORS: dict[tuple[str, str], Any] = {}
+
+
+def _close_simulators() -> None:
+    while _SIMULATORS:
+        _, sim = _SIMULATORS.popitem()
+        try:
+            sim.close()
+        except Exception:  # pragma: no cover - best effort at exit
+            pass
+
+
+def worker_simulator(fmu_path: str, fmu_sha: str):
+    """This process's Simulator for an FMU (loaded once per process and FMU sha256)."""
+    key = (fmu_path, fmu_sha)
+    sim = _SIMULATORS.get(key)
+    if sim is None:
+        for old in [k for k in _SIMULATORS if k[0] == fmu_path]:  # the file was rebuilt
+            _SIMULATORS.pop(old).close()
+        if not _SIMULATORS:
+            atexit.register(_close_simulators)
+        sim = Simulator(Path(fmu_path))
+        if sim.plant.sha256 != fmu_sha:
+            sim.close()
+            raise RuntimeError(f"the FMU at {fmu_path} on this worker (sha256 {sim.plant.sha256[:12]}) "
+                               f"is not the client's ({fmu_sha[:12]}); workers need the same file")
+        _SIMULATORS[key] = sim
+    return sim
+
+
+def worker_probe(fmu_path: str, fmu_sha: str) -> dict[str, Any]:
+    """Run on every worker before a sweep: import the harness and load the FMU once."""
+    worker_simulator(fmu_path, fmu_sha)
+    return {"pid": os.getpid()}
+
+
+def run_task(fmu_path: str, fmu_sha: str, scenario_data: dict, scenario_path: str, run_id: int) -> dict:
+    """One run on a worker: parse the scenario dict, simulate, return plain numbers and strings.
+    Never raises: an unexpected exception becomes status 'error' with its message."""
+    t0 = time.perf_counter()
+    try:
+        sim = worker_simulator(fmu_path, fmu_sha)
+        # The client validated this very dict while planning: no second build of every signal.
+        sc = parse_scenario(scenario_data, scenario_path, check_buildable=False)
+        res = evaluate(sim, sc)
+        failed = [f"{v.metric}.{v.axis}" for v in res.verdicts if not v.passed]
+        return {"run_id": run_id, "status": res.status, "message": res.message,
+                "passed": bool(res.passed), "failed": failed, "wall_time": res.wall_time,
+                "t_end": res.t_end, "metrics": res.metrics, "pid": os.getpid()}
+    except Exception as exc:  # noqa: BLE001 - recorded, never lost
+        return {"run_id": run_id, "status": "error", "message": f"{type(exc).__name__}: {exc}",
+                "passed": False, "failed": [], "wall_time": time.perf_counter() - t0, "t_end": 0.0,
+                "metrics": {}, "pid": os.getpid()}
+
+
+def check_chunk(sweep_blob: bytes, start: int, stop: int) -> list[str]:
+    """A Dask task of planning: the problems of runs start..stop-1 (sweep_spec.check_runs)."""
+    return check_runs(pickle.loads(sweep_blob), start, stop)
+
+
+def run_batch(fmu_path: str, fmu_sha: str, sweep_blob: bytes, run_ids: list[int], scenario_path: str,
+              task: Callable[..., dict] | None = None) -> dict[str, Any]:
+    """A Dask task: the runs ``run_ids`` of the sweep (``sweep_blob``: the client's Sweep,
+    pickled), one after the other. Each run's scenario is derived here (planned_run: the client
+    validated every draw while planning), and its runs.csv row is made here too, so that the
+    client only writes rows. Returns the rows, whether each run passed, and the seconds the batch
+    took."""
+    t0 = time.perf_counter()
+    task = task or run_task
+    sweep: Sweep = pickle.loads(sweep_blob)
+    rows, passed = [], []
+    for rid in run_ids:
+        plan = planned_run(sweep, rid)
+        res = task(fmu_path, fmu_sha, plan.data, scenario_path, rid)
+        rows.append(run_row(plan, res))
+        passed.append(bool(res["passed"]))
+    return {"rows": rows, "passed": passed, "busy_s": time.perf_counter() - t0}
+
+
+# --------------------------------------------------------------------------------------------
+# Progress
+# --------------------------------------------------------------------------------------------
+
+def _duration(s: float) -> str:
+    s = max(0.0, s)
+    if s < 120:
+        return f"{s:.0f} s"
+    return f"{s / 60:.0f} min" if s < 7200 else f"{s / 3600:.1f} h"
+
+
+class Progress:
+    """Progress lines on stderr: a live line on a terminal (at most 5 per second), else a line
+    every ``interval`` seconds (CI logs), always the last one. ``what`` names the unit counted."""
+
+    def __init__(self, total: int, already: int = 0, stream=None, enabled: bool = True,
+                 interval: float = PROGRESS_INTERVAL_S, label: str = "runs", clock=time.monotonic):
+        self.total, self.done, self.failed, self.already = total, already, 0, already
+        self.stream = stream or sys.stderr
+        self.enabled = enabled
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.interval = 0.2 if self.tty else interval
+        self.label = label
+        self.clock = clock
+        self.t0 = clock()
+        self._last = self.t0
+
+    def update(self, ok: bool = True, n: int = 1) -> None:
+        self.done += n
+        self.failed += 0 if ok else n
+        self.tick()
+
+    def tick(self, force: bool = False) -> None:
+        now = self.clock()
+        last = self.done >= self.total
+        if not self.enabled or not (force or last or now - self._last >= self.interval):
+            return
+        self._last = now
+        line = self.line(now)
+        if self.tty:
+            self.stream.write("\r" + line + ("\n" if last else ""))
+            self.stream.flush()
+        else:
+            print(line, file=self.stream, flush=True)
+
+    def line(self, now: float) -> str:
+        elapsed = now - self.t0
+        new = self.done - self.already
+        rate = new / elapsed if elapsed > 0 else 0.0
+        eta = f", ETA {_duration((self.total - self.done) / rate)}" if rate > 0 and self.done < self.total else ""
+        failed = f", {self.failed} failed" if self.label == "runs" else ""
+        return (f"{self.label}: {self.done}/{self.total} done{failed}, {self.total - self.done} remaining "
+                f"({elapsed:.1f} s, {rate:.1f} {self.label}/s{eta})")
+
+
+class _PlanProgress:
+    """validate_runs' callback: the Progress of planning (validating every draw)."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.p = Progress(total, enabled=enabled and total > 1000, label="planning: runs validated")
+
+    def __call__(self, done: int, total: int) -> None:
+        self.p.done = done
+        self.p.tick()
+
+
+# --------------------------------------------------------------------------------------------
+# Before the first run: the scheduler, the workers, the results folder (read only)
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class SweepOutcome:
+    outdir: Path
+    total: int
+    summary: dict[str, Any]
+    ran: int = 0
+    wall_time: float = 0.0
+    columns: list[str] | None = None
+
+    @property
+    def rows(self) -> list[dict[str, str]]:
+        """The rows of runs.csv in run order (read on demand: a large sweep's rows are many)."""
+        from trirotor.outputs.sweep_report import read_runs
+
+        return sorted(read_runs(self.outdir / "runs.csv", self.columns), key=lambda r: int(r["run_id"]))
+
+    @property
+    def all_passed(self) -> bool:
+        return self.summary["runs_recorded"] == self.total and self.summary["passed"] == self.total
+
+
+class SweepRefused(BadInput, ValueError):
+    """The results folder holds something this sweep must not overwrite or continue, or the
+    scheduler cannot be used."""
+
+
+_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def check_scheduler_address(address: str) -> str:
+    """A scheduler address as Dask takes it (``tcp://HOST:PORT``, ``tls://...``; ``HOST:PORT`` is
+    tcp); SweepRefused naming what is wrong."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    where = f"--scheduler {address!r}"
+    if "://" in address and address.split("://")[0] not in _SCHEMES:
+        raise SweepRefused(f"{where}: unknown protocol {address.split('://')[0]!r}; a Dask scheduler "
+                           f"address is {'|'.join(_SCHEMES)}://HOST:PORT, e.g. tcp://10.0.0.5:8786")
+    try:
+        _, loc = parse_address(address)
+        host, port = parse_host_port(loc)
+    except (ValueError, TypeError) as exc:
+        raise SweepRefused(f"{where}: not an address of the form tcp://HOST:PORT ({exc})") from None
+    if not host or not 0 < int(port) < 65536:
+        raise SweepRefused(f"{where}: needs a host and a port in 1..65535 (tcp://HOST:PORT)")
+    return address
+
+
+def probe_scheduler(address: str, timeout: float | None = None) -> None:
+    """Connect, ask for the scheduler's identity and check the answer within ``timeout`` s: an
+    address where nothing listens, or where something that is not a Dask scheduler (an HTTP
+    server) accepts the connection and never answers, is SweepRefused instead of a hang."""
+    from distributed.comm import connect
+
+    timeout = SCHEDULER_TIMEOUT_S if timeout is None else timeout
+
+    async def ask() -> Any:
+        comm = await connect(address, timeout=timeout)
+        try:
+            await comm.write({"op": "identity"})
+            return await comm.read()
+        finally:
+            await comm.close()
+
+    try:
+        reply = asyncio.run(asyncio.wait_for(ask(), timeout))
+    except (TimeoutError, asyncio.TimeoutError):
+        raise SweepRefused(f"cannot reach the Dask scheduler {address}: no Dask answer within "
+                           f"{timeout:g} s (is it a Dask scheduler, and is the port right?)") from None
+    except Exception as exc:  # noqa: BLE001 - OSError, CommClosedError, a protocol error
+        raise SweepRefused(f"cannot reach the Dask scheduler {address}: {type(exc).__name__}: {exc}") from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise SweepRefused(f"{address} answered, but not as a Dask scheduler")
+
+
+def _local_cluster(workers: int | None):
+    import logging
+
+    from distributed import LocalCluster
+
+    n = workers if workers else (os.cpu_count() or 1)
+    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                        silence_logs=logging.ERROR)
+
+
+def _check_workers(client, fmu: str, sha: str) -> None:
+    """Every worker must import the harness and load this FMU (a shared file system)."""
+    try:
+        client.wait_for_workers(1, timeout=60)
+        client.run(worker_probe, fmu, sha)
+    except Exception as exc:
+        raise RuntimeError(f"the Dask workers cannot run the FMU: {type(exc).__name__}: {exc} "
+                           "(each worker needs this project installed and the FMU file at the same "
+                           "path; see docs/sweeps.md)") from None
+
+
+_MANIFEST_KEYS = {"sweep": str, "hash": str, "runs": int}
+
+
+def _read_manifest(manifest: Path) -> dict[str, Any]:
+    try:
+        old = json.loads(manifest.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SweepRefused(f"{manifest}: cannot resume: unreadable ({exc})") from None
+    if not isinstance(old, dict):
+        raise SweepRefused(f"{manifest}: cannot resume: not a sweep manifest (a JSON "
+                           f"{type(old).__name__}, not an object)")
+    bad = [k for k, t in _MANIFEST_KEYS.items() if not isinstance(old.get(k), t)]
+    if bad:
+        raise SweepRefused(f"{manifest}: cannot resume: not a sweep manifest (missing or wrong "
+                           f"{', '.join(bad)})")
+    return old
+
+
+def _resume_state(sweep: Sweep, outdir: Path, fmu_sha: str) -> bytearray | None:
+    """For --resume, read only: the runs already done (None when there is nothing to resume)."""
+    runs_csv, manifest = outdir / "runs.csv", outdir / "sweep.json"
+    if not runs_csv.exists():
+        return None
+    if not manifest.is_file():
+        raise SweepRefused(f"{runs_csv}: cannot resume: {manifest.name} (the sweep's hash) is missing")
+    old = _read_manifest(manifest)
+    h = sweep.definition_hash()
+    if old["hash"] != h:
+        raise SweepRefused(
+            f"{runs_csv}: cannot resume: it comes from a different sweep definition (hash "
+            f"{old['hash'][:12]}, this sweep {h[:12]}); the sweep file, its base scenario or a file "
+            f"they read changed. Remove {outdir} or write to another folder with -o.")
+    try:
+        done = scan_runs(runs_csv, sweep.columns, sweep.n_runs)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise SweepRefused(f"{runs_csv}: cannot resume: {exc}") from None
+    if old.get("fmu_sha256") not in (None, fmu_sha):
+        print(f"warning: {outdir}: the FMU changed since the sweep started "
+              f"({str(old.get('fmu_sha256'))[:12]} -> {fmu_sha[:12]}); earlier runs used the old one",
+              file=sys.stderr)
+    return done
+
+
+# --------------------------------------------------------------------------------------------
+# The results folder (written only after every check passed)
+# --------------------------------------------------------------------------------------------
+
+_RESULT_FILES = ("runs.csv", "runs.prev.csv", "sweep.json", "summary.json", "report.md", "report.html")
+_FIGURE_GLOBS = ("hist_*.png", "vs_*.png", "map_*.png")
+
+
+def _outputs_in(outdir: Path, names: tuple[str, ...]) -> list[Path]:
+    found = [outdir / n for n in names if (outdir / n).exists()]
+    for g in _FIGURE_GLOBS:
+        found += sorted(outdir.glob(g))
+    return found
+
+
+def _start_outdir(sweep: Sweep, outdir: Path, resume: bool, fmu_sha: str) -> None:
+    """Make the folder ready for new rows. A fresh sweep moves an earlier sweep's files into
+    ``previous/`` (replacing what was there); a resume removes the summary, report and figures
+    (they are made again at the end), so that an unfinished sweep never sits next to a complete-
+    looking summary.json. Then sweep.json is written."""
+    outdir.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        old = _outputs_in(outdir, _RESULT_FILES)
+        if old:
+            prev = outdir / "previous"
+            if prev.is_dir() and not prev.is_symlink():
+                shutil.rmtree(prev)
+            elif prev.exists() or prev.is_symlink():
+                prev.unlink()
+            prev.mkdir()
+            for f in old:
+                os.replace(f, prev / f.name)
+            print(f"note: {outdir} held an earlier sweep; its files were moved to {prev} "
+                  "(use --resume to continue a sweep)", file=sys.stderr)
+    else:
+        for f in _outputs_in(outdir, ("summary.json", "report.md", "report.html")):
+            f.unlink()
+    tmp = outdir / "sweep.json.partial"
+    tmp.write_text(json.dumps({
+        "sweep": sweep.name, "hash": sweep.definition_hash(), "sweep_file": str(sweep.path),
+        "base": str(sweep.base_path), "runs": sweep.n_runs, "fmu_sha256": fmu_sha,
+        "files_read": {k: str(v) for k, v in sweep.files_read().items()},
+        "definition": sweep.model_dump(mode="json"),
+    }, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, outdir / "sweep.json")
+
+
+# --------------------------------------------------------------------------------------------
+# Running
+# --------------------------------------------------------------------------------------------
+
+class _Connection:
+    """The client of a sweep: the one given, or one to ``scheduler``, or a LocalCluster's. A local
+    cluster may be started early (:meth:`start_local`), in a thread, so that its worker processes
+    start while the client checks the sweep; :meth:`abandon` closes it when no run is needed."""
+
+    def __init__(self, client=None, scheduler: str | None = None, workers: int | None = None):
+        self.client, self.scheduler, self.workers = client, scheduler, workers
+        self._own = self._cluster = self._starting = None
+
+    def start_local(self) -> None:
+        if self.client is None and not self.scheduler and self._starting is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="trirotor-cluster")
+            self._starting = pool.submit(_local_cluster, self.workers)
+            pool.shutdown(wait=False)
+
+    def abandon(self) -> None:
+        """Close a cluster started early (after its start finished: a half-started cluster cannot
+        be stopped cleanly)."""
+        starting, self._starting = self._starting, None
+        if starting is not None:
+            try:
+                starting.result().close()
+            except Exception:  # noqa: BLE001 - it failed to start: nothing to close
+                pass
+
+    def __enter__(self):
+        if self.client is not None:
+            return self.client
+        from distributed import Client
+
+        if self.scheduler:
+            probe_scheduler(self.scheduler)
+            try:
+                self._own = Client(self.scheduler, timeout=f"{SCHEDULER_TIMEOUT_S:g}s")
+            except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError from distributed
+                raise SweepRefused(f"cannot reach the Dask scheduler {self.scheduler}: {exc}") from None
+        else:
+            starting, self._starting = self._starting, None
+            self._cluster = starting.result() if starting is not None else _local_cluster(self.workers)
+            self._own = Client(self._cluster)
+        return self._own
+
+    def __exit__(self, *exc) -> None:
+        if self._own is not None:
+            self._own.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+class Batcher:
+    """Batch sizes: one run per task until run times are known, then about ``target_s`` of work
+    per task, capped so that the last tasks still spread over every worker."""
+
+    def __init__(self, todo: int, threads: int, target_s: float = TARGET_TASK_S, fixed: int | None = None):
+        self.left, self.threads, self.target_s, self.fixed = todo, max(1, threads), target_s, fixed
+        self.runs = 0
+        self.busy = 0.0
+
+    def observe(self, n_runs: int, busy_s: float) -> None:
+        self.runs += n_runs
+        self.busy += busy_s
+
+    def next_size(self) -> int:
+        if self.fixed:
+            size = self.fixed
+        elif not self.runs:
+            size = 1
+        else:
+            per_run = max(self.busy / self.runs, 1e-4)
+            size = int(self.target_s / per_run) or 1
+            size = min(size, max(1, self.left // (2 * self.threads)), 10_000)
+        size = min(size, self.left)
+        self.left -= size
+        return size
+
+
+@dataclass
+class _Stats:
+    tasks: int = 0
+    busy_s: float = 0.0
+    first_submit: float = 0.0
+    last_result: float = 0.0
+
+
+def _execute(client, sweep: Sweep, sweep_blob: bytes, todo: Iterator[int], n_todo: int, writer: RunsWriter,
+             fmu: str, sha: str, task: Callable[..., dict] | None, progress: Progress,
+             batch_size: int | None) -> _Stats:
+    """Submit batches through a bounded window and write their rows as each batch finishes
+    (``sweep_blob``: the sweep pickled, as run_batch takes it)."""
+    from distributed import as_completed
+
+    threads = max(1, sum(client.nthreads().values()))
+    batcher = Batcher(n_todo, threads, fixed=batch_size)
+    window = TASKS_PER_THREAD * threads
+    tag = sweep.definition_hash()[:10]
+    base = str(sweep.base_path)
+    in_flight: dict[str, list[int]] = {}
+    futures: dict[str, Any] = {}
+    stats = _Stats(first_submit=time.perf_counter())
+    pending = as_completed()
+
+    def submit() -> bool:
+        ids = list(islice(todo, batcher.next_size()))
+        if not ids:
+            return False
+        key = f"trirotor-batch-{tag}-{ids[0]}-{len(ids)}"
+        fut = client.submit(run_batch, fmu, sha, sweep_blob, ids, base, task, key=key, pure=False)
+        in_flight[fut.key] = ids
+        futures[fut.key] = fut
+        pending.add(fut)
+        return True
+
+    try:
+        for _ in range(window):
+            if not submit():
+                break
+        for fut in pending:
+            ids = in_flight.pop(fut.key)
+            futures.pop(fut.key, None)
+            try:
+                out = fut.result()
+                rows, passed = out["rows"], out["passed"]
+                batcher.observe(len(ids), out["busy_s"])
+                stats.busy_s += out["busy_s"]
+            except Exception as exc:  # KilledWorker after Dask's allowed failures, a lost client...
+                rows, passed = _lost_rows(sweep, ids, f"{type(exc).__name__}: {exc}"), [False] * len(ids)
+            fut.release()
+            submit()  # keep the window full before writing
+            for row, ok in zip(rows, passed):
+                writer.write(row)
+                progress.update(ok)
+            writer.flush()
+            stats.tasks += 1
+            stats.last_result = time.perf_counter()
+    except BaseException:
+        client.cancel(list(futures.values()))
+        raise
+    return stats
+
+
+def _checks_on(client, blob: bytes) -> Callable[[list[Chunk]], Iterator[tuple[Chunk, list[str]]]]:
+    """validate_runs' ``map_chunks`` on the cluster (``blob``: the sweep pickled): every chunk a
+    task, yielded as they finish."""
+    from distributed import as_completed
+
+    def map_chunks(chunks: list[Chunk]) -> Iterator[tuple[Chunk, list[str]]]:
+        futures = {client.submit(check_chunk, blob, a, b, pure=False): (a, b) for a, b in chunks}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        finally:
+            client.cancel(list(futures))
+
+    return map_chunks
+
+
+def _lost_rows(sweep: Sweep, ids: list[int], message: str) -> list[dict[str, str]]:
+    """The rows of a batch whose task was lost (its draws derived here, the outcome LOST)."""
+    res = {"status": LOST, "message": message, "passed": False, "failed": [], "wall_time": None,
+           "t_end": None, "metrics": {}}
+    return [run_row(planned_run(sweep, rid), res) for rid in ids]
+
+
+def _dask_logs_off(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Run ``fn`` with Dask's low-level logs at :data:`DASK_LOG_LENGTH`: from the local cluster's
+    start (in a thread; dask.config is global) to its close. The worker processes inherit the
+    setting from their nannies; a scheduler or client given from outside keeps its own."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        import dask
+        import distributed  # noqa: F401 - its defaults first, or set() would undo them on exit
+
+        with dask.config.set({"distributed.admin.low-level-log-length": DASK_LOG_LENGTH}):
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
+@_dask_logs_off
+def run_sweep(
+    sweep: Sweep,
+    outdir: Path,
+    fmu: Path,
+    *,
+    client=None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    task: Callable[..., dict] | None = None,
+    figures: bool = True,
+    progress: bool = True,
+    plans: Any = None,
+    batch_size: int | None = None,
+    started: float | None = None,
+) -> SweepOutcome:
+    """Run a sweep and write ``outdir``: runs.csv (streamed), sweep.json, then figures, report.md,
+    report.html and, last, summary.json.
+
+    ``client``: an existing distributed.Client (kept open); else ``scheduler`` (an address) or a
+    LocalCluster of ``workers`` processes (default: one per core) is started and closed here.
+    ``task`` replaces :func:`run_task` (same signature; for tests). ``batch_size`` fixes the runs
+    per task (default: sized to about TARGET_TASK_S of work). ``started``: the perf_counter time
+    the command started (for the end-to-end wall time). ``plans`` is ignored (runs are derived as
+    they are submitted). Raises SweepRefused and ScenarioError on bad input, RuntimeError when the
+    workers cannot run the FMU; the folder is untouched until all of these passed.
+    """
+    t_start = time.perf_counter() if started is None else started
+    if scheduler and client is None:
+        check_scheduler_address(scheduler)
+    fmu = Path(fmu).resolve()
+    conn = _Connection(client, scheduler, workers)
+    if not resume:  # (a resume may find nothing left to run: no cluster for it)
+        conn.start_local()  # the local workers start while the checks below run
+    try:
+        sha = sha256_checksum(fmu)
+        if client is None and not scheduler:
+            Simulator(fmu).close()  # local workers load this file: FmuUnavailable (exit 3) now, not later
+        on_workers = sweep.n_runs >= PLAN_ON_WORKERS_MIN  # (validate_runs knows a sweep validated at load)
+        if not on_workers:
+            validate_runs(sweep, _PlanProgress(sweep.n_runs, progress))
+        done = _resume_state(sweep, outdir, sha) if resume else None
+    except BaseException:
+        conn.abandon()
+        raise
+    n_done = sum(done) if done is not None else 0
+    n_todo = sweep.n_runs - n_done
+    if not n_todo:
+        conn.abandon()
+    stats = _Stats()
+    with (conn if n_todo else _NoConnection()) as cl:
+        if n_todo:
+            _check_workers(cl, str(fmu), sha)
+            # Tasks carry the sweep (pickled once, ~10 kB, opaque to Dask) and run ids: a scenario
+            # dict per run would cost the client its derivation and Dask's walk through every
+            # argument. Not scattered: a scattered value dies with its worker, and a replaced
+            # worker must go on.
+            blob = pickle.dumps(sweep, protocol=pickle.HIGHEST_PROTOCOL)
+            if on_workers:
+                validate_runs(sweep, _PlanProgress(sweep.n_runs, progress), map_chunks=_checks_on(cl, blob))
+        _start_outdir(sweep, outdir, resume, sha)  # every check passed: now the folder changes
+        writer = RunsWriter(outdir / "runs.csv", sweep.columns, keep=done, keep_from=outdir / "runs.csv")
+        if done is not None and n_done:
+            print(f"resuming: {n_done} of {sweep.n_runs} runs already done, {n_todo} to go", file=sys.stderr)
+        try:
+            if n_todo:
+                todo = (i for i in range(sweep.n_runs) if done is None or not done[i])
+                prog = Progress(sweep.n_runs, n_done, enabled=progress)
+                stats = _execute(cl, sweep, blob, todo, n_todo, writer, str(fmu), sha, task, prog, batch_size)
+        finally:
+            writer.close()
+        threads = max(1, sum(cl.nthreads().values())) if n_todo else 1
+    return _finish(sweep, outdir, sha, n_todo, t_start, stats, threads, figures)
+
+
+class _NoConnection:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+
+def _finish(sweep: Sweep, outdir: Path, sha: str, ran: int, t_start: float, stats: _Stats,
+            threads: int, figures: bool) -> SweepOutcome:
+    """Summary, figures and report from runs.csv; summary.json is written last (atomically)."""
+    table = RunsTable.load(outdir / "runs.csv", sweep)
+    written = write_figures(sweep, table, outdir) if figures else []
+    wall = time.perf_counter() - t_start  # end to end: start-up, planning, runs and figures
+    timing: dict[str, Any] = {}
+    if stats.tasks:
+        running = max(stats.last_result - stats.first_submit, 1e-9)
+        timing = {"startup_s": stats.first_submit - t_start, "running_s": running,
+                  "running_runs_per_s": ran / running, "tasks": stats.tasks,
+                  "runs_per_task": ran / stats.tasks, "worker_busy_s": stats.busy_s,
+                  "worker_threads": threads, "worker_utilisation": stats.busy_s / (threads * running)}
+    summary = summarize(sweep, table, wall_time=wall, ran=ran, timing=timing)
+    summary["figures"] = written
+    summary["report"] = write_report(sweep, summary, written, outdir, sha)
+    write_summary(outdir / "summary.json", summary)
+    return SweepOutcome(outdir, sweep.n_runs, summary, ran, wall, sweep.columns)
+
+
+# --------------------------------------------------------------------------------------------
+# The command
+# --------------------------------------------------------------------------------------------
+
+def add_sweep_arguments(s: argparse.ArgumentParser) -> None:
+    """The arguments of ``trirotor sweep`` (the parser lives in trirotor.app.cli)."""
+    s.add_argument("sweep", type=Path, metavar="SWEEP")
+    s.add_argument("-o", "--output", type=Path, default=Path("results"))
+    s.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://HOST:PORT)")
+    s.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
+    s.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
+    s.add_argument("--fmu", type=Path, default=None, help="use this FMU instead of building ours")
+    s.add_argument("--batch-size", type=int, default=None, metavar="N",
+                   help=f"runs per Dask task (default: sized to about {TARGET_TASK_S:g} s of work)")
+    s.add_argument("--export-run", type=int, default=None, metavar="N",
+                   help="write run N as a scenario file <output>/<sweep>/<sweep>-<N>.toml and exit")
+    s.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
+
+def _export(sweep: Sweep, args: argparse.Namespace) -> int:
+    if not 0 <= args.export_run < sweep.n_runs:
+        raise TrirotorError(f"--export-run {args.export_run}: the sweep has runs 0..{sweep.n_runs - 1}")
+    path, notes = export_run(sweep, args.export_run, Path(args.output) / sweep.name)
+    for n in notes:
+        print(f"note: {n}", file=sys.stderr)
+    print(path)
+    return EXIT_PASS
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``trirotor sweep``: 0 all runs passed, 1 some failed, 2 bad input, 3 FMU problem, 4 write."""
+    started = time.perf_counter()
+    for opt in ("workers", "batch_size"):
+        if getattr(args, opt, None) is not None and getattr(args, opt) < 1:
+            raise TrirotorError(f"--{opt.replace('_', '-')} must be >= 1")
+    if args.scheduler:
+        check_scheduler_address(args.scheduler)
+    sweep = load_sweep(args.sweep)
+    if getattr(args, "export_run", None) is not None:
+        return _export(sweep, args)
+    fmu = resolve_fmu(args.fmu)
+    outdir = Path(args.output) / sweep.name
+    where = args.scheduler or f"{args.workers or os.cpu_count()} local workers"
+    print(f"== sweep {sweep.name}: {sweep.n_runs} runs of {sweep.base_path.name} on {where}", flush=True)
+    try:
+        outcome = run_sweep(sweep, outdir, fmu, scheduler=args.scheduler, workers=args.workers,
+                            resume=args.resume, figures=not getattr(args, "no_figures", False),
+                            batch_size=getattr(args, "batch_size", None), started=started)
+    except RuntimeError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BUILD
+    except OSError as exc:  # the results folder cannot be written
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_WRITE
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: finished runs are in {outdir / 'runs.csv'}; continue with --resume",
+              file=sys.stderr)
+        raise
+    print(format_summary(outcome.summary, outdir))
+    return EXIT_PASS if outcome.all_passed else EXIT_FAIL

@@ -1,0 +1,714 @@
+"""The controller as an FMU: build ``SmcTdeController.fmu``, run any controller FMU in the loop, and
+write the closed loop (plant FMU + controller FMU) as an SSP 1.0 file.
+
+=============================  ================================================================
+``build_controller_fmu``       FMI 2.0 (``SmcTdeController.fmu``) or, with ``fmi_version="3.0"``,
+                               FMI 3.0 (``SmcTdeController-fmi3.fmu``) Co-Simulation FMU of the
+                               SMC+TDE law, compiled from ``fmu_src/controller/`` (one core,
+                               ``ctl_instance.c``, a wrapper per version) and the controller's own C
+                               source ``controller/trirotor_control/c/smc_tde.c`` (the one the Python package ships),
+                               stamped and written atomically like :mod:`trirotor.fmi.fmu_build` does
+``FmuController``              the controller protocol (docs/controllers.md) on an instance of a
+                               controller FMU, through a variable mapping (defaults: our names)
+``write_closed_loop_ssp``      ``TriRotorClosedLoop.ssp``: both FMUs, their connections and the
+                               paper's stabilization case as a parameter set
+=============================  ================================================================
+
+The FMU's sample semantics (docs/controller_fmu.md): after the inputs of t_k are set, the outputs
+are u_k (direct feedthrough); ``fmi2DoStep(t_k, Ts)`` / ``fmi3DoStep(t_k, Ts)`` commits the sample
+and advances the clock by exactly Ts (another step size is an error).
+
+Layer 1 (simulation): imports trirotor.fmi.fmu_build, trirotor.fmi.plant, trirotor_control and fmpy only.
+"""
+
+from __future__ import annotations
+
+import collections
+import ctypes
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+
+from trirotor.fmi.fmu_build import COMPILE_FLAGS, FMU_SRC, FmuBuildError
+from trirotor.fmi.plant import FmuFileMissing, FmuUnavailable, status_text
+from trirotor_control._build import default_build_dir
+from trirotor_control.c_binding import C_SOURCE_DIR
+
+__all__ = [
+    "CONTROLLER_FMU",
+    "CONTROLLER_FMU3",
+    "CONTROLLER_IDENTIFIER",
+    "CONTROLLER_SRC",
+    "DEFAULT_MAPPING",
+    "ControllerFmuCallError",
+    "ControllerFmuMappingError",
+    "FmuController",
+    "build_controller_fmu",
+    "ensure_closed_loop_ssp",
+    "ensure_controller_fmu",
+    "write_closed_loop_ssp",
+]
+
+CONTROLLER_IDENTIFIER = "SmcTdeController"
+CONTROLLER_FMU = f"{CONTROLLER_IDENTIFIER}.fmu"
+CONTROLLER_FMU3 = f"{CONTROLLER_IDENTIFIER}-fmi3.fmu"
+#: The FMU's own C sources (wrapper, machinery, model description); the law is controller/trirotor_control/c/.
+CONTROLLER_SRC: Path = FMU_SRC / "controller"
+
+_WRAPPER_HEADERS = ("ctl_instance.h", "ctl_config.h")
+_STAMP_PREFIX = b"trirotor-controller-fmu-build sha256="
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+# ---- build -------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Variant:
+    """One controller FMU: its FMI version, file, model description, wrapper and FMI headers."""
+
+    fmi_version: str
+    file_name: str
+    model_description: str  # in fmu_src/controller/, shipped as modelDescription.xml
+    wrapper_sources: tuple[str, ...]
+    fmi_headers: tuple[str, ...]
+
+    @property
+    def token_attribute(self) -> str:
+        return "guid" if self.fmi_version == "2.0" else "instantiationToken"
+
+
+_VARIANTS: dict[str, _Variant] = {
+    "2.0": _Variant("2.0", CONTROLLER_FMU, "modelDescription.xml", ("ctl_instance.c", "ctl_fmi2.c"),
+                    ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")),
+    "3.0": _Variant("3.0", CONTROLLER_FMU3, "modelDescription-fmi3.xml", ("ctl_instance.c", "ctl_fmi3.c"),
+                    ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")),
+}
+
+
+def _variant(fmi_version: str) -> _Variant:
+    try:
+        return _VARIANTS[fmi_version]
+    except (KeyError, TypeError):
+        raise FmuBuildError(f"fmi_version {fmi_version!r}: the controller FMU is built for "
+                            f"{' or '.join(map(repr, _VARIANTS))}") from None
+
+
+def _law_sources() -> tuple[Path, Path]:
+    return C_SOURCE_DIR / "smc_tde.c", C_SOURCE_DIR / "smc_tde.h"
+
+
+def _inputs(v: _Variant) -> list[Path]:
+    """Every file the FMU's bytes depend on, in a fixed order."""
+    law_c, law_h = _law_sources()
+    own = sorted((p for p in CONTROLLER_SRC.rglob("*") if p.is_file() and "__pycache__" not in p.parts
+                  and not p.name.startswith(".")), key=lambda p: p.relative_to(CONTROLLER_SRC).as_posix())
+    return [law_c, law_h, *own, *(FMU_SRC / "include" / h for h in v.fmi_headers)]
+
+
+def _compile_command(v: _Variant, output: Path, src: Path, law: Path, include: Path) -> list[str]:
+    cc = os.environ.get("CC", "").strip() or "cc"
+    return [*cc.split(), *COMPILE_FLAGS, "-shared", f"-I{include}", f"-I{src}", f"-I{law}", "-o", str(output),
+            str(law / "smc_tde.c"), *(str(src / s) for s in v.wrapper_sources),
+            "-Wl,--no-undefined", "-Wl,--no-as-needed", "-lm"]
+
+
+def _stamp(v: _Variant) -> bytes:
+    h = hashlib.sha256()
+    for path in _inputs(v):
+        h.update(path.name.encode() + b"\0")
+        h.update(hashlib.sha256(path.read_bytes()).digest())
+    h.update(Path(__file__).read_bytes())
+    h.update("\0".join(_compile_command(v, Path("OUT"), Path("SRC"), Path("LAW"), Path("INC"))).encode())
+    return _STAMP_PREFIX + h.hexdigest().encode()
+
+
+def _check_description(v: _Variant) -> None:
+    """The model description and ctl_config.h must agree on the GUID (FMI 3.0: instantiation
+    token), the identifier and (FMI 2.0) the sources."""
+    md = CONTROLLER_SRC / v.model_description
+    root = ET.parse(md).getroot()
+    config = (CONTROLLER_SRC / "ctl_config.h").read_text(encoding="utf-8")
+    if root.get("fmiVersion") != v.fmi_version:
+        raise FmuBuildError(f"{md}: fmiVersion is {root.get('fmiVersion')!r}, expected {v.fmi_version!r}")
+    guid = root.get(v.token_attribute, "")
+    if f'#define CTL_GUID "{guid}"' not in config:
+        raise FmuBuildError(f"{md}: {v.token_attribute} {guid!r} is not CTL_GUID of ctl_config.h")
+    cs = root.find("CoSimulation")
+    if cs is None or cs.get("modelIdentifier") != CONTROLLER_IDENTIFIER:
+        raise FmuBuildError(f"{md} must declare CoSimulation with modelIdentifier={CONTROLLER_IDENTIFIER!r}")
+    if v.fmi_version == "2.0":
+        listed = tuple(f.get("name") for f in cs.findall("SourceFiles/File"))
+        if listed != ("smc_tde.c", *v.wrapper_sources):
+            raise FmuBuildError(f"{md}: <SourceFiles> lists {listed}, the build compiles smc_tde.c, "
+                                f"{', '.join(v.wrapper_sources)}")
+
+
+def _build_description(v: _Variant) -> bytes:
+    """FMI 3.0 ``sources/buildDescription.xml``: written from the list the build compiles, so the
+    two cannot disagree."""
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=CONTROLLER_IDENTIFIER,
+                           description=f"{CONTROLLER_IDENTIFIER}, FMI 3.0 Co-Simulation")
+    files = ET.SubElement(config, "SourceFileSet", language="C99")
+    for name in ("smc_tde.c", *v.wrapper_sources):
+        ET.SubElement(files, "SourceFile", name=name)
+    ET.SubElement(config, "Library", name="m", external="true",
+                  description="the C math library: link with -lm where it is separate from the C library")
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def _binary_folder(v: _Variant) -> str:
+    import platform
+
+    if v.fmi_version == "2.0":
+        return "linux64"
+    return f"{'aarch64' if platform.machine() == 'aarch64' else 'x86_64'}-linux"
+
+
+def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> None:
+    info = zipfile.ZipInfo(arcname, date_time=_ZIP_DATE)
+    info.compress_type = zipfile.ZIP_DEFLATED
+    info.external_attr = (0o100000 | mode) << 16
+    zf.writestr(info, data)
+
+
+def _compile(v: _Variant, library: Path) -> None:
+    command = _compile_command(v, library, CONTROLLER_SRC, C_SOURCE_DIR, FMU_SRC / "include")
+    try:
+        result = subprocess.run(command, capture_output=True, text=True, check=False)
+    except OSError as e:
+        raise FmuBuildError(f"cannot run the C compiler {command[0]!r} (set CC?): {e}") from e
+    if result.returncode != 0:
+        raise FmuBuildError(f"compiling the controller FMU failed (exit code {result.returncode}): "
+                            f"{' '.join(command)}", (result.stdout + result.stderr).strip())
+
+
+def _write_zip(v: _Variant, partial: Path, library: Path, stamp: bytes) -> None:
+    with zipfile.ZipFile(partial, "w") as zf:
+        _add(zf, "modelDescription.xml", (CONTROLLER_SRC / v.model_description).read_bytes())
+        _add(zf, f"binaries/{_binary_folder(v)}/{library.name}", library.read_bytes(), 0o755)
+        for path in (*_law_sources(), *(CONTROLLER_SRC / n for n in (*v.wrapper_sources, *_WRAPPER_HEADERS)),
+                     *(FMU_SRC / "include" / h for h in v.fmi_headers)):
+            _add(zf, f"sources/{path.name}", path.read_bytes())
+        if v.fmi_version == "3.0":
+            _add(zf, "sources/buildDescription.xml", _build_description(v))
+        for path in sorted((CONTROLLER_SRC / "documentation").glob("*")):
+            _add(zf, f"documentation/{path.name}", path.read_bytes())
+        zf.comment = stamp
+
+
+def build_controller_fmu(build_dir: Path | str | None = None, force: bool = False, fmi_version: str = "2.0") -> Path:
+    """Compile the controller FMU into ``build_dir`` (default
+    :func:`trirotor_control._build.default_build_dir`) and return its path: ``SmcTdeController.fmu``
+    (FMI 2.0 Co-Simulation) or, with ``fmi_version="3.0"``, ``SmcTdeController-fmi3.fmu`` (FMI 3.0
+    Co-Simulation, the same core and value references).
+
+    Skipped when the FMU there carries the stamp of the current sources (the zip comment: sha256 of
+    every source, this module and the compiler command). Raises :class:`FmuBuildError` with the
+    compiler's output when compiling fails, or when model description and sources disagree.
+    """
+    v = _variant(fmi_version)
+    if not _platform_supported():
+        raise FmuBuildError("building the controller FMU is supported on 64-bit Linux only")
+    out_dir = Path(build_dir) if build_dir is not None else default_build_dir()
+    fmu = out_dir / v.file_name
+    stamp = _stamp(v)
+    if not force and fmu.is_file() and _zip_comment(fmu) == stamp:
+        return fmu
+    _check_description(v)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise FmuBuildError(f"cannot create the build folder {out_dir}: {e}") from e
+    with tempfile.TemporaryDirectory(dir=out_dir, prefix=".controller-fmu-build-") as tmp:
+        library = Path(tmp) / f"{CONTROLLER_IDENTIFIER}.so"
+        _compile(v, library)
+        partial = Path(tmp) / f"{v.file_name}.partial"
+        _write_zip(v, partial, library, stamp)
+        os.replace(partial, fmu)  # atomic: same folder
+    return fmu
+
+
+def _platform_supported() -> bool:
+    import platform
+    import sys
+
+    return sys.platform.startswith("linux") and sys.maxsize > 2**32 and platform.machine() in ("x86_64", "aarch64")
+
+
+def _zip_comment(path: Path) -> bytes | None:
+    try:
+        with zipfile.ZipFile(path) as zf:
+            return zf.comment
+    except (OSError, zipfile.BadZipFile):
+        return None
+
+
+def ensure_controller_fmu(fmi_version: str = "2.0") -> Path:
+    """The controller FMU of ``fmi_version`` ("2.0": ``SmcTdeController.fmu``, "3.0":
+    ``SmcTdeController-fmi3.fmu``) in the default build folder, rebuilt first if a source changed."""
+    return build_controller_fmu(default_build_dir(), fmi_version=fmi_version)
+
+
+# ---- the controller protocol on a controller FMU -------------------------------------------------
+
+_AXES = ("phi", "theta", "psi")
+#: Protocol name -> FMU variable name. The keys are fixed; the values are this FMU's names.
+DEFAULT_MAPPING: dict[str, str] = {
+    **{a: a for a in _AXES},
+    **{f"{a}_dot": f"{a}_dot" for a in _AXES},
+    **{f"{a}_ref": f"{a}_ref" for a in _AXES},
+    **{f"{a}_dot_ref": f"{a}_dot_ref" for a in _AXES},
+    **{f"{a}_ddot_ref": f"{a}_ddot_ref" for a in _AXES},
+    **{f"tau_{a}": f"tau_{a}" for a in _AXES},
+    **{f"f{i}": f"f{i}" for i in (1, 2, 3)},
+    **{f"S_{a}": f"S_{a}" for a in _AXES},
+    **{f"h_hat_{a}": f"h_hat_{a}" for a in _AXES},
+    **{f"tau_{a}_applied": f"tau_{a}_applied" for a in _AXES},
+    "tau_applied_valid": "tau_applied_valid",
+    "Ts": "Ts",
+}
+_INPUT_KEYS = tuple(DEFAULT_MAPPING)[:15]  # x1, x2, x1d, x2d, x2d_dot: the order of step()'s arguments
+_REQUIRED = _INPUT_KEYS[:9]                # the state and the reference angles
+_GROUPS = {  # optional groups: all three names or none
+    "torque": tuple(f"tau_{a}" for a in _AXES), "thrust": ("f1", "f2", "f3"),
+    "S": tuple(f"S_{a}" for a in _AXES), "h_hat": tuple(f"h_hat_{a}" for a in _AXES),
+    "x2d": _INPUT_KEYS[9:12], "x2d_dot": _INPUT_KEYS[12:15],
+    "applied": (*(f"tau_{a}_applied" for a in _AXES), "tau_applied_valid"),
+}
+
+
+class ControllerFmuMappingError(ValueError):
+    """The FMU does not fit the mapping or the parameters (bad input, found before the first step)."""
+
+
+class ControllerFmuCallError(RuntimeError):
+    """An FMI call of the controller FMU returned Discard, Error or Fatal; the message carries its
+    log lines."""
+
+
+def _fresh(dll: ctypes.CDLL, name: str):
+    fn = dll._FuncPtr((name, dll))  # a pointer without argtypes: every argument must be a ctypes object
+    fn.restype = ctypes.c_int
+    return fn
+
+
+class FmuController:
+    """The controller protocol (``step``, ``report_applied``, ``reset``, ``output``, ``telemetry``)
+    on one instance of an FMI 2.0 Co-Simulation controller FMU.
+
+    ``path``: the FMU. ``Ts`` [s]: the sample time; set on the FMU's ``Ts`` parameter (mapping key
+    ``"Ts"``) when it has one, and the step of every ``fmi2DoStep``. ``params``: start values by FMU
+    variable name (Real, Integer, Boolean, or an Enumeration's item name such as ``"sat"``), set
+    before initialization. ``mapping``: protocol name -> FMU variable name (keys of
+    :data:`DEFAULT_MAPPING`), merged over the defaults; ``None`` as a value says the FMU has no
+    such variable. Required: the state and the reference angles, and torque (``tau_*``) or thrust
+    (``f1..f3``) outputs; rate and acceleration references, S, h_hat and the applied-torque
+    feedback are used when present.
+
+    ``step(t, ...)`` sets the 15 inputs of t_k and reads u_k; the next ``step`` first calls
+    ``fmi2DoStep(t_k, t_(k+1) - t_k)``. ``report_applied(tau)`` sets ``tau_*_applied`` and
+    ``tau_applied_valid = true`` for that DoStep (and false again after it).
+    """
+
+    def __init__(self, path: Path | str, *, Ts: float, params: Mapping[str, Any] | None = None,
+                 mapping: Mapping[str, str | None] | None = None) -> None:
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FmuFileMissing(f"controller FMU {self.path}: no such file")
+        if not (isinstance(Ts, (int, float)) and math.isfinite(Ts) and Ts > 0):
+            raise ControllerFmuMappingError(f"Ts = {Ts!r}: must be a finite number > 0 [s]")
+        self.Ts = float(Ts)
+        self.log: collections.deque[str] = collections.deque(maxlen=64)
+        try:
+            md = read_model_description(str(self.path))
+        except Exception as exc:  # noqa: BLE001 - zip, XML and schema errors alike
+            raise FmuUnavailable(f"cannot read the controller FMU {self.path}: {type(exc).__name__}: {exc}") from None
+        if not md.fmiVersion.startswith("2") or md.coSimulation is None:
+            raise ControllerFmuMappingError(f"{self.path}: need an FMI 2.0 Co-Simulation FMU (this one is FMI "
+                                            f"{md.fmiVersion}{'' if md.coSimulation else ', no Co-Simulation'})")
+        self._vars = {v.name: v for v in md.modelVariables}
+        self._resolve(dict(DEFAULT_MAPPING, **(mapping or {})), mapping or {})
+        self._params = self._check_params(dict(params or {}))
+        self._tmp = Path(tempfile.mkdtemp(prefix="trirotor-controller-fmu-"))
+        cwd = os.getcwd()
+        try:
+            self._instantiate(md)
+        except Exception as exc:  # noqa: BLE001 - a binary that does not load, a refused instantiation
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            raise FmuUnavailable(f"cannot load the controller FMU {self.path}: {type(exc).__name__}: {exc}") from None
+        finally:
+            os.chdir(cwd)  # fmpy changes into the binary's folder while loading
+        self._closed = False
+        self._start()
+
+    # -- set-up --------------------------------------------------------------------------------
+
+    def _resolve(self, merged: dict[str, str | None], given: Mapping[str, str | None]) -> None:
+        unknown = sorted(set(given) - set(DEFAULT_MAPPING))
+        if unknown:
+            raise ControllerFmuMappingError(f"mapping: unknown keys {unknown}; the keys are {list(DEFAULT_MAPPING)}")
+        present: dict[str, str] = {}
+        for key, name in merged.items():
+            if name is None:
+                continue
+            if name in self._vars:
+                present[key] = name
+            elif key in given:
+                raise ControllerFmuMappingError(f"mapping: {key} -> {name!r}: the FMU {self.path.name} has no "
+                                                f"variable {name!r}")
+        missing = [k for k in _REQUIRED if k not in present]
+        if missing:
+            raise ControllerFmuMappingError(f"mapping: the FMU {self.path.name} has no input for {missing} "
+                                            "(map them to its variable names)")
+        have = {g: all(k in present for k in keys) for g, keys in _GROUPS.items()}
+        if not (have["torque"] or have["thrust"]):
+            raise ControllerFmuMappingError(f"mapping: the FMU {self.path.name} has neither torque outputs "
+                                            "(tau_phi, tau_theta, tau_psi) nor thrust outputs (f1, f2, f3)")
+        self.output = "torque" if have["torque"] else "thrust"
+        self.telemetry = tuple(n for n in ("h_hat", "S") if have[n])
+        for key, name in present.items():
+            v = self._vars[name]
+            want = ("input",) if key in _INPUT_KEYS or key in _GROUPS["applied"] else \
+                ("parameter",) if key == "Ts" else ("output",)
+            if v.causality not in want:
+                raise ControllerFmuMappingError(f"mapping: {key} -> {name!r} is a {v.causality} of the FMU; "
+                                                f"it must be an {want[0]}")
+        self._in_names = [present.get(k) for k in _INPUT_KEYS]
+        self._out_names = [present[k] for k in _GROUPS[self.output]] + \
+            [present[k] for g in self.telemetry for k in _GROUPS[g]]
+        self._applied = [present[k] for k in _GROUPS["applied"]] if have["applied"] else None
+        self._ts_name = present.get("Ts")
+
+    def _check_params(self, params: dict[str, Any]) -> list[tuple[str, str, Any]]:
+        """(type, name, value) per parameter, with enumeration items turned into their values."""
+        out: list[tuple[str, str, Any]] = []
+        for name, value in params.items():
+            v = self._vars.get(name)
+            if v is None:
+                raise ControllerFmuMappingError(f"params: the FMU {self.path.name} has no variable {name!r}")
+            if v.causality not in ("parameter", "input"):
+                raise ControllerFmuMappingError(f"params: {name!r} is a {v.causality}; only parameters and "
+                                                "inputs can be given")
+            if name == self._ts_name:
+                raise ControllerFmuMappingError(f"params: {name!r} is the sample time, passed as Ts")
+            out.append(self._typed(v, value))
+        return out
+
+    def _typed(self, v, value: Any) -> tuple[str, str, Any]:
+        if v.type == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                raise ControllerFmuMappingError(f"params: {v.name} = {value!r} is not a finite number")
+            return ("Real", v.name, float(value))
+        if v.type == "Boolean" and isinstance(value, bool):
+            return ("Boolean", v.name, value)
+        if v.type == "Integer" and isinstance(value, int) and not isinstance(value, bool):
+            return ("Integer", v.name, value)
+        if v.type == "Enumeration":
+            items = {item.name: int(item.value) for item in v.declaredType.items}
+            if isinstance(value, str) and value in items:
+                return ("Integer", v.name, items[value])
+            if isinstance(value, int) and not isinstance(value, bool) and value in items.values():
+                return ("Integer", v.name, value)
+            raise ControllerFmuMappingError(f"params: {v.name} = {value!r}: one of {list(items)}")
+        raise ControllerFmuMappingError(f"params: {v.name} = {value!r}: the FMU's variable is {v.type}")
+
+    def _on_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
+        # FMI 2.0: the message is a printf format; our FMU escapes '%' as '%%' and '#' as '##'
+        text = message.decode("utf-8", "replace").replace("%%", "%").replace("##", "#") if message else ""
+        cat = category.decode("utf-8", "replace") if category else ""
+        self.log.append(f"[{cat}] {text}" if cat else text)
+
+    def _instantiate(self, md) -> None:
+        unzipdir = extract(str(self.path), unzipdir=str(self._tmp))
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, inst, st, cat, msg: self._on_log(st, cat, msg))
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks = callbacks  # kept alive as long as the instance
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName="controller")
+        self.fmu.instantiate(callbacks=callbacks, loggingOn=False)
+        dll = self.fmu.dll
+        self._c = ctypes.c_void_p(self.fmu.component)
+        self._do_step, self._set_real = _fresh(dll, "fmi2DoStep"), _fresh(dll, "fmi2SetReal")
+        self._get_real, self._set_bool = _fresh(dll, "fmi2GetReal"), _fresh(dll, "fmi2SetBoolean")
+        self._fn = lambda name: _fresh(dll, name)
+        vr = lambda n: self._vars[n].valueReference  # noqa: E731
+        in_idx = [i for i, n in enumerate(self._in_names) if n is not None]
+        self._in_pos = in_idx
+        self._in_vr = (ctypes.c_uint * len(in_idx))(*(vr(self._in_names[i]) for i in in_idx))
+        self._in_buf = (ctypes.c_double * len(in_idx))()
+        self._n_in = ctypes.c_size_t(len(in_idx))
+        self._out_vr = (ctypes.c_uint * len(self._out_names))(*(vr(n) for n in self._out_names))
+        self._out_buf = (ctypes.c_double * len(self._out_names))()
+        self._n_out = ctypes.c_size_t(len(self._out_names))
+        if self._applied is not None:
+            self._app_vr = (ctypes.c_uint * 3)(*(vr(n) for n in self._applied[:3]))
+            self._valid_vr = (ctypes.c_uint * 1)(vr(self._applied[3]))
+
+    def _check(self, what: str, status: int) -> None:
+        if status > 1:  # fmi2OK = 0, fmi2Warning = 1
+            self._failed = True
+            tail = "; ".join(list(self.log)[-3:])
+            raise ControllerFmuCallError(f"controller FMU {what} returned {status_text(status)}"
+                                         + (f": {tail}" if tail else ""))
+
+    def _set_start(self, kind: str, name: str, value: Any) -> None:
+        vr = (ctypes.c_uint * 1)(self._vars[name].valueReference)
+        one = ctypes.c_size_t(1)
+        if kind == "Real":
+            st = self._set_real(self._c, vr, one, (ctypes.c_double * 1)(value))
+        elif kind == "Boolean":
+            st = self._set_bool(self._c, vr, one, (ctypes.c_int * 1)(int(value)))
+        else:
+            st = self._fn("fmi2SetInteger")(self._c, vr, one, (ctypes.c_int * 1)(value))
+        if st > 1:
+            tail = "; ".join(list(self.log)[-2:])
+            raise ControllerFmuMappingError(f"params: the FMU refused {name} = {value!r}: {tail}")
+
+    def _start(self) -> None:
+        """Parameters set; initialization waits for the first step (its time is the start time)."""
+        self._failed = False
+        self._initialized = False
+        self._t_prev: float | None = None
+        self._reported = False
+        if self._ts_name is not None:
+            self._set_start("Real", self._ts_name, self.Ts)
+        for kind, name, value in self._params:
+            self._set_start(kind, name, value)
+
+    def _initialize(self, t0: float) -> None:
+        d, no = ctypes.c_double, ctypes.c_int(0)
+        self._check("fmi2SetupExperiment", self._fn("fmi2SetupExperiment")(self._c, no, d(0.0), d(t0), no, d(0.0)))
+        self._check("fmi2EnterInitializationMode", self._fn("fmi2EnterInitializationMode")(self._c))
+        self._check("fmi2ExitInitializationMode", self._fn("fmi2ExitInitializationMode")(self._c))
+        self._initialized = True
+
+    # -- the protocol ------------------------------------------------------------------------------
+
+    def step(self, t: float, x1, x2, x1d, x2d, x2d_dot) -> tuple[float, float, float]:
+        """u_k [N m] (or thrusts [N], ``output = "thrust"``) for the inputs of sample t_k [s]."""
+        if self._t_prev is None:
+            self._initialize(t)
+        else:
+            st = self._do_step(self._c, ctypes.c_double(self._t_prev), ctypes.c_double(t - self._t_prev), 0)
+            if st > 1:
+                self._check(f"fmi2DoStep({self._t_prev!r}, {t - self._t_prev!r})", st)
+            if self._reported:
+                self._set_bool(self._c, self._valid_vr, ctypes.c_size_t(1), (ctypes.c_int * 1)(0))
+                self._reported = False
+        values = (*x1, *x2, *x1d, *x2d, *x2d_dot)
+        buf = self._in_buf
+        for j, i in enumerate(self._in_pos):
+            buf[j] = values[i]
+        st = self._set_real(self._c, self._in_vr, self._n_in, buf)
+        if st > 1:
+            self._check("fmi2SetReal(inputs)", st)
+        st = self._get_real(self._c, self._out_vr, self._n_out, self._out_buf)
+        if st > 1:
+            self._check("fmi2GetReal(outputs)", st)
+        self._t_prev = t
+        out = self._out_buf
+        return (out[0], out[1], out[2])
+
+    def report_applied(self, tau) -> None:
+        """The torque [N m] that really acted after the last step: reported to the FMU's TDE at the
+        next DoStep, when the FMU has applied-torque inputs (else ignored, as the protocol allows)."""
+        if self._applied is None or self._t_prev is None:
+            return
+        st = self._set_real(self._c, self._app_vr, ctypes.c_size_t(3), (ctypes.c_double * 3)(*tau))
+        if st > 1:
+            self._check("fmi2SetReal(tau_applied)", st)
+        st = self._set_bool(self._c, self._valid_vr, ctypes.c_size_t(1), (ctypes.c_int * 1)(1))
+        if st > 1:
+            self._check("fmi2SetBoolean(tau_applied_valid)", st)
+        self._reported = True
+
+    def reset(self) -> None:
+        """Back to the state after construction (fmi2Reset, the parameters set again)."""
+        self._check("fmi2Reset", self._fn("fmi2Reset")(self._c))
+        self.log.clear()
+        self._start()
+
+    def _triple(self, group: str) -> tuple[float, float, float]:
+        if group not in self.telemetry:
+            raise AttributeError(f"the controller FMU has no {group} outputs")
+        j = 3 * (1 + self.telemetry.index(group))
+        return (self._out_buf[j], self._out_buf[j + 1], self._out_buf[j + 2])
+
+    @property
+    def h_hat(self) -> tuple[float, float, float]:
+        """TDE estimate [rad/s^2] of the last step (when the FMU has h_hat outputs)."""
+        return self._triple("h_hat")
+
+    @property
+    def S(self) -> tuple[float, float, float]:
+        """Sliding variable [rad/s] of the last step (when the FMU has S outputs)."""
+        return self._triple("S")
+
+    # -- end ---------------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Free the instance, unload the library, remove the extracted files."""
+        if getattr(self, "_closed", True):
+            return
+        self._closed = True
+        try:
+            if self._initialized and not self._failed:
+                self._fn("fmi2Terminate")(self._c)
+            self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self) -> "FmuController":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+
+# ---- the closed loop as SSP 1.0 --------------------------------------------------------------------
+
+_SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+_SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+_SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+_STATES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
+_THRUSTS = ("f1", "f2", "f3")
+_UNITS = {"phi": "rad", "theta": "rad", "psi": "rad", "phi_dot": "rad/s", "theta_dot": "rad/s",
+          "psi_dot": "rad/s", "f1": "N", "f2": "N", "f3": "N"}
+
+#: The paper's stabilization case (scenarios/paper_stabilization.toml), as far as SSP 1.0 can hold
+#: it: the initial state, zero reference (the controller's reference inputs keep their start value
+#: 0), the gains, and the disturbance h frozen at its value at t = 0 (a parameter set holds
+#: constants, not functions of time): h = (3 sin 0, 1 + 2 sin 0, 2.5 sin(pi/2)) = (0, 1, 2.5) rad/s^2.
+PAPER_STABILIZATION: dict[str, dict[str, float | int]] = {
+    "plant": {"phi": -0.4363, "theta": 0.3142, "psi": 0.3491, "h_phi": 0.0, "h_theta": 1.0, "h_psi": 2.5},
+    "controller": {"Ts": 0.003, "lam_phi": 10.0, "lam_theta": 10.0, "lam_psi": 10.0, "K_phi": 2.0,
+                   "K_theta": 2.0, "K_psi": 2.0, "delay_samples": 1},
+}
+SSP_STOP_TIME = 10.0
+SSP_STEP = 0.003
+
+
+def _q(ns: str, tag: str) -> str:
+    return f"{{{ns}}}{tag}"
+
+
+def _component(parent: ET.Element, name: str, source: str, inputs: Sequence[str], outputs: Sequence[str]) -> None:
+    comp = ET.SubElement(parent, _q(_SSD, "Component"), name=name, type="application/x-fmu-sharedlibrary",
+                         source=source)
+    conns = ET.SubElement(comp, _q(_SSD, "Connectors"))
+    for kind, names in (("input", inputs), ("output", outputs)):
+        for n in names:
+            c = ET.SubElement(conns, _q(_SSD, "Connector"), name=n, kind=kind)
+            unit = _UNITS.get(n) or ("rad/s" if n.startswith("S_") else "rad/s2" if n.startswith("h_hat") else "N.m")
+            ET.SubElement(c, _q(_SSC, "Real"), unit=unit)
+
+
+def _parameter_set(values: Mapping[str, Mapping[str, float | int]]) -> bytes:
+    root = ET.Element(_q(_SSV, "ParameterSet"), version="1.0", name="paper_stabilization")
+    params = ET.SubElement(root, _q(_SSV, "Parameters"))
+    for element, entries in values.items():
+        for name, value in entries.items():
+            p = ET.SubElement(params, _q(_SSV, "Parameter"), name=f"{element}.{name}")
+            if isinstance(value, int) and not isinstance(value, bool):
+                ET.SubElement(p, _q(_SSV, "Integer"), value=str(value))
+            else:
+                ET.SubElement(p, _q(_SSV, "Real"), value=repr(float(value)))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def _system_structure(plant_name: str, controller_name: str) -> bytes:
+    ET.register_namespace("ssd", _SSD)
+    ET.register_namespace("ssc", _SSC)
+    ET.register_namespace("ssv", _SSV)
+    root = ET.Element(_q(_SSD, "SystemStructureDescription"), version="1.0", name="TriRotorClosedLoop",
+                      generationTool="trirotor.controller_fmu")
+    system = ET.SubElement(root, _q(_SSD, "System"), name="TriRotorClosedLoop",
+                           description="Tri-rotor attitude plant in closed loop with the SMC+TDE controller "
+                                       "(Kali et al.), the paper's stabilization case (section IV.A)")
+    binds = ET.SubElement(system, _q(_SSD, "ParameterBindings"))
+    ET.SubElement(binds, _q(_SSD, "ParameterBinding"), type="application/x-ssp-parameter-set",
+                  source="resources/paper_stabilization.ssv")
+    elements = ET.SubElement(system, _q(_SSD, "Elements"))
+    telemetry = (*(f"tau_{a}" for a in _AXES), *(f"S_{a}" for a in _AXES), *(f"h_hat_{a}" for a in _AXES))
+    _component(elements, "controller", f"resources/{controller_name}", _STATES, (*_THRUSTS, *telemetry))
+    _component(elements, "plant", f"resources/{plant_name}", _THRUSTS, _STATES)
+    connections = ET.SubElement(system, _q(_SSD, "Connections"))
+    for n in _STATES:
+        ET.SubElement(connections, _q(_SSD, "Connection"), startElement="plant", startConnector=n,
+                      endElement="controller", endConnector=n)
+    for n in _THRUSTS:
+        ET.SubElement(connections, _q(_SSD, "Connection"), startElement="controller", startConnector=n,
+                      endElement="plant", endConnector=n)
+    ET.SubElement(root, _q(_SSD, "DefaultExperiment"), startTime="0", stopTime=repr(SSP_STOP_TIME))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def write_closed_loop_ssp(path: Path | str, plant_fmu: Path | str, controller_fmu: Path | str) -> Path:
+    """Write the closed loop as an SSP 1.0 archive at ``path`` and return it.
+
+    Inside: ``SystemStructure.ssd`` (one system, components ``plant`` and ``controller``; plant
+    outputs phi..psi_dot -> controller inputs, controller thrusts f1..f3 -> plant inputs; the
+    controller's torques, S and h_hat as extra output connectors for recording),
+    ``resources/<plant>.fmu``, ``resources/<controller>.fmu`` and
+    ``resources/paper_stabilization.ssv`` (:data:`PAPER_STABILIZATION`, bound at system level).
+    The archive is written to a temporary file and renamed into place.
+    """
+    path, plant_fmu, controller_fmu = Path(path), Path(plant_fmu), Path(controller_fmu)
+    for fmu in (plant_fmu, controller_fmu):
+        if not fmu.is_file():
+            raise FmuFileMissing(f"{fmu}: no such FMU")
+    if plant_fmu.name == controller_fmu.name:
+        raise ValueError(f"plant and controller FMU have the same file name {plant_fmu.name!r}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=path.parent, prefix=".ssp-") as tmp:
+        partial = Path(tmp) / path.name
+        with zipfile.ZipFile(partial, "w") as zf:
+            _add(zf, "SystemStructure.ssd", _system_structure(plant_fmu.name, controller_fmu.name))
+            _add(zf, "resources/paper_stabilization.ssv", _parameter_set(PAPER_STABILIZATION))
+            for fmu in (plant_fmu, controller_fmu):
+                info = zipfile.ZipInfo(f"resources/{fmu.name}", date_time=_ZIP_DATE)
+                info.compress_type = zipfile.ZIP_STORED  # an FMU is a zip already
+                info.external_attr = 0o100644 << 16
+                zf.writestr(info, fmu.read_bytes())
+        os.replace(partial, path)
+    return path
+
+
+def ensure_closed_loop_ssp(build_dir: Path | str | None = None) -> Path:
+    """``TriRotorClosedLoop.ssp`` in ``build_dir`` (default :func:`default_build_dir`) from the
+    current plant FMU (FMI 2.0) and controller FMU, both rebuilt first when a source changed."""
+    from trirotor.fmi.fmu_build import build_fmu
+
+    out = Path(build_dir) if build_dir is not None else default_build_dir()
+    plant, controller = build_fmu(out, variant="fmi2"), build_controller_fmu(out)
+    return write_closed_loop_ssp(out / "TriRotorClosedLoop.ssp", plant, controller)

@@ -1,0 +1,298 @@
+"""Build the plant FMUs from the C sources in ``fmu_src/`` (one model core, two FMI versions).
+
+=========  ===============================  ====================================================
+variant    file                             contents
+=========  ===============================  ====================================================
+``fmi2``   ``TriRotorAttitude.fmu``         FMI 2.0, Model Exchange and Co-Simulation
+``fmi3``   ``TriRotorAttitude-fmi3.fmu``    FMI 3.0, Model Exchange and Co-Simulation
+=========  ===============================  ====================================================
+
+Each FMU is compiled with the system C compiler (``cc``, or ``$CC``) and zipped as::
+
+    modelDescription.xml
+    binaries/<platform>/TriRotorAttitude.<so|dylib>     linux64 / x86_64-linux, ...
+    sources/   the C files, their headers, the FMI headers (FMI 3.0: and buildDescription.xml)
+    documentation/index.html, documentation/externalDependencies.txt
+
+Builds go to ``build_dir``, by default :func:`trirotor_control._build.default_build_dir`
+(``$TRIROTOR_BUILD_DIR``, the checkout's ``build/``, or the per-user cache ``~/.cache/trirotor/<version>``),
+never into site-packages or the current folder. In an installed package the C sources are package
+data (``trirotor/_fmu_src``); in a checkout they are ``fmu_src/``.
+
+A build is skipped when the FMU already carries the stamp of its inputs: the sha256 of every file
+under the sources, of this module, the variant and the compiler command line. The stamp is the zip's
+comment, so FMU and stamp can never disagree. The zip is written to a temporary file and renamed into
+place, so a process reading the FMU never sees half a file.
+
+This module imports nothing from the rest of ``trirotor`` (only ``trirotor_control._build``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import platform as _platform_module
+import re
+import shlex
+import subprocess
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+from trirotor_control._build import default_build_dir
+
+__all__ = [
+    "COMPILE_FLAGS",
+    "FMU_SRC",
+    "FmuBuildError",
+    "FmuVariant",
+    "MODEL_IDENTIFIER",
+    "VARIANTS",
+    "build_all",
+    "build_fmu",
+    "default_build_dir",
+    "ensure_fmu",
+]
+
+
+def _find_sources() -> Path:
+    """The C sources: package data next to this module when installed, else the checkout's fmu_src/."""
+    package = Path(__file__).resolve().parents[1]   # harness/trirotor (or site-packages/trirotor)
+    packaged = package / "_fmu_src"
+    if (packaged / "model.c").is_file():
+        return packaged
+    return package.parents[1] / "fmu_src"
+
+
+FMU_SRC: Path = _find_sources()
+
+MODEL_IDENTIFIER = "TriRotorAttitude"
+
+#: The model core and the machinery shared by every wrapper, in compile order.
+CORE_SOURCES = ("model.c", "trig.c", "cosim.c", "instance.c")
+CORE_HEADERS = ("model.h", "config.h", "trig.h", "cosim.h", "instance.h")
+
+COMPILE_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+                 "-fvisibility=hidden", "-fPIC", "-O2", "-ffp-contract=off")
+
+DOCUMENTATION = ("documentation/index.html", "documentation/externalDependencies.txt")
+
+_STAMP_PREFIX = b"trirotor-fmu-build sha256="
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # fixed timestamps: same inputs, same zip
+
+
+@dataclass(frozen=True)
+class FmuVariant:
+    """One FMU built from the shared sources: its FMI version, wrapper and files."""
+
+    name: str                 # "fmi2" | "fmi3"
+    fmi_version: str          # modelDescription fmiVersion
+    file_name: str            # the .fmu in the build folder
+    model_description: str    # file in fmu_src/ shipped as modelDescription.xml
+    wrapper: str              # the version's wrapper (.c)
+    fmi_headers: tuple[str, ...]
+    extra_sources: tuple[str, ...] = ()  # further files shipped in sources/
+
+    @property
+    def c_sources(self) -> tuple[str, ...]:
+        return (*CORE_SOURCES, self.wrapper)
+
+
+VARIANTS: dict[str, FmuVariant] = {
+    "fmi2": FmuVariant("fmi2", "2.0", f"{MODEL_IDENTIFIER}.fmu", "modelDescription.xml", "fmi2_wrapper.c",
+                       ("include/fmi2Functions.h", "include/fmi2FunctionTypes.h", "include/fmi2TypesPlatform.h")),
+    "fmi3": FmuVariant("fmi3", "3.0", f"{MODEL_IDENTIFIER}-fmi3.fmu", "modelDescription-fmi3.xml", "fmi3_wrapper.c",
+                       ("include/fmi3Functions.h", "include/fmi3FunctionTypes.h", "include/fmi3PlatformTypes.h"),
+                       ("buildDescription.xml",)),
+}
+
+
+class FmuBuildError(RuntimeError):
+    """An FMU could not be built. ``output`` holds the compiler's output, if it ran."""
+
+    def __init__(self, message: str, output: str = "") -> None:
+        super().__init__(message + (f"\n{output}" if output else ""))
+        self.output = output
+
+
+def _variant(name: str) -> FmuVariant:
+    try:
+        return VARIANTS[name]
+    except (KeyError, TypeError):
+        raise FmuBuildError(f"unknown FMU variant {name!r}; known: {', '.join(VARIANTS)}") from None
+
+
+def _platform(variant: FmuVariant) -> tuple[str, str, tuple[str, ...]]:
+    """Platform folder of the variant's FMI version, shared-library suffix and link flags."""
+    is_64bit = sys.maxsize > 2**32
+    machine = _platform_module.machine().lower()
+    arch = {"amd64": "x86_64", "x86_64": "x86_64", "arm64": "aarch64", "aarch64": "aarch64"}.get(machine, machine)
+    if sys.platform.startswith("linux") and is_64bit:
+        # --no-as-needed: libm stays a DT_NEEDED dependency although trig.c refers to it weakly
+        flags = ("-Wl,--no-undefined", "-Wl,--no-as-needed")
+        return ("linux64" if variant.fmi_version == "2.0" else f"{arch}-linux"), ".so", flags
+    if sys.platform == "darwin" and is_64bit:
+        return ("darwin64" if variant.fmi_version == "2.0" else f"{arch}-darwin"), ".dylib", ()
+    raise FmuBuildError(f"building the FMU is not supported on {sys.platform!r} "
+                        f"({'64' if is_64bit else '32'}-bit)")
+
+
+def _compiler() -> list[str]:
+    cc = os.environ.get("CC", "").strip() or "cc"
+    return shlex.split(cc)
+
+
+def _compile_command(variant: FmuVariant, src: Path, output: Path) -> list[str]:
+    _, _, link_flags = _platform(variant)
+    return [*_compiler(), *COMPILE_FLAGS, "-shared", f"-I{src / 'include'}", f"-I{src}",
+            "-o", str(output), *(str(src / name) for name in variant.c_sources), *link_flags, "-lm"]
+
+
+def _source_files(src: Path) -> list[Path]:
+    files = [p for p in src.rglob("*") if p.is_file() and "__pycache__" not in p.parts
+             and not p.name.startswith(".") and p.suffix != ".pyc"]
+    return sorted(files, key=lambda p: p.relative_to(src).as_posix())
+
+
+def _stamp(variant: FmuVariant, src: Path) -> bytes:
+    """Digest of everything that determines the FMU's bytes."""
+    h = hashlib.sha256()
+    for path in _source_files(src):
+        h.update(path.relative_to(src).as_posix().encode() + b"\0")
+        h.update(hashlib.sha256(path.read_bytes()).digest())
+    h.update(Path(__file__).read_bytes())
+    h.update(variant.name.encode() + b"\0")
+    # the command with placeholder paths, so that the stamp does not depend on where we build
+    h.update("\0".join(_compile_command(variant, Path("SRC"), Path("OUT"))).encode())
+    return _STAMP_PREFIX + h.hexdigest().encode()
+
+
+def _current_stamp(fmu: Path) -> bytes | None:
+    try:
+        with zipfile.ZipFile(fmu) as zf:
+            return zf.comment
+    except (OSError, zipfile.BadZipFile):
+        return None
+
+
+def _read_xml(path: Path) -> ET.Element:
+    try:
+        return ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as e:
+        raise FmuBuildError(f"cannot read {path}: {e}") from e
+
+
+def _config_guid(src: Path) -> str:
+    config = (src / "config.h").read_text(encoding="utf-8")
+    m = re.search(r'#define\s+MODEL_GUID\s+"([^"]+)"', config)
+    if m is None:
+        raise FmuBuildError(f"{src / 'config.h'} defines no MODEL_GUID")
+    return m.group(1)
+
+
+def _check_description(variant: FmuVariant, src: Path) -> None:
+    """The model description and config.h must agree: GUID / instantiation token, identifiers and
+    the list of sources a tool compiles (<SourceFiles> in FMI 2.0, buildDescription.xml in FMI 3.0)."""
+    xml_path = src / variant.model_description
+    root = _read_xml(xml_path)
+    guid = _config_guid(src)
+    token_attr = "guid" if variant.fmi_version == "2.0" else "instantiationToken"
+    if root.get("fmiVersion") != variant.fmi_version:
+        raise FmuBuildError(f"{xml_path.name}: fmiVersion is {root.get('fmiVersion')!r}, expected "
+                            f"{variant.fmi_version!r}")
+    if root.get(token_attr) != guid:
+        raise FmuBuildError(f"GUID mismatch: {xml_path.name} has {token_attr}={root.get(token_attr)!r}, "
+                            f"config.h has {guid!r}")
+    for interface in ("ModelExchange", "CoSimulation"):
+        element = root.find(interface)
+        if element is None or element.get("modelIdentifier") != MODEL_IDENTIFIER:
+            raise FmuBuildError(f"{xml_path.name} must declare {interface} with modelIdentifier="
+                                f"{MODEL_IDENTIFIER!r}")
+        if variant.fmi_version == "2.0":
+            listed = tuple(f.get("name") for f in element.findall("SourceFiles/File"))
+            if listed != variant.c_sources:
+                raise FmuBuildError(f"<{interface}><SourceFiles> lists {listed}, the build compiles "
+                                    f"{variant.c_sources}")
+    if variant.fmi_version == "3.0":
+        build = _read_xml(src / "buildDescription.xml")
+        listed = tuple(f.get("name") for f in build.findall("BuildConfiguration/SourceFileSet/SourceFile"))
+        if listed != variant.c_sources:
+            raise FmuBuildError(f"buildDescription.xml lists {listed}, the build compiles {variant.c_sources}")
+
+
+def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> None:
+    info = zipfile.ZipInfo(arcname, date_time=_ZIP_DATE)
+    info.compress_type = zipfile.ZIP_DEFLATED
+    info.external_attr = (0o100000 | mode) << 16
+    zf.writestr(info, data)
+
+
+def _compile(variant: FmuVariant, src: Path, library: Path) -> None:
+    command = _compile_command(variant, src, library)
+    try:
+        result = subprocess.run(command, capture_output=True, text=True, check=False)
+    except OSError as e:
+        raise FmuBuildError(f"cannot run the C compiler {command[0]!r} (set CC?): {e}") from e
+    output = (result.stdout + result.stderr).strip()
+    if result.returncode != 0:
+        raise FmuBuildError(f"compiling the {variant.name} FMU failed (exit code {result.returncode}): "
+                            f"{shlex.join(command)}", output)
+
+
+def build_fmu(build_dir: Path | str | None = None, force: bool = False, variant: str = "fmi2") -> Path:
+    """Compile one FMU (``variant`` "fmi2" or "fmi3") into ``build_dir`` and return its path.
+
+    ``build_dir`` defaults to :func:`default_build_dir`. Unless ``force`` is true, nothing is done
+    when the existing FMU was built from the same sources, flags and compiler command. Raises
+    :class:`FmuBuildError` for an unknown variant, a compiler that fails (with its output) or is
+    missing, or sources that disagree with each other.
+    """
+    spec = _variant(variant)
+    build_dir = Path(build_dir) if build_dir is not None else default_build_dir()
+    src = FMU_SRC
+    fmu = build_dir / spec.file_name
+    platform_dir, suffix, _ = _platform(spec)
+
+    stamp = _stamp(spec, src)
+    if not force and fmu.is_file() and _current_stamp(fmu) == stamp:
+        return fmu
+
+    _check_description(spec, src)
+    try:
+        build_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise FmuBuildError(f"cannot create the build folder {build_dir}: {e}") from e
+    with tempfile.TemporaryDirectory(dir=build_dir, prefix=".fmu-build-") as tmp:
+        library = Path(tmp) / f"{MODEL_IDENTIFIER}{suffix}"
+        _compile(spec, src, library)
+        partial = Path(tmp) / f"{spec.file_name}.partial"
+        with zipfile.ZipFile(partial, "w") as zf:
+            _add(zf, "modelDescription.xml", (src / spec.model_description).read_bytes())
+            _add(zf, f"binaries/{platform_dir}/{library.name}", library.read_bytes(), 0o755)
+            for name in (*spec.c_sources, *CORE_HEADERS, *spec.fmi_headers, *spec.extra_sources):
+                _add(zf, f"sources/{Path(name).name}", (src / name).read_bytes())
+            for name in DOCUMENTATION:
+                _add(zf, name, (src / name).read_bytes())
+            zf.comment = stamp
+        os.replace(partial, fmu)  # atomic: same directory tree, same file system
+    return fmu
+
+
+def build_all(build_dir: Path | str | None = None, force: bool = False,
+              names: Iterable[str] | None = None) -> list[Path]:
+    """Build the FMUs named in ``names`` (default: every variant, in :data:`VARIANTS` order) and
+    return their paths in that order. Unknown names raise :class:`FmuBuildError` before anything
+    is built."""
+    chosen = list(VARIANTS) if names is None else list(dict.fromkeys(names))
+    for name in chosen:
+        _variant(name)
+    return [build_fmu(build_dir, force=force, variant=name) for name in chosen]
+
+
+def ensure_fmu(variant: str = "fmi2") -> Path:
+    """The FMU of ``variant`` in :func:`default_build_dir`, rebuilt first if any source changed."""
+    return build_fmu(default_build_dir(), variant=variant)

@@ -1,0 +1,516 @@
+"""The plant I/O: the FMU instance, its call sequence, and the fast raw calls of the sample loop.
+
+FMI 2.0 and 3.0, Model Exchange (the master integrates) and Co-Simulation (the FMU's own step);
+the FMI version is read from the model description, the interface chosen by the caller.
+
+fmpy does the loading (extract, read the model description, bind the library); value references come
+from the model description by name. Everything that touches ctypes, value-reference arrays or the
+raw fmi2 functions lives here: the rest of the harness names variables and gets plain floats back.
+The hot-path functions (:meth:`PlantFMU.derivative_function` and friends) are closures over
+preallocated ctypes buffers and call the library without ``argtypes``, because fmpy's wrappers cost
+about 40 % more per call and the master makes ~14 calls per sample.
+"""
+
+from __future__ import annotations
+
+import collections
+import ctypes
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Callable, Sequence
+
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi2 import (
+    FMU2Model,
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2EventInfo,
+)
+from fmpy.fmi3 import FMU3Model, FMU3Slave
+from fmpy.util import sha256_checksum
+
+from trirotor.errors import EXIT_BAD_INPUT, EXIT_BUILD, TrirotorError
+
+NX = 6  # the attitude states, first in every plant FMU; an FMU may have more (actuator dynamics)
+STATES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
+THRUSTS = ("f1", "f2", "f3")
+TORQUES = ("tau_phi", "tau_theta", "tau_psi")
+EXTERNAL_TORQUES = ("tau_d_phi", "tau_d_theta", "tau_d_psi")
+
+_OK_OR_WARNING = 1  # fmi2OK = 0, fmi2Warning = 1
+_STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+
+
+class FmuError(RuntimeError):
+    """An FMI call returned Discard, Error or Fatal. The message carries the FMU's own log lines."""
+
+
+class NonFiniteState(RuntimeError):
+    """The integrator handed the plant a non-finite state: the run diverged."""
+
+
+class FmuUnavailable(TrirotorError):
+    """The FMU could not be built or loaded (exit code 3)."""
+
+    exit_code = EXIT_BUILD
+
+
+class FmuFileMissing(TrirotorError):
+    """A user-given FMU path is not a file (bad input, exit code 2)."""
+
+    exit_code = EXIT_BAD_INPUT
+
+
+def resolve_fmu(path: Path | str | None = None, variant: str = "fmi2") -> Path:
+    """The plant FMU to use: ``path`` when given (it must be a file), else ours of ``variant``
+    ("fmi2" or "fmi3"), built when needed.
+
+    The one place that maps FMU problems to errors: FmuFileMissing (exit 2), FmuUnavailable (exit 3).
+    """
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise FmuFileMissing(f"--fmu {path}: no such file")
+        return path
+    from trirotor.fmi.fmu_build import ensure_fmu
+
+    try:
+        return ensure_fmu(variant)
+    except Exception as exc:  # FmuBuildError, a missing compiler, an unwritable build folder
+        raise FmuUnavailable(f"could not build the FMU: {exc}") from None
+
+
+def open_plant(path: Path | str, instance_name: str = "plant", interface: str = "me") -> "PlantFMU":
+    """Load and instantiate the plant FMU at ``path``; any failure (not a zip, a truncated or
+    corrupted archive, a binary that does not load, a model description that is not ours) is
+    FmuUnavailable (exit 3) with the file and the reason, never a traceback."""
+    cwd = os.getcwd()
+    try:
+        return PlantFMU(path, instance_name, interface=interface)
+    except Exception as exc:  # noqa: BLE001 - zipfile, XML, ctypes and fmpy errors alike
+        raise FmuUnavailable(f"cannot load the FMU {path}: {type(exc).__name__}: {exc}") from None
+    finally:
+        # fmpy changes into the binary's folder to load it and stays there when loading fails;
+        # that folder is removed with the extracted files.
+        os.chdir(cwd)
+
+
+def status_text(status: int) -> str:
+    """``fmi2Error (3)`` style name of an fmi2Status."""
+    return f"fmi2{_STATUS.get(status, 'Unknown')} ({status})"
+
+
+class _RawFmi2:
+    """The hot-path fmi2 functions without ctypes ``argtypes``: a call costs about 0.3 us instead of
+    0.6 us, but every argument must already be a ctypes object. Each returns the fmi2Status."""
+
+    NAMES = ("fmi2SetReal", "fmi2GetReal", "fmi2SetTime", "fmi2SetContinuousStates",
+             "fmi2GetContinuousStates", "fmi2GetDerivatives", "fmi2CompletedIntegratorStep")
+
+    def __init__(self, dll: ctypes.CDLL):
+        for name in self.NAMES:
+            setattr(self, name.removeprefix("fmi2"), _fresh(dll, name))
+
+
+class _RawFmi3:
+    """The same for FMI 3.0 under the FMI 2.0 names (fmi3SetFloat64 and fmi3GetFloat64 take the
+    number of values as a fifth argument, equal to the number of value references here)."""
+
+    def __init__(self, dll: ctypes.CDLL):
+        set_f64, get_f64 = _fresh(dll, "fmi3SetFloat64"), _fresh(dll, "fmi3GetFloat64")
+        self.SetReal = lambda c, vr, n, buf: set_f64(c, vr, n, buf, n)
+        self.GetReal = lambda c, vr, n, buf: get_f64(c, vr, n, buf, n)
+        self.SetTime = _fresh(dll, "fmi3SetTime")
+        self.SetContinuousStates = _fresh(dll, "fmi3SetContinuousStates")
+        self.GetContinuousStates = _fresh(dll, "fmi3GetContinuousStates")
+        self.GetDerivatives = _fresh(dll, "fmi3GetContinuousStateDerivatives")
+        self.CompletedIntegratorStep = _fresh(dll, "fmi3CompletedIntegratorStep")
+
+
+def _fresh(dll: ctypes.CDLL, name: str):
+    fn = dll._FuncPtr((name, dll))  # a fresh pointer: the CDLL attribute carries argtypes
+    fn.restype = ctypes.c_int
+    return fn
+
+
+class PlantFMU:
+    """One instance of an FMI 2.0 or 3.0 plant, Model Exchange (``interface="me"``) or
+    Co-Simulation (``"cs"``), instantiated once and reset between runs.
+
+    Variables are named as in the model description (``phi``, ``f1``, ``h_psi``, ``Ix``, ...).
+    """
+
+    def __init__(self, fmu_path: Path | str, instance_name: str = "plant", log_all: bool = False,
+                 interface: str = "me"):
+        self.fmu_path = Path(fmu_path)
+        self.sha256 = sha256_checksum(self.fmu_path)
+        md = read_model_description(self.fmu_path)
+        self.fmi3 = md.fmiVersion.startswith("3")
+        self.interface = interface
+        kind = md.modelExchange if interface == "me" else md.coSimulation
+        if kind is None:
+            raise FmuError(f"{self.fmu_path}: the FMU has no "
+                           f"{'Model Exchange' if interface == 'me' else 'Co-Simulation'} interface")
+        self.model_description = md
+        #: Continuous states the FMU declares: the 6 attitude states first, then any others (e.g.
+        #: motor and servo lags). A Co-Simulation instance is read through its 6 attitude outputs.
+        self.nx = len(md.derivatives) if interface == "me" else NX
+        if self.nx < NX:
+            raise FmuError(f"{self.fmu_path}: the FMU has {self.nx} continuous states; the attitude needs {NX}")
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        missing = [n for n in STATES + THRUSTS + TORQUES + EXTERNAL_TORQUES if n not in self.vr]
+        if missing:
+            raise FmuError(f"{self.fmu_path}: the FMU lacks the variables {', '.join(missing)}")
+        self.needs_completed_integrator_step = bool(getattr(kind, "needsCompletedIntegratorStep", False))
+        self.can_interpolate_inputs = bool(getattr(kind, "canInterpolateInputs", False))
+        self.log: collections.deque[str] = collections.deque(maxlen=64)
+        self._tmp = Path(tempfile.mkdtemp(prefix="trirotor-fmu-"))
+        try:
+            self._instantiate(md, kind.modelIdentifier, instance_name, log_all)
+        except BaseException:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            raise
+        self._used = False  # configured at least once: reset before the next configuration
+        self._initialized = False
+        self._failed = False  # an FMI call failed: the instance is in Error until reset
+        self._closed = False
+
+    def _log(self, status: int, category: bytes | None, message: bytes | None) -> None:
+        # Our FMU pre-formats its messages and escapes a literal '%' as '%%' and '#' as '##'.
+        text = message.decode("utf-8", "replace").replace("%%", "%").replace("##", "#") if message else ""
+        cat = category.decode("utf-8", "replace") if category else ""
+        self.log.append(f"[{cat}] {text}" if cat else text)
+
+    def _instantiate(self, md, model_identifier: str, instance_name: str, log_all: bool) -> None:
+        # No fmpy logger proxy: it keeps one Python logger per process, so two instances' messages
+        # would mix; each instance logs into its own deque.
+        unzipdir = extract(str(self.fmu_path), unzipdir=str(self._tmp))
+        if self.fmi3:
+            cls = FMU3Model if self.interface == "me" else FMU3Slave
+            self.fmu = cls(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=model_identifier,
+                           instanceName=instance_name)
+
+            def logger3(env, status, category, message):
+                self._log(status, category, message)
+
+            self._logger_ref = logger3
+            kwargs = {} if self.interface == "me" else {"earlyReturnAllowed": True}
+            # FMI 3.0 logs only enabled categories: errors always, everything with log_all.
+            self.fmu.instantiate(loggingOn=True, logMessage=logger3, **kwargs)
+            if not log_all:
+                cats = (ctypes.c_char_p * 2)(b"logStatusError", b"logStatusDiscard")
+                self.fmu.dll.fmi3SetDebugLogging(ctypes.c_void_p(self.fmu.component), ctypes.c_int(1),
+                                                 ctypes.c_size_t(2), cats)
+            self._raw = _RawFmi3(self.fmu.dll)
+        else:
+            cls = FMU2Model if self.interface == "me" else FMU2Slave
+            callbacks = fmi2CallbackFunctions()
+            callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: self._log(status, cat, msg))
+            callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            self._callbacks = callbacks  # keep the C callbacks alive as long as the instance
+            self.fmu = cls(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=model_identifier,
+                           instanceName=instance_name)
+            self.fmu.instantiate(callbacks=callbacks, loggingOn=log_all)
+            self._raw = _RawFmi2(self.fmu.dll)
+        self._c = self.fmu.component
+        self._c_ptr = ctypes.c_void_p(self._c)
+
+    # -- errors ----------------------------------------------------------------------------------
+
+    def fail(self, what: str, status: int | None = None) -> FmuError:
+        """An FmuError for a failed call (``status`` None: the FMU asked for it), with its last log lines."""
+        self._failed = True
+        tail = "; ".join(list(self.log)[-3:])
+        said = f" returned {status_text(status)}" if status is not None else ""
+        return FmuError(f"{what}{said}" + (f": {tail}" if tail else ""))
+
+    def _check(self, what: str, status: int) -> None:
+        if status > _OK_OR_WARNING:
+            raise self.fail(what, status)
+
+    def _vrs(self, names: Sequence[str]) -> ctypes.Array:
+        return (ctypes.c_uint * len(names))(*(self.vr[n] for n in names))
+
+    # -- slow path (set-up, tests) -----------------------------------------------------------------
+
+    def set_reals(self, names: Sequence[str], values: Sequence[float]) -> None:
+        """Set real variables by name."""
+        for n, v in zip(names, values):
+            if not math.isfinite(v):
+                raise ValueError(f"non-finite value {v!r} for {n}")
+        st = self._raw.SetReal(self._c_ptr, self._vrs(names), ctypes.c_size_t(len(names)),
+                               (ctypes.c_double * len(names))(*values))
+        self._check(f"fmi2SetReal({', '.join(names)})", st)
+
+    def get_reals(self, names: Sequence[str]) -> list[float]:
+        """Read real variables by name."""
+        buf = (ctypes.c_double * len(names))()
+        st = self._raw.GetReal(self._c_ptr, self._vrs(names), ctypes.c_size_t(len(names)), buf)
+        self._check(f"fmi2GetReal({', '.join(names)})", st)
+        return list(buf)
+
+    def set_time(self, t: float) -> None:
+        """fmi2SetTime [s]."""
+        self._check(f"fmi2SetTime({t})", self._raw.SetTime(self._c_ptr, ctypes.c_double(t)))
+
+    def derivatives_at(self, x: Sequence[float]) -> list[float]:
+        """Set the continuous states and return the derivatives (at the time last set)."""
+        n = self.nx
+        xs, dx = (ctypes.c_double * n)(*x), (ctypes.c_double * n)()
+        v = "fmi3" if self.fmi3 else "fmi2"
+        self._check(f"{v}SetContinuousStates", self._raw.SetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(n)))
+        self._check("fmi3GetContinuousStateDerivatives" if self.fmi3 else "fmi2GetDerivatives",
+                    self._raw.GetDerivatives(self._c_ptr, dx, ctypes.c_size_t(n)))
+        return list(dx)
+
+    def states(self) -> list[float]:
+        """The continuous states (phi, theta, psi [rad], their rates [rad/s])."""
+        if self.interface == "cs":
+            return self.get_reals(STATES)
+        xs = (ctypes.c_double * self.nx)()
+        self._check(f"{'fmi3' if self.fmi3 else 'fmi2'}GetContinuousStates",
+                    self._raw.GetContinuousStates(self._c_ptr, xs, ctypes.c_size_t(self.nx)))
+        return list(xs)
+
+    # -- call sequence ---------------------------------------------------------------------------
+
+    def configure(self, params: dict[str, float], x0: Sequence[float], inputs: dict[str, float],
+                  start_time: float = 0.0) -> None:
+        """(Re)start the instance: reset, set parameters, start states and inputs (by name),
+        initialize, and enter continuous-time mode (Model Exchange) or step mode (Co-Simulation)
+        at ``start_time`` [s]."""
+        self.log.clear()
+        v = "fmi3" if self.fmi3 else "fmi2"
+        fn, c, d = self._fn, self._c_ptr, ctypes.c_double
+        if self._used:
+            self._check(f"{v}Reset", fn(f"{v}Reset")(c))
+        self._used = True
+        self._failed = False
+        self._initialized = False
+        for name, value in params.items():
+            self.set_reals([name], [value])
+        self.set_reals(STATES, list(x0))
+        for name, value in inputs.items():
+            self.set_reals([name], [value])
+        no = ctypes.c_int(0)
+        if self.fmi3:
+            self._check("fmi3EnterInitializationMode",
+                        fn("fmi3EnterInitializationMode")(c, ctypes.c_bool(False), d(0.0), d(start_time), ctypes.c_bool(False), d(0.0)))
+        else:
+            self._check("fmi2SetupExperiment", fn("fmi2SetupExperiment")(c, no, d(0.0), d(start_time), no, d(0.0)))
+            self._check("fmi2EnterInitializationMode", fn("fmi2EnterInitializationMode")(c))
+        self._check(f"{v}ExitInitializationMode", fn(f"{v}ExitInitializationMode")(c))
+        self._initialized = True
+        if self.interface == "me":
+            self._event_iteration()
+            self._check(f"{v}EnterContinuousTimeMode", fn(f"{v}EnterContinuousTimeMode")(c))
+
+    def _fn(self, name: str):
+        """A raw (argtypes-free) pointer to one function of the loaded library."""
+        return _fresh(self.fmu.dll, name)
+
+    def _event_iteration(self) -> None:
+        """The event iteration at initialization (none is expected of the tri-rotor)."""
+        if not self.fmi3:
+            info = fmi2EventInfo()
+            info.newDiscreteStatesNeeded = 1
+            while info.newDiscreteStatesNeeded:
+                self._check("fmi2NewDiscreteStates", self._fn("fmi2NewDiscreteStates")(self._c_ptr, ctypes.byref(info)))
+                if info.terminateSimulation:
+                    raise self.fail("fmi2NewDiscreteStates requested termination")
+            return
+        flags = [ctypes.c_bool(True)] + [ctypes.c_bool(False) for _ in range(4)]
+        next_time = ctypes.c_double(0.0)
+        update = self._fn("fmi3UpdateDiscreteStates")
+        while flags[0].value:
+            st = update(self._c_ptr, *map(ctypes.byref, flags), ctypes.byref(next_time))
+            self._check("fmi3UpdateDiscreteStates", st)
+            if flags[1].value:
+                raise self.fail("fmi3UpdateDiscreteStates requested termination")
+
+    # -- hot path --------------------------------------------------------------------------------
+
+    def derivative_function(self, varying: Sequence[str]) -> Callable[..., list[float]]:
+        """``derivs(t, x, values, same_time=False) -> dx``: the derivatives at (t, x) with the
+        time-varying inputs ``varying`` set to ``values`` (a tuple; None: keep those last set).
+        ``same_time``: time and inputs are those of the previous call, so neither is set again."""
+        raw, c, fail = self._raw, self._c_ptr, self.fail
+        set_time, set_real, set_states, get_derivs = raw.SetTime, raw.SetReal, raw.SetContinuousStates, raw.GetDerivatives
+        nx = ctypes.c_size_t(self.nx)
+        t_arg = ctypes.c_double(0.0)
+        nd = len(varying)
+        nd_arg = ctypes.c_size_t(nd)
+        vr = self._vrs(varying)
+        buf = (ctypes.c_double * max(nd, 1))()
+        xs, dx = (ctypes.c_double * self.nx)(), (ctypes.c_double * self.nx)()
+
+        def derivs(t: float, state, values, same_time: bool = False) -> list[float]:
+            if not same_time:
+                t_arg.value = t
+                st = set_time(c, t_arg)
+                if st > 1:
+                    raise fail(f"fmi2SetTime({t})", st)
+                if nd:
+                    if values is not None:
+                        buf[:nd] = values
+                    st = set_real(c, vr, nd_arg, buf)
+                    if st > 1:
+                        raise fail("fmi2SetReal(disturbance)", st)
+            xs[:] = state
+            st = set_states(c, xs, nx)
+            if st > 1:
+                if not all(map(math.isfinite, state)):
+                    raise NonFiniteState(f"the state became non-finite at t={t:.6g} s")
+                raise fail(f"fmi2SetContinuousStates at t={t:.6g}", st)
+            st = get_derivs(c, dx, nx)
+            if st > 1:
+                raise fail(f"fmi2GetDerivatives at t={t:.6g}", st)
+            return dx[:]
+
+        return derivs
+
+    def real_setter(self, names: Sequence[str]) -> Callable[[float, Sequence[float]], None]:
+        """``set(t, values)``: fmi2SetReal of ``names`` (``t`` [s] is for the error message)."""
+        raw_set, c, fail = self._raw.SetReal, self._c_ptr, self.fail
+        n = len(names)
+        vr, n_arg, buf = self._vrs(names), ctypes.c_size_t(n), (ctypes.c_double * n)()
+        label = f"fmi2SetReal({', '.join(names)})"
+
+        def set_values(t: float, values: Sequence[float]) -> None:
+            buf[:n] = values
+            st = raw_set(c, vr, n_arg, buf)
+            if st > 1:
+                raise fail(f"{label} at t={t:.6g}", st)
+
+        return set_values
+
+    def real_getter(self, names: Sequence[str]) -> Callable[[], tuple[float, ...]]:
+        """``get() -> values``: fmi2GetReal of ``names``."""
+        raw_get, c, fail = self._raw.GetReal, self._c_ptr, self.fail
+        n = len(names)
+        vr, n_arg, buf = self._vrs(names), ctypes.c_size_t(n), (ctypes.c_double * n)()
+        label = f"fmi2GetReal({', '.join(names)})"
+
+        def get_values() -> tuple[float, ...]:
+            st = raw_get(c, vr, n_arg, buf)
+            if st > 1:
+                raise fail(label, st)
+            return tuple(buf)
+
+        return get_values
+
+    def completed_step_function(self) -> Callable[[float, Sequence[float]], None]:
+        """``completed(t, x)``: hand the accepted state to the FMU, call fmi2CompletedIntegratorStep."""
+        raw, c, fail = self._raw, self._c_ptr, self.fail
+        t_arg, xs, nx = ctypes.c_double(0.0), (ctypes.c_double * self.nx)(), ctypes.c_size_t(self.nx)
+        flags = (ctypes.c_int(0), ctypes.c_int(0))  # enterEventMode, terminateSimulation
+        args = (c, ctypes.c_int(1), *map(ctypes.byref, flags))
+
+        def completed(t: float, x: Sequence[float]) -> None:
+            t_arg.value = t
+            st = raw.SetTime(c, t_arg)
+            if st > 1:
+                raise fail(f"fmi2SetTime({t})", st)
+            xs[:] = x
+            st = raw.SetContinuousStates(c, xs, nx)
+            if st > 1:
+                if not all(map(math.isfinite, x)):
+                    raise NonFiniteState(f"the state became non-finite at t={t:.6g} s")
+                raise fail(f"fmi2SetContinuousStates at t={t:.6g}", st)
+            st = raw.CompletedIntegratorStep(*args)
+            if st > 1:
+                raise fail("fmi2CompletedIntegratorStep", st)
+            if flags[1].value:
+                raise fail(f"the FMU requested termination at t={t:.6g} s")
+            if flags[0].value:
+                raise fail(f"the FMU requested event mode at t={t:.6g} s, which this master does "
+                           "not support (the tri-rotor plant has no events)")
+
+        return completed
+
+    def cs_step_function(self, varying: Sequence[str]) -> Callable[..., None]:
+        """``step(t, h, values, slopes)``: Co-Simulation from t to t + h [s] with the time-varying
+        inputs ``varying`` set to ``values`` at t and, where the FMU interpolates inputs (FMI 2.0
+        canInterpolateInputs), their first derivatives ``slopes``; else held. A step the FMU ends
+        early (the pitch limit) raises FmuError naming the last successful time."""
+        raw, c, fail = self._raw, self._c_ptr, self.fail
+        nd = len(varying)
+        vr, nd_arg = self._vrs(varying), ctypes.c_size_t(nd)
+        buf, dbuf = (ctypes.c_double * max(nd, 1))(), (ctypes.c_double * max(nd, 1))()
+        order = (ctypes.c_int * max(nd, 1))(*([1] * max(nd, 1)))
+        t_arg, h_arg, yes = ctypes.c_double(0.0), ctypes.c_double(0.0), ctypes.c_int(1)
+        slopes_used = self.can_interpolate_inputs and not self.fmi3
+        set_der = self._fn("fmi2SetRealInputDerivatives") if slopes_used else None
+        flags = [ctypes.c_bool(False) for _ in range(3)]  # FMI 3.0: eventHandlingNeeded, terminate, earlyReturn
+        last = ctypes.c_double(0.0)
+        do_step = self._fn("fmi3DoStep" if self.fmi3 else "fmi2DoStep")
+        status = None if self.fmi3 else self._fn("fmi2GetRealStatus")
+        fmi3_args = (*map(ctypes.byref, flags), ctypes.byref(last))
+
+        def step(t: float, h: float, values, slopes) -> None:
+            if nd:
+                buf[:nd] = values
+                st = raw.SetReal(c, vr, nd_arg, buf)
+                if st > 1:
+                    raise fail("SetReal(disturbance)", st)
+                if set_der is not None:
+                    dbuf[:nd] = slopes
+                    st = set_der(c, vr, nd_arg, order, dbuf)
+                    if st > 1:
+                        raise fail("fmi2SetRealInputDerivatives", st)
+            t_arg.value, h_arg.value = t, h
+            if self.fmi3:
+                st = do_step(c, t_arg, h_arg, ctypes.c_bool(True), *fmi3_args)
+                if st <= 1 and (flags[2].value or flags[1].value):
+                    raise fail(f"fmi3DoStep({t:.6g}, {h:.6g}) returned early at lastSuccessfulTime = "
+                               f"{last.value:.9g} s")
+            else:
+                st = do_step(c, t_arg, h_arg, yes)
+                if st == 2:  # fmi2Discard: the step ended early (the pitch limit)
+                    status(c, ctypes.c_int(2), ctypes.byref(last))  # fmi2LastSuccessfulTime
+                    raise fail(f"fmi2DoStep({t:.6g}, {h:.6g}) ended early at fmi2LastSuccessfulTime = "
+                               f"{last.value:.9g} s", st)
+            if st > 1:
+                raise fail(f"DoStep({t:.6g}, {h:.6g})", st)
+
+        return step
+
+    def native_handles(self) -> dict[str, int]:
+        """Addresses for a compiled engine that calls this instance itself: ``component`` (the
+        fmi2Component) and each fmi2 function of the loaded library, by its standard name."""
+        names = ("fmi2SetReal", "fmi2GetReal", "fmi2SetTime", "fmi2SetContinuousStates",
+                 "fmi2GetContinuousStates", "fmi2GetDerivatives", "fmi2CompletedIntegratorStep")
+        out = {name: ctypes.cast(getattr(self.fmu.dll, name), ctypes.c_void_p).value for name in names}
+        out["component"] = self._c
+        return out
+
+    def value_reference(self, name: str) -> int:
+        """The value reference of a variable, by name."""
+        return self.vr[name]
+
+    # -- end -------------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Free the instance, unload the library and remove the extracted files."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self._initialized and not self._failed:
+                self._fn("fmi3Terminate" if self.fmi3 else "fmi2Terminate")(self._c_ptr)
+            self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self) -> "PlantFMU":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
