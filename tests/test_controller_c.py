@@ -43,7 +43,7 @@ from trirotor_control import c_binding
 from trirotor_control.c_binding import CSmcTdeController
 
 ROOT = Path(__file__).resolve().parents[1]
-C_DIR = ROOT / "controller" / "c"
+C_DIR = ROOT / "controller" / "trirotor_control" / "c"
 C_TEST = ROOT / "tests" / "c_controller" / "test_smc_tde.c"
 # Each C test program and the library source it tests.
 C_PROGRAMS = {"smc_tde": (C_TEST, C_DIR / "smc_tde.c"),
