@@ -20,9 +20,11 @@ baseline and prints the tables quoted there.
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -608,12 +610,6 @@ def _print_tuning(names) -> None:
                   f"{', '.join(r['violated']) or 'none'} |")
 
 
-if __name__ == "__main__":
-    if "--tune" in sys.argv:
-        rest = [a for a in sys.argv[1:] if a != "--tune"]
-        _print_tuning(rest or list(GRIDS))
-
-
 def test_grids_respect_the_sample_rate_rule():
     """C3: no grid offers a linear loop gain above omega_s / 20."""
     for name, (_, grid) in GRIDS.items():
@@ -627,20 +623,65 @@ def test_grids_respect_the_sample_rate_rule():
 
 
 TUNED_DEFAULTS = ("ClassicalSmc", "SmcTdeBoundaryLayer", "CascadedPid", "SuperTwistingTde")
+#: The winner of each grid search (its grid point and its cost/constraints), recorded from the full search
+#: (``python tests/test_baselines.py --pin``); the default tier re-runs only the winning point.
+WINNERS = Path(__file__).resolve().parent / "reference" / "tuning_winners.json"
+
+
+def _matches_defaults(name: str, params: dict) -> bool:
+    """Whether the class's defaults are exactly this grid point."""
+    cls, _ = GRIDS[name]
+    ctl = cls(Ts=TS)
+    for k, v in params.items():
+        got = getattr(ctl.params if isinstance(ctl, SmcTde) else ctl, k)
+        want = v
+        if isinstance(got, tuple) and not isinstance(want, tuple):
+            want = (want,) * 3
+        if got != want:
+            return False
+    return True
+
+
+def _summary(row: dict) -> dict:
+    """What is pinned of a grid point's evaluation: bit-exact floats as their repr."""
+    return {"params": row["params"], "cost": repr(row["cost"]), "violated": list(row["violated"]),
+            "mismatch_max_err": repr(row.get("mismatch_max_err", math.inf))}
+
+
+def _pinned() -> dict:
+    return json.loads(WINNERS.read_text(encoding="utf-8"))
+
+
+def _pin() -> None:
+    """Record the winners of the full grid searches (minutes: every grid point of four baselines)."""
+    WINNERS.write_text(json.dumps({n: _summary(tune(n)[0]) for n in TUNED_DEFAULTS}, indent=1) + "\n")
+
+
+@pytest.mark.parametrize("name", TUNED_DEFAULTS)
+def test_defaults_are_the_pinned_winner_and_its_point_reproduces(name):
+    """Fast sibling of the grid search: the shipped defaults are the recorded winner, and re-running that
+    one grid point gives the recorded cost and constraints bit for bit."""
+    pin = _pinned()[name]
+    params = {k: tuple(v) if isinstance(v, list) else v for k, v in pin["params"].items()}
+    assert params in GRIDS[name][1], (name, params)
+    assert _matches_defaults(name, params), (name, params)
+    row = evaluate(GRIDS[name][0], params, *paper_budgets())
+    assert _summary(row) == {**pin, "params": row["params"]}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", TUNED_DEFAULTS)
 def test_defaults_are_the_tuning_winner(name):
-    """Reproducibility of docs/baselines.md: the grid search picks exactly the shipped defaults."""
-    cls, _ = GRIDS[name]
+    """Reproducibility of docs/baselines.md: the grid search picks exactly the shipped defaults, the winner
+    recorded in tests/reference/tuning_winners.json."""
     best = tune(name)[0]
-    ctl = cls(Ts=TS)
-    for k, v in best["params"].items():
-        got = getattr(ctl.params if isinstance(ctl, SmcTde) else ctl, k)
-        want = v if not isinstance(v, float) else (v, v, v)
-        if k in ("phi_b", "switching", "Kd_rate") and not isinstance(got, tuple):
-            want = v
-        if isinstance(got, tuple) and not isinstance(want, tuple):
-            want = (want,) * 3
-        assert got == want, (name, k, got, v)
+    assert _matches_defaults(name, best["params"]), (name, best["params"])
+    assert json.loads(json.dumps(_summary(best))) == _pinned()[name]
+
+
+if __name__ == "__main__":
+    if "--pin" in sys.argv:
+        _pin()
+    if "--tune" in sys.argv:
+        rest = [a for a in sys.argv[1:] if a != "--tune"]
+        _print_tuning(rest or list(GRIDS))
