@@ -25,9 +25,24 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# About 12 s on 2 cores (a venv, an isolated build, a C compile): under the 20 s at which a test
-# is marked slow.
+# The fresh-venv install takes about 12 s on a quiet 2-core machine (a venv, an isolated build, a C
+# compile) and much longer on a busy one: it is in the slow tier; its fast sibling runs the same check
+# in this interpreter, with the package as installed here.
 LIST_DISTRIBUTIONS = "import importlib.metadata as m, json; print(json.dumps(sorted({d.metadata['Name'].lower() for d in m.distributions()})))"
+
+#: Makes the harness and the third-party packages unimportable, for a check in an interpreter that has them.
+BLOCK_THIRD_PARTY = textwrap.dedent(
+    """
+    import sys
+    class _Blocked:
+        NAMES = {"numpy", "scipy", "fmpy", "pydantic", "trirotor"}
+        def find_spec(self, name, path=None, target=None):
+            if name.split(".")[0] in self.NAMES:
+                raise ImportError(f"{name} is blocked for this check")
+            return None
+    sys.meta_path.insert(0, _Blocked())
+    """
+)
 
 CHECK = textwrap.dedent(
     """
@@ -76,6 +91,19 @@ def _clean_env(tmp: Path) -> dict[str, str]:
     return env
 
 
+def test_the_controller_runs_without_the_harness_or_third_party_modules(tmp_path: Path) -> None:
+    """Fast sibling of the fresh-venv install: the same check, isolated (-I), in this interpreter, with the
+    harness and the third-party packages made unimportable (they are installed here)."""
+    env = _clean_env(tmp_path)
+    r = subprocess.run([sys.executable, "-I", "-c", BLOCK_THIRD_PARTY + CHECK], cwd=tmp_path, env=env, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["version"] == __import__("trirotor_control").__version__
+    assert out["third_party_modules"] == []
+
+
+@pytest.mark.slow
 def test_pip_install_controller_alone_in_a_fresh_venv(tmp_path: Path) -> None:
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(with_pip=True, clear=True).create(env_dir)
