@@ -9,6 +9,7 @@
       <SourceFile name="model.c"/>
       <SourceFile name="trig.c"/>
       <SourceFile name="cosim.c"/>
+      <SourceFile name="plant.c"/>
       <SourceFile name="instance.c"/>
       <SourceFile name="fmi3_wrapper.c"/>
     </SourceFileSet>

@@ -1,5 +1,5 @@
 /*
- * Per-model configuration of the TriRotorAttitude FMU.
+ * Per-model configuration of the TriRotorAttitude FMU (the plant), for the FMI layer in fmi/.
  *
  * The value references below are part of the FMU's public interface: the harness and
  * modelDescription.xml (FMI 2.0) and modelDescription-fmi3.xml (FMI 3.0) hard-code them.
@@ -94,5 +94,19 @@ typedef enum {
 
 /* Inputs in value-reference order (f1 .. h_psi): the ones fmi2SetRealInputDerivatives accepts. */
 #define MODEL_NU 10
+
+/* Capabilities (fmi/instance.h): Model Exchange and Co-Simulation, FMU states, exact Jacobians,
+ * first-order input interpolation, Event Mode in FMI 3.0 Co-Simulation, time in FMI 2.0 too. */
+#define MODEL_ME 1
+#define MODEL_FMU_STATE 1
+#define MODEL_JACOBIANS 1
+#define MODEL_INTERPOLATE_INPUTS 1
+#define MODEL_EVENT_MODE 1
+#define MODEL_FMI2_TIME 1
+#define MODEL_RESOURCES 0
+
+/* Everything an instance of the model holds (model.h). */
+typedef struct TriRotorModel ModelData;
+#include "model.h"
 
 #endif /* TRIROTOR_CONFIG_H */

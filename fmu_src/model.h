@@ -59,6 +59,8 @@ typedef struct TriRotorModel {
     double alpha_min, alpha_max; /* tail-servo range [rad]; -inf / +inf: no limit */
     double alpha_rate_max;     /* tail-servo rate limit [rad/s] (> 0); +inf: none; needs tau_servo > 0 */
     double tau_servo;          /* first-order servo lag [s]; 0: none */
+    /* FMI 2.0 Co-Simulation: first time derivatives of the inputs f1 .. h_psi (0: held) */
+    double du[MODEL_NU];
 } TriRotorModel;
 
 typedef enum {
@@ -68,50 +70,15 @@ typedef enum {
     MODEL_UNKNOWN_VR     /* no variable has this value reference */
 } ModelStatus;
 
-/* What a variable is; the wrapper decides from this when it may be set. */
-typedef enum {
-    VAR_STATE,      /* continuous state, start value settable before initialization */
-    VAR_ACTUATOR_STATE, /* continuous state calculated at initialization (never set through SetReal) */
-    VAR_DERIVATIVE, /* derivative of a state: calculated */
-    VAR_INPUT,      /* continuous input: settable at any time */
-    VAR_OUTPUT,     /* calculated output */
-    VAR_PARAMETER,  /* fixed parameter: settable before initialization */
-    VAR_INDEPENDENT /* time: kept by the wrapper, never set through SetReal */
-} VariableKind;
-
 /* Reset every state, input and parameter to its start value. */
 TRIROTOR_INTERNAL void model_set_start_values(TriRotorModel *m);
-
-/* Variable metadata (vr < VR_COUNT; model_variable_name returns "?" otherwise). */
-TRIROTOR_INTERNAL int model_is_valid_vr(unsigned int vr);
-TRIROTOR_INTERNAL VariableKind model_variable_kind(unsigned int vr);
-TRIROTOR_INTERNAL const char *model_variable_name(unsigned int vr);
-/* Human-readable admissible range of a settable variable, e.g. "0 < pitch_limit < pi/2". */
-TRIROTOR_INTERNAL const char *model_variable_constraint(unsigned int vr);
-
-/* True for the parameters that accept an infinite value (the limits: "no limit"). */
-TRIROTOR_INTERNAL int model_accepts_infinity(unsigned int vr);
-
-/* Check a value against the variable's admissible range without storing it. */
-TRIROTOR_INTERNAL ModelStatus model_check_value(unsigned int vr, double value);
-
-/* Store a value (checked with model_check_value; kind is not checked here). */
-TRIROTOR_INTERNAL ModelStatus model_set_real(TriRotorModel *m, unsigned int vr, double value);
-
-/* Read any variable but time (MODEL_INVALID_VALUE: the wrapper keeps it); derivatives may return
- * MODEL_SINGULAR. */
-TRIROTOR_INTERNAL ModelStatus model_get_real(const TriRotorModel *m, unsigned int vr, double *value);
-
-/* True when every stored value is within its admissible range and the parameters agree with each
- * other (for restored snapshots). */
-TRIROTOR_INTERNAL int model_is_consistent(const TriRotorModel *m);
 
 /* NULL when the parameters agree with each other (f_min <= f_max, alpha_min <= alpha_max, a finite
  * alpha_rate_max only with tau_servo > 0), else the reason, written into buf. */
 TRIROTOR_INTERNAL const char *model_check_combination(const TriRotorModel *m, char *buf, size_t size);
 
-/* Value reference of state i (0 <= i < MODEL_NX) and of its derivative; the state index of a
- * derivative's value reference (-1 for other variables). */
+/* Value reference of state i (0 <= i < MODEL_NX); the state index of a derivative's value
+ * reference (-1 for other variables). */
 TRIROTOR_INTERNAL unsigned int model_state_vr(int i);
 TRIROTOR_INTERNAL int model_derivative_index(unsigned int vr);
 

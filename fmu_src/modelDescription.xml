@@ -22,6 +22,7 @@
       <File name="model.c"/>
       <File name="trig.c"/>
       <File name="cosim.c"/>
+      <File name="plant.c"/>
       <File name="instance.c"/>
       <File name="fmi2_wrapper.c"/>
     </SourceFiles>
@@ -43,6 +44,7 @@
       <File name="model.c"/>
       <File name="trig.c"/>
       <File name="cosim.c"/>
+      <File name="plant.c"/>
       <File name="instance.c"/>
       <File name="fmi2_wrapper.c"/>
     </SourceFiles>

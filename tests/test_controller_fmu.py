@@ -41,7 +41,7 @@ GUID = "{06b6c02e-3eed-4ede-b56c-b2ed7b8f698e}"
 DRIVER = ROOT / "tests" / "c_controller_fmu" / "leak_driver.c"
 RTOL = 1e-12
 
-# value references (fmu_src/controller/ctl_config.h)
+# value references (fmu_src/controller/config.h)
 VR = {n: i for i, n in enumerate(
     ["phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot", "phi_ref", "theta_ref", "psi_ref",
      "phi_dot_ref", "theta_dot_ref", "psi_dot_ref", "phi_ddot_ref", "theta_ddot_ref", "psi_ddot_ref",
@@ -69,7 +69,8 @@ def test_the_fmu_validates_and_carries_its_sources(fmu_path: Path) -> None:
         names = set(zf.namelist())
         assert zf.comment.startswith(b"trirotor-controller-fmu-build sha256=")
     assert {"modelDescription.xml", "binaries/linux64/SmcTdeController.so", "sources/smc_tde.c",
-            "sources/smc_tde.h", "sources/ctl_instance.c", "sources/ctl_fmi2.c", "sources/ctl_config.h",
+            "sources/smc_tde.h", "sources/controller.c", "sources/instance.c", "sources/fmi2_wrapper.c", "sources/config.h",
+            "sources/instance.h",
             "documentation/index.html"} <= names
 
 

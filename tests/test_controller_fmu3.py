@@ -105,10 +105,10 @@ def test_the_fmu_validates_and_carries_its_sources(fmu_path: Path) -> None:
         assert zf.comment.startswith(b"trirotor-controller-fmu-build sha256=")
         build = zf.read("sources/buildDescription.xml").decode()
     assert {"modelDescription.xml", "binaries/x86_64-linux/SmcTdeController.so", "sources/smc_tde.c",
-            "sources/ctl_instance.c", "sources/ctl_fmi3.c", "sources/ctl_config.h", "sources/fmi3Functions.h",
+            "sources/controller.c", "sources/instance.c", "sources/fmi3_wrapper.c", "sources/config.h", "sources/fmi3Functions.h",
             "documentation/index.html"} <= names
-    assert "sources/ctl_fmi2.c" not in names
-    assert all(f'<SourceFile name="{n}"' in build for n in ("smc_tde.c", "ctl_instance.c", "ctl_fmi3.c"))
+    assert "sources/fmi2_wrapper.c" not in names
+    assert all(f'<SourceFile name="{n}"' in build for n in ("smc_tde.c", "controller.c", "instance.c", "fmi3_wrapper.c"))
 
 
 def test_a_second_build_is_skipped_and_force_rebuilds_the_same_bytes(fmu_path: Path) -> None:

@@ -70,7 +70,7 @@ def test_public_api():
     assert issubclass(FmuBuildError, Exception)
 
 
-CORE = {"sources/model.c", "sources/trig.c", "sources/cosim.c", "sources/instance.c", "sources/model.h",
+CORE = {"sources/model.c", "sources/trig.c", "sources/cosim.c", "sources/plant.c", "sources/instance.c", "sources/model.h",
         "sources/config.h", "sources/trig.h", "sources/cosim.h", "sources/instance.h",
         "documentation/index.html", "documentation/externalDependencies.txt", "modelDescription.xml"}
 
@@ -212,7 +212,7 @@ def test_build_description_declares_libm_and_the_sources():
     config = root.find("BuildConfiguration")
     assert config.get("modelIdentifier") == "TriRotorAttitude"
     files = [f.get("name") for f in config.findall("SourceFileSet/SourceFile")]
-    assert files == ["model.c", "trig.c", "cosim.c", "instance.c", "fmi3_wrapper.c"]
+    assert files == ["model.c", "trig.c", "cosim.c", "plant.c", "instance.c", "fmi3_wrapper.c"]
     assert all(f"sources/{f}" in names for f in files)
     assert [(lib.get("name"), lib.get("external")) for lib in config.findall("Library")] == [("m", "true")]
 

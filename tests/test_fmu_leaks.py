@@ -19,8 +19,8 @@ from trirotor.fmi.fmu_build import FMU_SRC  # noqa: E402
 
 DRIVERS = {"fmi2": Path(__file__).resolve().parent / "c" / "leak_driver.c",
            "fmi3": Path(__file__).resolve().parent / "c" / "leak_driver3.c"}
-CORE_SOURCES = ["model.c", "trig.c", "cosim.c", "instance.c"]
-WRAPPERS = {"fmi2": "fmi2_wrapper.c", "fmi3": "fmi3_wrapper.c"}
+CORE_SOURCES = ["model.c", "trig.c", "cosim.c", "plant.c", "fmi/instance.c"]
+WRAPPERS = {"fmi2": "fmi/fmi2_wrapper.c", "fmi3": "fmi/fmi3_wrapper.c"}
 CYCLES = 10_000
 
 
@@ -41,7 +41,7 @@ def asan_driver(request, tmp_path_factory) -> tuple[str, Path]:
     try:
         _compile(["-std=c99", "-Wall", "-Wextra", "-Werror", "-g", "-O1",
                   "-fsanitize=address,undefined", "-fno-sanitize-recover=undefined",
-                  "-fno-omit-frame-pointer", "-DLINKED_FMU", f"-I{FMU_SRC / 'include'}", f"-I{FMU_SRC}",
+                  "-fno-omit-frame-pointer", "-DLINKED_FMU", f"-I{FMU_SRC / 'include'}", f"-I{FMU_SRC}", f"-I{FMU_SRC / 'fmi'}",
                   str(DRIVERS[variant]), *sources, "-lm", "-ldl"],
                  exe)
     except AssertionError as e:

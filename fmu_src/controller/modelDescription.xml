@@ -23,8 +23,9 @@
     providesDirectionalDerivative="false">
     <SourceFiles>
       <File name="smc_tde.c"/>
-      <File name="ctl_instance.c"/>
-      <File name="ctl_fmi2.c"/>
+      <File name="controller.c"/>
+      <File name="instance.c"/>
+      <File name="fmi2_wrapper.c"/>
     </SourceFiles>
   </CoSimulation>
 

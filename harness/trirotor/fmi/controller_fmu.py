@@ -4,8 +4,8 @@ write the closed loop (plant FMU + controller FMU) as an SSP 1.0 file.
 =============================  ================================================================
 ``build_controller_fmu``       FMI 2.0 (``SmcTdeController.fmu``) or, with ``fmi_version="3.0"``,
                                FMI 3.0 (``SmcTdeController-fmi3.fmu``) Co-Simulation FMU of the
-                               SMC+TDE law, compiled from ``fmu_src/controller/`` (one core,
-                               ``ctl_instance.c``, a wrapper per version) and the controller's own C
+                               SMC+TDE law, compiled from ``fmu_src/controller/`` (the model,
+                               ``controller.c``, on the FMI layer of ``fmu_src/fmi/``) and the controller's own C
                                source ``controller/trirotor_control/c/smc_tde.c`` (the one the Python package ships),
                                stamped and written atomically like :mod:`trirotor.fmi.fmu_build` does
 ``FmuController``              the controller protocol (docs/controllers.md) on an instance of a
@@ -72,7 +72,8 @@ CONTROLLER_FMU3 = f"{CONTROLLER_IDENTIFIER}-fmi3.fmu"
 #: The FMU's own C sources (wrapper, machinery, model description); the law is controller/trirotor_control/c/.
 CONTROLLER_SRC: Path = FMU_SRC / "controller"
 
-_WRAPPER_HEADERS = ("ctl_instance.h", "ctl_config.h")
+#: Relative to fmu_src/, shipped flat in sources/.
+_WRAPPER_HEADERS = ("controller/config.h", "fmi/instance.h")
 _STAMP_PREFIX = b"trirotor-controller-fmu-build sha256="
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
@@ -87,8 +88,12 @@ class _Variant:
     fmi_version: str
     file_name: str
     model_description: str  # in fmu_src/controller/, shipped as modelDescription.xml
-    wrapper_sources: tuple[str, ...]
+    wrapper_sources: tuple[str, ...]  # relative to fmu_src/
     fmi_headers: tuple[str, ...]
+
+    @property
+    def source_names(self) -> tuple[str, ...]:
+        return tuple(Path(s).name for s in self.wrapper_sources)
 
     @property
     def token_attribute(self) -> str:
@@ -96,9 +101,9 @@ class _Variant:
 
 
 _VARIANTS: dict[str, _Variant] = {
-    "2.0": _Variant("2.0", CONTROLLER_FMU, "modelDescription.xml", ("ctl_instance.c", "ctl_fmi2.c"),
+    "2.0": _Variant("2.0", CONTROLLER_FMU, "modelDescription.xml", ("controller/controller.c", "fmi/instance.c", "fmi/fmi2_wrapper.c"),
                     ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")),
-    "3.0": _Variant("3.0", CONTROLLER_FMU3, "modelDescription-fmi3.xml", ("ctl_instance.c", "ctl_fmi3.c"),
+    "3.0": _Variant("3.0", CONTROLLER_FMU3, "modelDescription-fmi3.xml", ("controller/controller.c", "fmi/instance.c", "fmi/fmi3_wrapper.c"),
                     ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")),
 }
 
@@ -120,13 +125,14 @@ def _inputs(v: _Variant) -> list[Path]:
     law_c, law_h = _law_sources()
     own = sorted((p for p in CONTROLLER_SRC.rglob("*") if p.is_file() and "__pycache__" not in p.parts
                   and not p.name.startswith(".")), key=lambda p: p.relative_to(CONTROLLER_SRC).as_posix())
-    return [law_c, law_h, *own, *(FMU_SRC / "include" / h for h in v.fmi_headers)]
+    layer = sorted((FMU_SRC / "fmi").glob("*.[ch]"))
+    return [law_c, law_h, *own, *layer, *(FMU_SRC / "include" / h for h in v.fmi_headers)]
 
 
 def _compile_command(v: _Variant, output: Path, src: Path, law: Path, include: Path) -> list[str]:
     cc = os.environ.get("CC", "").strip() or "cc"
-    return [*cc.split(), *COMPILE_FLAGS, "-shared", f"-I{include}", f"-I{src}", f"-I{law}", "-o", str(output),
-            str(law / "smc_tde.c"), *(str(src / s) for s in v.wrapper_sources),
+    return [*cc.split(), *COMPILE_FLAGS, "-shared", f"-I{include}", f"-I{src / 'controller'}", f"-I{src / 'fmi'}",
+            f"-I{law}", "-o", str(output), str(law / "smc_tde.c"), *(str(src / s) for s in v.wrapper_sources),
             "-Wl,--no-undefined", "-Wl,--no-as-needed", "-lm"]
 
 
@@ -141,24 +147,24 @@ def _stamp(v: _Variant) -> bytes:
 
 
 def _check_description(v: _Variant) -> None:
-    """The model description and ctl_config.h must agree on the GUID (FMI 3.0: instantiation
+    """The model description and config.h must agree on the GUID (FMI 3.0: instantiation
     token), the identifier and (FMI 2.0) the sources."""
     md = CONTROLLER_SRC / v.model_description
     root = ET.parse(md).getroot()
-    config = (CONTROLLER_SRC / "ctl_config.h").read_text(encoding="utf-8")
+    config = (CONTROLLER_SRC / "config.h").read_text(encoding="utf-8")
     if root.get("fmiVersion") != v.fmi_version:
         raise FmuBuildError(f"{md}: fmiVersion is {root.get('fmiVersion')!r}, expected {v.fmi_version!r}")
     guid = root.get(v.token_attribute, "")
-    if f'#define CTL_GUID "{guid}"' not in config:
-        raise FmuBuildError(f"{md}: {v.token_attribute} {guid!r} is not CTL_GUID of ctl_config.h")
+    if f'#define MODEL_GUID "{guid}"' not in config:
+        raise FmuBuildError(f"{md}: {v.token_attribute} {guid!r} is not MODEL_GUID of config.h")
     cs = root.find("CoSimulation")
     if cs is None or cs.get("modelIdentifier") != CONTROLLER_IDENTIFIER:
         raise FmuBuildError(f"{md} must declare CoSimulation with modelIdentifier={CONTROLLER_IDENTIFIER!r}")
     if v.fmi_version == "2.0":
         listed = tuple(f.get("name") for f in cs.findall("SourceFiles/File"))
-        if listed != ("smc_tde.c", *v.wrapper_sources):
+        if listed != ("smc_tde.c", *v.source_names):
             raise FmuBuildError(f"{md}: <SourceFiles> lists {listed}, the build compiles smc_tde.c, "
-                                f"{', '.join(v.wrapper_sources)}")
+                                f"{', '.join(v.source_names)}")
 
 
 def _build_description(v: _Variant) -> bytes:
@@ -168,7 +174,7 @@ def _build_description(v: _Variant) -> bytes:
     config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=CONTROLLER_IDENTIFIER,
                            description=f"{CONTROLLER_IDENTIFIER}, FMI 3.0 Co-Simulation")
     files = ET.SubElement(config, "SourceFileSet", language="C99")
-    for name in ("smc_tde.c", *v.wrapper_sources):
+    for name in ("smc_tde.c", *v.source_names):
         ET.SubElement(files, "SourceFile", name=name)
     ET.SubElement(config, "Library", name="m", external="true",
                   description="the C math library: link with -lm where it is separate from the C library")
@@ -192,7 +198,7 @@ def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> N
 
 
 def _compile(v: _Variant, library: Path) -> None:
-    command = _compile_command(v, library, CONTROLLER_SRC, C_SOURCE_DIR, FMU_SRC / "include")
+    command = _compile_command(v, library, FMU_SRC, C_SOURCE_DIR, FMU_SRC / "include")
     try:
         result = subprocess.run(command, capture_output=True, text=True, check=False)
     except OSError as e:
@@ -206,7 +212,7 @@ def _write_zip(v: _Variant, partial: Path, library: Path, stamp: bytes) -> None:
     with zipfile.ZipFile(partial, "w") as zf:
         _add(zf, "modelDescription.xml", (CONTROLLER_SRC / v.model_description).read_bytes())
         _add(zf, f"binaries/{_binary_folder(v)}/{library.name}", library.read_bytes(), 0o755)
-        for path in (*_law_sources(), *(CONTROLLER_SRC / n for n in (*v.wrapper_sources, *_WRAPPER_HEADERS)),
+        for path in (*_law_sources(), *(FMU_SRC / n for n in (*v.wrapper_sources, *_WRAPPER_HEADERS)),
                      *(FMU_SRC / "include" / h for h in v.fmi_headers)):
             _add(zf, f"sources/{path.name}", path.read_bytes())
         if v.fmi_version == "3.0":

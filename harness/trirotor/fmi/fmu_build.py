@@ -73,8 +73,9 @@ FMU_SRC: Path = _find_sources()
 MODEL_IDENTIFIER = "TriRotorAttitude"
 
 #: The model core and the machinery shared by every wrapper, in compile order.
-CORE_SOURCES = ("model.c", "trig.c", "cosim.c", "instance.c")
-CORE_HEADERS = ("model.h", "config.h", "trig.h", "cosim.h", "instance.h")
+#: The FMI layer (fmi/) is shared with the other models (fmu_src/controller/, fmu_src/source/).
+CORE_SOURCES = ("model.c", "trig.c", "cosim.c", "plant.c", "fmi/instance.c")
+CORE_HEADERS = ("model.h", "config.h", "trig.h", "cosim.h", "fmi/instance.h")
 
 COMPILE_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
                  "-fvisibility=hidden", "-fPIC", "-O2", "-ffp-contract=off")
@@ -101,11 +102,16 @@ class FmuVariant:
     def c_sources(self) -> tuple[str, ...]:
         return (*CORE_SOURCES, self.wrapper)
 
+    @property
+    def shipped_sources(self) -> tuple[str, ...]:
+        """The C files as sources/ holds them (one flat folder) and the model descriptions list them."""
+        return tuple(Path(name).name for name in self.c_sources)
+
 
 VARIANTS: dict[str, FmuVariant] = {
-    "fmi2": FmuVariant("fmi2", "2.0", f"{MODEL_IDENTIFIER}.fmu", "modelDescription.xml", "fmi2_wrapper.c",
+    "fmi2": FmuVariant("fmi2", "2.0", f"{MODEL_IDENTIFIER}.fmu", "modelDescription.xml", "fmi/fmi2_wrapper.c",
                        ("include/fmi2Functions.h", "include/fmi2FunctionTypes.h", "include/fmi2TypesPlatform.h")),
-    "fmi3": FmuVariant("fmi3", "3.0", f"{MODEL_IDENTIFIER}-fmi3.fmu", "modelDescription-fmi3.xml", "fmi3_wrapper.c",
+    "fmi3": FmuVariant("fmi3", "3.0", f"{MODEL_IDENTIFIER}-fmi3.fmu", "modelDescription-fmi3.xml", "fmi/fmi3_wrapper.c",
                        ("include/fmi3Functions.h", "include/fmi3FunctionTypes.h", "include/fmi3PlatformTypes.h"),
                        ("buildDescription.xml",)),
 }
@@ -148,7 +154,7 @@ def _compiler() -> list[str]:
 
 def _compile_command(variant: FmuVariant, src: Path, output: Path) -> list[str]:
     _, _, link_flags = _platform(variant)
-    return [*_compiler(), *COMPILE_FLAGS, "-shared", f"-I{src / 'include'}", f"-I{src}",
+    return [*_compiler(), *COMPILE_FLAGS, "-shared", f"-I{src / 'include'}", f"-I{src}", f"-I{src / 'fmi'}",
             "-o", str(output), *(str(src / name) for name in variant.c_sources), *link_flags, "-lm"]
 
 
@@ -214,14 +220,14 @@ def _check_description(variant: FmuVariant, src: Path) -> None:
                                 f"{MODEL_IDENTIFIER!r}")
         if variant.fmi_version == "2.0":
             listed = tuple(f.get("name") for f in element.findall("SourceFiles/File"))
-            if listed != variant.c_sources:
+            if listed != variant.shipped_sources:
                 raise FmuBuildError(f"<{interface}><SourceFiles> lists {listed}, the build compiles "
-                                    f"{variant.c_sources}")
+                                    f"{variant.shipped_sources}")
     if variant.fmi_version == "3.0":
         build = _read_xml(src / "buildDescription.xml")
         listed = tuple(f.get("name") for f in build.findall("BuildConfiguration/SourceFileSet/SourceFile"))
-        if listed != variant.c_sources:
-            raise FmuBuildError(f"buildDescription.xml lists {listed}, the build compiles {variant.c_sources}")
+        if listed != variant.shipped_sources:
+            raise FmuBuildError(f"buildDescription.xml lists {listed}, the build compiles {variant.shipped_sources}")
 
 
 def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> None:

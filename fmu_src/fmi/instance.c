@@ -1,5 +1,5 @@
 /*
- * Shared FMI machinery (see instance.h).
+ * The FMI layer shared by every model and both FMI versions (see instance.h).
  *
  * Rules kept throughout:
  *  - a call outside the modes of its function returns an error and logs "Illegal call sequence";
@@ -15,29 +15,20 @@
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#include "cosim.h"
 #include "instance.h"
 
-#define INSTANCE_MAGIC 0x54524932u /* "TRI2" */
-#define SNAPSHOT_MAGIC 0x54525332u /* "TRS2" */
-#define SNAPSHOT_VERSION 3u /* 3: the actuator states and parameters */
+#define INSTANCE_MAGIC 0x464d4931u /* "FMI1" */
+#define SNAPSHOT_MAGIC 0x464d5331u /* "FMS1" */
+#define SNAPSHOT_VERSION 4u /* 4: one layer for every model */
 
 static const char *const category_names[CAT_COUNT] = {
     "logEvents", "logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"
 };
-
-/* Serialized byte for byte (valid for the same binary only); no padding: 4 x 4 bytes, then doubles. */
-typedef struct {
-    unsigned int magic;
-    unsigned int version;
-    unsigned int size;
-    unsigned int reserved;
-    InstanceData d;
-} Snapshot;
 
 /* ---- logging ------------------------------------------------------------------------------- */
 
@@ -145,15 +136,12 @@ Status worst(Status a, Status b)
 
 static void reset_data(Instance *inst)
 {
-    int i;
     inst->d.mode = MODE_INSTANTIATED;
     inst->d.terminate_requested = 0u;
     inst->d.time = 0.0;
+    inst->d.start_time = 0.0;
     inst->d.stop_time = HUGE_VAL;
-    for (i = 0; i < MODEL_NU; i++) {
-        inst->d.input_der[i] = 0.0;
-    }
-    model_set_start_values(&inst->d.model);
+    model_reset(&inst->d.model);
 }
 
 Instance *inst_create(int fmi_version, InterfaceType type, const char *name, GenericFunction logger,
@@ -191,6 +179,9 @@ void inst_destroy(Instance *inst)
     if (inst == NULL) {
         return;
     }
+#if MODEL_RESOURCES
+    model_free_resources(&inst->d.model);
+#endif
     inst->magic = 0u; /* a second free of the same pointer is then refused by inst_from */
     free(inst->name);
     free(inst);
@@ -243,24 +234,19 @@ Status inst_check_interface(Instance *inst, const char *function, InterfaceType 
                      interface_name((unsigned int)required), interface_name(inst->d.interface_type));
 }
 
-Status inst_fail_singular(Instance *inst, const char *function)
+const Variable *inst_variable(const Instance *inst, unsigned int vr)
 {
-    return inst_fail(inst,
-                     "%s: |theta| = %.17g rad reached pitch_limit = %.17g rad (t = %.17g s): Euler-angle "
-                     "singularity, W (det W = cos(theta)) is singular, so the derivatives are not computed.",
-                     function, fabs(inst->d.model.x[VR_THETA]), inst->d.model.pitch_limit, inst->d.time);
+    const Variable *v = model_variable(vr);
+    if (v != NULL && v->kind == VAR_INDEPENDENT && inst->fmi_version == 2 && !MODEL_FMI2_TIME) {
+        return NULL; /* FMI 2.0 needs no independent variable; this model declares none there */
+    }
+    return v;
 }
 
-#define REQUIRE_POINTER(pointer)                                                                \
-    if ((pointer) == NULL) {                                                                    \
-        return inst_fail(inst, "%s: argument %s must not be NULL.", function, #pointer);        \
-    }
-
-#define REQUIRE_COUNT(what, given, expected)                                                    \
-    if ((given) != (expected)) {                                                                \
-        return inst_fail(inst, "%s: %s = %lu, but this model has %lu.", function, what,          \
-                         (unsigned long)(given), (unsigned long)(expected));                     \
-    }
+Status inst_not_provided(Instance *inst, const char *function, const char *flag)
+{
+    return inst_fail(inst, "%s: not provided by this FMU (%s = false).", function, flag);
+}
 
 /* ---- logging control, life cycle ---------------------------------------------------------------- */
 
@@ -309,6 +295,7 @@ Status op_setup_experiment(Instance *inst, const char *function, double start_ti
         return inst_fail(inst, "%s: stopTime = %g is before startTime = %g.", function, stop_time, start_time);
     }
     inst->d.time = start_time;
+    inst->d.start_time = start_time;
     inst->d.stop_time = stop_time_defined ? stop_time : HUGE_VAL;
     return STATUS_OK;
 }
@@ -322,16 +309,9 @@ Status op_enter_initialization(Instance *inst, const char *function)
 
 Status op_exit_initialization(Instance *inst, const char *function, unsigned int to_mode)
 {
-    char why[256];
-    /* parameters that are each admissible but not together (they are fixed from here on) */
-    if (model_check_combination(&inst->d.model, why, sizeof(why)) != NULL) {
-        return inst_fail(inst, "%s: %s.", function, why);
+    if (model_exit_initialization(inst, function) != STATUS_OK) {
+        return STATUS_ERROR;
     }
-    /* the initial unknowns include the derivatives: they must be computable */
-    if (model_is_singular(&inst->d.model)) {
-        return inst_fail_singular(inst, function);
-    }
-    model_init_actuators(&inst->d.model);
     inst->d.mode = to_mode;
     inst_debug(inst, CAT_EVENTS, "%s: now in %s.", function, inst_mode_name(inst, to_mode));
     return STATUS_OK;
@@ -344,11 +324,6 @@ Status op_set_mode(Instance *inst, const char *function, unsigned int mode)
     return STATUS_OK;
 }
 
-Status op_terminate(Instance *inst, const char *function)
-{
-    return op_set_mode(inst, function, MODE_TERMINATED);
-}
-
 Status op_reset(Instance *inst, const char *function)
 {
     reset_data(inst);
@@ -358,108 +333,160 @@ Status op_reset(Instance *inst, const char *function)
 
 /* ---- variables ----------------------------------------------------------------------------------- */
 
-Status op_get_real(Instance *inst, const char *function, const unsigned int vr[], size_t nvr, double value[])
-{
-    size_t i;
-    double dx[MODEL_NX];
-    int have_dx = 0;
+static const char *const type_articles[] = {"a Real", "a Integer", "an Enumeration", "a Boolean"};
 
-    if (nvr == 0) {
-        return STATUS_OK;
+static double value_in(const void *values, ValueFormat format, size_t i)
+{
+    switch (format) {
+    case FORMAT_INT: return (double)((const int *)values)[i];
+    case FORMAT_INT64: return (double)((const int64_t *)values)[i];
+    case FORMAT_BOOL: return ((const unsigned char *)values)[i] != 0 ? 1.0 : 0.0;
+    default: return ((const double *)values)[i];
     }
+}
+
+static void value_out(void *values, ValueFormat format, size_t i, double v)
+{
+    switch (format) {
+    case FORMAT_INT: ((int *)values)[i] = (int)v; break;
+    case FORMAT_INT64: ((int64_t *)values)[i] = (int64_t)v; break;
+    case FORMAT_BOOL: ((unsigned char *)values)[i] = (unsigned char)(v != 0.0); break;
+    default: ((double *)values)[i] = v; break;
+    }
+}
+
+static int type_accepts(const Instance *inst, VarType asked, VarType type)
+{
+    return type == asked || (inst->fmi_version == 2 && asked == TYPE_INTEGER && type == TYPE_ENUMERATION);
+}
+
+/* Pointers, the type and every value reference of a Get or Set. */
+static Status check_access(Instance *inst, const char *function, VarType type, const char *type_name,
+                           const unsigned int vr[], size_t nvr, const void *value)
+{
+    unsigned int r;
+    size_t i;
+    int any = 0;
     REQUIRE_POINTER(vr)
     REQUIRE_POINTER(value)
-    for (i = 0; i < nvr; i++) {
-        if (!model_is_valid_vr(vr[i])) {
-            return inst_fail(inst, "%s: unknown value reference %u (vr[%lu]).", function, vr[i], (unsigned long)i);
-        }
+    for (r = 0; r < VR_COUNT; r++) {
+        any |= inst_variable(inst, r) != NULL && type_accepts(inst, type, inst_variable(inst, r)->type);
+    }
+    if (!any) {
+        return op_no_variables(inst, function, type_name, vr, nvr, value);
     }
     for (i = 0; i < nvr; i++) {
-        if (model_variable_kind(vr[i]) == VAR_DERIVATIVE) {
-            if (!have_dx) {
-                if (model_derivatives(&inst->d.model, dx) != MODEL_OK) {
-                    return inst_fail_singular(inst, function);
-                }
-                have_dx = 1;
-            }
-            value[i] = dx[model_derivative_index(vr[i])];
-        } else if (vr[i] == VR_TIME) {
-            value[i] = inst->d.time;
-        } else {
-            model_get_real(&inst->d.model, vr[i], &value[i]);
+        const Variable *v = inst_variable(inst, vr[i]);
+        if (v == NULL) {
+            return inst_fail(inst, "%s: unknown value reference %u (vr[%lu]).", function, vr[i], (unsigned long)i);
+        }
+        if (!type_accepts(inst, type, v->type)) {
+            return inst_fail(inst, "%s: %s (vr %u) is %s variable, not %s.", function, v->name, vr[i],
+                             type_articles[v->type], type_name);
         }
     }
     return STATUS_OK;
 }
 
-/* Modes in which a variable of each kind may be set. */
-#define SETTABLE_BEFORE_INIT (MODE_INSTANTIATED | MODE_INITIALIZATION)
-#define SETTABLE_INPUT (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP)
-
-Status op_set_real(Instance *inst, const char *function, const unsigned int vr[], size_t nvr, const double value[])
+Status op_get(Instance *inst, const char *function, VarType type, const char *type_name, const unsigned int vr[],
+              size_t nvr, void *value, ValueFormat format)
 {
     size_t i;
     if (nvr == 0) {
         return STATUS_OK;
     }
-    REQUIRE_POINTER(vr)
-    REQUIRE_POINTER(value)
+    if (check_access(inst, function, type, type_name, vr, nvr, value) != STATUS_OK) {
+        return STATUS_ERROR;
+    }
+    if (format == FORMAT_DOUBLE && model_get(inst, function, vr, nvr, (double *)value) != STATUS_OK) {
+        return STATUS_ERROR;
+    }
+    for (i = 0; i < nvr; i++) {
+        double v = 0.0;
+        if (inst_variable(inst, vr[i])->kind == VAR_INDEPENDENT) {
+            value_out(value, format, i, inst->d.time);
+        } else if (format != FORMAT_DOUBLE) {
+            if (model_get(inst, function, &vr[i], 1, &v) != STATUS_OK) {
+                return STATUS_ERROR;
+            }
+            value_out(value, format, i, v);
+        }
+    }
+    return STATUS_OK;
+}
 
+/* Modes in which an input may be set. */
+#define SETTABLE_INPUT (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP)
+
+/* STATUS_OK when variable vr may be set now. */
+static Status check_settable(Instance *inst, const char *function, unsigned int r, const Variable *v)
+{
+    unsigned int settable = MODES_BEFORE_INIT;
+    const char *why = "a fixed parameter can only be set before ExitInitializationMode";
+    switch (v->kind) {
+    case VAR_STATE:
+        why = inst->d.interface_type == INTERFACE_ME
+                  ? "the start value of a state can only be set before ExitInitializationMode "
+                    "(use SetContinuousStates in Continuous-Time Mode)"
+                  : "the start value of a state can only be set before ExitInitializationMode";
+        break;
+    case VAR_PARAMETER:
+        break;
+    case VAR_INPUT:
+        settable = SETTABLE_INPUT;
+        why = "inputs cannot be set here";
+        break;
+    case VAR_DERIVATIVE:
+        return inst_fail(inst, "%s: %s (vr %u) is calculated by the model and cannot be set.", function, v->name, r);
+    case VAR_OUTPUT:
+        return inst_fail(inst, "%s: %s (vr %u) is an output, calculated by the model: it cannot be set.", function,
+                         v->name, r);
+    case VAR_CALCULATED_STATE:
+        return inst_fail(inst, "%s: %s (vr %u) is calculated at initialization from its command (the command "
+                         "clipped to its range) and cannot be set; in Continuous-Time Mode use "
+                         "SetContinuousStates.", function, v->name, r);
+    case VAR_INDEPENDENT:
+        return inst_fail(inst, "%s: %s (vr %u) is the independent variable: it advances with %s and cannot be set.",
+                         function, v->name, r, MODEL_ME ? "SetTime (Model Exchange) or DoStep (Co-Simulation)"
+                                                        : "DoStep");
+    }
+    if (!(inst->d.mode & settable)) {
+        return inst_fail(inst, "%s: cannot set %s (vr %u) in %s: %s.", function, v->name, r,
+                         inst_mode_name(inst, inst->d.mode), why);
+    }
+    return STATUS_OK;
+}
+
+Status op_set(Instance *inst, const char *function, VarType type, const char *type_name, const unsigned int vr[],
+              size_t nvr, const void *value, ValueFormat format)
+{
+    size_t i;
+    if (nvr == 0) {
+        return STATUS_OK;
+    }
+    if (check_access(inst, function, type, type_name, vr, nvr, value) != STATUS_OK) {
+        return STATUS_ERROR;
+    }
     /* check everything first, so that a refused call changes nothing */
     for (i = 0; i < nvr; i++) {
         const unsigned int r = vr[i];
-        const char *name = model_variable_name(r);
-        unsigned int settable = 0;
-        const char *why = "";
-
-        if (!model_is_valid_vr(r)) {
-            return inst_fail(inst, "%s: unknown value reference %u (vr[%lu]).", function, r, (unsigned long)i);
+        const Variable *v = inst_variable(inst, r);
+        const double x = value_in(value, format, i);
+        const char *why;
+        if (check_settable(inst, function, r, v) != STATUS_OK) {
+            return STATUS_ERROR;
         }
-        switch (model_variable_kind(r)) {
-        case VAR_STATE:
-            settable = SETTABLE_BEFORE_INIT;
-            why = inst->d.interface_type == INTERFACE_ME
-                      ? "the start value of a state can only be set before ExitInitializationMode "
-                        "(use SetContinuousStates in Continuous-Time Mode)"
-                      : "the start value of a state can only be set before ExitInitializationMode";
-            break;
-        case VAR_PARAMETER:
-            settable = SETTABLE_BEFORE_INIT;
-            why = "a fixed parameter can only be set before ExitInitializationMode";
-            break;
-        case VAR_INPUT:
-            settable = SETTABLE_INPUT;
-            why = "inputs cannot be set here";
-            break;
-        case VAR_DERIVATIVE:
-        case VAR_OUTPUT:
-            return inst_fail(inst, "%s: %s (vr %u) is calculated by the model and cannot be set.", function,
-                             name, r);
-        case VAR_ACTUATOR_STATE:
-            return inst_fail(inst, "%s: %s (vr %u) is calculated at initialization from its command (the "
-                             "command clipped to its range) and cannot be set; in Continuous-Time Mode use "
-                             "SetContinuousStates.", function, name, r);
-        case VAR_INDEPENDENT:
-            return inst_fail(inst, "%s: %s (vr %u) is the independent variable: it advances with SetTime "
-                             "(Model Exchange) or DoStep (Co-Simulation) and cannot be set.", function, name, r);
+        if (isnan(x) || (!isfinite(x) && !v->accepts_infinity)) {
+            return inst_fail(inst, "%s: %s (vr %u) = %g refused: not a finite number.", function, v->name, r, x);
         }
-        if (!(inst->d.mode & settable)) {
-            return inst_fail(inst, "%s: cannot set %s (vr %u) in %s: %s.", function, name, r,
-                             inst_mode_name(inst, inst->d.mode), why);
-        }
-        if (isnan(value[i]) || (!isfinite(value[i]) && !model_accepts_infinity(r))) {
-            return inst_fail(inst, "%s: %s (vr %u) = %g refused: not a finite number.", function, name, r, value[i]);
-        }
-        if (model_check_value(r, value[i]) != MODEL_OK) {
-            return inst_fail(inst, "%s: %s (vr %u) = %.17g refused: %s.", function, name, r, value[i],
-                             model_variable_constraint(r));
+        why = v->type == TYPE_BOOLEAN && x != 0.0 && x != 1.0 ? "a Boolean is 0 or 1"
+                                                               : model_check(&inst->d.model, r, x);
+        if (why != NULL) {
+            return inst_fail(inst, "%s: %s (vr %u) = %.17g refused: %s.", function, v->name, r, x, why);
         }
     }
     for (i = 0; i < nvr; i++) {
-        model_set_real(&inst->d.model, vr[i], value[i]);
-    }
-    if (inst->d.mode & SETTABLE_BEFORE_INIT) {
-        model_init_actuators(&inst->d.model); /* initial = "calculated": they follow the commands */
+        model_set(inst, vr[i], value_in(value, format, i));
     }
     return STATUS_OK;
 }
@@ -476,6 +503,7 @@ Status op_no_variables(Instance *inst, const char *function, const char *type_na
                      type_name);
 }
 
+#if MODEL_ME
 /* ---- Model Exchange ------------------------------------------------------------------------------ */
 
 Status op_set_time(Instance *inst, const char *function, double time)
@@ -495,7 +523,7 @@ Status op_set_states(Instance *inst, const char *function, const double x[], siz
     for (i = 0; i < MODEL_NX; i++) {
         if (!isfinite(x[i])) {
             return inst_fail(inst, "%s: x[%lu] (%s) = %g refused: not a finite number.", function, (unsigned long)i,
-                             model_variable_name(model_state_vr((int)i)), x[i]);
+                             model_variable(model_state_vr((int)i))->name, x[i]);
         }
     }
     model_set_states(&inst->d.model, x);
@@ -514,10 +542,7 @@ Status op_get_derivatives(Instance *inst, const char *function, double derivativ
 {
     REQUIRE_COUNT("nx", nx, MODEL_NX)
     REQUIRE_POINTER(derivatives)
-    if (model_derivatives(&inst->d.model, derivatives) != MODEL_OK) {
-        return inst_fail_singular(inst, function);
-    }
-    return STATUS_OK;
+    return model_get_derivatives(inst, function, derivatives);
 }
 
 Status op_get_nominals(Instance *inst, const char *function, double x_nominal[], size_t nx)
@@ -537,6 +562,32 @@ Status op_get_event_indicators(Instance *inst, const char *function, double z[],
     REQUIRE_COUNT("ni", nz, MODEL_NZ)
     return STATUS_OK;
 }
+
+#else
+/* Never reached: without Model Exchange no instance passes the wrappers' interface check. */
+#define ME_STUB(call, ...)                                                                      \
+    Status call                                                                                 \
+    {                                                                                           \
+        __VA_ARGS__;                                                                            \
+        return inst_check_interface(inst, function, INTERFACE_ME);                              \
+    }
+ME_STUB(op_set_time(Instance *inst, const char *function, double time), (void)time)
+ME_STUB(op_set_states(Instance *inst, const char *function, const double x[], size_t nx), (void)x, (void)nx)
+ME_STUB(op_get_states(Instance *inst, const char *function, double x[], size_t nx), (void)x, (void)nx)
+ME_STUB(op_get_derivatives(Instance *inst, const char *function, double dx[], size_t nx), (void)dx, (void)nx)
+ME_STUB(op_get_nominals(Instance *inst, const char *function, double x[], size_t nx), (void)x, (void)nx)
+ME_STUB(op_get_event_indicators(Instance *inst, const char *function, double z[], size_t nz), (void)z, (void)nz)
+#endif
+
+#if MODEL_FMU_STATE
+/* Serialized byte for byte (valid for the same binary only): 4 x 4 bytes, then the instance data. */
+typedef struct {
+    unsigned int magic;
+    unsigned int version;
+    unsigned int size;
+    unsigned int reserved;
+    InstanceData d;
+} Snapshot;
 
 /* ---- FMU state --------------------------------------------------------------------------------- */
 
@@ -669,17 +720,6 @@ Status op_serialize(Instance *inst, const char *function, void *state, unsigned 
     return STATUS_OK;
 }
 
-static int finite_all(const double *v, size_t n)
-{
-    size_t i;
-    for (i = 0; i < n; i++) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 Status op_deserialize(Instance *inst, const char *function, const unsigned char bytes[], size_t size, void **state)
 {
     Snapshot incoming;
@@ -697,8 +737,8 @@ Status op_deserialize(Instance *inst, const char *function, const unsigned char 
         return STATUS_ERROR;
     }
     if (!is_single_mode(incoming.d.mode) || !(incoming.d.mode & modes_of(incoming.d.interface_type))
-        || incoming.d.terminate_requested > 1u || !isfinite(incoming.d.time) || isnan(incoming.d.stop_time)
-        || !finite_all(incoming.d.input_der, MODEL_NU) || !model_is_consistent(&incoming.d.model)) {
+        || incoming.d.terminate_requested > 1u || !isfinite(incoming.d.time) || !isfinite(incoming.d.start_time)
+        || isnan(incoming.d.stop_time) || !model_is_consistent(&incoming.d.model)) {
         return inst_fail(inst, "%s: the serialized state is corrupt (mode, time or a variable out of range).",
                          function);
     }
@@ -711,199 +751,21 @@ Status op_deserialize(Instance *inst, const char *function, const unsigned char 
     return STATUS_OK;
 }
 
-/* ---- partial derivatives ----------------------------------------------------------------------- */
-
-/* Checks shared by the directional and the adjoint derivative; *with_der: a der(...) is asked for. */
-static Status check_jacobian_args(Instance *inst, const char *function, const unsigned int unknowns[],
-                                  size_t n_unknowns, const unsigned int knowns[], size_t n_knowns,
-                                  const double seed[], const double sensitivity[], size_t n_seed, int *with_der)
-{
-    size_t i;
-    const int initial = inst->d.mode == MODE_INITIALIZATION;
-    *with_der = 0;
-    if (n_unknowns == 0 && n_knowns == 0) {
-        return STATUS_OK;
+#else
+/* canGetAndSetFMUstate / canSerializeFMUstate are false (FMI 3.0 spells them ...FMUState). */
+#define STATE_STUB(call, flag, ...)                                                             \
+    Status call                                                                                 \
+    {                                                                                           \
+        __VA_ARGS__;                                                                            \
+        return inst_not_provided(inst, function, inst->fmi_version == 2 ? flag "FMUstate" : flag "FMUState"); \
     }
-    if (n_unknowns > 0) {
-        REQUIRE_POINTER(unknowns)
-    }
-    if (n_knowns > 0) {
-        REQUIRE_POINTER(knowns)
-    }
-    if (n_seed > 0) {
-        REQUIRE_POINTER(seed)
-    }
-    if ((n_seed == n_knowns ? n_unknowns : n_knowns) > 0) {
-        REQUIRE_POINTER(sensitivity)
-    }
-    for (i = 0; i < n_unknowns; i++) {
-        if (!model_is_unknown(unknowns[i])
-            || (model_variable_kind(unknowns[i]) == VAR_ACTUATOR_STATE && !initial)) {
-            return inst_fail(inst, "%s: unknowns[%lu] = %u (%s) is not an output or a state derivative%s.", function,
-                             (unsigned long)i, unknowns[i], model_variable_name(unknowns[i]),
-                             model_is_unknown(unknowns[i]) ? " (an actuator state is an unknown in Initialization "
-                                                             "Mode only)" : "");
-        }
-        if (model_variable_kind(unknowns[i]) == VAR_DERIVATIVE) {
-            *with_der = 1;
-        }
-    }
-    for (i = 0; i < n_knowns; i++) {
-        if (!model_is_known(knowns[i])) {
-            return inst_fail(inst, "%s: knowns[%lu] = %u (%s) is not a state, an input or a parameter.", function,
-                             (unsigned long)i, knowns[i], model_variable_name(knowns[i]));
-        }
-        if (initial && model_variable_kind(knowns[i]) == VAR_ACTUATOR_STATE) {
-            return inst_fail(inst, "%s: knowns[%lu] = %u (%s) is calculated in Initialization Mode (from its "
-                             "command), not a known.", function, (unsigned long)i, knowns[i],
-                             model_variable_name(knowns[i]));
-        }
-    }
-    for (i = 0; i < n_seed; i++) {
-        if (!isfinite(seed[i])) {
-            return inst_fail(inst, "%s: seed[%lu] = %g refused: not a finite number.", function, (unsigned long)i,
-                             seed[i]);
-        }
-    }
-    if (*with_der && model_is_singular(&inst->d.model)) {
-        return inst_fail_singular(inst, function);
-    }
-    return STATUS_OK;
-}
-
-Status op_directional(Instance *inst, const char *function, const unsigned int unknowns[], size_t n_unknowns,
-                      const unsigned int knowns[], size_t n_knowns, const double seed[], double sensitivity[])
-{
-    double dv[VR_COUNT], dy[VR_COUNT];
-    size_t i;
-    int with_der;
-    if (check_jacobian_args(inst, function, unknowns, n_unknowns, knowns, n_knowns, seed, sensitivity, n_knowns,
-                            &with_der) != STATUS_OK) {
-        return STATUS_ERROR;
-    }
-    memset(dv, 0, sizeof(dv));
-    memset(dy, 0, sizeof(dy));
-    for (i = 0; i < n_knowns; i++) {
-        dv[knowns[i]] += seed[i];
-    }
-    if (inst->d.mode == MODE_INITIALIZATION) {
-        model_initial_seed(&inst->d.model, dv); /* the actuator states follow their commands */
-    }
-    model_directional(&inst->d.model, dv, dy, with_der);
-    for (i = 0; i < n_unknowns; i++) {
-        sensitivity[i] = dy[unknowns[i]];
-    }
-    return STATUS_OK;
-}
-
-Status op_adjoint(Instance *inst, const char *function, const unsigned int unknowns[], size_t n_unknowns,
-                  const unsigned int knowns[], size_t n_knowns, const double seed[], double sensitivity[])
-{
-    double dv[VR_COUNT], dy[VR_COUNT];
-    size_t i, j;
-    int with_der;
-    if (check_jacobian_args(inst, function, unknowns, n_unknowns, knowns, n_knowns, seed, sensitivity, n_unknowns,
-                            &with_der) != STATUS_OK) {
-        return STATUS_ERROR;
-    }
-    /* one Jacobian column per known: J[:, j] = J e_j, then seed^T J[:, j] */
-    for (j = 0; j < n_knowns; j++) {
-        double sum = 0.0;
-        memset(dv, 0, sizeof(dv));
-        memset(dy, 0, sizeof(dy));
-        dv[knowns[j]] = 1.0;
-        if (inst->d.mode == MODE_INITIALIZATION) {
-            model_initial_seed(&inst->d.model, dv);
-        }
-        model_directional(&inst->d.model, dv, dy, with_der);
-        for (i = 0; i < n_unknowns; i++) {
-            sum += seed[i] * dy[unknowns[i]];
-        }
-        sensitivity[j] = sum;
-    }
-    return STATUS_OK;
-}
-
-/* ---- Co-Simulation ------------------------------------------------------------------------------- */
-
-Status op_set_input_derivatives(Instance *inst, const char *function, const unsigned int vr[], size_t nvr,
-                                const int order[], const double value[])
-{
-    size_t i;
-    if (nvr == 0) {
-        return STATUS_OK;
-    }
-    REQUIRE_POINTER(vr)
-    REQUIRE_POINTER(order)
-    REQUIRE_POINTER(value)
-    for (i = 0; i < nvr; i++) {
-        if (!model_is_valid_vr(vr[i]) || model_variable_kind(vr[i]) != VAR_INPUT) {
-            return inst_fail(inst, "%s: vr[%lu] = %u (%s) is not an input.", function, (unsigned long)i, vr[i],
-                             model_variable_name(vr[i]));
-        }
-        if (order[i] != 1) {
-            return inst_fail(inst, "%s: order[%lu] = %d for %s: only first derivatives (order 1) are used "
-                             "(first-order interpolation of the inputs).", function, (unsigned long)i, order[i],
-                             model_variable_name(vr[i]));
-        }
-        if (!isfinite(value[i])) {
-            return inst_fail(inst, "%s: the derivative of %s (vr %u) = %g refused: not a finite number.", function,
-                             model_variable_name(vr[i]), vr[i], value[i]);
-        }
-    }
-    for (i = 0; i < nvr; i++) {
-        inst->d.input_der[vr[i] - VR_F1] = value[i];
-    }
-    return STATUS_OK;
-}
-
-Status op_do_step(Instance *inst, const char *function, double current_point, double step_size,
-                  int commit_early_end, int *ended_early, double *t_end)
-{
-    const double t = inst->d.time;
-    TriRotorModel next;
-    double reached = 0.0;
-    CosimResult result;
-
-    *ended_early = 0;
-    *t_end = t;
-    if (!isfinite(current_point) || !isfinite(step_size) || !(step_size > 0.0)) {
-        return inst_fail(inst, "%s: currentCommunicationPoint = %g, communicationStepSize = %g: both must be finite "
-                         "and the step > 0.", function, current_point, step_size);
-    }
-    if (fabs(current_point - t) > 1e-9 * (fabs(t) > 1.0 ? fabs(t) : 1.0)) {
-        return inst_fail(inst, "%s: currentCommunicationPoint = %.17g s, but the FMU is at t = %.17g s.", function,
-                         current_point, t);
-    }
-    if (inst->d.terminate_requested) {
-        return inst_fail(inst, "%s: the previous step ended at the pitch limit (t = %.17g s) and the FMU asked to "
-                         "terminate; restore an earlier FMU state or reset.", function, t);
-    }
-    if (current_point + step_size > inst->d.stop_time * (1.0 + 1e-12) + 1e-12) {
-        return inst_fail(inst, "%s: the step to t = %.17g s goes past stopTime = %.17g s.", function,
-                         current_point + step_size, inst->d.stop_time);
-    }
-    if (cosim_substeps(step_size, inst->d.model.cs_max_step) == 0ul) {
-        return inst_fail(inst, "%s: communicationStepSize = %g s would need more than %.0f substeps of cs_max_step = "
-                         "%g s.", function, step_size, COSIM_MAX_SUBSTEPS, inst->d.model.cs_max_step);
-    }
-    result = cosim_integrate(&inst->d.model, inst->d.input_der, step_size, &next, &reached);
-    if (result == COSIM_NON_FINITE) {
-        return inst_fail(inst, "%s: the state became non-finite after t = %.17g s (diverging inputs?).", function,
-                         current_point + reached);
-    }
-    if (result == COSIM_PITCH_LIMIT) {
-        *ended_early = 1;
-        *t_end = current_point + reached;
-        if (commit_early_end) {
-            inst->d.model = next;
-            inst->d.time = *t_end;
-            inst->d.terminate_requested = 1u;
-        }
-        return STATUS_OK;
-    }
-    inst->d.model = next;
-    inst->d.time = current_point + step_size; /* one addition, as both standards recommend */
-    *t_end = inst->d.time;
-    return STATUS_OK;
-}
+STATE_STUB(op_get_fmu_state(Instance *inst, const char *function, void **state), "canGetAndSet", (void)state)
+STATE_STUB(op_set_fmu_state(Instance *inst, const char *function, void *state), "canGetAndSet", (void)state)
+STATE_STUB(op_free_fmu_state(Instance *inst, const char *function, void **state), "canGetAndSet", (void)state)
+STATE_STUB(op_serialized_size(Instance *inst, const char *function, void *state, size_t *size), "canSerialize",
+           (void)state, (void)size)
+STATE_STUB(op_serialize(Instance *inst, const char *function, void *state, unsigned char bytes[], size_t size),
+           "canSerialize", (void)state, (void)bytes, (void)size)
+STATE_STUB(op_deserialize(Instance *inst, const char *function, const unsigned char bytes[], size_t size,
+                          void **state), "canSerialize", (void)bytes, (void)size, (void)state)
+#endif

@@ -1,19 +1,18 @@
 /*
- * FMI 2.0 wrapper (Model Exchange and Co-Simulation) around the tri-rotor attitude model.
+ * FMI 2.0 wrapper (Model Exchange and Co-Simulation) of every model built here.
  *
  * Only what is FMI 2.0 lives here: the exported functions, the modes each may be called in
  * (a mask per function and interface), the argument translation and the fmi2CallbackLogger
- * adapter. Instances, statuses, logging, FMU states, partial derivatives and the Co-Simulation
- * step are shared with the FMI 3.0 wrapper (instance.c, cosim.c); the physics is model.c.
+ * adapter. Instances, statuses, logging, variables and FMU states are shared with the FMI 3.0
+ * wrapper (instance.c); the model is behind the contract of instance.h (its config.h and model).
  */
 #include <stddef.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
 
-#include "config.h"
 #include "instance.h"
-#include "model.h"
 
 /* ------------------------------------------------------------------------------------------ */
 /* Modes each function may be called in (FMI 2.0 sections 3.2.3 and 4.2.4)                    */
@@ -154,6 +153,50 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     RETURN(op_set_debug_logging(inst, "fmi2SetDebugLogging", loggingOn, nCategories, categories));
 }
 
+#if MODEL_RESOURCES
+static int hex_digit(char c)
+{
+    return c >= '0' && c <= '9' ? c - '0' : (c >= 'a' && c <= 'f' ? c - 'a' + 10 : (c >= 'A' && c <= 'F' ? c - 'A' + 10 : -1));
+}
+
+/* fmuResourceLocation is a file URI (RFC 3986: file:///path, file:/path, file://localhost/path);
+ * the model reads the folder as a path ending with '/', percent escapes decoded. */
+static Status load_resources(Instance *inst, fmi2String location)
+{
+    const char *p = location != NULL && strncmp(location, "file:", 5) == 0 ? location + 5 : NULL;
+    char *path;
+    size_t j = 0;
+    Status status;
+    if (p != NULL && strncmp(p, "//", 2) == 0) {
+        p += 2;
+        p = strncmp(p, "localhost/", 10) == 0 ? p + 9 : (*p == '/' ? p : NULL);
+    }
+    if (p == NULL) {
+        return inst_fail(inst, "fmi2Instantiate: fmuResourceLocation \"%.200s\" is not a file URI of this machine "
+                         "(file:///...).", location != NULL ? location : "(NULL)");
+    }
+    path = (char *)malloc(strlen(p) + 2);
+    if (path == NULL) {
+        return inst_fail(inst, "fmi2Instantiate: out of memory.");
+    }
+    for (; *p != '\0'; p++) {
+        if (*p == '%' && hex_digit(p[1]) >= 0 && hex_digit(p[2]) >= 0) {
+            path[j++] = (char)(hex_digit(p[1]) * 16 + hex_digit(p[2]));
+            p += 2;
+        } else {
+            path[j++] = *p;
+        }
+    }
+    if (j == 0 || path[j - 1] != '/') {
+        path[j++] = '/';
+    }
+    path[j] = '\0';
+    status = model_load_resources(inst, "fmi2Instantiate", path);
+    free(path);
+    return status;
+}
+#endif
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
@@ -161,8 +204,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     Instance *inst;
     GenericFunction logger;
 
-    (void)fmuResourceLocation; /* no resources */
-    (void)visible;             /* no user interface */
+    (void)visible; /* no user interface */
 
     if (functions == NULL) {
         return NULL; /* nowhere to report to */
@@ -179,6 +221,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                      (int)fmuType);
         return NULL;
     }
+    if (!MODEL_ME && fmuType != fmi2CoSimulation) {
+        ORPHAN_ERROR("fmi2Instantiate: fmuType %d refused: %s provides Co-Simulation (fmi2CoSimulation = 1) only.",
+                     (int)fmuType, MODEL_IDENTIFIER_STRING);
+        return NULL;
+    }
     if (fmuGUID == NULL || strcmp(fmuGUID, MODEL_GUID) != 0) {
         ORPHAN_ERROR("fmi2Instantiate: wrong GUID \"%.200s\", expected \"%s\" (modelDescription.xml "
                      "and binary do not belong together).", fmuGUID != NULL ? fmuGUID : "(NULL)", MODEL_GUID);
@@ -191,6 +238,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
 #undef ORPHAN_ERROR
+#if MODEL_RESOURCES
+    if (load_resources(inst, fmuResourceLocation) != STATUS_OK) {
+        inst_destroy(inst);
+        return NULL;
+    }
+#else
+    (void)fmuResourceLocation; /* no resources */
+#endif
     inst_debug(inst, CAT_EVENTS, "fmi2Instantiate: %s instance created.",
                fmuType == fmi2CoSimulation ? "Co-Simulation" : "Model Exchange");
     return inst;
@@ -226,7 +281,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 fmi2Status fmi2Terminate(fmi2Component c)
 {
     ENTER(Terminate)
-    RETURN(op_terminate(inst, "fmi2Terminate"));
+    RETURN(op_set_mode(inst, "fmi2Terminate", MODE_TERMINATED));
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
@@ -242,25 +297,25 @@ fmi2Status fmi2Reset(fmi2Component c)
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
     ENTER(GetReal)
-    RETURN(op_get_real(inst, "fmi2GetReal", vr, nvr, value));
+    RETURN(op_get(inst, "fmi2GetReal", TYPE_REAL, "Real", vr, nvr, value, FORMAT_DOUBLE));
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
     ENTER(SetReal)
-    RETURN(op_set_real(inst, "fmi2SetReal", vr, nvr, value));
+    RETURN(op_set(inst, "fmi2SetReal", TYPE_REAL, "Real", vr, nvr, value, FORMAT_DOUBLE));
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
     ENTER_WITH(GetInteger, GetReal)
-    RETURN(op_no_variables(inst, "fmi2GetInteger", "Integer", vr, nvr, value));
+    RETURN(op_get(inst, "fmi2GetInteger", TYPE_INTEGER, "Integer", vr, nvr, value, FORMAT_INT));
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
     ENTER_WITH(GetBoolean, GetReal)
-    RETURN(op_no_variables(inst, "fmi2GetBoolean", "Boolean", vr, nvr, value));
+    RETURN(op_get(inst, "fmi2GetBoolean", TYPE_BOOLEAN, "Boolean", vr, nvr, value, FORMAT_INT));
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
@@ -272,13 +327,13 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
     ENTER_WITH(SetInteger, SetOther)
-    RETURN(op_no_variables(inst, "fmi2SetInteger", "Integer", vr, nvr, value));
+    RETURN(op_set(inst, "fmi2SetInteger", TYPE_INTEGER, "Integer", vr, nvr, value, FORMAT_INT));
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 {
     ENTER_WITH(SetBoolean, SetOther)
-    RETURN(op_no_variables(inst, "fmi2SetBoolean", "Boolean", vr, nvr, value));
+    RETURN(op_set(inst, "fmi2SetBoolean", TYPE_BOOLEAN, "Boolean", vr, nvr, value, FORMAT_INT));
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
@@ -337,8 +392,13 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
     ENTER(GetDirectionalDerivative)
+#if MODEL_JACOBIANS
     RETURN(op_directional(inst, "fmi2GetDirectionalDerivative", vUnknown_ref, nUnknown, vKnown_ref, nKnown,
                           dvKnown, dvUnknown));
+#else
+    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
+    RETURN(inst_not_provided(inst, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative"));
+#endif
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -431,7 +491,12 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
                                        const fmi2Integer order[], const fmi2Real value[])
 {
     ENTER_ONLY(SetRealInputDerivatives, INTERFACE_CS)
+#if MODEL_INTERPOLATE_INPUTS
     RETURN(op_set_input_derivatives(inst, "fmi2SetRealInputDerivatives", vr, nvr, order, value));
+#else
+    (void)vr, (void)nvr, (void)order, (void)value;
+    RETURN(inst_not_provided(inst, "fmi2SetRealInputDerivatives", "canInterpolateInputs"));
+#endif
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -452,19 +517,20 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
 {
     int early = 0;
     double t_end = 0.0;
+    char why[256] = "";
     Status status;
     ENTER_ONLY(DoStep, INTERFACE_CS)
     (void)noSetFMUStatePriorToCurrentPoint;
-    status = op_do_step(inst, "fmi2DoStep", currentCommunicationPoint, communicationStepSize, 1, &early, &t_end);
+    status = model_do_step(inst, "fmi2DoStep", currentCommunicationPoint, communicationStepSize, 1, &early, &t_end,
+                           why, sizeof(why));
     if (status != STATUS_OK || !early) {
         RETURN(status);
     }
-    /* the step ended at the pitch limit: fmi2Discard, stepFailed, the slave asks to terminate */
+    /* the step ended early: fmi2Discard, stepFailed, the slave asks to terminate */
     inst->d.mode = MODE_STEP_FAILED;
-    RETURN(inst_discard(inst, "fmi2DoStep: |theta| reached pitch_limit = %.17g rad at t = %.17g s (Euler-angle "
-                        "singularity): the step from %.17g s ended there. fmi2GetRealStatus(fmi2LastSuccessfulTime) "
-                        "gives that time, fmi2GetBooleanStatus(fmi2Terminated) is fmi2True.",
-                        inst->d.model.pitch_limit, t_end, currentCommunicationPoint));
+    RETURN(inst_discard(inst, "fmi2DoStep: %s at t = %.17g s: the step from %.17g s ended there. "
+                        "fmi2GetRealStatus(fmi2LastSuccessfulTime) gives that time, "
+                        "fmi2GetBooleanStatus(fmi2Terminated) is fmi2True.", why, t_end, currentCommunicationPoint));
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c)

@@ -1,22 +1,21 @@
 /*
- * FMI 3.0 wrapper (Model Exchange and Co-Simulation) around the tri-rotor attitude model.
+ * FMI 3.0 wrapper (Model Exchange and Co-Simulation) of every model built here.
  *
  * Only what is FMI 3.0 lives here: the exported functions, the modes each may be called in (a
  * mask per function and interface), the argument translation (nValues, nSeed, nSensitivity are
  * checked against the scalar variables) and the fmi3LogMessageCallback adapter. Everything else
- * is shared with the FMI 2.0 wrapper (instance.c, cosim.c, model.c).
+ * is shared with the FMI 2.0 wrapper (instance.c); the model is behind the contract of instance.h.
  *
- * The model has Float64 variables only, no clocks, no structural parameters, no events; Scheduled
- * Execution is not provided (fmi3InstantiateScheduledExecution returns NULL).
+ * Variables are Float64, Int32, Int64 (Enumerations) and Boolean; no clocks, no structural
+ * parameters, no events; Scheduled Execution is not provided (fmi3InstantiateScheduledExecution
+ * returns NULL).
  */
 #include <stddef.h>
 #include <string.h>
 
 #include "fmi3Functions.h"
 
-#include "config.h"
 #include "instance.h"
-#include "model.h"
 
 /* ------------------------------------------------------------------------------------------ */
 /* Modes each function may be called in: Model Exchange (ME_) and Co-Simulation (CS_); 0: never */
@@ -130,7 +129,7 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
 
 /* Common checks of the instantiate functions; NULL (logged, if logging is on) when refused. */
 static Instance *instantiate(const char *function, InterfaceType type, fmi3String instanceName,
-                             fmi3String instantiationToken, fmi3Boolean loggingOn,
+                             fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean loggingOn,
                              fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage)
 {
     const GenericFunction logger = (GenericFunction)logMessage;
@@ -147,12 +146,24 @@ static Instance *instantiate(const char *function, InterfaceType type, fmi3Strin
                      instantiationToken != NULL ? instantiationToken : "(NULL)", MODEL_GUID);
         return NULL;
     }
+    if (!MODEL_ME && type == INTERFACE_ME) {
+        ORPHAN_ERROR("%s: %s provides Co-Simulation only.", function, MODEL_IDENTIFIER_STRING);
+        return NULL;
+    }
     inst = inst_create(3, type, instanceName, logger, instanceEnvironment, emit_fmi3, loggingOn);
     if (inst == NULL) {
         ORPHAN_ERROR("%s: out of memory.", function);
         return NULL;
     }
 #undef ORPHAN_ERROR
+#if MODEL_RESOURCES
+    if (model_load_resources(inst, function, resourcePath != NULL ? resourcePath : "") != STATUS_OK) {
+        inst_destroy(inst);
+        return NULL;
+    }
+#else
+    (void)resourcePath; /* no resources */
+#endif
     inst_debug(inst, CAT_EVENTS, "%s: instance created.", function);
     return inst;
 }
@@ -162,10 +173,9 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage)
 {
-    (void)resourcePath; /* no resources */
-    (void)visible;      /* no user interface */
-    return instantiate("fmi3InstantiateModelExchange", INTERFACE_ME, instanceName, instantiationToken, loggingOn,
-                       instanceEnvironment, logMessage);
+    (void)visible; /* no user interface */
+    return instantiate("fmi3InstantiateModelExchange", INTERFACE_ME, instanceName, instantiationToken, resourcePath,
+                       loggingOn, instanceEnvironment, logMessage);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -178,10 +188,15 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3IntermediateUpdateCallback intermediateUpdate)
 {
     Instance *inst;
-    (void)resourcePath;
     (void)visible;
     (void)requiredIntermediateVariables;
     (void)intermediateUpdate; /* providesIntermediateUpdate = false: never called */
+    if (eventModeUsed && !MODEL_EVENT_MODE) {
+        inst_log_orphan(3, instanceName, (GenericFunction)logMessage, instanceEnvironment, emit_fmi3, loggingOn,
+                        "fmi3InstantiateCoSimulation: eventModeUsed = fmi3True refused: %s has no events "
+                        "(hasEventMode = false).", MODEL_IDENTIFIER_STRING);
+        return NULL;
+    }
     if (nRequiredIntermediateVariables > 0) {
         inst_log_orphan(3, instanceName, (GenericFunction)logMessage, instanceEnvironment, emit_fmi3, loggingOn,
                         "fmi3InstantiateCoSimulation: nRequiredIntermediateVariables = %lu, but the FMU provides no "
@@ -189,8 +204,8 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                         (unsigned long)nRequiredIntermediateVariables);
         return NULL;
     }
-    inst = instantiate("fmi3InstantiateCoSimulation", INTERFACE_CS, instanceName, instantiationToken, loggingOn,
-                       instanceEnvironment, logMessage);
+    inst = instantiate("fmi3InstantiateCoSimulation", INTERFACE_CS, instanceName, instantiationToken, resourcePath,
+                       loggingOn, instanceEnvironment, logMessage);
     if (inst != NULL) {
         inst->event_mode_used = eventModeUsed ? 1 : 0;
         inst->early_return_allowed = earlyReturnAllowed ? 1 : 0;
@@ -212,8 +227,8 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
     (void)lockPreemption;
     (void)unlockPreemption;
     inst_log_orphan(3, instanceName, (GenericFunction)logMessage, instanceEnvironment, emit_fmi3, loggingOn,
-                    "fmi3InstantiateScheduledExecution: %s provides Model Exchange and Co-Simulation only.",
-                    MODEL_IDENTIFIER_STRING);
+                    "fmi3InstantiateScheduledExecution: %s provides %s only.", MODEL_IDENTIFIER_STRING,
+                    MODEL_ME ? "Model Exchange and Co-Simulation" : "Co-Simulation");
     return NULL;
 }
 
@@ -258,7 +273,7 @@ fmi3Status fmi3EnterEventMode(fmi3Instance instance)
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
     ENTER(Terminate, Terminate)
-    RETURN(op_terminate(inst, "fmi3Terminate"));
+    RETURN(op_set_mode(inst, "fmi3Terminate", MODE_TERMINATED));
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance)
@@ -276,7 +291,8 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 {
     ENTER(GetFloat64, Get)
     REQUIRE_SCALARS(GetFloat64, "nValues", nValues, nValueReferences)
-    RETURN(op_get_real(inst, "fmi3GetFloat64", valueReferences, nValueReferences, values));
+    RETURN(op_get(inst, "fmi3GetFloat64", TYPE_REAL, "Real", valueReferences, nValueReferences, values,
+                  FORMAT_DOUBLE));
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -284,8 +300,28 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 {
     ENTER(SetFloat64, SetFloat64)
     REQUIRE_SCALARS(SetFloat64, "nValues", nValues, nValueReferences)
-    RETURN(op_set_real(inst, "fmi3SetFloat64", valueReferences, nValueReferences, values));
+    RETURN(op_set(inst, "fmi3SetFloat64", TYPE_REAL, "Real", valueReferences, nValueReferences, values,
+                  FORMAT_DOUBLE));
 }
+
+/* Int32 (Integer), Int64 (Enumeration) and Boolean variables, converted to and from the contract's double. */
+#define TYPED(direction, op, Type, CType, masks, const_, type, name, format)                       \
+    fmi3Status fmi3##direction##Type(fmi3Instance instance, const fmi3ValueReference valueReferences[], \
+                                     size_t nValueReferences, const_ CType values[], size_t nValues) \
+    {                                                                                          \
+        ENTER(direction##Type, masks)                                                          \
+        REQUIRE_SCALARS(direction##Type, "nValues", nValues, nValueReferences)                 \
+        RETURN(op(inst, "fmi3" #direction #Type, type, name, valueReferences, nValueReferences, \
+                              values, format));                                                 \
+    }
+
+#define NOTHING
+TYPED(Get, op_get, Int32, fmi3Int32, Get, NOTHING, TYPE_INTEGER, "Int32", FORMAT_INT)
+TYPED(Get, op_get, Int64, fmi3Int64, Get, NOTHING, TYPE_ENUMERATION, "Enumeration", FORMAT_INT64)
+TYPED(Get, op_get, Boolean, fmi3Boolean, Get, NOTHING, TYPE_BOOLEAN, "Boolean", FORMAT_BOOL)
+TYPED(Set, op_set, Int32, fmi3Int32, SetOther, const, TYPE_INTEGER, "Int32", FORMAT_INT)
+TYPED(Set, op_set, Int64, fmi3Int64, SetOther, const, TYPE_ENUMERATION, "Enumeration", FORMAT_INT64)
+TYPED(Set, op_set, Boolean, fmi3Boolean, SetOther, const, TYPE_BOOLEAN, "Boolean", FORMAT_BOOL)
 
 /* Getters and setters of the types the model has no variables of. */
 #define NO_VARIABLES(direction, Type, CType, masks, const_)                                   \
@@ -297,28 +333,21 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
         RETURN(op_no_variables(inst, "fmi3" #direction #Type, #Type, valueReferences, nValueReferences, values)); \
     }
 
-#define NOTHING
 NO_VARIABLES(Get, Float32, fmi3Float32, Get, NOTHING)
 NO_VARIABLES(Get, Int8, fmi3Int8, Get, NOTHING)
 NO_VARIABLES(Get, UInt8, fmi3UInt8, Get, NOTHING)
 NO_VARIABLES(Get, Int16, fmi3Int16, Get, NOTHING)
 NO_VARIABLES(Get, UInt16, fmi3UInt16, Get, NOTHING)
-NO_VARIABLES(Get, Int32, fmi3Int32, Get, NOTHING)
 NO_VARIABLES(Get, UInt32, fmi3UInt32, Get, NOTHING)
-NO_VARIABLES(Get, Int64, fmi3Int64, Get, NOTHING)
 NO_VARIABLES(Get, UInt64, fmi3UInt64, Get, NOTHING)
-NO_VARIABLES(Get, Boolean, fmi3Boolean, Get, NOTHING)
 NO_VARIABLES(Get, String, fmi3String, Get, NOTHING)
 NO_VARIABLES(Set, Float32, fmi3Float32, SetFloat64, const)
 NO_VARIABLES(Set, Int8, fmi3Int8, SetOther, const)
 NO_VARIABLES(Set, UInt8, fmi3UInt8, SetOther, const)
 NO_VARIABLES(Set, Int16, fmi3Int16, SetOther, const)
 NO_VARIABLES(Set, UInt16, fmi3UInt16, SetOther, const)
-NO_VARIABLES(Set, Int32, fmi3Int32, SetOther, const)
 NO_VARIABLES(Set, UInt32, fmi3UInt32, SetOther, const)
-NO_VARIABLES(Set, Int64, fmi3Int64, SetOther, const)
 NO_VARIABLES(Set, UInt64, fmi3UInt64, SetOther, const)
-NO_VARIABLES(Set, Boolean, fmi3Boolean, SetOther, const)
 NO_VARIABLES(Set, String, fmi3String, SetOther, const)
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -425,8 +454,13 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
     ENTER(GetDirectionalDerivative, Derivative)
     REQUIRE_SCALARS(GetDirectionalDerivative, "nSeed", nSeed, nKnowns)
     REQUIRE_SCALARS(GetDirectionalDerivative, "nSensitivity", nSensitivity, nUnknowns)
+#if MODEL_JACOBIANS
     RETURN(op_directional(inst, "fmi3GetDirectionalDerivative", unknowns, nUnknowns, knowns, nKnowns, seed,
                           sensitivity));
+#else
+    (void)unknowns, (void)knowns, (void)seed, (void)sensitivity;
+    RETURN(inst_not_provided(inst, "fmi3GetDirectionalDerivative", "providesDirectionalDerivatives"));
+#endif
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
@@ -436,7 +470,12 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
     ENTER(GetAdjointDerivative, Derivative)
     REQUIRE_SCALARS(GetAdjointDerivative, "nSeed", nSeed, nUnknowns)
     REQUIRE_SCALARS(GetAdjointDerivative, "nSensitivity", nSensitivity, nKnowns)
+#if MODEL_JACOBIANS
     RETURN(op_adjoint(inst, "fmi3GetAdjointDerivative", unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity));
+#else
+    (void)unknowns, (void)knowns, (void)seed, (void)sensitivity;
+    RETURN(inst_not_provided(inst, "fmi3GetAdjointDerivative", "providesAdjointDerivatives"));
+#endif
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -658,6 +697,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 {
     int early = 0;
     double t_end = 0.0;
+    char why[256] = "";
     Status status;
     ENTER_ONLY(DoStep, DoStep, INTERFACE_CS)
     (void)noSetFMUStatePriorToCurrentPoint;
@@ -669,8 +709,8 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     *terminateSimulation = fmi3False;
     *earlyReturn = fmi3False;
     *lastSuccessfulTime = inst->d.time;
-    status = op_do_step(inst, "fmi3DoStep", currentCommunicationPoint, communicationStepSize,
-                        inst->early_return_allowed, &early, &t_end);
+    status = model_do_step(inst, "fmi3DoStep", currentCommunicationPoint, communicationStepSize,
+                           inst->early_return_allowed, &early, &t_end, why, sizeof(why));
     if (status != STATUS_OK) {
         RETURN(status);
     }
@@ -683,16 +723,14 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
         *earlyReturn = fmi3True;
         *terminateSimulation = fmi3True;
         *lastSuccessfulTime = t_end;
-        inst_debug(inst, CAT_EVENTS, "fmi3DoStep: |theta| reached pitch_limit = %.17g rad at t = %.17g s (Euler-angle "
-                   "singularity): early return there with terminateSimulation = fmi3True.",
-                   inst->d.model.pitch_limit, t_end);
+        inst_debug(inst, CAT_EVENTS, "fmi3DoStep: %s at t = %.17g s: early return there with terminateSimulation = "
+                   "fmi3True.", why, t_end);
         return fmi3OK;
     }
     /* the importer cannot take an early return: nothing changed, the step is discarded */
-    RETURN(inst_discard(inst, "fmi3DoStep: the step from %.17g s would reach pitch_limit = %.17g rad at t = %.17g s "
-                        "(Euler-angle singularity). The FMU is unchanged; instantiate with earlyReturnAllowed = "
-                        "fmi3True to end the step there, or take a step that ends before it.",
-                        currentCommunicationPoint, inst->d.model.pitch_limit, t_end));
+    RETURN(inst_discard(inst, "fmi3DoStep: the step from %.17g s would end early at t = %.17g s: %s. The FMU is "
+                        "unchanged; instantiate with earlyReturnAllowed = fmi3True to end the step there, or take a "
+                        "step that ends before it.", currentCommunicationPoint, t_end, why));
 }
 
 fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
