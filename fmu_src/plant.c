@@ -442,8 +442,7 @@ Status model_do_step(Instance *inst, const char *function, double current_point,
     }
     if (result == COSIM_PITCH_LIMIT) {
         *ended_early = 1;
-        snprintf(early_reason, reason_size, "|theta| reached pitch_limit = %.17g rad (Euler-angle singularity)",
-                 inst->d.model.pitch_limit);
+        snprintf(early_reason, reason_size, "|theta| reached pitch_limit = %.17g rad", inst->d.model.pitch_limit);
         *t_end = current_point + reached;
         if (commit_early_end) {
             inst->d.model = next;

@@ -133,7 +133,7 @@ FMU_INTERNAL Status model_exit_initialization(Instance *inst, const char *functi
  * One Co-Simulation step from current_point over step_size (the model checks both). A step that
  * has to end early (at a singularity) ends at *t_end with *ended_early set: with commit_early_end
  * the instance moves there, otherwise nothing changes. *early_reason then says why, e.g. "|theta|
- * reached pitch_limit = 1.55 rad". Errors return STATUS_ERROR.
+ * reached pitch_limit = 1.55 rad" (the wrappers add " at t = ... s"). Errors return STATUS_ERROR.
  */
 FMU_INTERNAL Status model_do_step(Instance *inst, const char *function, double current_point, double step_size,
                                   int commit_early_end, int *ended_early, double *t_end, char *early_reason,
