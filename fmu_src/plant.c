@@ -415,21 +415,12 @@ Status model_do_step(Instance *inst, const char *function, double current_point,
 
     *ended_early = 0;
     *t_end = t;
-    if (!isfinite(current_point) || !isfinite(step_size) || !(step_size > 0.0)) {
-        return inst_fail(inst, "%s: currentCommunicationPoint = %g, communicationStepSize = %g: both must be finite "
-                         "and the step > 0.", function, current_point, step_size);
-    }
-    if (fabs(current_point - t) > 1e-9 * (fabs(t) > 1.0 ? fabs(t) : 1.0)) {
-        return inst_fail(inst, "%s: currentCommunicationPoint = %.17g s, but the FMU is at t = %.17g s.", function,
-                         current_point, t);
-    }
     if (inst->d.terminate_requested) {
         return inst_fail(inst, "%s: the previous step ended at the pitch limit (t = %.17g s) and the FMU asked to "
                          "terminate; restore an earlier FMU state or reset.", function, t);
     }
-    if (current_point + step_size > inst->d.stop_time * (1.0 + 1e-12) + 1e-12) {
-        return inst_fail(inst, "%s: the step to t = %.17g s goes past stopTime = %.17g s.", function,
-                         current_point + step_size, inst->d.stop_time);
+    if (inst_check_step(inst, function, current_point, step_size) != STATUS_OK) {
+        return STATUS_ERROR;
     }
     if (cosim_substeps(step_size, inst->d.model.cs_max_step) == 0ul) {
         return inst_fail(inst, "%s: communicationStepSize = %g s would need more than %.0f substeps of cs_max_step = "

@@ -248,6 +248,24 @@ Status inst_not_provided(Instance *inst, const char *function, const char *flag)
     return inst_fail(inst, "%s: not provided by this FMU (%s = false).", function, flag);
 }
 
+Status inst_check_step(Instance *inst, const char *function, double current_point, double step_size)
+{
+    const double t = inst->d.time;
+    if (!isfinite(current_point) || !isfinite(step_size) || !(step_size > 0.0)) {
+        return inst_fail(inst, "%s: currentCommunicationPoint = %g, communicationStepSize = %g: both must be finite "
+                         "and the step > 0.", function, current_point, step_size);
+    }
+    if (fabs(current_point - t) > 1e-9 * (fabs(t) > 1.0 ? fabs(t) : 1.0)) {
+        return inst_fail(inst, "%s: currentCommunicationPoint = %.17g s, but the FMU is at t = %.17g s.", function,
+                         current_point, t);
+    }
+    if (current_point + step_size > inst->d.stop_time * (1.0 + 1e-12) + 1e-12) {
+        return inst_fail(inst, "%s: the step to t = %.17g s goes past stopTime = %.17g s.", function,
+                         current_point + step_size, inst->d.stop_time);
+    }
+    return STATUS_OK;
+}
+
 /* ---- logging control, life cycle ---------------------------------------------------------------- */
 
 Status op_set_debug_logging(Instance *inst, const char *function, int logging_on, size_t n,

@@ -197,6 +197,9 @@ FMU_INTERNAL Status inst_check_interface(Instance *inst, const char *function, I
 FMU_INTERNAL Status worst(Status a, Status b);
 /* The variable of vr in this instance's FMI version (FMI 2.0 may lack the independent variable). */
 FMU_INTERNAL const Variable *inst_variable(const Instance *inst, unsigned int vr);
+/* The checks of a variable-step Co-Simulation step: finite, step > 0, from the FMU's time (to 1e-9
+ * relative), not past stopTime. */
+FMU_INTERNAL Status inst_check_step(Instance *inst, const char *function, double current_point, double step_size);
 /* A function the model does not provide, as an error naming the capability flag. */
 FMU_INTERNAL Status inst_not_provided(Instance *inst, const char *function, const char *flag);
 
