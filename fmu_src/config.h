@@ -103,7 +103,6 @@ typedef enum {
 #define MODEL_INTERPOLATE_INPUTS 1
 #define MODEL_EVENT_MODE 1
 #define MODEL_FMI2_TIME 1
-#define MODEL_RESOURCES 0
 
 /* Everything an instance of the model holds (model.h). */
 typedef struct TriRotorModel ModelData;

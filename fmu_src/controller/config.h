@@ -17,17 +17,8 @@
  * modelDescription-fmi3.xml (the build checks both). */
 #define MODEL_GUID "{06b6c02e-3eed-4ede-b56c-b2ed7b8f698e}"
 
-/* Capabilities (../fmi/instance.h): Co-Simulation only, one sample a step; no FMU states, no
- * Jacobians, no input interpolation, no events; time only in FMI 3.0 (which requires it). */
-#define MODEL_ME 0
-#define MODEL_NX 0
-#define MODEL_NZ 0
-#define MODEL_FMU_STATE 0
-#define MODEL_JACOBIANS 0
-#define MODEL_INTERPOLATE_INPUTS 0
-#define MODEL_EVENT_MODE 0
-#define MODEL_FMI2_TIME 0
-#define MODEL_RESOURCES 0
+/* Capabilities (../fmi/instance.h): none of them. Co-Simulation only, one sample a step; no FMU
+ * states, no Jacobians, no input interpolation, no events; time only in FMI 3.0 (which requires it). */
 
 typedef enum {
     /* inputs: the plant's outputs (measured state) */

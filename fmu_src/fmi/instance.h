@@ -6,7 +6,7 @@
  * wrappers fmi2_wrapper.c and fmi3_wrapper.c only check modes and translate arguments.
  *
  * A model sits behind a small contract, as in modelica/Reference-FMUs (config.h + model.c):
- *   - its config.h: identifier, GUID, capabilities (MODEL_ME, MODEL_FMU_STATE, ...), the number
+ *   - its config.h: identifier, GUID, capabilities (MODEL_ME, MODEL_FMU_STATE, ... below), the number
  *     of value references VR_COUNT and `typedef ... ModelData;` (everything Reset restores);
  *   - the functions declared under "what each model provides" below: the variable table, start
  *     values, the check, Set and Get of values by value reference, leaving Initialization Mode and
@@ -33,6 +33,38 @@
 #endif
 
 #include "config.h"
+
+/* Capabilities a model's config.h may switch on (1); off (0) by default: Model Exchange (with
+ * MODEL_NX states, MODEL_NZ event indicators), FMU states, exact Jacobians (op_directional,
+ * op_adjoint), first-order input interpolation (op_set_input_derivatives), Event Mode in FMI 3.0
+ * Co-Simulation, the independent variable in FMI 2.0 too, resources read at instantiation. */
+#ifndef MODEL_ME
+#define MODEL_ME 0
+#endif
+#ifndef MODEL_NX
+#define MODEL_NX 0
+#endif
+#ifndef MODEL_NZ
+#define MODEL_NZ 0
+#endif
+#ifndef MODEL_FMU_STATE
+#define MODEL_FMU_STATE 0
+#endif
+#ifndef MODEL_JACOBIANS
+#define MODEL_JACOBIANS 0
+#endif
+#ifndef MODEL_INTERPOLATE_INPUTS
+#define MODEL_INTERPOLATE_INPUTS 0
+#endif
+#ifndef MODEL_EVENT_MODE
+#define MODEL_EVENT_MODE 0
+#endif
+#ifndef MODEL_FMI2_TIME
+#define MODEL_FMI2_TIME 0
+#endif
+#ifndef MODEL_RESOURCES
+#define MODEL_RESOURCES 0
+#endif
 
 typedef enum {
     STATUS_OK = 0,

@@ -21,15 +21,8 @@
 /* The table in the FMU's resources/ folder. */
 #define SOURCE_TABLE_FILE "signals.csv"
 
-/* Capabilities (../fmi/instance.h): Co-Simulation only; no states, FMU states, Jacobians, events. */
-#define MODEL_ME 0
-#define MODEL_NX 0
-#define MODEL_NZ 0
-#define MODEL_FMU_STATE 0
-#define MODEL_JACOBIANS 0
-#define MODEL_INTERPOLATE_INPUTS 0
-#define MODEL_EVENT_MODE 0
-#define MODEL_FMI2_TIME 0
+/* Capabilities (../fmi/instance.h): resources only. Co-Simulation, no states, no FMU states, no
+ * Jacobians, no events; time only in FMI 3.0. */
 #define MODEL_RESOURCES 1
 
 typedef enum {
