@@ -80,8 +80,13 @@
 
   <DefaultExperiment startTime="0" stopTime="5" tolerance="1e-8" stepSize="0.003"/>
 
+  <!-- ModelVariables, in this order: the continuous states (x1 = Euler angles, x2 = their rates), their
+       derivatives, the inputs, the calculated outputs, the fixed parameters (Table I, plus the singularity
+       guard), the Co-Simulation's numerical parameter, the independent variable, the actuator limits and
+       lags (ideal defaults: no limit, no lag), the applied thrusts and tilt, the actuator states 7..10
+       (initial: the clipped commands) and their derivatives. No comments inside <ModelVariables>:
+       OMSimulator 3.0's reader stops at them. -->
   <ModelVariables>
-    <!-- continuous states (x1 = Euler angles, x2 = their rates) -->
     <Float64 name="phi" valueReference="0" causality="output" variability="continuous" initial="exact" description="Roll angle phi (ZYX Euler angle, state x1[1])" unit="rad" displayUnit="deg" start="0"/>
     <Float64 name="theta" valueReference="1" causality="output" variability="continuous" initial="exact" description="Pitch angle theta (ZYX Euler angle, state x1[2]); |theta| must stay below pitch_limit" unit="rad" displayUnit="deg" start="0"/>
     <Float64 name="psi" valueReference="2" causality="output" variability="continuous" initial="exact" description="Yaw angle psi (ZYX Euler angle, state x1[3])" unit="rad" displayUnit="deg" start="0"/>
@@ -89,7 +94,6 @@
     <Float64 name="theta_dot" valueReference="4" causality="output" variability="continuous" initial="exact" description="Pitch rate d(theta)/dt (state x2[2])" unit="rad/s" displayUnit="deg/s" start="0"/>
     <Float64 name="psi_dot" valueReference="5" causality="output" variability="continuous" initial="exact" description="Yaw rate d(psi)/dt (state x2[3])" unit="rad/s" displayUnit="deg/s" start="0"/>
 
-    <!-- state derivatives -->
     <Float64 name="der(phi)" valueReference="6" causality="local" variability="continuous" description="Derivative of phi (= phi_dot)" unit="rad/s" derivative="0"/>
     <Float64 name="der(theta)" valueReference="7" causality="local" variability="continuous" description="Derivative of theta (= theta_dot)" unit="rad/s" derivative="1"/>
     <Float64 name="der(psi)" valueReference="8" causality="local" variability="continuous" description="Derivative of psi (= psi_dot)" unit="rad/s" derivative="2"/>
@@ -97,7 +101,6 @@
     <Float64 name="der(theta_dot)" valueReference="10" causality="local" variability="continuous" description="Pitch acceleration, eq. (1) solved for Theta'' plus h_theta" unit="rad/s2" derivative="4"/>
     <Float64 name="der(psi_dot)" valueReference="11" causality="local" variability="continuous" description="Yaw acceleration, eq. (1) solved for Theta'' plus h_psi" unit="rad/s2" derivative="5"/>
 
-    <!-- inputs -->
     <Float64 name="f1" valueReference="12" causality="input" variability="continuous" description="Thrust of front rotor 1" unit="N" start="0"/>
     <Float64 name="f2" valueReference="13" causality="input" variability="continuous" description="Thrust of front rotor 2" unit="N" start="0"/>
     <Float64 name="f3" valueReference="14" causality="input" variability="continuous" description="Thrust of the tilting tail rotor 3" unit="N" start="0"/>
@@ -109,7 +112,6 @@
     <Float64 name="h_theta" valueReference="20" causality="input" variability="continuous" description="Uncertain term h(t) of eq. (8), added to d(theta_dot)/dt" unit="rad/s2" start="0"/>
     <Float64 name="h_psi" valueReference="21" causality="input" variability="continuous" description="Uncertain term h(t) of eq. (8), added to d(psi_dot)/dt" unit="rad/s2" start="0"/>
 
-    <!-- calculated outputs -->
     <Float64 name="tau_phi" valueReference="22" causality="output" variability="continuous" initial="calculated" description="Roll torque from the rotor thrusts, eq. (3): l2 (f1 - f2)" unit="N.m"/>
     <Float64 name="tau_theta" valueReference="23" causality="output" variability="continuous" initial="calculated" description="Pitch torque from the rotor thrusts, eq. (4): -l1 (f1 + f2) + l3 f3 cos(alpha)" unit="N.m"/>
     <Float64 name="tau_psi" valueReference="24" causality="output" variability="continuous" initial="calculated" description="Yaw torque from the rotor thrusts, eq. (5): -l3 f3 sin(alpha)" unit="N.m"/>
@@ -117,7 +119,6 @@
     <Float64 name="q" valueReference="26" causality="output" variability="continuous" initial="calculated" description="Body rate about y: second component of W Theta'" unit="rad/s" displayUnit="deg/s"/>
     <Float64 name="r" valueReference="27" causality="output" variability="continuous" initial="calculated" description="Body rate about z: third component of W Theta'" unit="rad/s" displayUnit="deg/s"/>
 
-    <!-- fixed parameters (Table I, plus the singularity guard) -->
     <Float64 name="Ix" valueReference="28" causality="parameter" variability="fixed" initial="exact" description="Moment of inertia about the body x axis (Table I); must be &gt; 0" unit="kg.m2" min="1e-12" start="0.111132"/>
     <Float64 name="Iy" valueReference="29" causality="parameter" variability="fixed" initial="exact" description="Moment of inertia about the body y axis (Table I); must be &gt; 0" unit="kg.m2" min="1e-12" start="0.13282"/>
     <Float64 name="Iz" valueReference="30" causality="parameter" variability="fixed" initial="exact" description="Moment of inertia about the body z axis (Table I); must be &gt; 0" unit="kg.m2" min="1e-12" start="0.249039"/>
@@ -126,13 +127,10 @@
     <Float64 name="l3" valueReference="33" causality="parameter" variability="fixed" initial="exact" description="Arm length l3 of the tail rotor in eqs. (4), (5) (Table I, Fig. 2); must be &gt; 0" unit="m" min="1e-12" start="0.52"/>
     <Float64 name="pitch_limit" valueReference="34" causality="parameter" variability="fixed" initial="exact" description="Euler singularity guard: derivative evaluation with |theta| &gt;= pitch_limit returns fmi3Error (Model Exchange), a Co-Simulation step ends there; 0 &lt; pitch_limit &lt; pi/2 (default 89 deg)" unit="rad" displayUnit="deg" min="1e-6" max="1.5707963" start="1.5533430342749532"/>
 
-    <!-- numerical parameter of the Co-Simulation interface -->
     <Float64 name="cs_max_step" valueReference="35" causality="parameter" variability="fixed" initial="exact" description="Co-Simulation: longest internal RK4 substep; a communication step h is divided into ceil(h / cs_max_step) equal substeps; must be &gt; 0 (no effect in Model Exchange)" unit="s" min="1e-12" start="0.005"/>
 
-    <!-- the independent variable -->
     <Float64 name="time" valueReference="36" causality="independent" variability="continuous" description="Simulation time" unit="s"/>
 
-    <!-- actuator limits and lags (ideal defaults: no limit, no lag) -->
     <Float64 name="f_min" valueReference="37" causality="parameter" variability="fixed" initial="exact" description="Lower limit of every rotor's thrust: a command below it is clipped; -INF (default): no limit. Must not be above f_max" unit="N" start="-INF"/>
     <Float64 name="f_max" valueReference="38" causality="parameter" variability="fixed" initial="exact" description="Upper limit of every rotor's thrust: a command above it is clipped; INF (default): no limit" unit="N" start="INF"/>
     <Float64 name="tau_motor" valueReference="39" causality="parameter" variability="fixed" initial="exact" description="First-order motor lag of every rotor: f_i_motor' = (clamp(f_i, f_min, f_max) - f_i_motor) / tau_motor; 0 (default): none, the applied thrust is the clipped command" unit="s" min="0" start="0"/>
@@ -141,13 +139,11 @@
     <Float64 name="alpha_rate_max" valueReference="42" causality="parameter" variability="fixed" initial="exact" description="Rate limit of the tail servo, |alpha_servo'| &lt;= alpha_rate_max; INF (default): none. A finite value needs tau_servo &gt; 0" unit="rad/s" start="INF"/>
     <Float64 name="tau_servo" valueReference="43" causality="parameter" variability="fixed" initial="exact" description="First-order lag of the tail servo: alpha_servo' = clamp((clamp(alpha, alpha_min, alpha_max) - alpha_servo) / tau_servo, -alpha_rate_max, alpha_rate_max); 0 (default): none, the applied tilt is the clipped command" unit="s" min="0" start="0"/>
 
-    <!-- the applied thrusts and tilt -->
     <Float64 name="f1_applied" valueReference="44" causality="output" variability="continuous" initial="calculated" description="Thrust rotor 1 applies: f1_motor with a motor lag, else f1 clipped to [f_min, f_max] (= f1 by default)" unit="N"/>
     <Float64 name="f2_applied" valueReference="45" causality="output" variability="continuous" initial="calculated" description="Thrust rotor 2 applies: f2_motor with a motor lag, else f2 clipped to [f_min, f_max] (= f2 by default)" unit="N"/>
     <Float64 name="f3_applied" valueReference="46" causality="output" variability="continuous" initial="calculated" description="Thrust rotor 3 applies: f3_motor with a motor lag, else f3 clipped to [f_min, f_max] (= f3 by default)" unit="N"/>
     <Float64 name="alpha_applied" valueReference="47" causality="output" variability="continuous" initial="calculated" description="Tilt the tail servo applies: alpha_servo with a servo lag, else alpha clipped to [alpha_min, alpha_max] (= alpha by default)" unit="rad" displayUnit="deg"/>
 
-    <!-- actuator states 7..10 (initial: the clipped commands) and their derivatives -->
     <Float64 name="f1_motor" valueReference="48" causality="local" variability="continuous" initial="calculated" description="Motor-lag state of rotor 1 (state 7); starts at the clipped command; inert (derivative 0) when tau_motor = 0" unit="N"/>
     <Float64 name="f2_motor" valueReference="49" causality="local" variability="continuous" initial="calculated" description="Motor-lag state of rotor 2 (state 8); starts at the clipped command; inert (derivative 0) when tau_motor = 0" unit="N"/>
     <Float64 name="f3_motor" valueReference="50" causality="local" variability="continuous" initial="calculated" description="Motor-lag state of rotor 3 (state 9); starts at the clipped command; inert (derivative 0) when tau_motor = 0" unit="N"/>

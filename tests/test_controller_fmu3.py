@@ -108,7 +108,8 @@ def test_the_fmu_validates_and_carries_its_sources(fmu_path: Path) -> None:
             "sources/controller.c", "sources/instance.c", "sources/fmi3_wrapper.c", "sources/config.h", "sources/fmi3Functions.h",
             "documentation/index.html"} <= names
     assert "sources/fmi2_wrapper.c" not in names
-    assert all(f'<SourceFile name="{n}"' in build for n in ("smc_tde.c", "controller.c", "instance.c", "fmi3_wrapper.c"))
+    assert all(f'<SourceFile name="{n}"' in build for n in ("law.c", "trig.c", "controller.c", "instance.c", "fmi3_wrapper.c"))
+    assert '<SourceFile name="smc_tde.c"' not in build  # law.c includes it
 
 
 def test_a_second_build_is_skipped_and_force_rebuilds_the_same_bytes(fmu_path: Path) -> None:

@@ -475,7 +475,8 @@ def test_fallback_sin_cos_agree_with_libm(tmp_path, record_property):
     exe = tmp_path / "trig_check"
     cc = os.environ.get("CC", "").split() or ["cc"]
     subprocess.run([*cc, "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", f"-I{fmu_build.FMU_SRC}",
-                    str(Path(__file__).resolve().parent / "c" / "trig_check.c"), str(fmu_build.FMU_SRC / "trig.c"),
+                    f"-I{fmu_build.FMU_SRC / 'fmi'}", str(Path(__file__).resolve().parent / "c" / "trig_check.c"),
+                    str(fmu_build.FMU_SRC / "fmi" / "trig.c"),
                     "-lm", "-o", str(exe)], check=True, capture_output=True, text=True)
     out = subprocess.run([str(exe), "1000000"], capture_output=True, text=True, check=True, timeout=120).stdout
     rows = [line.split() for line in out.splitlines()]

@@ -35,6 +35,16 @@ def test_layout(repo):
     assert not (out / ".build").exists()
 
 
+def test_csv_headers_are_quoted_as_appendix_b_asks(repo):
+    """FMI-CROSS-CHECK-RULES, Appendix B: the first line holds the names in double quotes."""
+    for folder in repo[1]:
+        for name, columns in (("_in", ["time", *cross_check.HELD_INPUTS, *cross_check.INPUTS]),
+                              ("_ref", ["time", *cross_check.STATE_NAMES])):
+            lines = (folder / f"TriRotorAttitude{name}.csv").read_text(encoding="ascii").splitlines()
+            assert lines[0] == ",".join(f'"{c}"' for c in columns)
+            assert '"' not in "".join(lines[1:])
+
+
 def test_fmpy_validates_the_vendor_repository(repo):
     from fmpy.cross_check.validate_vendor_repo import validate_repo, validate_test_fmu
 

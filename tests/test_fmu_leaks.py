@@ -19,7 +19,7 @@ from trirotor.fmi.fmu_build import FMU_SRC  # noqa: E402
 
 DRIVERS = {"fmi2": Path(__file__).resolve().parent / "c" / "leak_driver.c",
            "fmi3": Path(__file__).resolve().parent / "c" / "leak_driver3.c"}
-CORE_SOURCES = ["model.c", "trig.c", "cosim.c", "plant.c", "fmi/instance.c"]
+CORE_SOURCES = ["model.c", "fmi/trig.c", "cosim.c", "plant.c", "fmi/instance.c"]
 WRAPPERS = {"fmi2": "fmi/fmi2_wrapper.c", "fmi3": "fmi/fmi3_wrapper.c"}
 CYCLES = 10_000
 

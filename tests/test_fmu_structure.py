@@ -111,3 +111,16 @@ def test_initial_unknowns_depend_on_exactly_the_declared_knowns(structure) -> No
         assert actual[u] == initial[u] - {"pitch_limit"}, u
     # the lags and the rate limit never matter at initialization: the actuators start at rest
     assert not set().union(*actual.values()) & {"tau_motor", "tau_servo", "alpha_rate_max"}
+
+
+@pytest.mark.parametrize("path", ["modelDescription-fmi3.xml", "controller/modelDescription-fmi3.xml",
+                                  "source/modelDescription-fmi3.xml"])
+def test_fmi3_model_variables_hold_no_xml_comments(path: str) -> None:
+    """OMSimulator 3.0's model-description reader stops at a comment inside <ModelVariables> (issue 22):
+    the FMI 3.0 files keep their comments outside it."""
+    from trirotor.fmi.fmu_build import FMU_SRC
+
+    text = (FMU_SRC / path).read_text(encoding="utf-8")
+    inside = text[text.index("<ModelVariables>"):text.index("</ModelVariables>")]
+    assert "<!--" not in inside
+    read_model_description(str(FMU_SRC / path))  # still valid

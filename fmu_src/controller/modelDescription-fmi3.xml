@@ -74,8 +74,9 @@
 
   <DefaultExperiment startTime="0" stopTime="10" stepSize="0.003"/>
 
+  <!-- time is the independent variable (FMI 3.0 requires one): t_k = startTime + k Ts. No comments
+       inside <ModelVariables>: OMSimulator 3.0's reader stops at them. -->
   <ModelVariables>
-    <!-- the independent variable (FMI 3.0 requires one): t_k = startTime + k Ts -->
     <Float64 name="time" valueReference="50" causality="independent" variability="continuous" description="simulation time: the current sample t_k = startTime + k Ts" unit="s"/>
     <Float64 name="phi" valueReference="0" description="measured Euler angle phi (the plant's output phi)" causality="input" variability="continuous" unit="rad" start="0"/>
     <Float64 name="theta" valueReference="1" description="measured Euler angle theta (the plant's output theta)" causality="input" variability="continuous" unit="rad" start="0"/>

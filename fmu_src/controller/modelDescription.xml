@@ -22,7 +22,8 @@
     canSerializeFMUstate="false"
     providesDirectionalDerivative="false">
     <SourceFiles>
-      <File name="smc_tde.c"/>
+      <File name="law.c"/>
+      <File name="trig.c"/>
       <File name="controller.c"/>
       <File name="instance.c"/>
       <File name="fmi2_wrapper.c"/>

@@ -72,8 +72,8 @@ CONTROLLER_FMU3 = f"{CONTROLLER_IDENTIFIER}-fmi3.fmu"
 #: The FMU's own C sources (wrapper, machinery, model description); the law is controller/trirotor_control/c/.
 CONTROLLER_SRC: Path = FMU_SRC / "controller"
 
-#: Relative to fmu_src/, shipped flat in sources/.
-_WRAPPER_HEADERS = ("controller/config.h", "fmi/instance.h")
+#: Relative to fmu_src/, shipped flat in sources/ (smc_tde.c too: law.c includes it).
+_WRAPPER_HEADERS = ("controller/config.h", "fmi/instance.h", "fmi/trig.h")
 _STAMP_PREFIX = b"trirotor-controller-fmu-build sha256="
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
@@ -101,9 +101,11 @@ class _Variant:
 
 
 _VARIANTS: dict[str, _Variant] = {
-    "2.0": _Variant("2.0", CONTROLLER_FMU, "modelDescription.xml", ("controller/controller.c", "fmi/instance.c", "fmi/fmi2_wrapper.c"),
+    "2.0": _Variant("2.0", CONTROLLER_FMU, "modelDescription.xml", ("controller/law.c", "fmi/trig.c", "controller/controller.c", "fmi/instance.c",
+                     "fmi/fmi2_wrapper.c"),
                     ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")),
-    "3.0": _Variant("3.0", CONTROLLER_FMU3, "modelDescription-fmi3.xml", ("controller/controller.c", "fmi/instance.c", "fmi/fmi3_wrapper.c"),
+    "3.0": _Variant("3.0", CONTROLLER_FMU3, "modelDescription-fmi3.xml", ("controller/law.c", "fmi/trig.c", "controller/controller.c", "fmi/instance.c",
+                     "fmi/fmi3_wrapper.c"),
                     ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")),
 }
 
@@ -132,7 +134,7 @@ def _inputs(v: _Variant) -> list[Path]:
 def _compile_command(v: _Variant, output: Path, src: Path, law: Path, include: Path) -> list[str]:
     cc = os.environ.get("CC", "").strip() or "cc"
     return [*cc.split(), *COMPILE_FLAGS, "-shared", f"-I{include}", f"-I{src / 'controller'}", f"-I{src / 'fmi'}",
-            f"-I{law}", "-o", str(output), str(law / "smc_tde.c"), *(str(src / s) for s in v.wrapper_sources),
+            f"-I{law}", "-o", str(output), *(str(src / s) for s in v.wrapper_sources),
             "-Wl,--no-undefined", "-Wl,--no-as-needed", "-lm"]
 
 
@@ -162,8 +164,8 @@ def _check_description(v: _Variant) -> None:
         raise FmuBuildError(f"{md} must declare CoSimulation with modelIdentifier={CONTROLLER_IDENTIFIER!r}")
     if v.fmi_version == "2.0":
         listed = tuple(f.get("name") for f in cs.findall("SourceFiles/File"))
-        if listed != ("smc_tde.c", *v.source_names):
-            raise FmuBuildError(f"{md}: <SourceFiles> lists {listed}, the build compiles smc_tde.c, "
+        if listed != v.source_names:
+            raise FmuBuildError(f"{md}: <SourceFiles> lists {listed}, the build compiles "
                                 f"{', '.join(v.source_names)}")
 
 
@@ -174,7 +176,7 @@ def _build_description(v: _Variant) -> bytes:
     config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=CONTROLLER_IDENTIFIER,
                            description=f"{CONTROLLER_IDENTIFIER}, FMI 3.0 Co-Simulation")
     files = ET.SubElement(config, "SourceFileSet", language="C99")
-    for name in ("smc_tde.c", *v.source_names):
+    for name in v.source_names:  # law.c includes smc_tde.c
         ET.SubElement(files, "SourceFile", name=name)
     ET.SubElement(config, "Library", name="m", external="true",
                   description="the C math library: link with -lm where it is separate from the C library")

@@ -11,7 +11,8 @@
 
 so that any importer can be run against our plant and compared with ``fmpy.cross_check`` (the FMI 2.0
 part passes ``fmpy.cross_check.validate_vendor_repo.validate_repo``; its rules are applied to the
-FMI 3.0 folders as well). The experiment starts at rest with the FMU's default start values and
+FMI 3.0 folders as well, although ``fmus/3.0/...`` lies outside FMI-CROSS-CHECK-RULES 4.1, whose
+{FMI_Version} is 1.0 or 2.0). The CSV files follow the rules' Appendix B (quoted header names). The experiment starts at rest with the FMU's default start values and
 parameters, the only inputs being constant disturbance torques and h(t), so that an importer needs
 nothing but the FMU and the input file.
 """
@@ -101,7 +102,8 @@ def reference(fmu: Path) -> np.ndarray:
 
 
 def _write_csv(path: Path, names: list[str], rows: np.ndarray) -> None:
-    lines = [",".join(names)] + [",".join(f"{v:.17g}" for v in row) for row in rows]
+    """FMI-CROSS-CHECK-RULES Appendix B: names in double quotes, numbers unquoted C literals."""
+    lines = [",".join(f'"{n}"' for n in names)] + [",".join(f"{v:.17g}" for v in row) for row in rows]
     path.write_text("\n".join(lines) + "\n", encoding="ascii")
 
 

@@ -74,8 +74,8 @@ MODEL_IDENTIFIER = "TriRotorAttitude"
 
 #: The model core and the machinery shared by every wrapper, in compile order.
 #: The FMI layer (fmi/) is shared with the other models (fmu_src/controller/, fmu_src/source/).
-CORE_SOURCES = ("model.c", "trig.c", "cosim.c", "plant.c", "fmi/instance.c")
-CORE_HEADERS = ("model.h", "config.h", "trig.h", "cosim.h", "fmi/instance.h")
+CORE_SOURCES = ("model.c", "fmi/trig.c", "cosim.c", "plant.c", "fmi/instance.c")
+CORE_HEADERS = ("model.h", "config.h", "fmi/trig.h", "cosim.h", "fmi/instance.h")
 
 COMPILE_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
                  "-fvisibility=hidden", "-fPIC", "-O2", "-ffp-contract=off")

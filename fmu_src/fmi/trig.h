@@ -12,15 +12,15 @@
 #ifndef TRIROTOR_TRIG_H
 #define TRIROTOR_TRIG_H
 
-#include "model.h"
+#include "instance.h"
 
 /* *s = sin(x), *c = cos(x): libm's when it is loaded in the process, else the fallback. */
-TRIROTOR_INTERNAL void trig_sincos(double x, double *s, double *c);
+FMU_INTERNAL void trig_sincos(double x, double *s, double *c);
 
 /* Our own sin and cos (Cody-Waite reduction by pi/2, minimax polynomials on [-pi/4, pi/4]). */
-TRIROTOR_INTERNAL void trig_fallback_sincos(double x, double *s, double *c);
+FMU_INTERNAL void trig_fallback_sincos(double x, double *s, double *c);
 
 /* 1 when libm's sin, cos and sincos are resolved in this process (always 1 off ELF). */
-TRIROTOR_INTERNAL int trig_libm_present(void);
+FMU_INTERNAL int trig_libm_present(void);
 
 #endif /* TRIROTOR_TRIG_H */
