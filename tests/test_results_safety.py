@@ -108,7 +108,7 @@ def test_a_second_writer_refuses_while_the_first_is_alive(tmp_path: Path, capsys
     sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
     try:
         (out / "a.lock").write_text(f"{sleeper.pid}\n")
-        assert run(sc, "-o", out) == 2
+        assert run(sc, "-o", out) == 4  # results cannot be written now: exit 4, the holder named
         assert f"another trirotor process (pid {sleeper.pid})" in capsys.readouterr().err
         assert not (out / "a").exists()
     finally:

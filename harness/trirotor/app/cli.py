@@ -165,7 +165,7 @@ def _load_scenarios(paths: Sequence[Path]) -> list:
 def _results_root(output: Path) -> None:
     """The folder given with -o exists (created) and is a folder: found before anything runs."""
     if output.exists() and not output.is_dir():
-        raise TrirotorError(f"-o {output}: cannot create the results folder: it is a file")
+        raise WriteError(f"-o {output}: cannot create the results folder: a file of that name is in the way")
     try:
         output.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -241,9 +241,22 @@ def cmd_build(args: argparse.Namespace) -> int:
     return EXIT_PASS
 
 
+#: The arguments that name where results (or the FMU) are: made absolute before any plugin code
+#: runs, so that a plugin that changes the working directory cannot move them.
+_PATH_ARGS = ("output", "fmu", "output_dir", "cross_check")
+
+
+def _absolute_paths(args: argparse.Namespace) -> None:
+    for name in _PATH_ARGS:
+        value = getattr(args, name, None)
+        if isinstance(value, Path):
+            setattr(args, name, Path(os.path.abspath(value)))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``trirotor`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
+    _absolute_paths(args)
     from trirotor.app.compare import cmd_compare
     from trirotor.app.sweep_run import cmd_sweep
 

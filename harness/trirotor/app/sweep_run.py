@@ -47,6 +47,7 @@ from trirotor.outputs.sweep_report import (
     write_report, write_summary,
 )
 from trirotor.spec.sweep_spec import LOST, Chunk, Sweep, check_runs, load_sweep, planned_run, validate_runs
+from trirotor.outputs.lock import FolderLock, check_folder_slot
 
 #: Seconds of work a task aims at (a batch of runs): Dask's cost per task is a few ms.
 TARGET_TASK_S = 0.5
@@ -592,7 +593,18 @@ def _dask_logs_off(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 @_dask_logs_off
-def run_sweep(
+def run_sweep(sweep: Sweep, outdir: Path, fmu: Path, **kwargs: Any) -> SweepOutcome:
+    """:func:`run_unlocked` (its arguments) holding the folder's lock: a second sweep, run or
+    compare writing ``outdir`` refuses at once (FolderBusy, exit 4, with this process's pid)."""
+    outdir = Path(outdir)
+    with FolderLock(outdir):
+        check_folder_slot(outdir, "sweep folder")
+        if outdir.is_symlink():  # dangling (check_folder_slot refuses any other): holds no result
+            outdir.unlink()
+        return run_unlocked(sweep, outdir, fmu, **kwargs)
+
+
+def run_unlocked(
     sweep: Sweep,
     outdir: Path,
     fmu: Path,

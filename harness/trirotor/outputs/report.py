@@ -13,11 +13,8 @@ import contextlib
 import html
 import json
 import math
-import os
 import platform
-import shutil
 import textwrap
-import time
 from dataclasses import asdict, dataclass
 from importlib import metadata
 from pathlib import Path
@@ -26,7 +23,8 @@ from typing import Any, Callable
 import numpy as np
 
 import trirotor_control
-from trirotor.errors import BadInput, WriteError
+from trirotor.errors import WriteError
+from trirotor.outputs.lock import ResultsFolder  # the folder and its lock live in outputs/lock.py
 from trirotor.analysis.evaluate import RunResult
 from trirotor.sim.master import COLUMN_INFO, OPTIONAL_COLUMN_INFO
 from trirotor.analysis.metrics import (
@@ -637,7 +635,7 @@ def write_outputs(result: RunResult, outdir: Path, figures: bool = True,
     files go to ``<outdir>.partial`` and the folder is renamed into place once complete. ``folder``:
     the ResultsFolder of ``outdir`` when the caller already holds its lock. ``fmu_path``: the plant
     FMU the run used (named in the report). Raises WriteError (exit 4) when the disk refuses,
-    BadInput when another process holds the lock. Returns ``outdir``."""
+    FolderBusy (exit 4) when another process holds the lock. Returns ``outdir``."""
     with contextlib.nullcontext(folder) if folder is not None else ResultsFolder(outdir) as folder:
         stage = folder.stage()
         try:
@@ -650,117 +648,3 @@ def write_outputs(result: RunResult, outdir: Path, figures: bool = True,
             raise WriteError(f"cannot write the results of {result.scenario.name} to {stage}: {exc}") from None
         folder.commit()
     return outdir
-
-
-class ResultsFolder:
-    """One run's results folder ``<parent>/<name>``, written so that it is never half done:
-
-    - ``<name>.lock`` holds the writer's pid while it works: a second process refuses (BadInput)
-      unless that pid is gone (a stale lock is taken over);
-    - :meth:`retire` renames an existing ``<name>`` to ``<name>.previous`` before the run starts, so
-      that an interrupted run never leaves the old result looking current;
-    - the new files go to ``<name>.partial``; :meth:`commit` renames it to ``<name>`` and removes
-      ``<name>.previous``. Interrupted: ``<name>.partial`` and ``<name>.previous`` stay, named as what
-      they are.
-    """
-
-    def __init__(self, outdir: Path) -> None:
-        self.outdir = Path(outdir)
-        self.lock = self.outdir.with_name(self.outdir.name + ".lock")
-        self.partial = self.outdir.with_name(self.outdir.name + ".partial")
-        self.previous = self.outdir.with_name(self.outdir.name + ".previous")
-        self._held = False
-
-    def __enter__(self) -> "ResultsFolder":
-        self.acquire()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.release()
-
-    def acquire(self) -> None:
-        """Take the lock (idempotent for this object)."""
-        if self._held:
-            return
-        try:
-            self.outdir.parent.mkdir(parents=True, exist_ok=True)
-            self._create_lock()
-        except FileExistsError:
-            owner = _lock_owner(self.lock)
-            if (owner is not None and _alive(owner)) or (owner is None and _young(self.lock)):
-                raise BadInput(f"{self.outdir}: another trirotor process (pid {owner}) is writing these "
-                               f"results ({self.lock} exists); wait for it or choose another -o") from None
-            self.lock.unlink(missing_ok=True)  # stale: its owner is gone
-            self._create_lock()
-        except OSError as exc:
-            raise WriteError(f"cannot write to {self.outdir.parent}: {exc}") from None
-        self._held = True
-
-    def _create_lock(self) -> None:
-        fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        with os.fdopen(fd, "w") as fh:
-            fh.write(f"{os.getpid()}\n")
-
-    def release(self) -> None:
-        if self._held:
-            self.lock.unlink(missing_ok=True)
-            self._held = False
-
-    def retire(self) -> None:
-        """Mark an existing result as not current: ``<name>`` -> ``<name>.previous``."""
-        if self.outdir.exists():
-            try:
-                _remove(self.previous)
-                os.replace(self.outdir, self.previous)
-            except OSError as exc:
-                raise WriteError(f"cannot move the previous results {self.outdir} aside: {exc}") from None
-
-    def stage(self) -> Path:
-        """A fresh, empty ``<name>.partial`` to write into."""
-        try:
-            _remove(self.partial)
-            self.partial.mkdir(parents=True)
-        except OSError as exc:
-            raise WriteError(f"cannot create {self.partial}: {exc}") from None
-        return self.partial
-
-    def commit(self) -> None:
-        """``<name>.partial`` becomes ``<name>``; the previous result is removed."""
-        try:
-            self.retire()
-            os.replace(self.partial, self.outdir)
-            _remove(self.previous)
-        except OSError as exc:
-            raise WriteError(f"cannot move {self.partial} into place: {exc}") from None
-
-
-def _remove(path: Path) -> None:
-    if path.is_dir() and not path.is_symlink():
-        shutil.rmtree(path)
-    elif path.exists() or path.is_symlink():
-        path.unlink()
-
-
-def _lock_owner(lock: Path) -> int | None:
-    try:
-        return int(lock.read_text().strip())
-    except (OSError, ValueError):
-        return None
-
-
-def _young(lock: Path, seconds: float = 10.0) -> bool:
-    """A lock file without a pid yet may be being written right now."""
-    try:
-        return time.time() - lock.stat().st_mtime < seconds
-    except OSError:
-        return False
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True

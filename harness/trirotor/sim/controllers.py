@@ -5,6 +5,13 @@
 controller's nominal geometry, for thrust actuation), and the telemetry the recorder writes:
 ``telemetry()`` gives (h_hat, S) as six floats, NaN where the controller has no such quantity, and
 ``extra()`` the values of any further names the controller declares (columns ``<name>_<axis>``).
+
+Code we do not own (a Python plugin, a controller FMU) is seen through checked wrappers: whatever
+its ``step``, ``report_applied`` or telemetry raises but KeyboardInterrupt (SystemExit included),
+and a command or telemetry value that is not three real numbers (finite, within MAX_COMMAND), ends
+the run as ``controller-error`` (:class:`ControllerFailed`) before the sample's row is recorded.
+:func:`sliding_law` gives what bound (17) needs of the controller (the scenario's smc_tde, a
+plugin's ``sliding_law`` declaration, a controller FMU's K, lam, delay_samples parameters).
 """
 
 from __future__ import annotations
@@ -19,9 +26,11 @@ from trirotor_control._build import CBuildError
 from trirotor_control.c_binding import CSmcTdeController
 from trirotor.fmi.controller_fmu import ControllerFmuMappingError, FmuController, ensure_controller_fmu
 from trirotor.errors import EXIT_BUILD, BadInput, TrirotorError
-from trirotor.spec.plugins import build_controller
+from trirotor.spec.plugins import (
+    MAX_COMMAND, PluginError, SlidingLaw, build_controller, check_command, check_telemetry, sliding_law_of,
+)
 from trirotor.spec.scenario import (
-    AXES, FmuControllerSpec, NoControlSpec, PythonControllerSpec, Scenario, SmcTdeSpec, smc_tde_params,
+    AXES, FmuControllerSpec, NoControlSpec, PythonControllerSpec, Scenario, SmcTdeSpec, smc_tde_params, tde_delay,
 )
 
 _NAN3 = (math.nan, math.nan, math.nan)
@@ -37,6 +46,102 @@ class ControllerBuildFailed(TrirotorError):
 
 class ControllerFailed(RuntimeError):
     """The controller raised inside ``step`` or ``report_applied``: the run ends (controller-error)."""
+
+
+def _failure(what: str, exc: BaseException) -> ControllerFailed:
+    if isinstance(exc, SystemExit):
+        return ControllerFailed(f"{what} called sys.exit({exc.code!r}) (SystemExit): a controller must not "
+                                "exit the harness")
+    return ControllerFailed(f"{what}: {type(exc).__name__}: {exc}")
+
+
+def checked_step(raw: Callable[..., Any]) -> Callable[..., tuple[float, float, float]]:
+    """``raw`` (a controller's step) with its failures and its return value checked: three real
+    numbers, finite and at most MAX_COMMAND in magnitude (:func:`trirotor.spec.plugins.check_command`)."""
+    M = MAX_COMMAND
+
+    def step(t, x1, x2, x1d, x2d, x2d_dot):
+        try:
+            u = raw(t, x1, x2, x1d, x2d, x2d_dot)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - code we do not own, SystemExit included
+            raise _failure(f"step (t = {t:.6g} s)", exc) from None
+        if type(u) is tuple and len(u) == 3:  # the common case, checked without a call
+            a, b, c = u
+            if type(a) is float and type(b) is float and type(c) is float and -M <= a <= M and \
+                    -M <= b <= M and -M <= c <= M:
+                return u
+        try:
+            return check_command(u)
+        except ValueError as exc:
+            raise ControllerFailed(f"{exc} (t = {t:.6g} s)") from None
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - the returned object's own methods raising
+            raise _failure(f"the command step returned (t = {t:.6g} s)", exc) from None
+
+    return step
+
+
+def _checked_call(raw: Callable[..., Any], what: str) -> Callable[..., Any]:
+    def call(*args):
+        try:
+            return raw(*args)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - code we do not own, SystemExit included
+            raise _failure(what, exc) from None
+
+    return call
+
+
+def _checked_get(impl: Any, name: str) -> Callable[[], tuple[float, float, float]]:
+    """A reader of telemetry attribute ``name``: three real numbers (NaN: no data), else ControllerFailed."""
+    def get() -> tuple[float, float, float]:
+        try:
+            v = getattr(impl, name)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - a property of the plugin raising
+            raise _failure(f"telemetry {name!r}", exc) from None
+        if type(v) is tuple and len(v) == 3:
+            a, b, c = v
+            if type(a) is float and type(b) is float and type(c) is float and \
+                    (a - a == 0.0 or a != a) and (b - b == 0.0 or b != b) and (c - c == 0.0 or c != c):
+                return v
+        try:
+            return check_telemetry(name, v)
+        except ValueError as exc:
+            raise ControllerFailed(f"{exc}; refused before the row was recorded") from None
+
+    return get
+
+
+def _checked_telemetry(impl: Any, names: tuple[str, ...]) -> Callable[[], tuple[float, ...]]:
+    getters = [_checked_get(impl, n) if n in names else None for n in BUILTIN_TELEMETRY]
+
+    def read() -> tuple[float, ...]:
+        out: tuple[float, ...] = ()
+        for g in getters:
+            out += g() if g is not None else _NAN3
+        return out
+
+    return read
+
+
+def _checked_extra(impl: Any, names: tuple[str, ...]) -> Callable[[], tuple[float, ...]] | None:
+    if not names:
+        return None
+    getters = [_checked_get(impl, n) for n in names]
+
+    def extra() -> tuple[float, ...]:
+        out: tuple[float, ...] = ()
+        for g in getters:
+            out += g()
+        return out
+
+    return extra
 
 
 class _ZeroController:
@@ -147,9 +252,95 @@ def make_controller(sc: Scenario) -> LoopController:
             return (0.0, 0.0, 0.0)
 
     extra_names = tuple(n for n in names if n not in BUILTIN_TELEMETRY)
+    if isinstance(sc.controller, (PythonControllerSpec, FmuControllerSpec)):  # code we do not own
+        if isinstance(sc.controller, PythonControllerSpec):
+            sc.cache[("sliding_law", sc.controller.model_dump_json())] = sliding_law_of(impl)
+        return LoopController(
+            impl=impl, step=checked_step(impl.step),
+            report_applied=_checked_call(impl.report_applied, "report_applied"),
+            output=getattr(impl, "output", "torque"), allocate=allocate,
+            telemetry=_checked_telemetry(impl, names), extra=_checked_extra(impl, extra_names),
+            extra_names=extra_names,
+        )
     return LoopController(
         impl=impl, step=impl.step, report_applied=impl.report_applied,
         output=getattr(impl, "output", "torque"), allocate=allocate,
         telemetry=_telemetry_reader(impl, names), extra=_extra_reader(impl, extra_names),
         extra_names=extra_names,
     )
+
+
+# --- what bound (17) needs of the controller -----------------------------------------------------
+
+def sliding_law(sc: Scenario) -> SlidingLaw | None:
+    """K, lam, L (and switching, use_tde, model inertias) of the scenario's controller where it is a
+    sliding-mode law that states them: ``type = "smc_tde"``; a plugin that declares ``sliding_law``;
+    a controller FMU with parameters K_<axis>, lam_<axis> and delay_samples. None otherwise."""
+    spec = sc.controller
+    if isinstance(spec, SmcTdeSpec):
+        nom = spec.nominal
+        return SlidingLaw(tuple(spec.K), tuple(spec.lam), tde_delay(sc), spec.switching, spec.use_tde,
+                          (nom.Ix, nom.Iy, nom.Iz))
+    if isinstance(spec, PythonControllerSpec):
+        key = ("sliding_law", spec.model_dump_json())
+        if key not in sc.cache:
+            try:
+                sc.cache[key] = sliding_law_of(build_controller(spec.class_, spec.params, sc.Ts, sc.base_dir))
+            except PluginError:
+                sc.cache[key] = None
+        return sc.cache[key]
+    if isinstance(spec, FmuControllerSpec):
+        key = ("sliding_law", spec.model_dump_json())
+        if key not in sc.cache:
+            sc.cache[key] = _fmu_law(sc, spec)
+        return sc.cache[key]
+    return None
+
+
+def _fmu_law(sc: Scenario, spec: FmuControllerSpec) -> SlidingLaw | None:
+    from fmpy import read_model_description
+
+    try:
+        path = ensure_controller_fmu() if spec.path is None else sc.base_dir / spec.path
+        md = read_model_description(str(path))
+    except Exception:  # noqa: BLE001 - an unreadable FMU: the run itself says why
+        return None
+    return fmu_sliding_law(md, spec.params, sc.Ts)
+
+
+def fmu_sliding_law(md: Any, params: dict[str, Any], Ts: float) -> SlidingLaw | None:
+    """The SlidingLaw of a controller FMU from its model description (start values) and the
+    scenario's ``params`` overrides: K_<axis>, lam_<axis>, delay_samples (L = delay_samples Ts),
+    switching, use_tde, Ix/Iy/Iz. None when it lacks any of K, lam."""
+    variables = {v.name: v for v in md.modelVariables}
+
+    def value(name: str) -> Any:
+        if name in params:
+            return params[name]
+        v = variables.get(name)
+        return None if v is None or v.start is None else v.start
+
+    def real(name: str) -> float | None:
+        x = value(name)
+        try:
+            f = float(x)
+        except (TypeError, ValueError):
+            return None
+        return f if math.isfinite(f) and f > 0 else None
+
+    K = [real(f"K_{a}") for a in AXES]
+    lam = [real(f"lam_{a}") for a in AXES]
+    if None in K or None in lam:
+        return None
+    delay = value("delay_samples")
+    try:
+        L = int(delay) * Ts if delay is not None else Ts
+    except (TypeError, ValueError):
+        return None
+    sw = value("switching")
+    switching = {"1": "sign", "2": "sat", "3": "tanh"}.get(str(sw), str(sw)) if sw is not None else "sign"
+    tde = value("use_tde")
+    use_tde = tde if isinstance(tde, bool) else str(tde).lower() not in ("false", "0")
+    inertia = [real(n) for n in ("Ix", "Iy", "Iz")]
+    return SlidingLaw(tuple(K), tuple(lam), L, switching, use_tde,
+                      None if None in inertia else tuple(inertia))

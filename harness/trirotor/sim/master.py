@@ -143,6 +143,8 @@ def _reporter(ctrl: LoopController) -> Callable[[float, tuple], None]:
     def report(t: float, tau) -> None:
         try:
             report_applied(tau)
+        except ControllerFailed:
+            raise
         except Exception as exc:  # noqa: BLE001 - any failure of the controller ends the run
             raise ControllerFailed(f"report_applied: {type(exc).__name__}: {exc} (t = {t:.6g} s)") from None
 
@@ -302,6 +304,8 @@ class Simulator:
                 else:
                     y1, y2 = measure(k, x)
                     u = step(t, y1, y2, x1d, x2d_k[k], x2dd_k[k])
+            except ControllerFailed:  # a checked controller (sim.controllers) says what failed
+                raise
             except Exception as exc:  # noqa: BLE001 - any failure of the controller ends the run
                 raise ControllerFailed(f"{type(exc).__name__}: {exc} (t = {t:.6g} s)") from None
             chk = u[0] + u[1] + u[2]

@@ -378,6 +378,13 @@ class Scenario(_Strict):
 
     # Folder of the scenario file: relative table paths resolve against it.
     _base_dir: Path = PrivateAttr(default_factory=Path.cwd)
+    # What later layers derive once per scenario (the controller's sliding law for bound (17)).
+    _cache: dict = PrivateAttr(default_factory=dict)
+
+    @property
+    def cache(self) -> dict:
+        """A per-object dict for values derived from this scenario (keyed by what they depend on)."""
+        return self._cache
 
     @property
     def base_dir(self) -> Path:
