@@ -221,6 +221,16 @@ class SmcTde:
         """Torque commanded by the last step [N m]."""
         return self._ctl.u
 
+    @property
+    def sliding_law(self) -> dict:
+        """What the harness's bound (17) needs of the law (docs/controllers.md): gains K [rad/s^2],
+        lam [1/s], the TDE delay L [s], the switching function, whether the TDE is on and the
+        model inertias [kg m^2]."""
+        p = self.params
+        three = lambda v: tuple(v) if isinstance(v, (tuple, list)) else (v, v, v)  # noqa: E731
+        return {"K": three(p.K), "lam": three(p.lam), "L": p.L, "switching": p.switching,
+                "use_tde": p.use_tde, "Ixyz": (p.Ix, p.Iy, p.Iz)}
+
     def step(self, t, x1, x2, x1d, x2d, x2d_dot) -> Vec3:
         """One sample; returns (tau_phi, tau_theta, tau_psi) [N m]."""
         return self._ctl.step(t, x1, x2, x1d, x2d, x2d_dot)

@@ -13,21 +13,29 @@ from typing import Any, Callable
 import numpy as np
 
 from trirotor_control._build import CBuildError
-from trirotor.sim.controllers import ControllerBuildFailed
+from trirotor.sim.controllers import ControllerBuildFailed, run_provenance, sliding_law
 from trirotor.errors import BadInput
 from trirotor.sim.master import Simulator, Trajectory
 from trirotor.sim.native_engine import NativeEngine, unsupported
 from trirotor.fmi.plant import PlantFMU
-from trirotor.analysis.metrics import Verdict, compute_metrics, evaluate_criteria
+from trirotor.analysis.metrics import Verdict, compute_metrics, evaluate_criteria, undefined_reasons
 from trirotor.spec.scenario import Scenario
 
 
 @dataclass
 class RunResult(Trajectory):
-    """A trajectory with its metrics (per axis, None = undefined) and the criteria's verdicts."""
+    """A trajectory with its metrics (per axis, None = undefined), why each undefined one is
+    (``undefined``: axis -> metric -> reason), the criteria's verdicts and what made the result
+    (``provenance``: :func:`trirotor.sim.controllers.run_provenance`)."""
 
     metrics: dict[str, Any] = field(default_factory=dict)
     verdicts: list[Verdict] = field(default_factory=list)
+    undefined: dict[str, dict[str, str]] = field(default_factory=dict)
+
+    @property
+    def provenance(self) -> dict[str, Any]:
+        """The hashes of what made this result (computed when asked: a sweep's rows need none)."""
+        return run_provenance(self.scenario, self.fmu_sha256)
 
     @property
     def passed(self) -> bool:
@@ -38,11 +46,13 @@ class RunResult(Trajectory):
 
 def judge(trajectory: Trajectory) -> RunResult:
     """The metrics and verdicts of a finished (or ended) run."""
+    law = sliding_law(trajectory.scenario)  # the same law, the same bound (17): smc_tde, plugin or FMU
     with np.errstate(all="ignore"):  # undefined metrics are None, not RuntimeWarnings
-        metrics = compute_metrics(trajectory)
-    verdicts = evaluate_criteria(trajectory.scenario, metrics, trajectory.status)
+        metrics = compute_metrics(trajectory, law)
+        reasons = undefined_reasons(trajectory, metrics, law)
+    verdicts = evaluate_criteria(trajectory.scenario, metrics, trajectory.status, reasons)
     base = {f.name: getattr(trajectory, f.name) for f in fields(Trajectory)}
-    return RunResult(**base, metrics=metrics, verdicts=verdicts)
+    return RunResult(**base, metrics=metrics, verdicts=verdicts, undefined=reasons)
 
 
 _ENGINES: "weakref.WeakKeyDictionary[PlantFMU, NativeEngine]" = weakref.WeakKeyDictionary()

@@ -32,11 +32,12 @@ import numpy as np
 
 from trirotor_control import reaching_time_bound
 from trirotor.sim.master import Trajectory
+from trirotor.spec.plugins import SlidingLaw
 from trirotor.spec.scenario import AXES, METRIC_UNITS, Scenario, SmcTdeSpec, tde_delay
 
 __all__ = ["METRIC_UNITS", "Verdict", "compute_metrics", "evaluate_criteria", "verdict_table",
            "bound_17_applicability", "reaching_time", "settling_time", "settling_start", "reference_jumps",
-           "lumped_disturbance", "model_acceleration", "worst_verdict"]
+           "lumped_disturbance", "model_acceleration", "worst_verdict", "scenario_law", "undefined_reasons"]
 
 
 def _finite_or_none(v: float | None) -> float | None:
@@ -96,20 +97,33 @@ def reaching_time(t: np.ndarray, S: np.ndarray, K: float, Ts: float) -> float | 
     return float(t[idx[0]]) if len(idx) else None
 
 
-def bound_17_applicability(sc: Scenario) -> str | None:
+def scenario_law(sc: Scenario) -> SlidingLaw | None:
+    """The SlidingLaw of a scenario's ``type = "smc_tde"`` controller (None for any other type:
+    :func:`trirotor.sim.controllers.sliding_law` knows plugins and controller FMUs)."""
+    ctrl = sc.controller
+    if not isinstance(ctrl, SmcTdeSpec):
+        return None
+    nom = ctrl.nominal
+    return SlidingLaw(tuple(ctrl.K), tuple(ctrl.lam), tde_delay(sc), ctrl.switching, ctrl.use_tde,
+                      (nom.Ix, nom.Iy, nom.Iz))
+
+
+def bound_17_applicability(sc: Scenario, law: SlidingLaw | None = None) -> str | None:
     """None when bound (17) applies to the scenario as computed here, else the reason it does not.
+    ``law``: the controller's K, lam, L (default: the scenario's smc_tde controller's).
 
     delta_i is taken from the injected h alone, so the bound holds only where h is the whole
     uncertainty: any model mismatch, external torque or thrust saturation adds TDE error terms whose
     Lipschitz constants the scenario does not state."""
-    ctrl = sc.controller
-    if not isinstance(ctrl, SmcTdeSpec):
-        return "no SMC+TDE controller"
-    if not ctrl.use_tde:
+    law = law if law is not None else scenario_law(sc)
+    if law is None:
+        return ("the controller states no sliding-mode law (K, lam, L): bound (17) needs them "
+                "(smc_tde, a plugin's sliding_law, a controller FMU's K_*, lam_*, delay_samples)")
+    if not law.use_tde:
         return "use_tde = false: the TDE error is h itself, not L dh/dt"
-    if ctrl.switching != "sign":
-        return f"switching = '{ctrl.switching}': a boundary layer gives up finite-time reaching"
-    differ = _model_differs(sc)
+    if law.switching != "sign":
+        return f"switching = '{law.switching}': a boundary layer gives up finite-time reaching"
+    differ = _model_differs(sc, law)
     if differ:
         return f"the nominal model differs from the plant ({', '.join(differ)}): delta_i is unknown"
     if any(k.startswith("tau_d_") for k in sc.disturbance):
@@ -174,15 +188,17 @@ def _tail_tilt_commanded(sc: Scenario) -> bool:
     return getattr(sc.actuation, "allocation", "fixed_tilt") == "tail_servo"
 
 
-def _model_differs(sc: Scenario) -> list[str]:
-    """The plant parameters the controller's nominal model has different from the plant's."""
+def _model_differs(sc: Scenario, law: SlidingLaw | None = None) -> list[str]:
+    """The plant parameters the controller's nominal model has different from the plant's (the
+    law's own inertias where it states them)."""
     nom, p = getattr(sc.controller, "nominal", None), sc.plant
     if nom is None:
         return []
     names = ("Ix", "Iy", "Iz")
     if sc.actuation.mode == "thrust":
         names += ("l1", "l2", "l3") + (() if _tail_tilt_commanded(sc) else ("alpha",))
-    return [k for k in names if getattr(p, k) != getattr(nom, k)]
+    own = dict(zip(("Ix", "Iy", "Iz"), law.Ixyz)) if law is not None and law.Ixyz is not None else {}
+    return [k for k in names if getattr(p, k) != own.get(k, getattr(nom, k))]
 
 
 def _believed_torque(result: Trajectory) -> np.ndarray:
@@ -259,24 +275,25 @@ def _error_metrics(t: np.ndarray, sel: np.ndarray, E: np.ndarray) -> dict[str, A
     return m
 
 
-def _reaching(result: Trajectory, ctrl: SmcTdeSpec | None) -> dict[str, list]:
+def _reaching(result: Trajectory, law: SlidingLaw | None) -> dict[str, list]:
     """reaching_time, reaching_bound (eq. (17), where it applies) and reaching_margin per axis."""
     sc = result.scenario
-    if ctrl is None:
+    if law is None:
         return {"reaching_time": [None] * 3, "reaching_bound": [None] * 3, "reaching_margin": [None] * 3}
     t, S = result.column("time"), _rows(result, [f"S_{a}" for a in AXES])
-    K = list(ctrl.K)
+    K = list(law.K)
     times = [reaching_time(t, S[i], K[i], sc.Ts) for i in range(3)]
     bounds: list = [None] * 3
-    if bound_17_applicability(sc) is None:
-        delta = _delta(tde_delay(sc), _rows(result, [f"h_{a}" for a in AXES]), t)
+    if bound_17_applicability(sc, law) is None:
+        delta = _delta(law.L, _rows(result, [f"h_{a}" for a in AXES]), t)
         bounds = [_bound_17(float(S[i, 0]), K[i], float(delta[i])) for i in range(3)]
     margins = [b + sc.Ts - r if r is not None and b is not None else None for r, b in zip(times, bounds)]
     return {"reaching_time": times, "reaching_bound": bounds, "reaching_margin": margins}
 
 
-def compute_metrics(result: Trajectory) -> dict[str, Any]:
-    """All metrics of a run, per axis: ``{"phi": {"rms_error": ..., ...}, ...}`` (None = undefined)."""
+def compute_metrics(result: Trajectory, law: SlidingLaw | None = None) -> dict[str, Any]:
+    """All metrics of a run, per axis: ``{"phi": {"rms_error": ..., ...}, ...}`` (None = undefined).
+    ``law``: the controller's sliding law for reaching_* (default: the scenario's smc_tde's)."""
     sc: Scenario = result.scenario
     if result.data.shape[0] == 0:
         return {axis: {name: None for name in METRIC_UNITS} for axis in AXES}
@@ -286,7 +303,7 @@ def compute_metrics(result: Trajectory) -> dict[str, Any]:
     m = _error_metrics(t, sel, E)
     band = sc.metrics.settling_band
     m["settling_time"] = [settling_time(t, E[i], band, settling_start(result, a)) for i, a in enumerate(AXES)]
-    m.update(_reaching(result, sc.controller if isinstance(sc.controller, SmcTdeSpec) else None))
+    m.update(_reaching(result, law if law is not None else scenario_law(sc)))
     U = _rows(result, [f"tau_{a}" for a in AXES])
     m["control_tv"] = np.sum(np.abs(np.diff(U, axis=1)), axis=1) if U.shape[1] > 1 else [0.0] * 3
     m["peak_torque"] = np.max(np.abs(U), axis=1)
@@ -296,9 +313,60 @@ def compute_metrics(result: Trajectory) -> dict[str, Any]:
             for i, axis in enumerate(AXES)}
 
 
+def _nonfinite_or(values: np.ndarray, fallback: str) -> str:
+    return "not finite: the recorded columns hold inf or NaN" if np.any(~np.isfinite(values)) else fallback
+
+
+def undefined_reasons(result: Trajectory, metrics: dict[str, Any], law: SlidingLaw | None = None) -> dict[str, dict[str, str]]:
+    """Why each undefined (None) metric of ``metrics`` is undefined, per axis: ``{"phi":
+    {"reaching_margin": "..."}}``; a defined metric has no entry. ``law`` as for compute_metrics."""
+    sc = result.scenario
+    law = law if law is not None else scenario_law(sc)
+    out: dict[str, dict[str, str]] = {a: {} for a in AXES}
+    if result.data.shape[0] == 0:
+        why = f"the run recorded no sample ({result.status}" + (f": {result.message})" if result.message else ")")
+        return {a: {k: why for k, v in metrics.get(a, {}).items() if v is None} for a in AXES}
+    t = result.column("time")
+    sel = t >= sc.metrics.start_time - 1e-12
+    for i, a in enumerate(AXES):
+        e = result.column(a) - result.column(f"{a}_ref")
+        S = result.column(f"S_{a}")
+        h_hat = result.column(f"h_hat_{a}")
+        reasons: dict[str, str] = {}
+        no_sample = "no sample at or after metrics.start_time"
+        for k in ("rms_error", "iae", "itae", "max_error", "final_error"):
+            reasons[k] = _nonfinite_or(e[sel] if k != "final_error" else e[-1:], no_sample)
+        band = sc.metrics.settling_band
+        reasons["settling_time"] = _nonfinite_or(
+            e, f"|e| is outside the settling band (+-{band:g} rad) at the last sample: the axis never settled")
+        if law is None:
+            reasons["reaching_time"] = bound_17_applicability(sc, None) or "no sliding-mode law"
+        elif np.all(np.isnan(S)):
+            reasons["reaching_time"] = "the controller records no S (declare it in telemetry)"
+        else:
+            reasons["reaching_time"] = (f"S never reached |S| <= K Ts = {law.K[i] * sc.Ts:g} rad/s nor changed "
+                                        "sign during the run")
+        why_bound = bound_17_applicability(sc, law) if law is not None else reasons["reaching_time"]
+        if why_bound is None and law is not None:
+            delta = float(_delta(law.L, _rows(result, [f"h_{x}" for x in AXES]), t)[i])
+            why_bound = (f"the gain condition (16) fails: K = {law.K[i]:g} <= delta = L max|dh/dt| = {delta:.4g} "
+                         "rad/s^2 (no finite-time guarantee)") if law.K[i] <= delta else "S(0) is not finite"
+        reasons["reaching_bound"] = why_bound
+        m = metrics.get(a, {})
+        reasons["reaching_margin"] = reasons["reaching_time"] if m.get("reaching_time") is None else why_bound
+        for k in ("control_tv", "peak_torque"):
+            reasons[k] = _nonfinite_or(result.column(f"tau_{a}"), "no applied torque recorded")
+        reasons["h_error_rms"] = ("the controller records no h_hat (declare it in telemetry)"
+                                  if np.all(np.isnan(h_hat)) else _nonfinite_or(h_hat[sel], no_sample))
+        out[a] = {k: reasons.get(k, "undefined") for k, v in m.items() if v is None}
+    return out
+
+
 @dataclass(frozen=True)
 class Verdict:
-    """The outcome of one criterion: the measured value against [min, max]."""
+    """The outcome of one criterion: the measured value against [min, max]. An undefined value
+    (None) has ``reason``; with the criterion's ``undefined = "skip"`` it is ``skipped`` (and not
+    a failure), else it fails."""
 
     metric: str
     axis: str
@@ -307,6 +375,18 @@ class Verdict:
     max: float | None
     passed: bool
     description: str = ""
+    reason: str = ""
+    skipped: bool = False
+
+    def value_text(self, fmt: str = ".6g") -> str:
+        """The value, or ``undefined: <reason>``."""
+        if self.value is None:
+            return f"undefined: {self.reason}" if self.reason else "undefined"
+        return format(self.value, fmt)
+
+    def outcome(self) -> str:
+        """``pass``, ``FAIL`` or ``skipped`` (an undefined value its criterion lets pass)."""
+        return "skipped" if self.skipped else "pass" if self.passed else "FAIL"
 
     def bound_text(self) -> str:
         if self.min is not None and self.max is not None:
@@ -347,12 +427,14 @@ def worst_verdict(verdicts: list[Verdict]) -> Verdict | None:
         rel = v.relative_margin
         return (v.passed, v.value is not None, rel is None, rel if rel is not None else v.margin or 0.0)
 
-    return min(verdicts, key=key, default=None)
+    return min((v for v in verdicts if not v.skipped), key=key, default=None)
 
 
-def evaluate_criteria(scenario: Scenario, metrics: dict[str, Any], status: str) -> list[Verdict]:
-    """Each criterion passes when the run finished (status ok) and its metric lies in its bounds;
-    an undefined metric (None) fails."""
+def evaluate_criteria(scenario: Scenario, metrics: dict[str, Any], status: str,
+                      reasons: dict[str, dict[str, str]] | None = None) -> list[Verdict]:
+    """Each criterion passes when the run finished (status ok) and its metric lies in its bounds.
+    An undefined metric (None) fails, unless its criterion says ``undefined = "skip"`` (then it is
+    skipped, on a finished run only); ``reasons`` (:func:`undefined_reasons`) says why it is undefined."""
     verdicts = []
     for c in scenario.criteria:
         value = metrics.get(c.axis, {}).get(c.metric)
@@ -361,18 +443,26 @@ def evaluate_criteria(scenario: Scenario, metrics: dict[str, Any], status: str) 
             ok = value <= c.max
         if ok and c.min is not None:
             ok = value >= c.min
-        verdicts.append(Verdict(c.metric, c.axis, value, c.min, c.max, bool(ok), c.description))
+        reason = ""
+        if value is None:
+            reason = (reasons or {}).get(c.axis, {}).get(c.metric, "")
+            if status != "ok":
+                reason = f"the run ended early ({status})" + (f"; {reason}" if reason else "")
+        skipped = value is None and status == "ok" and getattr(c, "undefined", "fail") == "skip"
+        verdicts.append(Verdict(c.metric, c.axis, value, c.min, c.max, bool(ok or skipped), c.description,
+                                reason, skipped))
     return verdicts
 
 
 def verdict_table(verdicts: list[Verdict], status: str = "ok", message: str = "") -> str:
-    """A plain-text table of criteria verdicts, for the terminal and for pytest failures."""
+    """A plain-text table of criteria verdicts, for the terminal and for pytest failures; an
+    undefined value is shown as ``undefined: <reason>`` after the verdict."""
     lines = [f"{'metric':<16} {'axis':<6} {'value':>12} {'unit':<8} {'bound':<22} verdict"]
     for v in verdicts:
         val = "undefined" if v.value is None else f"{v.value:.6g}"
         unit = METRIC_UNITS.get(v.metric, "")
         lines.append(f"{v.metric:<16} {v.axis:<6} {val:>12} {unit:<8} {v.bound_text():<22} "
-                     f"{'pass' if v.passed else 'FAIL'}")
+                     f"{v.outcome()}" + (f"  ({v.value_text()})" if v.value is None else ""))
     if status != "ok":
         lines.append(f"run status: {status}: {message}")
     return "\n".join(lines)

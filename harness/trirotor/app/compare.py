@@ -21,6 +21,7 @@ import argparse
 import contextlib
 import copy
 import csv
+import hashlib
 import math
 import os
 import re
@@ -35,6 +36,7 @@ from trirotor.errors import EXIT_FAIL, EXIT_PASS, BadInput, WriteError
 from trirotor.analysis.evaluate import RunResult, evaluate
 from trirotor.sim.master import Simulator
 from trirotor.fmi.plant import resolve_fmu
+from trirotor.outputs.lock import FolderLock, ResultsFolder, check_folder_slot, remove
 from trirotor.outputs.report import write_outputs
 from trirotor.spec.scenario import AXES, METRIC_UNITS, SWEEP_KIND, ScenarioError, parse_scenario, read_toml
 from trirotor.spec.schema import check_folder_name, did_you_mean
@@ -56,15 +58,51 @@ UNITS = {**METRIC_UNITS, "hf_torque_rms": "N m"}
 
 @dataclass(frozen=True)
 class Contender:
-    """One controller of a comparison: its label and its ``[controller]`` table."""
+    """One controller of a comparison: its label, its ``[controller]`` table and its folder (the
+    label as a folder name, made distinct from every other contender's by :func:`contenders`)."""
 
     label: str
     controller: dict[str, Any]
+    folder_name: str = ""
 
     @property
     def folder(self) -> str:
-        """The label as a folder (and scenario) name: other characters become '_'."""
-        return check_folder_name(re.sub(r"[^A-Za-z0-9_.-]+", "_", self.label))
+        """The folder (and scenario) name of this contender's results."""
+        return self.folder_name or label_folder(self.label)
+
+
+#: Names in the comparison folder that a contender's folder must not take (its files, and the
+#: .partial / .previous / .lock names a folder's writer uses beside it).
+_RESERVED = ("comparison.csv", "comparison.md", "errors.png", "torques.png", "thrusts.png")
+_AUX = (".partial", ".previous", ".lock")
+_FOLDER_MAX = 100
+
+
+def label_folder(label: str) -> str:
+    """A label as a folder name: characters other than letters, digits, '_', '-', '.' become '_';
+    a long one is cut and given a digest of the whole label, so that two long labels stay apart."""
+    name = re.sub(r"[^A-Za-z0-9_.-]+", "_", label).strip(".") or "controller"
+    if len(name) > _FOLDER_MAX:
+        name = name[: _FOLDER_MAX - 13] + "-" + hashlib.sha256(label.encode()).hexdigest()[:12]
+    return check_folder_name(name)
+
+
+def distinct_folders(labels: list[str]) -> list[str]:
+    """One folder per label, no two alike (compared case-insensitively, for file systems that fold
+    case), none a reserved name or another's .partial/.previous/.lock: a label whose folder is
+    taken gets ``-2``, ``-3``, ... (the comparison lists label and folder side by side)."""
+    natural = [label_folder(x) for x in labels]
+    taken: set[str] = set()
+    out = []
+    for name in natural:
+        candidate, k = name, 1
+        while (candidate.casefold() in taken or candidate in _RESERVED or candidate.endswith(_AUX)
+               or any(candidate.casefold() == (other + aux).casefold() for other in natural for aux in _AUX)):
+            k += 1
+            candidate = f"{name}-{k}"
+        taken.add(candidate.casefold())
+        out.append(candidate)
+    return out
 
 
 def _value(text: str, where: str) -> Any:
@@ -139,7 +177,8 @@ def contenders(data: dict[str, Any], specs: list[str]) -> list[Contender]:
     dup = sorted({x for x in labels if labels.count(x) > 1})
     if dup:
         raise BadInput(f"the comparison names the same controller twice: {', '.join(dup)}")
-    return out
+    folders = distinct_folders(labels)
+    return [Contender(c.label, c.controller, f) for c, f in zip(out, folders)]
 
 
 def scenario_for(data: dict[str, Any], path: Path, c: Contender):
@@ -172,10 +211,12 @@ def _atomic(path: Path):
 
 
 def criteria_count(res: RunResult) -> str:
-    """``met/total`` and how many of the others are undefined for this controller."""
-    met = sum(v.passed for v in res.verdicts)
-    undefined = sum(v.value is None for v in res.verdicts)
-    return f"{met}/{len(res.verdicts)}" + (f" ({undefined} undefined)" if undefined else "")
+    """``met/total`` and how many of the others are undefined (skipped ones are said apart)."""
+    skipped = sum(v.skipped for v in res.verdicts)
+    met = sum(v.passed and not v.skipped for v in res.verdicts)
+    undefined = sum(v.value is None and not v.skipped for v in res.verdicts)
+    extra = [f"{undefined} undefined"] * bool(undefined) + [f"{skipped} skipped"] * bool(skipped)
+    return f"{met}/{len(res.verdicts) - skipped}" + (f" ({', '.join(extra)})" if extra else "")
 
 
 def _fmt(v: float | None) -> str:
@@ -245,8 +286,15 @@ def write_report(scenario_name: str, results: list[tuple[Contender, RunResult]],
         verdict = ("PASS" if res.passed else "FAIL") + ("" if res.status == "ok" else f" ({res.status})")
         cells = [" / ".join(_fmt(m[a][k]) for a in AXES) for k in TABLE_METRICS]
         lines.append(f"| {c.label} | {verdict} | {criteria_count(res)} | " + " | ".join(cells) + " |")
-    lines += ["", "A criterion whose metric the controller does not define (reaching_margin without S and K, "
-              "h_error_rms without h_hat) counts as not met.", "",
+    undefined = [(c, v) for c, res in results for v in res.verdicts if v.value is None]
+    lines += ["", "A criterion whose metric the controller does not define (reaching_margin without S and a "
+              "stated law, h_error_rms without h_hat) counts as not met, unless it says undefined = \"skip\"."]
+    if undefined:
+        lines += [""] + [f"- {c.label}: {v.metric} on {v.axis}: {v.outcome()} ({v.value_text()})" for c, v in undefined]
+    if any(c.folder != label_folder(c.label) for c, _ in results):
+        lines += ["", "Labels whose folder names would coincide were given distinct folders: "
+                  + ", ".join(f"{c.label} -> {c.folder}/" for c, _ in results)]
+    lines += ["",
               "Each controller's own results (timeseries, metrics.json, report): "
               + ", ".join(f"[{c.label}]({res.scenario.name}/report.md)" for c, res in results), ""]
     for f in figures:
@@ -268,20 +316,25 @@ def run_comparison(path: Path, specs: list[str], output: Path, fmu: Path | None 
         except ScenarioError as exc:
             raise ScenarioError(path, [f"--controller {c.label}: {p}" for p in exc.problems]) from None
     outdir = output / base.name / "compare"
-    results = []
-    with Simulator(resolve_fmu(fmu)) as sim:
+    fmu_path = resolve_fmu(fmu)
+    # One writer: the scenario's folder (a run of it replaces the whole tree) and the comparison's.
+    with FolderLock(output / base.name), ResultsFolder(outdir) as folder, Simulator(fmu_path) as sim:
+        folder.retire()  # the old comparison is not current while this one runs (compare.previous)
+        stage = folder.stage()
+        results = []
         for c, sc in scenarios:
             print(f"== {base.name} with {c.label}", flush=True)
             res = evaluate(sim, sc)
-            write_outputs(res, outdir / sc.name, figures=False, fmu_path=sim.plant_for(sc).fmu_path)
+            write_outputs(res, stage / sc.name, figures=False, fmu_path=sim.plant_for(sc).fmu_path)
             results.append((c, res))
             print(f"   {'PASS' if res.passed else 'FAIL'} ({res.status}; {res.wall_time:.2f} s)", flush=True)
-    try:
-        write_table(results, outdir)
-        figs = write_figures(results, outdir) if figures else []
-        write_report(base.name, results, outdir, figs)
-    except OSError as exc:
-        raise WriteError(f"cannot write the comparison to {outdir}: {exc}") from None
+        try:
+            write_table(results, stage)
+            figs = write_figures(results, stage) if figures else []
+            write_report(base.name, results, stage, figs)
+        except OSError as exc:
+            raise WriteError(f"cannot write the comparison to {stage}: {exc}") from None
+        folder.commit()
     return results, outdir
 
 
@@ -309,14 +362,18 @@ def run_sweep_comparison(path: Path, specs: list[str], output: Path, fmu: Path |
     outdir = output / sweep.name / "compare"
     fmu_path = resolve_fmu(fmu)
     results = []
-    for c, sw in sweeps:
-        print(f"== sweep {sweep.name} with {c.label}: {sw.n_runs} runs", flush=True)
-        outcome = run_sweep(sw, outdir / sw.name, fmu_path, workers=workers, figures=False, progress=False)
-        results.append((c, outcome.summary))
-    try:
-        _write_sweep_comparison(sweep.name, results, outdir)
-    except OSError as exc:
-        raise WriteError(f"cannot write the comparison to {outdir}: {exc}") from None
+    with FolderLock(outdir):
+        check_folder_slot(outdir, "comparison folder")
+        for stale in ("comparison.md", "comparison.md.partial"):  # it would describe the old runs
+            remove(outdir / stale)
+        for c, sw in sweeps:
+            print(f"== sweep {sweep.name} with {c.label}: {sw.n_runs} runs", flush=True)
+            outcome = run_sweep(sw, outdir / sw.name, fmu_path, workers=workers, figures=False, progress=False)
+            results.append((c, outcome.summary))
+        try:
+            _write_sweep_comparison(sweep.name, results, outdir)
+        except OSError as exc:
+            raise WriteError(f"cannot write the comparison to {outdir}: {exc}") from None
     return results, outdir
 
 

@@ -104,10 +104,12 @@ def run_properties(result) -> list[tuple[str, str]]:
              ("summary", summary_line(result)), ("fmu_sha256", result.fmu_sha256)]
     for v in result.verdicts:
         name, unit = f"{v.metric}[{v.axis}]", METRIC_UNITS.get(v.metric, "")
-        props += [(name, "undefined" if v.value is None else repr(v.value)),
+        props += [(name, v.value_text() if v.value is None else repr(v.value)),
                   (f"{name}.bound", f"{v.bound_text()} {unit}".rstrip()),
                   (f"{name}.margin", "undefined" if v.margin is None else repr(v.margin)),
                   (f"{name}.pass", "true" if v.passed else "false")]
+        if v.skipped:
+            props.append((f"{name}.skipped", "true"))
     return props
 
 

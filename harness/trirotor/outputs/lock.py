@@ -92,7 +92,9 @@ class FolderLock:
             self.folder.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise WriteError(f"cannot create {self.folder.parent}: {exc}") from None
-        check_folder_slot(self.path, "lock file")
+        if self.path.is_symlink() or self.path.is_dir():  # O_NOFOLLOW refuses a link; say what is there
+            raise WriteError(f"{self.path}: the lock file cannot be created: a "
+                             f"{'symbolic link' if self.path.is_symlink() else 'folder'} of that name is in the way")
         for _ in range(20):  # retried only when the lock file was replaced under us
             fd = self._open()
             try:

@@ -95,6 +95,8 @@ def result_summary(result: RunResult, fmu_path: Path | str | None = None) -> dic
         "settling_from": {a: settling_start(result, a) for a in AXES} if result.data.shape[0] else None,
         "reaching_bound_note": bound_17_applicability(sc) or "bound (17) applies",
         "criteria": [criterion_summary(v) for v in result.verdicts],
+        "undefined": getattr(result, "undefined", {}),  # axis -> metric -> why it is undefined
+        "provenance": result.provenance,  # the hashes of what made the result (definition_hash)
         "scenario_spec": sc.model_dump(mode="json"),
         "fmu": None if fmu_path is None else str(fmu_path),
         "fmu_sha256": result.fmu_sha256,
@@ -433,9 +435,12 @@ def _margin_text(v: Verdict) -> str:
 
 def summary_line(result: RunResult) -> str:
     """One line: PASS/FAIL, how many criteria were met, the worst margin (and why a run ended)."""
-    n, met = len(result.verdicts), sum(v.passed for v in result.verdicts)
+    skipped = sum(v.skipped for v in result.verdicts)
+    n, met = len(result.verdicts) - skipped, sum(v.passed and not v.skipped for v in result.verdicts)
     head = "PASS" if result.passed else "FAIL"
     parts = [f"{head}: {met} of {n} criteria met" if n else f"{head}: no criteria"]
+    if skipped:
+        parts[0] += f", {skipped} skipped (undefined, undefined = \"skip\")"
     expected = getattr(result.scenario, "expect_status", "ok")  # a negative control expects an ending
     if result.status != expected and expected == "ok":
         parts.append(f"the run ended early ({result.status}: {result.message})")
@@ -454,10 +459,11 @@ def _criteria_rows(result: RunResult) -> list[list[str]]:
     rows = []
     for v in result.verdicts:
         unit = METRIC_UNITS.get(v.metric, "")
-        rows.append([v.metric, v.axis, v.description or "-", _fmt(v.value, unit), f"{v.bound_text()} {unit}",
+        rows.append([v.metric, v.axis, v.description or "-",
+                     v.value_text() if v.value is None else _fmt(v.value, unit), f"{v.bound_text()} {unit}",
                      "undefined" if v.margin is None else f"{v.margin:+.4g} {unit}",
                      "-" if v.relative_margin is None else f"{100 * v.relative_margin:+.3g} %",
-                     "pass" if v.passed else "FAIL"])
+                     v.outcome()])
     return rows
 
 

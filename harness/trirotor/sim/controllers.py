@@ -16,7 +16,11 @@ plugin's ``sliding_law`` declaration, a controller FMU's K, lam, delay_samples p
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import sys
+from pathlib import Path
 from dataclasses import dataclass
 from operator import attrgetter
 from typing import Any, Callable
@@ -27,10 +31,12 @@ from trirotor_control.c_binding import CSmcTdeController
 from trirotor.fmi.controller_fmu import ControllerFmuMappingError, FmuController, ensure_controller_fmu
 from trirotor.errors import EXIT_BUILD, BadInput, TrirotorError
 from trirotor.spec.plugins import (
-    MAX_COMMAND, PluginError, SlidingLaw, build_controller, check_command, check_telemetry, sliding_law_of,
+    MAX_COMMAND, PluginError, SlidingLaw, build_controller, check_command, check_telemetry, plugin_files,
+    sliding_law_of,
 )
 from trirotor.spec.scenario import (
-    AXES, FmuControllerSpec, NoControlSpec, PythonControllerSpec, Scenario, SmcTdeSpec, smc_tde_params, tde_delay,
+    AXES, FmuControllerSpec, NoControlSpec, PythonControllerSpec, Scenario, SmcTdeSpec, files_read, smc_tde_params,
+    tde_delay,
 )
 
 _NAN3 = (math.nan, math.nan, math.nan)
@@ -344,3 +350,63 @@ def fmu_sliding_law(md: Any, params: dict[str, Any], Ts: float) -> SlidingLaw | 
     inertia = [real(n) for n in ("Ix", "Iy", "Iz")]
     return SlidingLaw(tuple(K), tuple(lam), L, switching, use_tde,
                       None if None in inertia else tuple(inertia))
+
+
+# --- what made a result ---------------------------------------------------------------------------
+
+_C_SOURCE_DIRS = (Path(__file__).resolve().parents[3] / "controller" / "trirotor_control" / "c",
+                  Path(__file__).resolve().parent / "native")
+
+
+def file_sha256(path: Path) -> str:
+    """sha256 of a file's content; an unreadable file is named as such (it still changes the hash)."""
+    try:
+        with open(path, "rb") as fh:
+            return hashlib.file_digest(fh, "sha256").hexdigest()
+    except OSError as exc:
+        return f"unreadable: {type(exc).__name__}"
+
+
+def c_library_sha256() -> str:
+    """sha256 of what the C libraries (the C controller, the native engine) are compiled from:
+    every C source and header of controller/trirotor_control/c and sim/native, with the flags."""
+    from trirotor_control._build import C_FLAGS
+
+    import trirotor_control
+
+    dirs = dict.fromkeys([*_C_SOURCE_DIRS, Path(trirotor_control.__file__).resolve().parent / "c"])
+    h = hashlib.sha256(" ".join(C_FLAGS).encode())
+    for d in dirs:
+        for f in sorted(d.glob("*.[ch]")) if d.is_dir() else []:
+            h.update(f"{f.name}={file_sha256(f)};".encode())
+    return h.hexdigest()
+
+
+def uses_c_library(sc: Scenario) -> bool:
+    """A run of ``sc`` may run compiled C of ours: the C controller or the native engine."""
+    return (isinstance(sc.controller, SmcTdeSpec) and sc.controller.implementation == "c") or \
+        sc.solver.engine in ("native", "auto")
+
+
+def run_provenance(sc: Scenario, plant_sha256: str) -> dict[str, Any]:
+    """What a run's result depends on, hashed: the scenario as validated, the plant FMU's sha256,
+    every file it reads (data files, FMUs given by path), a Python plugin's local import closure
+    (its module and every module it imports from outside the Python installation), the controller
+    FMU and the C library where the run uses them. ``definition_hash`` is the sha256 of them all."""
+    files = {name: file_sha256(path) for name, path in files_read(sc).items()}
+    out: dict[str, Any] = {"plant_fmu_sha256": plant_sha256, "files": files}
+    spec = sc.controller
+    if isinstance(spec, PythonControllerSpec):
+        out["controller_files"] = plugin_files(spec.class_, sc.base_dir)
+    if isinstance(spec, FmuControllerSpec):
+        try:
+            path = ensure_controller_fmu() if spec.path is None else sc.base_dir / spec.path
+            out["controller_fmu_sha256"] = file_sha256(path)
+        except Exception as exc:  # noqa: BLE001 - it could not be built: the run said so
+            out["controller_fmu_sha256"] = f"unavailable: {type(exc).__name__}"
+    if uses_c_library(sc):
+        out["c_library_sha256"] = c_library_sha256()
+    blob = {"scenario": sc.model_dump(mode="json", by_alias=True), **out}
+    text = json.dumps(blob, sort_keys=True, default=str, separators=(",", ":"))
+    return {"definition_hash": hashlib.sha256(text.encode()).hexdigest(), **out,
+            "python": sys.version.split()[0]}

@@ -333,13 +333,16 @@ MetricName = Literal[tuple(m for m in METRIC_UNITS if m != "reaching_bound")]  #
 
 
 class Criterion(_Strict):
-    """An acceptance criterion: ``metric`` on ``axis`` must lie in [min, max]."""
+    """An acceptance criterion: ``metric`` on ``axis`` must lie in [min, max]. ``undefined``: what
+    a metric the run cannot define means (shown as ``undefined: <reason>``): ``"fail"`` (the
+    default: no verdict is a failed one) or ``"skip"`` (the criterion is skipped, said as such)."""
 
     metric: MetricName
     axis: Literal["phi", "theta", "psi"]
     max: float | None = None
     min: float | None = None
     description: str = ""
+    undefined: Literal["fail", "skip"] = "fail"
 
     @model_validator(mode="after")
     def _has_bound(self) -> "Criterion":
@@ -599,6 +602,45 @@ def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>", check_
     if problems:
         raise ScenarioError(path, problems)
     return scenario
+
+
+def data_files(data: Any) -> list[str]:
+    """The ``file`` of every signal (table, flight log) in a raw scenario dict's references and
+    disturbances, sums' terms included, as written."""
+    found: list[str] = []
+    stack = [data.get(k) for k in ("reference", "disturbance")] if isinstance(data, dict) else []
+    while stack:
+        node = stack.pop()
+        if isinstance(node, dict):
+            if isinstance(node.get("file"), str):
+                found.append(node["file"])
+            stack.extend(node.values())
+        elif isinstance(node, list):
+            stack.extend(node)
+    return sorted(set(found))
+
+
+def resolve_data_path(folder: Path, name: str) -> Path:
+    """A data path as the signals resolve it: ``~`` expanded, relative to the scenario's folder."""
+    try:
+        p = Path(name).expanduser()
+    except RuntimeError:
+        p = Path(name)
+    return p if p.is_absolute() else folder / p
+
+
+def files_read(sc: Scenario) -> dict[str, Path]:
+    """The files a run of ``sc`` reads besides its own file, by the name the scenario gives them:
+    signal data files, a plant FMU given by path, a controller FMU given by path (a Python
+    plugin's modules: :func:`trirotor.spec.plugins.plugin_files`)."""
+    data = sc.model_dump(mode="json", by_alias=True)
+    out = {n: resolve_data_path(sc.base_dir, n) for n in data_files(data)}
+    if sc.plant.fmu not in ("fmi2", "fmi3"):
+        out[sc.plant.fmu] = sc.base_dir / sc.plant.fmu
+    path = getattr(sc.controller, "path", None)
+    if isinstance(sc.controller, FmuControllerSpec) and path is not None:
+        out[path] = sc.base_dir / path
+    return out
 
 
 def tde_delay(scenario: Scenario) -> float:
