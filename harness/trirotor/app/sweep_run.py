@@ -24,6 +24,7 @@ import argparse
 import asyncio
 import atexit
 import functools
+import hashlib
 import json
 import os
 import pickle
@@ -48,6 +49,8 @@ from trirotor.outputs.sweep_report import (
 )
 from trirotor.spec.sweep_spec import LOST, Chunk, Sweep, check_runs, load_sweep, planned_run, validate_runs
 from trirotor.outputs.lock import FolderLock, check_folder_slot
+from trirotor.outputs.report import versions
+from trirotor.sim.controllers import c_library_sha256
 
 #: Seconds of work a task aims at (a batch of runs): Dask's cost per task is a few ms.
 TARGET_TASK_S = 0.5
@@ -335,6 +338,51 @@ def _read_manifest(manifest: Path) -> dict[str, Any]:
     return old
 
 
+def _uses_c(sweep: Sweep) -> bool:
+    """The runs may run compiled C of ours (the C controller, the native engine)."""
+    data = sweep.base_data
+    ctrl, solver = data.get("controller", {}), data.get("solver", {})
+    paths = {d.path for d in sweep.dimension}
+    return (isinstance(ctrl, dict) and ctrl.get("implementation") == "c") or \
+        (isinstance(solver, dict) and solver.get("engine") in ("native", "auto")) or \
+        bool(paths & {"controller.implementation", "solver.engine"})
+
+
+def sweep_provenance(sweep: Sweep, fmu_sha: str) -> dict[str, Any]:
+    """What the sweep's rows depend on: the definition's parts (Sweep.definition_parts), the plant
+    FMU's sha256 and, where the runs use it, the C library's; ``hash`` covers them all."""
+    parts: dict[str, Any] = {"definition": sweep.definition_parts(), "plant_fmu_sha256": fmu_sha}
+    if _uses_c(sweep):
+        parts["c_library_sha256"] = c_library_sha256()
+    text = json.dumps(parts, sort_keys=True, separators=(",", ":"))
+    return {"hash": hashlib.sha256(text.encode()).hexdigest(), "parts": parts}
+
+
+def _what_changed(old: Any, new: dict[str, Any]) -> str:
+    """The parts of the definition that differ between a manifest's provenance and this sweep's."""
+    if not isinstance(old, dict) or not isinstance(old.get("parts"), dict):
+        return "the sweep file, its base scenario or a file they read changed"
+    o, n = old["parts"], new["parts"]
+    od, nd = o.get("definition", {}) if isinstance(o.get("definition"), dict) else {}, n["definition"]
+    said = []
+    if od.get("format") != nd["format"]:
+        said.append("the hash format (an older trirotor wrote the manifest)")
+    if od.get("sweep") != nd["sweep"]:
+        said.append("the sweep file changed")
+    if od.get("base_scenario") != nd["base_scenario"]:
+        said.append("the base scenario changed")
+    of, nf = od.get("files", {}) if isinstance(od.get("files"), dict) else {}, nd["files"]
+    for name in sorted(set(of) | set(nf)):
+        if of.get(name) != nf.get(name):
+            how = "is new" if name not in of else "is gone" if name not in nf else "changed"
+            said.append(f"the file {name} {how}")
+    if o.get("plant_fmu_sha256") != n["plant_fmu_sha256"]:
+        said.append(f"the plant FMU changed ({str(o.get('plant_fmu_sha256'))[:12]} -> {n['plant_fmu_sha256'][:12]})")
+    if o.get("c_library_sha256") != n.get("c_library_sha256"):
+        said.append("the C library's sources changed")
+    return "; ".join(said) or "the sweep definition changed"
+
+
 def _resume_state(sweep: Sweep, outdir: Path, fmu_sha: str) -> bytearray | None:
     """For --resume, read only: the runs already done (None when there is nothing to resume)."""
     runs_csv, manifest = outdir / "runs.csv", outdir / "sweep.json"
@@ -343,12 +391,13 @@ def _resume_state(sweep: Sweep, outdir: Path, fmu_sha: str) -> bytearray | None:
     if not manifest.is_file():
         raise SweepRefused(f"{runs_csv}: cannot resume: {manifest.name} (the sweep's hash) is missing")
     old = _read_manifest(manifest)
-    h = sweep.definition_hash()
-    if old["hash"] != h:
+    prov = sweep_provenance(sweep, fmu_sha)
+    legacy = "provenance" not in old and old["hash"] == sweep.definition_hash()  # a format-2 manifest
+    if old["hash"] != prov["hash"] and not legacy:
         raise SweepRefused(
             f"{runs_csv}: cannot resume: it comes from a different sweep definition (hash "
-            f"{old['hash'][:12]}, this sweep {h[:12]}); the sweep file, its base scenario or a file "
-            f"they read changed. Remove {outdir} or write to another folder with -o.")
+            f"{old['hash'][:12]}, this sweep {prov['hash'][:12]}): {_what_changed(old.get('provenance'), prov)}. "
+            f"Remove {outdir} or write to another folder with -o.")
     try:
         done = scan_runs(runs_csv, sweep.columns, sweep.n_runs)
     except (OSError, UnicodeDecodeError, ValueError) as exc:
@@ -398,8 +447,10 @@ def _start_outdir(sweep: Sweep, outdir: Path, resume: bool, fmu_sha: str) -> Non
         for f in _outputs_in(outdir, ("summary.json", "report.md", "report.html")):
             f.unlink()
     tmp = outdir / "sweep.json.partial"
+    prov = sweep_provenance(sweep, fmu_sha)
     tmp.write_text(json.dumps({
-        "sweep": sweep.name, "hash": sweep.definition_hash(), "sweep_file": str(sweep.path),
+        "sweep": sweep.name, "hash": prov["hash"], "provenance": prov, "versions": versions(),
+        "sweep_file": str(sweep.path),
         "base": str(sweep.base_path), "runs": sweep.n_runs, "fmu_sha256": fmu_sha,
         "files_read": {k: str(v) for k, v in sweep.files_read().items()},
         "definition": sweep.model_dump(mode="json"),

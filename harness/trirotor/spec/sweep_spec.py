@@ -50,6 +50,7 @@ from trirotor.spec.scenario import (
     require_kind,
 )
 from trirotor.spec.schema import StrictModel, check_folder_name, did_you_mean
+from trirotor.spec.plugins import local_import_closure
 
 #: Metric names in the order of the CSV columns.
 METRICS = tuple(METRIC_UNITS)
@@ -58,7 +59,8 @@ METRICS = tuple(METRIC_UNITS)
 LOST = "worker-error"
 MAX_RUNS = 1_000_000
 PLAN_AT_LOAD = 10_000  # sweeps up to this size have every draw validated when loaded
-FORMAT_VERSION = 2  # 2: the hash covers the files the base scenario reads, and zip groups
+FORMAT_VERSION = 3  # 2: the hash covers the files the base scenario reads, and zip groups; 3: a
+# plugin's local import closure and the FMUs given by path, hashed in parts (definition_parts)
 
 _PATH_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[\d+\])*(\.[A-Za-z_][A-Za-z0-9_]*(\[\d+\])*)*$")
 _TOKEN_RE = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
@@ -228,6 +230,7 @@ class Sweep(_Strict):
     _defaults: dict | None = PrivateAttr(default=None)
     _validated: bool = PrivateAttr(default=False)
     _hash: str | None = PrivateAttr(default=None)
+    _parts: dict | None = PrivateAttr(default=None)
 
     @field_validator("name")
     @classmethod
@@ -326,38 +329,60 @@ class Sweep(_Strict):
         cols += [f"{m}.{a}" for m in METRICS for a in AXES]
         return cols
 
-    def definition_hash(self) -> str:
-        """sha256 of everything that decides the runs: the sweep (less its description and plot),
-        the base scenario's dict, and the content of every file the runs read (table CSVs, a
-        controller plugin's module in the scenario's folder). Stored with the results; --resume
-        refuses another hash."""
-        if self._hash is None:
-            blob = {
+    def definition_parts(self) -> dict[str, Any]:
+        """The parts of :meth:`definition_hash`, each hashed: ``sweep`` (the sweep file's fields,
+        less its description and plot), ``base_scenario`` (the base scenario's dict with the
+        override merged) and ``files`` (name -> sha256 of every file the runs read). --resume
+        names the part that changed."""
+        if self._parts is None:
+            def digest(obj: Any) -> str:
+                text = json.dumps(obj, sort_keys=True, default=str, separators=(",", ":"))
+                return hashlib.sha256(text.encode()).hexdigest()
+
+            self._parts = {
                 "format": FORMAT_VERSION,
-                "sweep": self.model_dump(mode="json", exclude={"description", "plot"}),
-                "base": self._base_data,
+                "sweep": digest(self.model_dump(mode="json", exclude={"description", "plot"})),
+                "base_scenario": digest(self._base_data),
                 "files": {name: _file_sha256(path) for name, path in self.files_read().items()},
             }
-            text = json.dumps(blob, sort_keys=True, default=str, separators=(",", ":"))
+        return self._parts
+
+    def definition_hash(self) -> str:
+        """sha256 of everything that decides the runs: the sweep (less its description and plot),
+        the base scenario's dict, and the content of every file the runs read (table CSVs, FMUs
+        given by path, a Python plugin's local import closure: its module and every module it
+        imports from outside the Python installation). Stored with the results; --resume refuses
+        another hash (the plant FMU and the C library are added by the sweep runner)."""
+        if self._hash is None:
+            text = json.dumps(self.definition_parts(), sort_keys=True, separators=(",", ":"))
             self._hash = hashlib.sha256(text.encode()).hexdigest()
         return self._hash
 
     def files_read(self) -> dict[str, Path]:
-        """The files the runs read, by the name they are given in the scenario: table files of
+        """The files the runs read, by the name they are given in the scenario: data files of
         the base scenario (and of grid values of a ``...file`` path), resolved against the base
-        scenario's folder, and a controller plugin's module when it lives in that folder."""
+        scenario's folder, FMUs given by path, and every module of a Python controller plugin's
+        local import closure (:func:`trirotor.spec.plugins.local_import_closure`)."""
         folder = self._base_path.parent
         names = [t["file"] for t in table_dicts(self._base_data)]
         names += [v for d in self.grid if d.path.endswith("file") for v in d.values if isinstance(v, str)]
         out = {n: _resolve(folder, n) for n in names}
+        plant = self._base_data.get("plant", {})
+        if isinstance(plant, dict) and isinstance(plant.get("fmu"), str) and plant["fmu"] not in ("fmi2", "fmi3"):
+            out[plant["fmu"]] = folder / plant["fmu"]
         ctrl = self._base_data.get("controller")
-        if isinstance(ctrl, dict) and ctrl.get("type") == "python" and isinstance(ctrl.get("class"), str):
-            top = ctrl["class"].split(":")[0].split(".")[0]
-            if (folder / f"{top}.py").is_file():
-                out[f"{top}.py"] = folder / f"{top}.py"
-            elif (folder / top).is_dir():
-                for f in sorted((folder / top).rglob("*.py")):
-                    out[str(f.relative_to(folder))] = f
+        if isinstance(ctrl, dict) and ctrl.get("type") == "fmu" and isinstance(ctrl.get("path"), str):
+            out[ctrl["path"]] = folder / ctrl["path"]
+        classes = [ctrl.get("class")] if isinstance(ctrl, dict) and ctrl.get("type") == "python" else []
+        classes += [v for d in self.grid if d.path == "controller.class" for v in d.values]
+        for ref in classes:
+            if isinstance(ref, str):
+                for f in local_import_closure(ref.split(":")[0], folder):
+                    try:
+                        name = str(f.resolve().relative_to(folder.resolve()))
+                    except ValueError:
+                        name = str(f.resolve())
+                    out[name] = f
         return out
 
 
