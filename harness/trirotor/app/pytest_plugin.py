@@ -3,7 +3,10 @@
 ``pytest scenarios/`` collects each ``*.toml`` that declares ``kind = "trirotor.scenario"`` (any other
 TOML, such as ``pyproject.toml``, is left alone), co-simulates it and fails with the criteria table when
 a criterion fails. Options: ``--trirotor-results DIR`` writes each run's outputs (CSV, JSON, figures,
-report) to DIR/<scenario>/; ``--trirotor-fmu PATH`` uses a given FMU instead of building ours.
+report) to DIR/<folder>/<scenario>/, where <folder> is the scenario file's folder relative to the
+folder all collected scenarios share (empty when they are all in one folder: DIR/<scenario>/), so
+that ``a/x.toml`` and ``b/x.toml`` keep both results; two scenarios that would still write one
+folder both fail, naming each other. ``--trirotor-fmu PATH`` uses a given FMU instead of building ours.
 
 With ``pytest --junitxml=report.xml``, each scenario is one test case whose ``<properties>`` hold
 the run and its criteria (docs/reports.md): ``status``, ``verdict``, ``summary``, ``fmu_sha256``,
@@ -24,6 +27,58 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                     help="write each scenario's results to DIR/<scenario>/")
     group.addoption("--trirotor-fmu", default=None, metavar="PATH",
                     help="plant FMU to use (default: build fmu_src/ when needed)")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """--trirotor-results is checked (a folder, or a name a folder can be made at) and made
+    absolute before any scenario (or plugin code) runs: a one-line usage error, not a traceback."""
+    import os
+
+    value = config.getoption("trirotor_results", None)
+    if not value:
+        return
+    path = Path(os.path.abspath(value))
+    if path.is_symlink() and not path.exists():
+        raise pytest.UsageError(f"--trirotor-results {value}: a dangling symbolic link; remove it or choose another folder")
+    if path.exists() and not path.is_dir():
+        raise pytest.UsageError(f"--trirotor-results {value}: is a file, not a folder")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise pytest.UsageError(f"--trirotor-results {value}: {parent} is a file, not a folder")
+            break
+    config.option.trirotor_results = str(path)
+
+
+def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config, items: list) -> None:
+    """Each scenario's results folder: DIR/<its file's folder relative to the shared one>/<name>."""
+    import os
+
+    scenario_items = [i for i in items if isinstance(i, ScenarioItem)]
+    if not scenario_items:
+        return
+    folders = [str(i.path.resolve().parent) for i in scenario_items]
+    common = Path(os.path.commonpath(folders))
+    targets: dict[str, list[ScenarioItem]] = {}
+    for item in scenario_items:
+        item.results_subdir = item.path.resolve().parent.relative_to(common)
+        targets.setdefault(str(item.results_subdir / _declared_name(item.path)).casefold(), []).append(item)
+    for same in targets.values():
+        for item in same if len(same) > 1 else ():
+            others = ", ".join(str(o.path) for o in same if o is not item)
+            item.clash = (f"{item.path}: its results would go to the same folder as those of {others}; "
+                          "give the scenarios distinct names (one result would be lost)")
+
+
+def _declared_name(path: Path) -> str:
+    """The name a scenario file's results folder gets: its ``name``, else its file's stem."""
+    from trirotor.spec.scenario import ScenarioError, read_toml
+
+    try:
+        name = read_toml(path).get("name")
+    except ScenarioError:
+        name = None
+    return name if isinstance(name, str) and name else path.stem
 
 
 def pytest_collect_file(parent: pytest.Collector, file_path: Path):
@@ -114,7 +169,15 @@ def run_properties(result) -> list[tuple[str, str]]:
 
 
 class ScenarioItem(pytest.Item):
+    results_subdir = Path()  # set at collection (pytest_collection_modifyitems)
+    clash = ""               # set when another collected scenario would write the same folder
+
+    def _results_folder(self, root: str, name: str) -> Path:
+        return Path(root) / self.results_subdir / name
+
     def runtest(self) -> None:
+        if self.clash and self.config.getoption("trirotor_results"):
+            raise ScenarioFailed(self.clash)
         from trirotor.analysis.metrics import verdict_table
         from trirotor.spec.scenario import ScenarioError, load_scenario
 
@@ -129,9 +192,13 @@ class ScenarioItem(pytest.Item):
         self.user_properties.extend(run_properties(result))
         outdir = self.config.getoption("trirotor_results")
         if outdir:
+            from trirotor.errors import TrirotorError
             from trirotor.outputs.report import write_outputs
 
-            write_outputs(result, Path(outdir) / scenario.name, fmu_path=sim.plant.fmu_path)
+            try:
+                write_outputs(result, self._results_folder(outdir, scenario.name), fmu_path=sim.plant.fmu_path)
+            except TrirotorError as exc:  # a lock held, a file in the way, a full disk: one line
+                raise ScenarioFailed(f"results not written: {exc}") from None
         if not result.passed:
             raise ScenarioFailed(verdict_table(result.verdicts, result.status, result.message))
 

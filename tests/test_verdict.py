@@ -1,0 +1,225 @@
+"""A verdict that is never wrong (issue 20): plugin code contained, results that say what made them,
+one writer per folder, names that never collide silently, output paths that cannot be subverted,
+bad input found before anything moves, undefined metrics said out loud, plausible values checked.
+One test (or a parametrized family) per class of failure, each with hostile variants."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from trirotor.app.cli import main
+
+pytest_plugins = ["pytester"]
+
+ROOT = Path(__file__).resolve().parents[1]
+
+BASE = """\
+kind = "trirotor.scenario"
+name = "{name}"
+duration = {duration}
+Ts = 0.003
+[initial]
+phi = 0.1
+{controller}
+[[criteria]]
+metric = "peak_torque"
+axis = "phi"
+max = 100.0
+"""
+SMC = '[controller]\ntype = "smc_tde"'
+
+PLUGIN = '''
+import os, sys
+
+class C:
+    telemetry = ()
+    def __init__(self, *, Ts, mode="ok", **kw):
+        self.mode = mode
+        if mode == "init_exit":
+            sys.exit(0)
+        if mode == "init_chdir":
+            os.chdir(kw["to"])
+    def reset(self):
+        pass
+    def report_applied(self, tau):
+        if self.mode == "report_exit":
+            sys.exit(3)
+    def step(self, t, x1, x2, x1d, x2d, x2d_dot):
+        m = self.mode
+        if m == "exit":
+            sys.exit(0)
+        if m == "step_chdir":
+            os.chdir(os.path.dirname(__file__))
+        returns = {"str": "abc", "two": (0.0, 0.0), "four": (0.0, 0.0, 0.0, 0.0), "none": None,
+                   "big": (1e308, 0.0, 0.0), "nan": (float("nan"), 0.0, 0.0), "inf": (0.0, float("inf"), 0.0),
+                   "bool": (True, 0.0, 0.0), "strs": ("1", "2", "3"), "dict": {"a": 1, "b": 2, "c": 3},
+                   "list": [0.0, 0.0, 0.0]}
+        return returns.get(m, (0.0, 0.0, 0.0))
+
+class Tel(C):
+    telemetry = ("e",)
+    def __init__(self, *, Ts, kind="pair"):
+        self.mode = "ok"
+        self.kind = kind
+        if kind in ("pair", "float", "str", "inf"):
+            self.e = {"pair": (1.0, 2.0), "float": 1.0, "str": "abc", "inf": (float("inf"), 0.0, 0.0)}[kind]
+    def step(self, *args):
+        if self.kind == "late_pair":
+            self.e = (1.0, 2.0)
+        if self.kind == "raise":
+            raise SystemExit(0)
+        return (0.0, 0.0, 0.0)
+    @property
+    def S(self):
+        if self.kind == "prop_exit":
+            sys.exit(0)
+        return (0.0, 0.0, 0.0)
+
+class TelS(Tel):
+    telemetry = ("S",)
+
+class BadTel(C):
+    telemetry = "e"
+
+class Reserved(C):
+    telemetry = ("tau",)
+'''
+
+
+def scenario(folder: Path, name: str = "s", controller: str = SMC, duration: float = 0.03) -> Path:
+    p = folder / f"{name}.toml"
+    p.write_text(BASE.format(name=name, duration=duration, controller=controller), encoding="utf-8")
+    return p
+
+
+def plugin_scenario(folder: Path, name: str, cls: str = "C", params: str = "{}") -> Path:
+    (folder / "plug.py").write_text(PLUGIN, encoding="utf-8")
+    return scenario(folder, name, f'[controller]\ntype = "python"\nclass = "plug:{cls}"\nparams = {params}')
+
+
+def run(*args) -> int:
+    return main(["run", *map(str, args), "--no-figures"])
+
+
+# -- plugin code is contained ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("mode,expected", [
+    ("exit", "step (t = 0 s) called sys.exit(0) (SystemExit)"),
+    ("report_exit", None),  # report_applied is only called with thrust limits: the run passes
+    ("str", "step returned 'abc': a str, not 3 numbers"),
+    ("two", "step returned (0.0, 0.0): 2 values, not 3"),
+    ("four", "4 values, not 3"),
+    ("none", "step returned None: a NoneType, not 3 numbers"),
+    ("big", "item 0 = 1e+308 is finite but out of range"),
+    ("nan", "non-finite command"),
+    ("inf", "non-finite command"),
+    ("bool", "item 0 is a bool, not a number"),
+    ("strs", "item 0 is a str, not a number"),
+    ("dict", "a dict, not 3 numbers"),
+])
+def test_what_step_does_is_a_controller_error_never_exit_0(tmp_path: Path, capsys, mode: str, expected) -> None:
+    p = plugin_scenario(tmp_path, "p", params=f'{{mode = "{mode}"}}')
+    rc = run(p, "-o", tmp_path / "out")
+    out = capsys.readouterr().out
+    if expected is None:
+        assert rc == 0, out
+        return
+    assert rc == 1, out
+    assert "controller-error" in out and expected in out, out
+    summary = json.loads((tmp_path / "out" / "p" / "metrics.json").read_text())
+    assert summary["status"] == "controller-error" and summary["passed"] is False
+
+
+def test_a_list_of_three_numbers_is_a_valid_command(tmp_path: Path) -> None:
+    assert run(plugin_scenario(tmp_path, "p", params='{mode = "list"}'), "-o", tmp_path / "out") == 0
+
+
+def test_report_applied_exiting_is_a_controller_error(tmp_path: Path, capsys) -> None:
+    (tmp_path / "plug.py").write_text(PLUGIN)
+    p = scenario(tmp_path, "p", '[controller]\ntype = "python"\nclass = "plug:C"\nparams = {mode = "report_exit"}\n'
+                               '[actuation]\nf_min = 1.0')
+    assert run(p, "-o", tmp_path / "out") == 1
+    assert "report_applied called sys.exit(3)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("module", ["import sys\nsys.exit(0)\n", "raise SystemExit(None)\n",
+                                    "raise GeneratorExit\n", "1 / 0\n"])
+def test_a_module_that_exits_or_fails_at_import_is_bad_input_at_load(tmp_path: Path, capsys, module: str) -> None:
+    (tmp_path / "bad_import.py").write_text(module)
+    p = scenario(tmp_path, "p", '[controller]\ntype = "python"\nclass = "bad_import:X"')
+    for cmd in (["check", str(p)], ["run", str(p), "-o", str(tmp_path / "out")]):
+        assert main(cmd) == 2
+        err = capsys.readouterr().err
+        assert "controller.class: importing 'bad_import' failed" in err, err
+    assert not (tmp_path / "out" / "p").exists()
+
+
+def test_init_that_exits_is_bad_input_naming_controller_class(tmp_path: Path, capsys) -> None:
+    p = plugin_scenario(tmp_path, "p", params='{mode = "init_exit"}')
+    assert main(["check", str(p)]) == 2
+    assert "controller.class: plug:C(...) raised SystemExit" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind,where,expected", [
+    ("pair", "load", "telemetry 'e' = (1.0, 2.0): must be 3 numbers (one per axis), got 2 values"),
+    ("float", "load", "telemetry 'e' = 1.0: must be 3 numbers"),
+    ("str", "load", "telemetry 'e' = 'abc'"),
+    ("inf", "load", "item 0 is inf"),
+    ("late_pair", "run", "telemetry 'e' = (1.0, 2.0): must be 3 numbers"),
+    ("raise", "run", "called sys.exit(0)"),
+])
+def test_telemetry_is_checked_before_a_row_is_written(tmp_path: Path, capsys, kind: str, where: str,
+                                                      expected: str) -> None:
+    p = plugin_scenario(tmp_path, "p", "Tel", f'{{kind = "{kind}"}}')
+    rc = run(p, "-o", tmp_path / "out")
+    captured = capsys.readouterr()
+    if where == "load":
+        assert rc == 2 and expected in captured.err, captured.err
+        assert not (tmp_path / "out" / "p").exists()
+        return
+    assert rc == 1 and expected in captured.out, captured.out
+    lines = (tmp_path / "out" / "p" / "timeseries.csv").read_text().splitlines()
+    assert len(lines) == 1  # the header only: no row with a wrong number of fields
+    assert {len(x.split(",")) for x in lines} == {len(lines[0].split(","))}
+
+
+def test_a_telemetry_property_that_exits_is_refused_at_load(tmp_path: Path, capsys) -> None:
+    assert run(plugin_scenario(tmp_path, "p", "TelS", '{kind = "prop_exit"}'), "-o", tmp_path / "out") == 2
+    assert "controller.class: plug:TelS.S raised SystemExit" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("cls,expected", [("BadTel", "must be a tuple of attribute names"),
+                                          ("Reserved", "would record columns tau_phi")])
+def test_a_telemetry_declaration_that_cannot_be_recorded_is_refused(tmp_path: Path, capsys, cls: str,
+                                                                     expected: str) -> None:
+    assert main(["check", str(plugin_scenario(tmp_path, "p", cls))]) == 2
+    assert expected in capsys.readouterr().err
+
+
+def test_a_plugin_that_changes_directory_cannot_move_the_results(tmp_path: Path, monkeypatch) -> None:
+    work, elsewhere = tmp_path / "work", tmp_path / "elsewhere"
+    work.mkdir()
+    elsewhere.mkdir()
+    p = plugin_scenario(work, "p", params=f'{{mode = "init_chdir", to = "{elsewhere}"}}')
+    q = plugin_scenario(work, "q", params='{mode = "step_chdir"}')
+    monkeypatch.chdir(work)
+    assert main(["run", "p.toml", "q.toml", "-o", "out", "--no-figures"]) == 0
+    assert (work / "out" / "p" / "metrics.json").is_file() and (work / "out" / "q" / "metrics.json").is_file()
+    assert not (elsewhere / "out").exists() and not any(elsewhere.iterdir())
+
+
+def test_the_plugin_contract_under_pytest_fails_never_passes(pytester: pytest.Pytester) -> None:
+    (pytester.path / "plug.py").write_text(PLUGIN)
+    pytester.makefile(".toml", s=BASE.format(name="s", duration=0.03, controller=(
+        '[controller]\ntype = "python"\nclass = "plug:C"\nparams = {mode = "exit"}')))
+    result = pytester.runpytest_subprocess("-p", "trirotor")
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["*controller-error*sys.exit(0)*"])
