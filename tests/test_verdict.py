@@ -223,3 +223,194 @@ def test_the_plugin_contract_under_pytest_fails_never_passes(pytester: pytest.Py
     result = pytester.runpytest_subprocess("-p", "trirotor")
     result.assert_outcomes(failed=1)
     result.stdout.fnmatch_lines(["*controller-error*sys.exit(0)*"])
+
+
+# -- one writer per results folder ----------------------------------------------------------------------
+
+HOLDER = """
+import sys, time
+from trirotor.outputs.lock import FolderLock
+lock = FolderLock(sys.argv[1])
+lock.acquire()
+print("held", flush=True)
+time.sleep(60)
+"""
+
+
+def _hold(folder: Path) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-c", HOLDER, str(folder)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "held"
+    return proc
+
+
+SWEEP = """\
+kind = "trirotor.sweep"
+name = "sw"
+base = "s.toml"
+seed = 1
+[[dimension]]
+path = "initial.phi"
+values = [0.1, 0.2]
+"""
+
+
+@pytest.mark.parametrize("command", ["run", "compare", "sweep"])
+def test_a_second_writer_refuses_at_once_with_exit_4_and_the_holders_pid(tmp_path: Path, capsys, command: str) -> None:
+    sc = scenario(tmp_path, "s")
+    (tmp_path / "sw.toml").write_text(SWEEP)
+    out = tmp_path / "out"
+    target = {"run": out / "s", "compare": out / "s" / "compare", "sweep": out / "sw"}[command]
+    holder = _hold(target)
+    try:
+        args = {"run": ["run", str(sc), "--no-figures"], "compare": ["compare", str(sc), "--no-figures"],
+                "sweep": ["sweep", str(tmp_path / "sw.toml"), "--workers", "1"]}[command]
+        assert main([*args, "-o", str(out)]) == 4
+        assert f"another trirotor process (pid {holder.pid})" in capsys.readouterr().err
+        assert not target.exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    if command == "run":  # the holder died: its lock is stale and taken over
+        assert run(sc, "-o", out) == 0
+        assert not (out / "s.lock").exists()
+
+
+def test_a_lock_of_a_dead_process_is_taken_over(tmp_path: Path) -> None:
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "s.lock").write_text(dead.stdout)
+    assert run(scenario(tmp_path, "s"), "-o", out) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["s"]
+
+
+def test_the_lock_is_exclusive_within_one_process_too(tmp_path: Path) -> None:
+    from trirotor.outputs.lock import FolderBusy, FolderLock
+
+    first = FolderLock(tmp_path / "x")
+    first.acquire()
+    with pytest.raises(FolderBusy, match=f"pid {os.getpid()}"):
+        FolderLock(tmp_path / "x").acquire()
+    first.release()
+    FolderLock(tmp_path / "x").acquire()
+
+
+# -- names never collide silently ----------------------------------------------------------------------
+
+def test_compare_labels_that_map_to_one_folder_get_distinct_folders(tmp_path: Path, capsys) -> None:
+    (tmp_path / "plug.py").write_text(PLUGIN)
+    sc = scenario(tmp_path, "s")
+    rc = main(["compare", str(sc), "--controller", 'plug:C:tag="a b"', "--controller", 'plug:C:tag="a_b"',
+               "--controller", 'plug:C:tag="A_B"', "-o", str(tmp_path / "out"), "--no-figures"])
+    assert rc == 0, capsys.readouterr()
+    out = tmp_path / "out" / "s" / "compare"
+    folders = sorted(p.name for p in out.iterdir() if p.is_dir())
+    assert len(folders) == 4, folders  # scenario and the three, none overwritten
+    assert len({f.casefold() for f in folders}) == 4
+    text = (out / "comparison.md").read_text()
+    for label in ("plug.C_tag=a b", "plug.C_tag=a_b", "plug.C_tag=A_B"):
+        assert label in text
+    for f in folders:
+        assert json.loads((out / f / "metrics.json").read_text())["scenario"] == f
+
+
+def test_compare_label_folders_avoid_the_comparison_files(tmp_path: Path) -> None:
+    from trirotor.app.compare import distinct_folders
+
+    got = distinct_folders(["comparison.md", "x", "x.partial", "y" * 300, "y" * 299 + "z"])
+    assert got[0] != "comparison.md" and got[2] != "x.partial"
+    assert len(set(got)) == 5 and all(len(g) <= 100 for g in got)
+
+
+def test_the_pytest_plugin_keeps_both_results_of_a_x_and_b_x(pytester: pytest.Pytester) -> None:
+    for sub in ("a", "b"):
+        (pytester.path / sub).mkdir()
+        (pytester.path / sub / "x.toml").write_text(BASE.replace('name = "{name}"\n', "").format(
+            duration=0.03, controller=SMC))
+    result = pytester.runpytest("-p", "trirotor", "--trirotor-results", "out")
+    result.assert_outcomes(passed=2)
+    assert (pytester.path / "out" / "a" / "x" / "metrics.json").is_file()
+    assert (pytester.path / "out" / "b" / "x" / "metrics.json").is_file()
+
+
+def test_the_pytest_plugin_reports_two_scenarios_of_one_name(pytester: pytest.Pytester) -> None:
+    for stem in ("one", "two"):
+        pytester.makefile(".toml", **{stem: BASE.format(name="same", duration=0.03, controller=SMC)})
+    result = pytester.runpytest("-p", "trirotor", "--trirotor-results", "out")
+    result.assert_outcomes(failed=2)
+    result.stdout.fnmatch_lines(["*same folder as those of*"])
+
+
+# -- output paths ------------------------------------------------------------------------------------
+
+def test_a_dangling_symlink_at_the_results_folder_is_replaced_never_written_through(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    target = tmp_path / "nowhere"
+    for name in ("s", "s.partial", "s.previous"):
+        (out / name).symlink_to(target / name)
+    assert run(scenario(tmp_path, "s"), "-o", out) == 0
+    assert (out / "s").is_dir() and not (out / "s").is_symlink()
+    assert (out / "s" / "metrics.json").is_file()
+    assert not target.exists()
+    assert sorted(p.name for p in out.iterdir()) == ["s"]
+
+
+def test_a_symlink_to_a_folder_is_refused_with_exit_4(tmp_path: Path, capsys) -> None:
+    out, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
+    out.mkdir()
+    elsewhere.mkdir()
+    (out / "s").symlink_to(elsewhere)
+    assert run(scenario(tmp_path, "s"), "-o", out) == 4
+    assert f"{out / 's'}: the results folder is a symbolic link" in capsys.readouterr().err
+    assert not any(elsewhere.iterdir())
+
+
+@pytest.mark.parametrize("command,in_the_way", [("run", "s"), ("compare", "s/compare"), ("compare", "s"),
+                                                ("run", "")])
+def test_a_file_where_a_folder_is_expected_is_exit_4_with_the_path(tmp_path: Path, capsys, command: str,
+                                                                   in_the_way: str) -> None:
+    out = tmp_path / "out"
+    blocker = out / in_the_way if in_the_way else out
+    blocker.parent.mkdir(parents=True, exist_ok=True)
+    blocker.write_text("not a folder")
+    args = ["run", "--no-figures"] if command == "run" else ["compare", "--no-figures"]
+    assert main([args[0], str(scenario(tmp_path, "s")), args[1], "-o", str(out)]) == 4
+    err = capsys.readouterr().err
+    assert str(blocker) in err and "internal error" not in err, err
+    assert blocker.read_text() == "not a folder"
+
+
+def test_pytest_results_option_naming_a_file_is_one_line(pytester: pytest.Pytester) -> None:
+    pytester.makefile(".toml", s=BASE.format(name="s", duration=0.03, controller=SMC))
+    (pytester.path / "taken").write_text("a file")
+    result = pytester.runpytest_subprocess("-p", "trirotor", "--trirotor-results", "taken")
+    assert result.ret != 0
+    text = result.stderr.str() + result.stdout.str()
+    assert "--trirotor-results taken: is a file, not a folder" in text and "Traceback" not in text, text
+
+
+def test_an_interrupted_compare_rerun_leaves_no_old_comparison(tmp_path: Path, monkeypatch) -> None:
+    sc = scenario(tmp_path, "s")
+    out = tmp_path / "out"
+    assert main(["compare", str(sc), "--controller", "pid", "-o", str(out), "--no-figures"]) in (0, 1)
+    cmp = out / "s" / "compare"
+    assert (cmp / "comparison.md").is_file()
+    from trirotor.app import compare
+
+    real, calls = compare.evaluate, []
+
+    def interrupted(sim, scn, *a, **k):
+        calls.append(scn.name)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(sim, scn, *a, **k)
+
+    monkeypatch.setattr(compare, "evaluate", interrupted)
+    assert main(["compare", str(sc), "--controller", "pid", "-o", str(out), "--no-figures"]) == 130
+    assert not (cmp / "comparison.md").exists() and not (cmp / "comparison.csv").exists()
+    assert (out / "s" / "compare.previous" / "comparison.md").is_file()  # the old one, named as such
+    assert not (out / "s" / "compare.lock").exists() and not (out / "s.lock").exists()
+    monkeypatch.undo()
+    assert main(["compare", str(sc), "--controller", "pid", "-o", str(out), "--no-figures"]) in (0, 1)
+    assert sorted(p.name for p in (out / "s").iterdir()) == ["compare"]
