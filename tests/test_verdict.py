@@ -414,3 +414,106 @@ def test_an_interrupted_compare_rerun_leaves_no_old_comparison(tmp_path: Path, m
     monkeypatch.undo()
     assert main(["compare", str(sc), "--controller", "pid", "-o", str(out), "--no-figures"]) in (0, 1)
     assert sorted(p.name for p in (out / "s").iterdir()) == ["compare"]
+
+
+# -- a result says what made it -------------------------------------------------------------------------
+
+GAIN_PLUGIN = '''
+from helper import KP
+from pkg.sub import KD
+import numpy
+
+class Pd:
+    telemetry = ()
+    def __init__(self, *, Ts):
+        pass
+    def reset(self):
+        pass
+    def report_applied(self, tau):
+        pass
+    def step(self, t, x1, x2, x1d, x2d, x2d_dot):
+        return tuple(-KP * (a - b) - KD * v for a, b, v in zip(x1, x1d, x2))
+'''
+
+
+def _gain_plugin(folder: Path) -> Path:
+    (folder / "gains.py").write_text(GAIN_PLUGIN)
+    (folder / "helper.py").write_text("KP = 1.0\n")
+    (folder / "pkg").mkdir()
+    (folder / "pkg" / "__init__.py").write_text("")
+    (folder / "pkg" / "sub.py").write_text("from .deep import KD\n")
+    (folder / "pkg" / "deep.py").write_text("KD = 0.1\n")
+    return scenario(folder, "s", '[controller]\ntype = "python"\nclass = "gains:Pd"')
+
+
+def test_the_local_import_closure_holds_every_local_module_and_nothing_installed(tmp_path: Path) -> None:
+    from trirotor.spec.plugins import plugin_files
+
+    _gain_plugin(tmp_path)
+    files = plugin_files("gains:Pd", tmp_path)
+    assert set(files) == {"gains.py", "helper.py", "pkg/__init__.py", "pkg/sub.py", "pkg/deep.py"}, files
+
+
+def test_metrics_json_records_the_hashes_and_versions(tmp_path: Path) -> None:
+    sc = _gain_plugin(tmp_path)
+    assert run(sc, "-o", tmp_path / "a") == 0
+    first = json.loads((tmp_path / "a" / "s" / "metrics.json").read_text())
+    prov = first["provenance"]
+    assert {"definition_hash", "plant_fmu_sha256", "controller_files", "files"} <= set(prov)
+    assert prov["plant_fmu_sha256"] == first["fmu_sha256"] and "helper.py" in prov["controller_files"]
+    assert first["versions"]["trirotor"]
+    (tmp_path / "pkg" / "deep.py").write_text("KD = 0.2\n")
+    assert run(sc, "-o", tmp_path / "b") == 0
+    second = json.loads((tmp_path / "b" / "s" / "metrics.json").read_text())["provenance"]
+    assert second["definition_hash"] != prov["definition_hash"]
+    assert second["controller_files"]["pkg/deep.py"] != prov["controller_files"]["pkg/deep.py"]
+
+
+def _resume_setup(tmp_path: Path):
+    from fmpy.util import sha256_checksum
+
+    from trirotor.app.sweep_run import _start_outdir
+    from trirotor.fmi.plant import resolve_fmu
+    from trirotor.spec.sweep_spec import load_sweep
+
+    _gain_plugin(tmp_path)
+    (tmp_path / "sw.toml").write_text(SWEEP)
+    sweep = load_sweep(tmp_path / "sw.toml")
+    fmu = resolve_fmu(None)
+    out = tmp_path / "res" / "sw"
+    _start_outdir(sweep, out, False, sha256_checksum(str(fmu)))
+    (out / "runs.csv").write_text(",".join(sweep.columns) + "\n")
+    manifest = json.loads((out / "sweep.json").read_text())
+    assert "helper.py" in manifest["provenance"]["parts"]["definition"]["files"]
+    assert manifest["versions"]["python"]
+    return out, fmu
+
+
+@pytest.mark.parametrize("change,expected", [
+    ("helper", "the file helper.py changed"),
+    ("deep", "the file pkg/deep.py changed"),
+    ("fmu", "the plant FMU changed"),
+    ("base", "the base scenario changed"),
+])
+def test_resume_refuses_a_changed_definition_naming_what_changed(tmp_path: Path, capsys, change: str,
+                                                                   expected: str) -> None:
+    out, fmu = _resume_setup(tmp_path)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    args = ["sweep", str(tmp_path / "sw.toml"), "-o", str(tmp_path / "res"), "--resume"]
+    if change == "helper":
+        (tmp_path / "helper.py").write_text("KP = 2.0\n")
+    elif change == "deep":
+        (tmp_path / "pkg" / "deep.py").write_text("KD = 0.3\n")
+    elif change == "base":
+        text = (tmp_path / "s.toml").read_text()
+        (tmp_path / "s.toml").write_text(text.replace("max = 100.0", "max = 99.0"))
+    else:
+        other = tmp_path / "other.fmu"
+        other.write_bytes(fmu.read_bytes())
+        with zipfile.ZipFile(other, "a") as zf:
+            zf.comment = b"a different build"
+        args += ["--fmu", str(other)]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "cannot resume" in err and expected in err, err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # untouched

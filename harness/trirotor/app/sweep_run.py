@@ -391,12 +391,13 @@ def _resume_state(sweep: Sweep, outdir: Path, fmu_sha: str) -> bytearray | None:
     if not manifest.is_file():
         raise SweepRefused(f"{runs_csv}: cannot resume: {manifest.name} (the sweep's hash) is missing")
     old = _read_manifest(manifest)
-    prov = sweep_provenance(sweep, fmu_sha)
-    legacy = "provenance" not in old and old["hash"] == sweep.definition_hash()  # a format-2 manifest
-    if old["hash"] != prov["hash"] and not legacy:
+    prov, old_prov = sweep_provenance(sweep, fmu_sha), old.get("provenance")
+    same = old["hash"] == sweep.definition_hash() and (  # a manifest of an older version has no provenance
+        not isinstance(old_prov, dict) or old_prov.get("hash") == prov["hash"])
+    if not same:
         raise SweepRefused(
             f"{runs_csv}: cannot resume: it comes from a different sweep definition (hash "
-            f"{old['hash'][:12]}, this sweep {prov['hash'][:12]}): {_what_changed(old.get('provenance'), prov)}. "
+            f"{old['hash'][:12]}, this sweep {sweep.definition_hash()[:12]}): {_what_changed(old_prov, prov)}. "
             f"Remove {outdir} or write to another folder with -o.")
     try:
         done = scan_runs(runs_csv, sweep.columns, sweep.n_runs)
@@ -449,7 +450,7 @@ def _start_outdir(sweep: Sweep, outdir: Path, resume: bool, fmu_sha: str) -> Non
     tmp = outdir / "sweep.json.partial"
     prov = sweep_provenance(sweep, fmu_sha)
     tmp.write_text(json.dumps({
-        "sweep": sweep.name, "hash": prov["hash"], "provenance": prov, "versions": versions(),
+        "sweep": sweep.name, "hash": sweep.definition_hash(), "provenance": prov, "versions": versions(),
         "sweep_file": str(sweep.path),
         "base": str(sweep.base_path), "runs": sweep.n_runs, "fmu_sha256": fmu_sha,
         "files_read": {k: str(v) for k, v in sweep.files_read().items()},
