@@ -41,6 +41,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fmu", type=Path, default=None, help="use this FMU instead of building ours")
     c = sub.add_parser("check", help="validate scenario (or sweep) files without running them")
     c.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    c.add_argument("--strict", action="store_true", help="warnings (implausible values) are errors (exit 2)")
     ls = sub.add_parser("list", help="what a scenario can name: metrics, signals or controllers")
     ls.add_argument("what", choices=("metrics", "signals", "controllers"))
     b = sub.add_parser("build-fmu", help="build the plant FMUs (FMI 2.0 and 3.0) from their C sources")
@@ -117,19 +118,40 @@ def _error(message: str) -> None:
     print(f"error: {message}", file=sys.stderr)
 
 
-def cmd_check(files: Sequence[Path]) -> int:
+def cmd_check(files: Sequence[Path], strict: bool = False) -> int:
+    """Each file checked, whatever the one before did: 0 all valid, 2 some invalid (or, with
+    ``strict``, warned about), 70 when checking one hit a bug of ours (the others are still checked)."""
     from trirotor.spec.scenario import ScenarioError
     from trirotor.spec.sweep_spec import load_any
 
-    bad = 0
+    bad = internal = 0
     for f in files:
         try:
             kind, obj = load_any(f)
-            print(f"{f}: ok ({kind} '{obj.name}')")
         except ScenarioError as exc:
             print(str(exc), file=sys.stderr)
             bad += 1
-    return EXIT_BAD_INPUT if bad else EXIT_PASS
+            continue
+        except TrirotorError as exc:
+            print(f"{f}: {exc}", file=sys.stderr)
+            bad += 1
+            continue
+        except Exception as exc:  # noqa: BLE001 - a bug of ours: said, and the next file is checked
+            if os.environ.get("TRIROTOR_DEBUG"):
+                raise
+            print(f"{f}: internal error: {type(exc).__name__}: {exc} (a bug in trirotor, not in your "
+                  "file; TRIROTOR_DEBUG=1 shows the traceback)", file=sys.stderr)
+            internal += 1
+            continue
+        warnings = list(getattr(obj, "warnings", []))
+        for w in warnings:
+            print(f"{f}: {'error' if strict else 'warning'}: {w}", file=sys.stderr)
+        if strict and warnings:
+            bad += 1
+            continue
+        note = f"; {len(warnings)} warning{'s' * (len(warnings) > 1)}" if warnings else ""
+        print(f"{f}: ok ({kind} '{obj.name}'{note})")
+    return EXIT_INTERNAL if internal else EXIT_BAD_INPUT if bad else EXIT_PASS
 
 
 def _load_scenarios(paths: Sequence[Path]) -> list:
@@ -144,6 +166,9 @@ def _load_scenarios(paths: Sequence[Path]) -> list:
             scenarios.append(load_scenario(f))
         except ScenarioError as exc:
             errors.append(str(exc))
+            continue
+        for w in scenarios[-1].warnings:
+            print(f"warning: {f}: {w}", file=sys.stderr)
     if errors:
         raise _FileErrors("\n".join(errors))
     if not scenarios:
@@ -260,7 +285,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from trirotor.app.compare import cmd_compare
     from trirotor.app.sweep_run import cmd_sweep
 
-    commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files), "build-fmu": cmd_build,
+    commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files, a.strict), "build-fmu": cmd_build,
                 "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what), "compare": cmd_compare}
     try:
         return commands[args.command](args)

@@ -36,6 +36,7 @@ from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.util import sha256_checksum
 
 from trirotor.errors import EXIT_BAD_INPUT, EXIT_BUILD, TrirotorError
+from trirotor.spec.schema import FmuArchiveProblem, check_fmu_archive
 
 NX = 6  # the attitude states, first in every plant FMU; an FMU may have more (actuator dynamics)
 STATES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
@@ -91,6 +92,10 @@ def open_plant(path: Path | str, instance_name: str = "plant", interface: str = 
     corrupted archive, a binary that does not load, a model description that is not ours) is
     FmuUnavailable (exit 3) with the file and the reason, never a traceback."""
     cwd = os.getcwd()
+    try:
+        check_fmu_archive(Path(path))  # member sizes, from the zip directory: before anything is extracted
+    except FmuArchiveProblem as exc:
+        raise FmuUnavailable(f"cannot load the FMU {path}: {exc}") from None
     try:
         return PlantFMU(path, instance_name, interface=interface)
     except Exception as exc:  # noqa: BLE001 - zipfile, XML, ctypes and fmpy errors alike

@@ -14,7 +14,7 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal, Union
 
-from pydantic import BaseModel, Field, PlainValidator, PrivateAttr, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, BeforeValidator, Field, PlainValidator, PrivateAttr, ValidationError, field_validator, model_validator
 
 from trirotor_control import DEFAULT_MASS, ParameterError, SmcTdeParams
 from trirotor.errors import BadInput
@@ -36,6 +36,37 @@ TABLE_I = {name: getattr(_PAPER, name) for name in ("Ix", "Iy", "Iz", "l1", "l2"
 DEFAULT_ALPHA = _PAPER.alpha
 
 PositiveFloat = Annotated[float, Field(gt=0)]
+
+# --- angles and rates with units: "45 deg", "0.5 rad", "30 deg/s", converted once at load ----------
+
+_UNIT_RE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z°/]+(?:\s*/\s*s)?)\s*$")
+_ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180, "degree": math.pi / 180, "degrees": math.pi / 180,
+                "°": math.pi / 180, "mrad": 1e-3}
+_RATE_UNITS = {f"{u}/s": f for u, f in _ANGLE_UNITS.items()} | {"rpm": 2 * math.pi / 60}
+
+
+def _with_unit(units: dict[str, float], kind: str, si: str):
+    def convert(value: Any) -> Any:
+        if not isinstance(value, str):
+            return value  # a number is SI already (rad, rad/s); the field's own checks follow
+        m = _UNIT_RE.match(value)
+        unit = re.sub(r"\s+", "", m.group(2)) if m else ""
+        if not m or unit not in units:
+            examples = '"45 deg" or "0.5 rad"' if si == "rad" else '"30 deg/s" or "0.5 rad/s"'
+            raise ValueError(f"{value!r} is not {kind}: write a number in {si} or a string such as "
+                             f"{examples} (units: {', '.join(units)})")
+        number = float(m.group(1)) * units[unit]
+        if not math.isfinite(number):
+            raise ValueError(f"{value!r} is not a finite {kind}")
+        return number
+
+    return BeforeValidator(convert)
+
+
+#: An angle [rad]: a number in rad, or a string with its unit ("45 deg", "0.5 rad"), converted at load.
+Angle = Annotated[float, _with_unit(_ANGLE_UNITS, "an angle", "rad")]
+#: A rate [rad/s]: a number in rad/s, or a string with its unit ("30 deg/s", "0.5 rad/s").
+Rate = Annotated[float, _with_unit(_RATE_UNITS, "an angular rate", "rad/s")]
 
 #: Every metric a run reports: unit and one line of description (harness/trirotor/analysis/metrics.py computes them;
 #: all but reaching_bound can be a criterion).
@@ -59,6 +90,14 @@ METRIC_UNITS = {name: unit for name, (unit, _) in METRIC_INFO.items()}
 # A run is recorded in memory (one 31-value row per sample) and its stage grid precomputed, so its
 # length is bounded: 1e6 samples is 50 min at Ts = 3 ms, about 1 GB of rows.
 MAX_SAMPLES = 1_000_000
+#: Sample time bounds [s]: below MIN_TS no controller runs (and t = k Ts loses its digits); a
+#: scenario beyond PLAUSIBLE_TS or longer than PLAUSIBLE_SAMPLES samples is valid but warned about.
+MIN_TS = 1e-6
+MAX_TS = 3600.0
+PLAUSIBLE_TS = 0.1
+PLAUSIBLE_SAMPLES = 200_000
+#: The largest plausible |angle| [rad] of a field in rad: beyond it the number is likely in degrees.
+PLAUSIBLE_ANGLE = 2 * math.pi
 MAX_STAGE_STEPS = 4_000_000  # samples x RK4 substeps
 
 
@@ -114,12 +153,12 @@ _Strict = StrictModel
 class InitialState(_Strict):
     """Initial state of the plant: Euler angles [rad] and their rates [rad/s]."""
 
-    phi: float = 0.0
-    theta: float = 0.0
-    psi: float = 0.0
-    phi_dot: float = 0.0
-    theta_dot: float = 0.0
-    psi_dot: float = 0.0
+    phi: Angle = 0.0
+    theta: Angle = 0.0
+    psi: Angle = 0.0
+    phi_dot: Rate = 0.0
+    theta_dot: Rate = 0.0
+    psi_dot: Rate = 0.0
 
     def as_tuple(self) -> tuple[float, ...]:
         return tuple(getattr(self, n) for n in STATE_NAMES)
@@ -134,7 +173,7 @@ class _InertiaGeometry(_Strict):
     l1: PositiveFloat = TABLE_I["l1"]
     l2: PositiveFloat = TABLE_I["l2"]
     l3: PositiveFloat = TABLE_I["l3"]
-    alpha: Annotated[float, Field(gt=0, lt=math.pi)] = DEFAULT_ALPHA
+    alpha: Annotated[Angle, Field(gt=0, lt=math.pi)] = DEFAULT_ALPHA
 
 
 class PlantSpec(_InertiaGeometry):
@@ -142,15 +181,15 @@ class PlantSpec(_InertiaGeometry):
     ``fmu``: "fmi2" (our FMI 2.0 FMU, the default), "fmi3" (our FMI 3.0 FMU) or the path of another
     FMU with the same variables (relative to the scenario's folder)."""
 
-    pitch_limit: Annotated[float, Field(gt=0, lt=math.pi / 2)] | None = None
+    pitch_limit: Annotated[Angle, Field(gt=0, lt=math.pi / 2)] | None = None
     fmu: str = "fmi2"
     # The real actuators, inside the plant FMU (docs/fmu.md): the controller does not know them.
     f_min: float | None = Field(None, description="rotor thrust lower limit [N]")
     f_max: float | None = Field(None, description="rotor thrust upper limit [N]")
     tau_motor: Annotated[float, Field(ge=0)] | None = Field(None, description="motor time constant [s]")
-    alpha_min: float | None = Field(None, description="tail-servo lower limit [rad]")
-    alpha_max: float | None = Field(None, description="tail-servo upper limit [rad]")
-    alpha_rate_max: PositiveFloat | None = Field(None, description="tail-servo rate limit [rad/s]")
+    alpha_min: Angle | None = Field(None, description="tail-servo lower limit [rad]")
+    alpha_max: Angle | None = Field(None, description="tail-servo upper limit [rad]")
+    alpha_rate_max: Annotated[Rate, Field(gt=0)] | None = Field(None, description="tail-servo rate limit [rad/s]")
     tau_servo: Annotated[float, Field(ge=0)] | None = Field(None, description="tail-servo time constant [s]")
 
     ACTUATOR_FIELDS: ClassVar[tuple[str, ...]] = ("f_min", "f_max", "tau_motor", "alpha_min", "alpha_max",
@@ -249,8 +288,8 @@ class ActuationSpec(_Strict):
     allocation: Literal["fixed_tilt", "tail_servo"] = "fixed_tilt"
     f_min: float | None = Field(None, description="lower thrust limit [N]")
     f_max: float | None = Field(None, description="upper thrust limit [N]")
-    alpha_min: Annotated[float, Field(ge=-math.pi / 2, le=math.pi / 2)] | None = None
-    alpha_max: Annotated[float, Field(ge=-math.pi / 2, le=math.pi / 2)] | None = None
+    alpha_min: Annotated[Angle, Field(ge=-math.pi / 2, le=math.pi / 2)] | None = None
+    alpha_max: Annotated[Angle, Field(ge=-math.pi / 2, le=math.pi / 2)] | None = None
     mass: PositiveFloat = Field(DEFAULT_MASS, description="vehicle mass [kg] for the hover thrust m g")
     thrust: PositiveFloat | None = Field(None, description="total thrust demand [N]; default mass * g")
 
@@ -294,8 +333,8 @@ class MetricsSpec(_Strict):
 class BoundsSpec(_Strict):
     """A run whose state leaves these bounds ends with status ``diverged``."""
 
-    max_abs_angle: PositiveFloat = 2 * math.pi
-    max_abs_rate: PositiveFloat = 100.0
+    max_abs_angle: Annotated[Angle, Field(gt=0)] = 2 * math.pi
+    max_abs_rate: Annotated[Rate, Field(gt=0)] = 100.0
 
 
 class SensorsSpec(_Strict):
@@ -360,7 +399,7 @@ class Scenario(_Strict):
     name: str = ""
     description: str = ""
     duration: PositiveFloat
-    Ts: PositiveFloat
+    Ts: Annotated[float, Field(gt=0, description="sample time [s], in [MIN_TS, MAX_TS]")]
     initial: InitialState = InitialState()
     plant: PlantSpec = PlantSpec()
     controller: ControllerSpec
@@ -383,6 +422,12 @@ class Scenario(_Strict):
     _base_dir: Path = PrivateAttr(default_factory=Path.cwd)
     # What later layers derive once per scenario (the controller's sliding law for bound (17)).
     _cache: dict = PrivateAttr(default_factory=dict)
+    _warnings: list = PrivateAttr(default_factory=list)
+
+    @property
+    def warnings(self) -> list[str]:
+        """Implausible but valid values found at load (``field: why``); ``check --strict`` refuses them."""
+        return self._warnings
 
     @property
     def cache(self) -> dict:
@@ -399,11 +444,22 @@ class Scenario(_Strict):
     def _folder_name(cls, v: str) -> str:
         return check_folder_name(v) if v else v
 
+    @field_validator("Ts")
+    @classmethod
+    def _sample_time(cls, v: float) -> float:
+        if not MIN_TS <= v <= MAX_TS:
+            raise ValueError(f"Ts = {v!r} s is outside [{MIN_TS:g}, {MAX_TS:g}] s, the sample times a run may have")
+        return v
+
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":
         if self.duration < self.Ts:
             raise ValueError(f"duration ({self.duration} s) is shorter than Ts ({self.Ts} s)")
-        n = math.ceil(self.duration / self.Ts - 1e-9)
+        ratio = self.duration / self.Ts
+        if not ratio <= MAX_SAMPLES + 1:  # an overflow to inf too: checked before math.ceil sees it
+            raise ValueError(f"duration/Ts = {ratio:.3g} samples (duration {self.duration:g} s, Ts {self.Ts:g} s) "
+                             f"is more than the {MAX_SAMPLES} a run may have")
+        n = math.ceil(ratio - 1e-9)
         if n > MAX_SAMPLES:
             raise ValueError(f"duration/Ts = {n} samples (duration {self.duration:g} s, Ts {self.Ts:g} s) "
                              f"is more than the {MAX_SAMPLES} a run may have")
@@ -598,6 +654,7 @@ def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>", check_
             raise ScenarioError(path, [f"name: not given, and the file name cannot be used instead: {exc}"]) from None
         scenario = scenario.model_copy(update={"name": path.stem})
     scenario._base_dir = path.parent.resolve()
+    scenario._warnings = plausibility_warnings(data, scenario)
     problems = _check_buildable(scenario, checked) if check_buildable else []
     if problems:
         raise ScenarioError(path, problems)
@@ -640,6 +697,66 @@ def files_read(sc: Scenario) -> dict[str, Path]:
     path = getattr(sc.controller, "path", None)
     if isinstance(sc.controller, FmuControllerSpec) and path is not None:
         out[path] = sc.base_dir / path
+    return out
+
+
+#: Fields in rad (by path in the file) whose plain numbers are checked for plausibility.
+_ANGLE_PATHS = ("initial.phi", "initial.theta", "initial.psi", "plant.alpha", "plant.alpha_min", "plant.alpha_max",
+                "controller.nominal.alpha", "bounds.max_abs_angle")
+#: Keys of a reference signal that hold an angle [rad].
+_REFERENCE_ANGLE_KEYS = ("amplitude", "value", "offset", "initial", "final", "level", "low", "high", "values")
+
+
+def _numbers(node: Any) -> list[float]:
+    if isinstance(node, bool):
+        return []
+    if isinstance(node, (int, float)):
+        return [float(node)]
+    if isinstance(node, list):
+        return [x for item in node for x in _numbers(item)]
+    return []
+
+
+def _raw(data: dict, path: str) -> Any:
+    node: Any = data
+    for part in path.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def plausibility_warnings(data: dict[str, Any], sc: Scenario) -> list[str]:
+    """Valid but implausible values of a scenario file (``field: why`` lines): an angle beyond 2 pi
+    rad written as a plain number (likely degrees), Ts beyond PLAUSIBLE_TS, a run of more than
+    PLAUSIBLE_SAMPLES samples. A value written with its unit ("45 deg") is taken as meant."""
+    out: list[str] = []
+
+    def angle(where: str, v: float) -> None:
+        if abs(v) > PLAUSIBLE_ANGLE:
+            out.append(f"{where} = {v:g}: beyond 2 pi rad; degrees? write \"{v:g} deg\"")
+
+    for path in _ANGLE_PATHS:
+        for v in _numbers(_raw(data, path)):
+            angle(path, v)
+    stack = [(f"reference.{axis}", spec) for axis, spec in (data.get("reference") or {}).items()
+             if isinstance(spec, dict)]
+    while stack:
+        where, node = stack.pop()
+        for k, v in node.items():
+            if isinstance(v, dict):
+                stack.append((f"{where}.{k}", v))
+            elif isinstance(v, list) and all(isinstance(x, dict) for x in v):
+                stack.extend((f"{where}.{k}[{i}]", x) for i, x in enumerate(v))
+            elif k in _REFERENCE_ANGLE_KEYS:
+                for x in _numbers(v)[:1] if k != "values" else [max(_numbers(v), key=abs, default=0.0)]:
+                    angle(f"{where}.{k}", x)
+    if sc.Ts > PLAUSIBLE_TS:
+        out.append(f"Ts = {sc.Ts:g} s: beyond {PLAUSIBLE_TS:g} s, slow for an attitude loop (the paper's is "
+                   "0.003 s); milliseconds? write 0.003 for 3 ms")
+    if sc.n_samples > PLAUSIBLE_SAMPLES:
+        out.append(f"duration/Ts = {sc.n_samples} samples: beyond {PLAUSIBLE_SAMPLES} (the bound is {MAX_SAMPLES}); "
+                   "a long run in time and memory")
     return out
 
 
@@ -693,9 +810,14 @@ def _check_buildable(sc: Scenario, checked: dict | None = None) -> list[str]:
     fmu = sc.plant.fmu
     if fmu not in ("fmi2", "fmi3") and not (sc.base_dir / fmu).is_file():
         problems.append(f"plant.fmu: file not found: {sc.base_dir / fmu}")
-    ctrl = sc.controller
-    if isinstance(ctrl, FmuControllerSpec) and ctrl.path is not None and not (sc.base_dir / ctrl.path).is_file():
-        problems.append(f"controller.path: file not found: {sc.base_dir / ctrl.path}")
+    elif fmu not in ("fmi2", "fmi3"):
+        from trirotor.spec.schema import FmuArchiveProblem, check_fmu_archive
+
+        try:
+            check_fmu_archive(sc.base_dir / fmu)
+        except FmuArchiveProblem as exc:
+            problems.append(f"plant.fmu: {exc}")
+    problems += _check_controller_fmu(sc)
     return problems
 
 
@@ -739,6 +861,79 @@ def _check_controller(sc: Scenario) -> list[str]:
             return [f"controller.class: {sc.controller.class_} returns thrusts (output = 'thrust'); "
                     "it needs actuation.mode = 'thrust'"]
     return []
+
+
+#: FMI versions a controller FMU may have (fmi/controller_fmu.FmuController drives these); the
+#: check below is a function of the model description alone, so that a new version is one entry.
+CONTROLLER_FMI_VERSIONS = ("2.",)
+_CTL_INPUTS = (*AXES, *(f"{a}_dot" for a in AXES), *(f"{a}_ref" for a in AXES),
+               *(f"{a}_dot_ref" for a in AXES), *(f"{a}_ddot_ref" for a in AXES))
+_CTL_REQUIRED = _CTL_INPUTS[:9]  # the state and the reference angles
+_CTL_OUTPUTS = {"torque": tuple(f"tau_{a}" for a in AXES), "thrust": ("f1", "f2", "f3"),
+                "S": tuple(f"S_{a}" for a in AXES), "h_hat": tuple(f"h_hat_{a}" for a in AXES)}
+_CTL_APPLIED = (*(f"tau_{a}_applied" for a in AXES), "tau_applied_valid")
+
+
+def controller_fmu_problems(md: Any, mapping: dict[str, str | None], params: dict[str, Any]) -> list[str]:
+    """Why the harness cannot drive a controller FMU of model description ``md`` (fmpy's) with
+    ``mapping`` and ``params`` (the scenario's), as ``field: message`` lines; [] when it can. Found
+    before anything runs or moves: the FMI version and interface, the mapped inputs (the state
+    and the references must be inputs), torque or thrust outputs, the parameters' names."""
+    version = str(getattr(md, "fmiVersion", ""))
+    if not version.startswith(CONTROLLER_FMI_VERSIONS):
+        return [f"controller.path: an FMI {version} FMU; the controller FMU must be FMI "
+                f"{' or '.join(v.rstrip('.') + '.x' for v in CONTROLLER_FMI_VERSIONS)} Co-Simulation"]
+    if getattr(md, "coSimulation", None) is None:
+        return ["controller.path: the FMU has no Co-Simulation interface; a controller FMU is stepped with DoStep"]
+    variables = {v.name: v for v in md.modelVariables}
+    known = set(_CTL_INPUTS) | {n for g in _CTL_OUTPUTS.values() for n in g} | set(_CTL_APPLIED) | {"Ts"}
+    problems = [f"controller.mapping: unknown key {k!r}{did_you_mean(k, known)}" for k in mapping if k not in known]
+    name = lambda key: mapping.get(key, key) if key in mapping else key  # noqa: E731
+    wrong = []
+    for key in _CTL_REQUIRED:
+        var = variables.get(name(key)) if name(key) is not None else None
+        if var is None:
+            problems.append(f"controller.mapping: the FMU has no variable for {key} ({name(key)!r}); map it")
+        elif var.causality != "input":
+            wrong.append(f"{key} -> {var.name!r} is an {var.causality}")
+    if wrong:
+        problems.append("controller.mapping: " + "; ".join(wrong) + ": the state and references must be the "
+                        "controller's inputs" + (" (is this a plant FMU?)" if len(wrong) > 3 else ""))
+    has = {g: all(name(k) is not None and getattr(variables.get(name(k)), "causality", None) == "output" for k in keys)
+           for g, keys in _CTL_OUTPUTS.items()}
+    if not (has["torque"] or has["thrust"]):
+        problems.append("controller.mapping: the FMU has neither torque outputs (tau_phi, tau_theta, tau_psi) nor "
+                        "thrust outputs (f1, f2, f3)")
+    for pname in params:
+        var = variables.get(pname)
+        if var is None:
+            problems.append(f"controller.params: the FMU has no variable {pname!r}{did_you_mean(pname, variables)}")
+        elif var.causality not in ("parameter", "input"):
+            problems.append(f"controller.params: {pname!r} is an {var.causality}; only parameters and inputs can be given")
+    return problems
+
+
+def _check_controller_fmu(sc: Scenario) -> list[str]:
+    """A controller FMU given by path can be driven: its archive may be extracted and its model
+    description fits (:func:`controller_fmu_problems`). The default (ours, built on demand) fits."""
+    spec = sc.controller
+    if not isinstance(spec, FmuControllerSpec) or spec.path is None:
+        return []
+    path = sc.base_dir / spec.path
+    if not path.is_file():
+        return [f"controller.path: file not found: {path}"]
+    from fmpy import read_model_description
+
+    from trirotor.spec.schema import FmuArchiveProblem, check_fmu_archive
+
+    try:
+        check_fmu_archive(path)
+        md = read_model_description(str(path))
+    except FmuArchiveProblem as exc:
+        return [f"controller.path: {exc}"]
+    except Exception as exc:  # noqa: BLE001 - XML and schema errors of a file we do not own
+        return [f"controller.path: {path}: not a readable FMU: {type(exc).__name__}: {exc}"]
+    return controller_fmu_problems(md, dict(spec.mapping), dict(spec.params))
 
 
 def load_scenario(path: Path | str) -> Scenario:

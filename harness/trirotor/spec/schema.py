@@ -76,3 +76,43 @@ def read_text_file(path: Path, limit: int = MAX_FILE_BYTES) -> str:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise FileProblem(f"is not UTF-8 text (invalid byte at offset {exc.start})") from None
+
+
+#: An FMU archive member (a binary, a resource) larger than this is refused before anything is
+#: extracted, and so is an archive whose members add up to more than MAX_FMU_TOTAL_BYTES: a zip
+#: declares each member's size in its directory, so a decompression bomb is seen unopened.
+MAX_FMU_MEMBER_BYTES = 256 * 1024 * 1024
+MAX_FMU_TOTAL_BYTES = 1024 * 1024 * 1024
+MAX_FMU_MEMBERS = 100_000
+
+
+class FmuArchiveProblem(ValueError):
+    """An FMU file is not an archive that may be extracted; ``str()`` says why."""
+
+
+def check_fmu_archive(path: Path, member_limit: int = MAX_FMU_MEMBER_BYTES,
+                      total_limit: int = MAX_FMU_TOTAL_BYTES) -> None:
+    """Raise FmuArchiveProblem unless ``path`` is a zip archive whose members are each at most
+    ``member_limit`` bytes, ``total_limit`` together, and none with an absolute or ``..`` name
+    (it would be extracted outside its folder). Reads only the archive's directory."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+    except (OSError, zipfile.BadZipFile, ValueError) as exc:
+        raise FmuArchiveProblem(f"{path}: not a readable FMU (zip) archive: {exc}") from None
+    if len(infos) > MAX_FMU_MEMBERS:
+        raise FmuArchiveProblem(f"{path}: the archive has {len(infos)} members; an FMU may have {MAX_FMU_MEMBERS}")
+    total = 0
+    for info in infos:
+        if info.file_size > member_limit:
+            raise FmuArchiveProblem(f"{path}: the archive member {info.filename!r} declares {info.file_size} bytes; "
+                                    f"an FMU member may have at most {member_limit} bytes (refused before extraction)")
+        parts = Path(info.filename).parts
+        if info.filename.startswith(("/", "\\")) or ".." in parts:
+            raise FmuArchiveProblem(f"{path}: the archive member {info.filename!r} would be extracted outside its folder")
+        total += info.file_size
+    if total > total_limit:
+        raise FmuArchiveProblem(f"{path}: the archive's members declare {total} bytes together; an FMU may have "
+                                f"at most {total_limit} bytes (refused before extraction)")

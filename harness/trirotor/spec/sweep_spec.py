@@ -329,6 +329,12 @@ class Sweep(_Strict):
         cols += [f"{m}.{a}" for m in METRICS for a in AXES]
         return cols
 
+    @property
+    def warnings(self) -> list[str]:
+        """The base scenario's plausibility warnings (trirotor.spec.scenario.plausibility_warnings)."""
+        base = self._base_scenario
+        return [f"base scenario {self._base_path.name}: {w}" for w in (base.warnings if base is not None else [])]
+
     def definition_parts(self) -> dict[str, Any]:
         """The parts of :meth:`definition_hash`, each hashed: ``sweep`` (the sweep file's fields,
         less its description and plot), ``base_scenario`` (the base scenario's dict with the
