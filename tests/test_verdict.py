@@ -517,3 +517,233 @@ def test_resume_refuses_a_changed_definition_naming_what_changed(tmp_path: Path,
     err = capsys.readouterr().err
     assert "cannot resume" in err and expected in err, err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # untouched
+
+
+# -- checked before anything moves --------------------------------------------------------------------
+
+def _previous_result(tmp_path: Path) -> tuple[Path, bytes]:
+    """A result of scenario s in out/s, to see that a refused rerun does not move it."""
+    out = tmp_path / "out"
+    assert run(scenario(tmp_path, "s"), "-o", out) == 0
+    return out, (out / "s" / "metrics.json").read_bytes()
+
+
+def test_a_controller_fmu_it_cannot_drive_is_refused_at_load_before_the_old_result_moves(tmp_path: Path,
+                                                                                        capsys) -> None:
+    import shutil
+
+    from trirotor.fmi.controller_fmu import ensure_controller_fmu
+
+    out, old = _previous_result(tmp_path)
+    shutil.copy(ensure_controller_fmu("3.0"), tmp_path / "ctl3.fmu")
+    scenario(tmp_path, "s", '[controller]\ntype = "fmu"\npath = "ctl3.fmu"')
+    for cmd in (["check", str(tmp_path / "s.toml")], ["run", str(tmp_path / "s.toml"), "-o", str(out)]):
+        assert main(cmd) == 2
+        assert "controller.path: an FMI 3.0 FMU" in capsys.readouterr().err
+    assert (out / "s" / "metrics.json").read_bytes() == old and not (out / "s.previous").exists()
+
+
+def test_check_refuses_a_plant_fmu_given_as_controller(tmp_path: Path, capsys) -> None:
+    import shutil
+
+    from trirotor.fmi.plant import resolve_fmu
+
+    shutil.copy(resolve_fmu(None), tmp_path / "plant.fmu")
+    scenario(tmp_path, "s", '[controller]\ntype = "fmu"\npath = "plant.fmu"')
+    assert main(["check", str(tmp_path / "s.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "controller.mapping:" in err and "must be the controller's inputs (is this a plant FMU?)" in err, err
+
+
+def _bomb(path: Path, size: int) -> Path:
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+        zf.writestr("modelDescription.xml", "<fmiModelDescription/>")
+        with zf.open("binaries/linux64/huge.so", "w", force_zip64=True) as fh:
+            chunk = bytes(1 << 20)
+            for _ in range(size >> 20):
+                fh.write(chunk)
+    return path
+
+
+def test_an_fmu_archive_member_beyond_the_limit_is_refused_before_extraction(tmp_path: Path, capsys,
+                                                                             monkeypatch) -> None:
+    from trirotor.spec import schema
+
+    bomb = _bomb(tmp_path / "bomb.fmu", 3 << 20)
+    monkeypatch.setattr(schema, "MAX_FMU_MEMBER_BYTES", 2 << 20)  # the stated limit, scaled for a test
+    monkeypatch.setattr(schema.check_fmu_archive, "__defaults__", (2 << 20, schema.MAX_FMU_TOTAL_BYTES))
+    import fmpy
+
+    def no_extraction(*args, **kwargs):
+        raise AssertionError("extracted")
+
+    monkeypatch.setattr(fmpy, "extract", no_extraction)
+    assert run(scenario(tmp_path, "s"), "--fmu", bomb, "-o", tmp_path / "out") == 3
+    assert "'binaries/linux64/huge.so' declares 3145728 bytes" in capsys.readouterr().err
+    scenario(tmp_path, "c", '[controller]\ntype = "fmu"\npath = "bomb.fmu"')
+    assert main(["check", str(tmp_path / "c.toml")]) == 2
+    assert "refused before extraction" in capsys.readouterr().err
+
+
+def test_the_stated_member_limit_refuses_a_512_mib_member(tmp_path: Path) -> None:
+    from trirotor.spec.schema import MAX_FMU_MEMBER_BYTES, FmuArchiveProblem, check_fmu_archive
+
+    assert MAX_FMU_MEMBER_BYTES < 512 * 1024 * 1024
+    bomb = _bomb(tmp_path / "big.fmu", MAX_FMU_MEMBER_BYTES + (1 << 20))
+    with pytest.raises(FmuArchiveProblem, match="refused before extraction"):
+        check_fmu_archive(bomb)
+
+
+@pytest.mark.parametrize("ts,duration,expected", [
+    ("5e-324", "0.03", "Ts = 5e-324 s is outside [1e-06, 3600] s"),
+    ("1e-6", "1e308", "more than the 1000000 a run may have"),
+    ("4000.0", "8000.0", "Ts = 4000.0 s is outside"),
+])
+def test_ts_and_the_sample_count_have_bounds_and_check_goes_on(tmp_path: Path, capsys, ts: str, duration: str,
+                                                               expected: str) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text(BASE.format(name="bad", duration=duration, controller=SMC).replace("Ts = 0.003", f"Ts = {ts}"))
+    good = scenario(tmp_path, "good")
+    assert main(["check", str(bad), str(good)]) == 2
+    captured = capsys.readouterr()
+    assert expected in captured.err and "internal error" not in captured.err, captured.err
+    assert f"{good}: ok" in captured.out
+    assert run(bad, "-o", tmp_path / "out") == 2
+
+
+def test_check_goes_on_after_a_bug_of_ours(tmp_path: Path, capsys, monkeypatch) -> None:
+    from trirotor.spec import sweep_spec
+
+    real = sweep_spec.load_any
+
+    def flaky(path):
+        if Path(path).name == "a.toml":
+            raise OverflowError("cannot convert float infinity to integer")
+        return real(path)
+
+    monkeypatch.setattr(sweep_spec, "load_any", flaky)
+    a, b = scenario(tmp_path, "a"), scenario(tmp_path, "b")
+    assert main(["check", str(a), str(b)]) == 70
+    captured = capsys.readouterr()
+    assert "a.toml: internal error: OverflowError" in captured.err and f"{b}: ok" in captured.out
+
+
+# -- plausible values ---------------------------------------------------------------------------------
+
+PLAUSIBLE = """\
+kind = "trirotor.scenario"
+name = "p"
+duration = {duration}
+Ts = {ts}
+[initial]
+phi = {phi}
+phi_dot = {rate}
+[controller]
+type = "smc_tde"
+[reference.theta]
+type = "step"
+time = 0.1
+final = {ref}
+"""
+
+
+def _plausible(tmp_path: Path, phi="0.1", ts="0.003", duration="0.3", rate="0.0", ref="0.1") -> Path:
+    p = tmp_path / "p.toml"
+    p.write_text(PLAUSIBLE.format(phi=phi, ts=ts, duration=duration, rate=rate, ref=ref))
+    return p
+
+
+@pytest.mark.parametrize("kw,expected", [
+    ({"phi": "45"}, 'initial.phi = 45: beyond 2 pi rad; degrees? write "45 deg"'),
+    ({"phi": "-90.0"}, 'degrees? write "-90 deg"'),
+    ({"ts": "3", "duration": "30"}, "Ts = 3 s: beyond 0.1 s"),
+    ({"duration": "900"}, "300000 samples: beyond 200000"),
+    ({"ref": "30"}, 'reference.theta.final = 30: beyond 2 pi rad'),
+])
+def test_check_warns_on_implausible_values_and_strict_refuses_them(tmp_path: Path, capsys, kw, expected) -> None:
+    p = _plausible(tmp_path, **kw)
+    assert main(["check", str(p)]) == 0
+    captured = capsys.readouterr()
+    assert f"{p}: warning: " in captured.err and expected in captured.err, captured.err
+    assert "1 warning" in captured.out
+    assert main(["check", "--strict", str(p)]) == 2
+    assert f"{p}: error: " in capsys.readouterr().err
+
+
+def test_plausible_values_pass_without_warning(tmp_path: Path, capsys) -> None:
+    assert main(["check", "--strict", str(_plausible(tmp_path, phi='"45 deg"', rate='"30 deg/s"'))]) == 0
+    assert "warning" not in capsys.readouterr().err
+    assert main(["check", "--strict", *map(str, sorted((ROOT / "scenarios").glob("*.toml")))]) == 0
+
+
+def test_angle_and_rate_fields_take_units_converted_once_at_load(tmp_path: Path) -> None:
+    import math
+
+    from trirotor.spec.scenario import load_scenario
+
+    sc = load_scenario(_plausible(tmp_path, phi='"45 deg"', rate='"30 deg/s"'))
+    assert sc.initial.phi == math.radians(45) and sc.initial.phi_dot == math.radians(30)
+    assert load_scenario(_plausible(tmp_path, phi='"0.5 rad"')).initial.phi == 0.5
+    dumped = sc.model_dump(mode="json")
+    assert dumped["initial"]["phi"] == math.radians(45)  # stored in rad, once
+
+
+@pytest.mark.parametrize("value", ['"45 degs"', '"deg"', '"45 deg/s"', '"1e999 deg"', '"45"'])
+def test_a_bad_unit_string_is_bad_input_naming_the_field(tmp_path: Path, capsys, value: str) -> None:
+    assert main(["check", str(_plausible(tmp_path, phi=value))]) == 2
+    err = capsys.readouterr().err
+    assert "initial.phi:" in err and ("is not an angle" in err or "not a finite" in err), err
+
+
+# -- engines ------------------------------------------------------------------------------------------
+
+def test_engine_auto_without_a_compiler_falls_back_with_a_note_and_the_same_results(tmp_path: Path, capsys,
+                                                                                     monkeypatch) -> None:
+    import numpy as np
+
+    from trirotor.analysis import evaluate as ev
+    from trirotor_control._build import CBuildError
+
+    def no_compiler(plant):
+        raise CBuildError("cannot run the C compiler 'cc': No such file or directory")
+
+    auto = scenario(tmp_path, "auto")
+    auto.write_text(auto.read_text() + "[solver]\nengine = \"auto\"\n")
+    native = scenario(tmp_path, "native")
+    native.write_text(native.read_text() + "[solver]\nengine = \"native\"\n")
+    python = scenario(tmp_path, "python")
+    assert run(python, "-o", tmp_path / "out") == 0
+    assert run(native, "-o", tmp_path / "out") == 0
+    old_native = (tmp_path / "out" / "native" / "metrics.json").read_bytes()
+    monkeypatch.setattr(ev, "NativeEngine", no_compiler)
+    monkeypatch.setattr(ev, "_ENGINES", type(ev._ENGINES)())
+    monkeypatch.setattr(ev, "_NOTED", set())
+    assert run(auto, "-o", tmp_path / "out") == 0
+    assert "the native engine could not be built" in capsys.readouterr().err
+    a = np.genfromtxt(tmp_path / "out" / "auto" / "timeseries.csv", delimiter=",", skip_header=1)
+    p = np.genfromtxt(tmp_path / "out" / "python" / "timeseries.csv", delimiter=",", skip_header=1)
+    assert np.array_equal(a, p, equal_nan=True)
+    assert run(native, "-o", tmp_path / "out") == 3
+    assert "could not build the native engine" in capsys.readouterr().err
+    assert (tmp_path / "out" / "native" / "metrics.json").read_bytes() == old_native  # not moved
+
+
+def test_a_worker_killed_while_the_cluster_starts_does_not_end_the_sweep(tmp_path: Path, capsys,
+                                                                         monkeypatch) -> None:
+    import distributed
+
+    real, calls = distributed.LocalCluster, []
+
+    def killed_once(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError("Cluster failed to start: Nanny failed to start.")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(distributed, "LocalCluster", killed_once)
+    scenario(tmp_path, "s")
+    (tmp_path / "sw.toml").write_text(SWEEP)
+    assert main(["sweep", str(tmp_path / "sw.toml"), "-o", str(tmp_path / "out"), "--workers", "1",
+                 "--no-figures"]) == 0
+    assert "starting it again" in capsys.readouterr().err and len(calls) == 2
+    assert (tmp_path / "out" / "sw" / "summary.json").is_file()

@@ -5,6 +5,7 @@ The command line, the pytest plugin and the sweep workers all call :func:`evalua
 
 from __future__ import annotations
 
+import sys
 import time
 import weakref
 from dataclasses import dataclass, field, fields
@@ -58,23 +59,51 @@ def judge(trajectory: Trajectory) -> RunResult:
 _ENGINES: "weakref.WeakKeyDictionary[PlantFMU, NativeEngine]" = weakref.WeakKeyDictionary()
 
 
-def simulate(sim: Simulator, sc: Scenario, progress: Callable[[float], None] | None = None) -> Trajectory:
-    """One run on the engine ``solver.engine`` names: the master's Python loop, or the compiled
-    closed loop (native; one per FMU instance, built once) where it supports the scenario."""
+def _notice(message: str) -> None:
+    """A note on stderr, once per process and message (a fallback is said, not repeated per run)."""
+    if message not in _NOTED:
+        _NOTED.add(message)
+        print(f"note: {message}", file=sys.stderr)
+
+
+_NOTED: set[str] = set()
+
+
+def prepare(sim: Simulator, sc: Scenario) -> NativeEngine | None:
+    """The native engine ``sc`` runs on (built once per FMU instance), or None for the Python
+    master: ``engine = "python"``, a scenario the native engine does not support under ``"auto"``,
+    or, under ``"auto"``, a native engine that cannot be built (no C compiler): then the Python
+    master runs, with a note, to the same results. Under ``"native"`` an unsupported scenario is
+    BadInput (exit 2) and an engine that cannot be built ControllerBuildFailed (exit 3). Call it
+    before anything moves: the error comes before the results folder changes."""
     if sc.solver.engine == "python":
-        return sim.run(sc, progress=progress)
+        return None
     plant = sim.plant_for(sc)
     why = unsupported(sc, plant)
     if why is not None:
         if sc.solver.engine == "native":
             raise BadInput(f"{sc.name}: solver.engine = 'native' cannot run this scenario: {why}")
-        return sim.run(sc, progress=progress)
+        return None
     engine = _ENGINES.get(plant)
     if engine is None:
         try:
             engine = _ENGINES[plant] = NativeEngine(plant)
-        except CBuildError as exc:
-            raise ControllerBuildFailed(f"could not build the native engine: {exc}") from None
+        except (CBuildError, OSError) as exc:
+            if sc.solver.engine == "native":
+                raise ControllerBuildFailed(f"could not build the native engine: {exc}") from None
+            _notice(f"solver.engine = 'auto': the native engine could not be built ({str(exc).splitlines()[0]}); "
+                    "the Python master runs instead, to the same results")
+            return None
+    return engine
+
+
+def simulate(sim: Simulator, sc: Scenario, progress: Callable[[float], None] | None = None) -> Trajectory:
+    """One run on the engine ``solver.engine`` names (see :func:`prepare`): the master's Python
+    loop, or the compiled closed loop where it supports the scenario."""
+    engine = prepare(sim, sc)
+    if engine is None:
+        return sim.run(sc, progress=progress)
+    plant = sim.plant_for(sc)
     wall0 = time.perf_counter()
     data, status, message = engine.run(sc, progress=progress)
     t_end = float(data[-1, 0]) if len(data) else 0.0

@@ -198,7 +198,7 @@ def _results_root(output: Path) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from trirotor.analysis.evaluate import evaluate
+    from trirotor.analysis.evaluate import evaluate, prepare
     from trirotor.sim.master import Simulator
     from trirotor.analysis.metrics import verdict_table
     from trirotor.fmi.plant import resolve_fmu
@@ -216,6 +216,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         with Simulator(fmu) as sim:
             for sc, folder in zip(scenarios, folders):
                 print(f"== {sc.name}: {sc.duration:g} s at Ts = {sc.Ts:g} s", flush=True)
+                prepare(sim, sc)  # the engine built (or refused, exit 2/3) before anything moves
                 folder.retire()  # while this run is on, the old result does not look current
                 result = evaluate(sim, sc, progress=_progress(sc.name))
                 code = EXIT_PASS if result.passed else EXIT_FAIL

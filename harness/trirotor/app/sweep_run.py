@@ -299,14 +299,30 @@ def probe_scheduler(address: str, timeout: float | None = None) -> None:
         raise SweepRefused(f"{address} answered, but not as a Dask scheduler")
 
 
+#: Tries at starting the local cluster: a worker killed while it starts ("Nanny failed to start")
+#: fails the whole LocalCluster, which then closes what it started; a fresh one is started instead.
+CLUSTER_START_TRIES = 3
+
+
 def _local_cluster(workers: int | None):
     import logging
 
-    from distributed import LocalCluster
+    import distributed
 
     n = workers if workers else (os.cpu_count() or 1)
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                        silence_logs=logging.ERROR)
+    last: BaseException | None = None
+    for attempt in range(1, CLUSTER_START_TRIES + 1):
+        try:
+            return distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                            dashboard_address=":0", silence_logs=logging.ERROR)
+        except Exception as exc:  # noqa: BLE001 - a worker process died while the cluster started
+            last = exc
+            if attempt < CLUSTER_START_TRIES:
+                print(f"note: the local Dask cluster did not start ({type(exc).__name__}: {exc}); "
+                      f"starting it again ({attempt + 1} of {CLUSTER_START_TRIES})", file=sys.stderr)
+                time.sleep(0.5 * attempt)
+    raise RuntimeError(f"the local Dask cluster could not start in {CLUSTER_START_TRIES} tries: "
+                       f"{type(last).__name__}: {last}")
 
 
 def _check_workers(client, fmu: str, sha: str) -> None:
