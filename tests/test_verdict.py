@@ -747,3 +747,136 @@ def test_a_worker_killed_while_the_cluster_starts_does_not_end_the_sweep(tmp_pat
                  "--no-figures"]) == 0
     assert "starting it again" in capsys.readouterr().err and len(calls) == 2
     assert (tmp_path / "out" / "sw" / "summary.json").is_file()
+
+
+# -- undefined metrics said out loud; the same law, the same verdict -----------------------------------
+
+UNDEFINED = """\
+kind = "trirotor.scenario"
+name = "u"
+duration = 0.3
+Ts = 0.003
+[initial]
+phi = 0.1
+[controller]
+type = "python"
+class = "trirotor_control.baselines:CascadedPid"
+[[criteria]]
+metric = "reaching_margin"
+axis = "phi"
+min = 0.0
+{extra}
+[[criteria]]
+metric = "peak_torque"
+axis = "phi"
+max = 100.0
+"""
+
+
+def test_an_undefined_metric_shows_its_reason_in_every_table(tmp_path: Path, capsys) -> None:
+    p = tmp_path / "u.toml"
+    p.write_text(UNDEFINED.format(extra=""))
+    assert run(p, "-o", tmp_path / "out") == 1
+    out = capsys.readouterr().out
+    assert "FAIL  (undefined: the controller states no sliding-mode law" in out, out
+    summary = json.loads((tmp_path / "out" / "u" / "metrics.json").read_text())
+    crit = summary["criteria"][0]
+    assert crit["value"] is None and crit["reason"].startswith("the controller states no sliding-mode law")
+    assert summary["undefined"]["phi"]["reaching_margin"] == crit["reason"]
+    report = (tmp_path / "out" / "u" / "report.md").read_text()
+    assert "undefined: the controller states no sliding-mode law" in report
+
+
+def test_the_junit_properties_show_the_reason(pytester: pytest.Pytester) -> None:
+    pytester.makefile(".toml", u=UNDEFINED.format(extra=""))
+    result = pytester.runpytest("-p", "trirotor", "--junitxml=report.xml")
+    result.assert_outcomes(failed=1)
+    xml = (pytester.path / "report.xml").read_text()
+    assert 'value="undefined: the controller states no sliding-mode law' in xml
+    result.stdout.fnmatch_lines(["*undefined: the controller states no sliding-mode law*"])
+
+
+def test_a_criterion_may_skip_an_undefined_metric_and_says_so(tmp_path: Path, capsys) -> None:
+    p = tmp_path / "u.toml"
+    p.write_text(UNDEFINED.format(extra='undefined = "skip"'))
+    assert run(p, "-o", tmp_path / "out") == 0
+    out = capsys.readouterr().out
+    assert "skipped  (undefined: the controller states no sliding-mode law" in out, out
+    summary = json.loads((tmp_path / "out" / "u" / "metrics.json").read_text())
+    assert summary["passed"] is True and summary["criteria"][0]["skipped"] is True
+    assert "1 of 1 criteria met, 1 skipped" in summary["summary"]
+
+
+def test_skip_never_passes_a_run_that_ended_early(tmp_path: Path) -> None:
+    p = tmp_path / "u.toml"
+    p.write_text(UNDEFINED.format(extra='undefined = "skip"') + "[bounds]\nmax_abs_angle = 0.05\n")
+    assert run(p, "-o", tmp_path / "out") == 1
+    summary = json.loads((tmp_path / "out" / "u" / "metrics.json").read_text())
+    assert summary["status"] == "diverged" and summary["passed"] is False
+    assert all(c["skipped"] is False for c in summary["criteria"])
+
+
+def test_undefined_is_fail_or_skip_only(tmp_path: Path, capsys) -> None:
+    p = tmp_path / "u.toml"
+    p.write_text(UNDEFINED.format(extra='undefined = "pass"'))
+    assert main(["check", str(p)]) == 2
+    assert "criteria[0].undefined" in capsys.readouterr().err
+
+
+def _short_tracking(tmp_path: Path) -> Path:
+    text = (ROOT / "scenarios" / "paper_tracking.toml").read_text()
+    p = tmp_path / "paper_tracking.toml"
+    p.write_text(text)
+    return p
+
+
+def test_compare_gives_the_smc_tde_contender_the_scenarios_verdict(tmp_path: Path, capsys) -> None:
+    p = _short_tracking(tmp_path)
+    assert main(["compare", str(p), "--controller", "smc_tde", "-o", str(tmp_path / "out"), "--no-figures"]) == 0
+    out = capsys.readouterr().out
+    lines = [x for x in out.splitlines() if x.startswith(("scenario ", "smc_tde "))]
+    assert len(lines) == 2 and all("PASS" in x and "15/15" in x and "undefined" not in x for x in lines), out
+    cmp = tmp_path / "out" / "paper_tracking" / "compare"
+    a = json.loads((cmp / "scenario" / "metrics.json").read_text())
+    b = json.loads((cmp / "smc_tde" / "metrics.json").read_text())
+    assert a["metrics"]["phi"]["reaching_margin"] == b["metrics"]["phi"]["reaching_margin"] is not None
+
+
+def test_the_controller_fmu_gets_the_same_verdict_on_the_same_columns(tmp_path: Path) -> None:
+    from trirotor.analysis.evaluate import evaluate
+    from trirotor.sim.master import Simulator
+    from trirotor.spec.scenario import parse_scenario, read_toml
+
+    p = _short_tracking(tmp_path)
+    data = read_toml(p)
+    fmu = dict(data, controller={"type": "fmu"})
+    with Simulator() as sim:
+        own, via_fmu = evaluate(sim, parse_scenario(data, p)), evaluate(sim, parse_scenario(fmu, p))
+    assert own.passed and via_fmu.passed
+    assert [(v.metric, v.axis, v.value, v.passed) for v in own.verdicts] == \
+        [(v.metric, v.axis, v.value, v.passed) for v in via_fmu.verdicts]
+
+
+def test_a_plugin_declaring_its_sliding_law_gets_bound_17(tmp_path: Path) -> None:
+    from trirotor.analysis.evaluate import evaluate
+    from trirotor.sim.master import Simulator
+    from trirotor.spec.scenario import parse_scenario, read_toml
+
+    (tmp_path / "law.py").write_text(textwrap.dedent('''
+        from trirotor_control.baselines import SmcTde
+
+        class Declared(SmcTde):
+            pass
+
+        class Silent(SmcTde):
+            sliding_law = None
+    '''))
+    p = _short_tracking(tmp_path)
+    data = read_toml(p)
+    with Simulator() as sim:
+        results = {cls: evaluate(sim, parse_scenario(dict(data, controller={"type": "python", "class": f"law:{cls}",
+                                                                            "params": {"K": 2.0, "lam": 10.0}}), p))
+                   for cls in ("Declared", "Silent")}
+    assert results["Declared"].passed
+    silent = [v for v in results["Silent"].verdicts if v.metric == "reaching_margin"]
+    assert silent and all(not v.passed and "states no sliding-mode law" in v.reason for v in silent)
