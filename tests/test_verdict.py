@@ -880,3 +880,13 @@ def test_a_plugin_declaring_its_sliding_law_gets_bound_17(tmp_path: Path) -> Non
     assert results["Declared"].passed
     silent = [v for v in results["Silent"].verdicts if v.metric == "reaching_margin"]
     assert silent and all(not v.passed and "states no sliding-mode law" in v.reason for v in silent)
+
+
+@pytest.mark.parametrize("second", ["S", "s.partial", "s.previous", "s.lock"])
+def test_run_refuses_names_whose_folders_collide(tmp_path: Path, capsys, second: str) -> None:
+    a = scenario(tmp_path, "s")
+    b = tmp_path / "b.toml"
+    b.write_text(BASE.format(name=second, duration=0.03, controller=SMC))
+    assert run(a, b, "-o", tmp_path / "out") == 2
+    assert "distinct 'name'" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "s").exists()

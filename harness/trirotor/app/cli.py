@@ -180,10 +180,15 @@ def _load_scenarios(paths: Sequence[Path]) -> list:
     if refused:  # found before anything runs
         raise TrirotorError("\n".join(refused))
     names = [s.name for s in scenarios]
-    dup = sorted({n for n in names if names.count(n) > 1})
+    folded = [n.casefold() for n in names]  # a file system that folds case makes 'A' and 'a' one folder
+    dup = sorted({n for n in names if folded.count(n.casefold()) > 1})
     if dup:
         raise TrirotorError(f"several scenarios are named {', '.join(dup)}; their results would "
                             "overwrite each other (give each a distinct 'name')")
+    aux = sorted(n for n in names for m in names for x in (".partial", ".previous", ".lock") if n == m + x)
+    if aux:
+        raise TrirotorError(f"scenario name {aux[0]!r} is the name of another scenario's working folder; "
+                            "give it a distinct 'name'")
     return scenarios
 
 

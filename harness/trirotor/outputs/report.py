@@ -161,7 +161,7 @@ def _criteria_note(ax, verdicts: list[Verdict]) -> None:
     if not verdicts:
         return
     lines = [f"{v.metric} = {_fmt(v.value, METRIC_UNITS.get(v.metric, ''))} ({v.bound_text()}): "
-             f"{'pass' if v.passed else 'FAIL'}" for v in verdicts]
+             f"{v.outcome()}" for v in verdicts]
     ax.text(0.01, 0.03, "\n".join(lines), transform=ax.transAxes, fontsize=6.5, va="bottom",
             bbox=dict(facecolor="white", edgecolor="0.7", alpha=0.85, boxstyle="round,pad=0.2"))
 

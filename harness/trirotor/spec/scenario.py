@@ -915,13 +915,30 @@ def controller_fmu_problems(md: Any, mapping: dict[str, str | None], params: dic
 
 def _check_controller_fmu(sc: Scenario) -> list[str]:
     """A controller FMU given by path can be driven: its archive may be extracted and its model
-    description fits (:func:`controller_fmu_problems`). The default (ours, built on demand) fits."""
+    description fits (:func:`controller_fmu_problems`). The default (ours, built on demand) fits.
+    Remembered per file state, mapping and params: a sweep's draws read the FMU once."""
     spec = sc.controller
     if not isinstance(spec, FmuControllerSpec) or spec.path is None:
         return []
     path = sc.base_dir / spec.path
-    if not path.is_file():
+    try:
+        st = path.stat()
+    except OSError:
         return [f"controller.path: file not found: {path}"]
+    if not path.is_file():
+        return [f"controller.path: not a file: {path}"]
+    key = (str(path), st.st_mtime_ns, st.st_size, repr(sorted(spec.mapping.items())), repr(sorted(spec.params.items())))
+    if key not in _FMU_CHECKS:
+        if len(_FMU_CHECKS) >= 64:
+            _FMU_CHECKS.clear()
+        _FMU_CHECKS[key] = tuple(_read_controller_fmu(path, spec))
+    return list(_FMU_CHECKS[key])
+
+
+_FMU_CHECKS: dict[tuple, tuple[str, ...]] = {}
+
+
+def _read_controller_fmu(path: Path, spec: FmuControllerSpec) -> list[str]:
     from fmpy import read_model_description
 
     from trirotor.spec.schema import FmuArchiveProblem, check_fmu_archive
