@@ -41,6 +41,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fmu", type=Path, default=None, help="use this FMU instead of building ours")
     c = sub.add_parser("check", help="validate scenario (or sweep) files without running them")
     c.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    c.add_argument("--strict", action="store_true", help="warnings (implausible values) are errors (exit 2)")
     ls = sub.add_parser("list", help="what a scenario can name: metrics, signals or controllers")
     ls.add_argument("what", choices=("metrics", "signals", "controllers"))
     b = sub.add_parser("build-fmu", help="build the plant FMUs (FMI 2.0 and 3.0) from their C sources")
@@ -117,19 +118,40 @@ def _error(message: str) -> None:
     print(f"error: {message}", file=sys.stderr)
 
 
-def cmd_check(files: Sequence[Path]) -> int:
+def cmd_check(files: Sequence[Path], strict: bool = False) -> int:
+    """Each file checked, whatever the one before did: 0 all valid, 2 some invalid (or, with
+    ``strict``, warned about), 70 when checking one hit a bug of ours (the others are still checked)."""
     from trirotor.spec.scenario import ScenarioError
     from trirotor.spec.sweep_spec import load_any
 
-    bad = 0
+    bad = internal = 0
     for f in files:
         try:
             kind, obj = load_any(f)
-            print(f"{f}: ok ({kind} '{obj.name}')")
         except ScenarioError as exc:
             print(str(exc), file=sys.stderr)
             bad += 1
-    return EXIT_BAD_INPUT if bad else EXIT_PASS
+            continue
+        except TrirotorError as exc:
+            print(f"{f}: {exc}", file=sys.stderr)
+            bad += 1
+            continue
+        except Exception as exc:  # noqa: BLE001 - a bug of ours: said, and the next file is checked
+            if os.environ.get("TRIROTOR_DEBUG"):
+                raise
+            print(f"{f}: internal error: {type(exc).__name__}: {exc} (a bug in trirotor, not in your "
+                  "file; TRIROTOR_DEBUG=1 shows the traceback)", file=sys.stderr)
+            internal += 1
+            continue
+        warnings = list(getattr(obj, "warnings", []))
+        for w in warnings:
+            print(f"{f}: {'error' if strict else 'warning'}: {w}", file=sys.stderr)
+        if strict and warnings:
+            bad += 1
+            continue
+        note = f"; {len(warnings)} warning{'s' * (len(warnings) > 1)}" if warnings else ""
+        print(f"{f}: ok ({kind} '{obj.name}'{note})")
+    return EXIT_INTERNAL if internal else EXIT_BAD_INPUT if bad else EXIT_PASS
 
 
 def _load_scenarios(paths: Sequence[Path]) -> list:
@@ -144,6 +166,9 @@ def _load_scenarios(paths: Sequence[Path]) -> list:
             scenarios.append(load_scenario(f))
         except ScenarioError as exc:
             errors.append(str(exc))
+            continue
+        for w in scenarios[-1].warnings:
+            print(f"warning: {f}: {w}", file=sys.stderr)
     if errors:
         raise _FileErrors("\n".join(errors))
     if not scenarios:
@@ -155,17 +180,22 @@ def _load_scenarios(paths: Sequence[Path]) -> list:
     if refused:  # found before anything runs
         raise TrirotorError("\n".join(refused))
     names = [s.name for s in scenarios]
-    dup = sorted({n for n in names if names.count(n) > 1})
+    folded = [n.casefold() for n in names]  # a file system that folds case makes 'A' and 'a' one folder
+    dup = sorted({n for n in names if folded.count(n.casefold()) > 1})
     if dup:
         raise TrirotorError(f"several scenarios are named {', '.join(dup)}; their results would "
                             "overwrite each other (give each a distinct 'name')")
+    aux = sorted(n for n in names for m in names for x in (".partial", ".previous", ".lock") if n == m + x)
+    if aux:
+        raise TrirotorError(f"scenario name {aux[0]!r} is the name of another scenario's working folder; "
+                            "give it a distinct 'name'")
     return scenarios
 
 
 def _results_root(output: Path) -> None:
     """The folder given with -o exists (created) and is a folder: found before anything runs."""
     if output.exists() and not output.is_dir():
-        raise TrirotorError(f"-o {output}: cannot create the results folder: it is a file")
+        raise WriteError(f"-o {output}: cannot create the results folder: a file of that name is in the way")
     try:
         output.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -173,7 +203,7 @@ def _results_root(output: Path) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from trirotor.analysis.evaluate import evaluate
+    from trirotor.analysis.evaluate import evaluate, prepare
     from trirotor.sim.master import Simulator
     from trirotor.analysis.metrics import verdict_table
     from trirotor.fmi.plant import resolve_fmu
@@ -191,6 +221,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         with Simulator(fmu) as sim:
             for sc, folder in zip(scenarios, folders):
                 print(f"== {sc.name}: {sc.duration:g} s at Ts = {sc.Ts:g} s", flush=True)
+                prepare(sim, sc)  # the engine built (or refused, exit 2/3) before anything moves
                 folder.retire()  # while this run is on, the old result does not look current
                 result = evaluate(sim, sc, progress=_progress(sc.name))
                 code = EXIT_PASS if result.passed else EXIT_FAIL
@@ -241,13 +272,26 @@ def cmd_build(args: argparse.Namespace) -> int:
     return EXIT_PASS
 
 
+#: The arguments that name where results (or the FMU) are: made absolute before any plugin code
+#: runs, so that a plugin that changes the working directory cannot move them.
+_PATH_ARGS = ("output", "fmu", "output_dir", "cross_check")
+
+
+def _absolute_paths(args: argparse.Namespace) -> None:
+    for name in _PATH_ARGS:
+        value = getattr(args, name, None)
+        if isinstance(value, Path):
+            setattr(args, name, Path(os.path.abspath(value)))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``trirotor`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
+    _absolute_paths(args)
     from trirotor.app.compare import cmd_compare
     from trirotor.app.sweep_run import cmd_sweep
 
-    commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files), "build-fmu": cmd_build,
+    commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files, a.strict), "build-fmu": cmd_build,
                 "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what), "compare": cmd_compare}
     try:
         return commands[args.command](args)
