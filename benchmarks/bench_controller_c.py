@@ -5,7 +5,7 @@ binding, and in Python.
 
 Times (ns per step, best and median of ``repeats``):
 - "C loop": a small C driver (written to a temporary folder, compiled with the library's own flags,
-  trirotor_control._build.C_FLAGS) calls smc_tde_step over a precomputed input sequence and reads
+  trirotor_control.cbuild.C_FLAGS) calls smc_tde_step over a precomputed input sequence and reads
   CLOCK_MONOTONIC around the loop;
 - "ctypes": CSmcTdeController.step from a Python loop (what the co-simulation master pays);
 - "Python": SmcTdeController.step from the same loop.
@@ -43,7 +43,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from trirotor_control import SmcTdeController, SmcTdeParams  # noqa: E402
-from trirotor_control import _build, smc_tde  # noqa: E402
+from trirotor_control import cbuild, smc_tde  # noqa: E402
 from trirotor_control import ThrustAllocator  # noqa: E402
 from trirotor_control.c_binding import CSmcTdeController, CThrustAllocator, allocation_sources, c_sources  # noqa: E402
 
@@ -157,8 +157,8 @@ def build_c_driver(folder: Path) -> Path:
     driver = folder / "bench_driver.c"
     driver.write_text(C_DRIVER)
     exe = folder / "bench_driver"
-    cc = os.environ.get("CC", "").split() or ["cc"]
-    flags = [f for f in _build.C_FLAGS if f not in ("-fPIC", "-Wpedantic")]
+    cc = cbuild.compiler()
+    flags = [f for f in cbuild.C_FLAGS if f not in ("-fPIC", "-Wpedantic")]
     subprocess.run([*cc, *flags, f"-I{header.parent}", str(driver), str(source), "-o", str(exe), "-lm"],
                    check=True)
     return exe
@@ -352,8 +352,8 @@ def bench_allocation(folder: Path, calls: int, repeats: int) -> None:
     driver = folder / "bench_alloc.c"
     driver.write_text(ALLOC_DRIVER)
     exe = folder / "bench_alloc"
-    cc = os.environ.get("CC", "").split() or ["cc"]
-    flags = [f for f in _build.C_FLAGS if f not in ("-fPIC", "-Wpedantic")]
+    cc = cbuild.compiler()
+    flags = [f for f in cbuild.C_FLAGS if f not in ("-fPIC", "-Wpedantic")]
     subprocess.run([*cc, *flags, f"-I{header.parent}", str(driver), str(source), "-o", str(exe), "-lm"], check=True)
     hdr = f"{'allocation':<18} {'C loop ns':>17} {'ctypes ns':>17} {'Python ns':>17}  {'saturated':>9}"
     print("\n" + hdr)
@@ -377,7 +377,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
 
     print(f"python {platform.python_version()}, {os.cpu_count()} CPUs, {platform.machine()}; "
-          f"C flags {' '.join(_build.C_FLAGS)}")
+          f"C flags {' '.join(cbuild.C_FLAGS)}")
     print(f"C loop: {a.c_steps} steps x {a.repeats}; Python loops: {a.steps} steps x {a.repeats}\n")
     hdr = (f"{'case':<13} {'C loop ns':>17} {'ctypes ns':>17} {'Python ns':>17}   "
            f"{'flops':>5} {'(+-, *, /)':>13} {'libm':>5} {'cmp':>4}")

@@ -43,7 +43,7 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from trirotor_control._build import C_FLAGS, CBuildError, build_shared_library  # noqa: E402
+from trirotor_control.cbuild import CBuildError, build_shared_library  # noqa: E402
 from trirotor.sim import native_engine as ne  # noqa: E402
 from trirotor.analysis.evaluate import judge  # noqa: E402
 from trirotor.sim.master import COLUMNS, Simulator, Trajectory, configure_plant  # noqa: E402
@@ -125,9 +125,9 @@ def direct_library(fmu: Path, build_dir: Path, stub: bool) -> ctypes.CDLL:
         model = [src / Path(n).name for n in names if Path(n).name in ("model.c", "trig.c")]
         sources += model
         depends += [src / Path(n).name for n in names if n.endswith(".h")]
-    flags = (*C_FLAGS, ne._HYPOT_FLAG, *(("-DDIRECT_STUB",) if stub else ()))
+    defines = (ne._HYPOT_DEFINE, *(("DIRECT_STUB",) if stub else ()))
     lib = ctypes.CDLL(str(build_shared_library("trirotor_native_direct", sources, depends=depends,
-                                               build_dir=build_dir, flags=flags)))
+                                               build_dir=build_dir, defines=defines)))
     lib.trn_run_samples.argtypes = (ctypes.c_void_p, ctypes.c_longlong)
     lib.direct_sizeof.restype = ctypes.c_ulong
     return lib

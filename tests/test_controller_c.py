@@ -8,7 +8,7 @@
   untouched;
 - tests/c_controller/test_smc_tde.c compiled with the strict warning set (and -fanalyzer, and under
   AddressSanitizer + UBSan) and run; the header compiles as C++; only smc_tde_* is exported;
-- _build.build_shared_library rebuilds exactly when sources or flags change, atomically.
+- cbuild.build_shared_library rebuilds exactly when sources or flags change, atomically.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from trirotor_control import (
     thrusts_to_torques,
     torques_to_thrusts,
 )
-from trirotor_control import _build
+from trirotor_control import cbuild
 from trirotor_control import c_binding
 from trirotor_control.c_binding import CSmcTdeController
 
@@ -551,16 +551,16 @@ def _sources(tmp: Path) -> tuple[Path, Path]:
 def test_build_rebuilds_only_when_sources_or_flags_change(tmp_path):
     src, hdr = (Path(p) for p in _sources(tmp_path))
     out = tmp_path / "build"
-    lib = _build.build_shared_library("smc_tde", [src], depends=[hdr], build_dir=out)
+    lib = cbuild.build_shared_library("smc_tde", [src], depends=[hdr], build_dir=out)
     assert lib.parent == out and lib.is_file() and lib.name.startswith("libsmc_tde-")
     mtime = lib.stat().st_mtime_ns
-    assert _build.build_shared_library("smc_tde", [src], depends=[hdr], build_dir=out) == lib
+    assert cbuild.build_shared_library("smc_tde", [src], depends=[hdr], build_dir=out) == lib
     assert lib.stat().st_mtime_ns == mtime  # not compiled again
     hdr.write_text(hdr.read_text() + "\n/* a change */\n")
-    lib2 = _build.build_shared_library("smc_tde", [src], depends=[hdr], build_dir=out)
+    lib2 = cbuild.build_shared_library("smc_tde", [src], depends=[hdr], build_dir=out)
     assert lib2 != lib and lib2.is_file() and lib.is_file()  # the old build stays for whoever loaded it
-    lib3 = _build.build_shared_library("smc_tde", [src], depends=[hdr], build_dir=out,
-                                       flags=(*_build.C_FLAGS, "-DSMC_TDE_MAX_DELAY=4"))
+    lib3 = cbuild.build_shared_library("smc_tde", [src], depends=[hdr], build_dir=out,
+                                       defines=("SMC_TDE_MAX_DELAY=4",))
     assert lib3 not in (lib, lib2)
     assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in (lib, lib2, lib3))  # no temp left
 
@@ -568,15 +568,15 @@ def test_build_rebuilds_only_when_sources_or_flags_change(tmp_path):
 def test_build_errors_name_the_cause(tmp_path, monkeypatch):
     src, hdr = (Path(p) for p in _sources(tmp_path))
     src.write_text(src.read_text() + "\nint broken(void) { return }\n")
-    with pytest.raises(_build.CBuildError, match="compiling smc_tde failed") as ei:
-        _build.build_shared_library("smc_tde", [src], depends=[hdr], build_dir=tmp_path / "b")
+    with pytest.raises(cbuild.CBuildError, match="compiling smc_tde failed") as ei:
+        cbuild.build_shared_library("smc_tde", [src], depends=[hdr], build_dir=tmp_path / "b")
     assert "error" in ei.value.output
     assert not any((tmp_path / "b").iterdir())
-    with pytest.raises(_build.CBuildError, match="not found"):
-        _build.build_shared_library("smc_tde", [tmp_path / "missing.c"], build_dir=tmp_path / "b")
+    with pytest.raises(cbuild.CBuildError, match="not found"):
+        cbuild.build_shared_library("smc_tde", [tmp_path / "missing.c"], build_dir=tmp_path / "b")
     monkeypatch.setenv("CC", "/nonexistent/cc")
-    with pytest.raises(_build.CBuildError, match="cannot run the C compiler"):
-        _build.build_shared_library("smc_tde", [C_DIR / "smc_tde.c"], build_dir=tmp_path / "c")
+    with pytest.raises(cbuild.CBuildError, match="cannot run the C compiler"):
+        cbuild.build_shared_library("smc_tde", [C_DIR / "smc_tde.c"], build_dir=tmp_path / "c")
 
 
 def test_binding_builds_into_the_given_or_default_build_dir(tmp_path, monkeypatch):
@@ -585,4 +585,38 @@ def test_binding_builds_into_the_given_or_default_build_dir(tmp_path, monkeypatc
     monkeypatch.setenv("TRIROTOR_BUILD_DIR", str(tmp_path / "env"))
     assert CSmcTdeController().library_path.parent == tmp_path / "env"
     monkeypatch.delenv("TRIROTOR_BUILD_DIR")
-    assert CSmcTdeController().library_path.parent == _build.default_build_dir() == ROOT / "build"
+    assert CSmcTdeController().library_path.parent == cbuild.default_build_dir() == ROOT / "build"
+
+
+def test_one_compiler_lookup_and_one_flag_set_for_every_artefact(tmp_path, monkeypatch):
+    """$CC is parsed once, with shlex (a quoted path with a space, an extra argument), and every C
+    artefact (a ctypes library, the native engine, the plant FMU, the controller FMU) is compiled
+    with cbuild.C_FLAGS, the FMUs also with -fvisibility=hidden."""
+    from trirotor.fmi.controller_fmu import build_controller_fmu
+    from trirotor.fmi.fmu_build import build_fmu
+    from trirotor.sim.native_engine import load_native_library
+
+    folder = tmp_path / "a folder"
+    folder.mkdir()
+    log = tmp_path / "cc.log"
+    wrapper = folder / "my cc"
+    wrapper.write_text(f'#!/bin/sh\necho "$@" >> "{log}"\nexec cc "$@"\n')
+    wrapper.chmod(0o755)
+    monkeypatch.setenv("CC", f"'{wrapper}' -DTRIROTOR_CC_ARG=1")
+    assert cbuild.compiler() == [str(wrapper), "-DTRIROTOR_CC_ARG=1"]
+    monkeypatch.setenv("CC", "  ")
+    assert cbuild.compiler() == ["cc"]
+    monkeypatch.setenv("CC", f"'{wrapper}' -DTRIROTOR_CC_ARG=1")
+    out = tmp_path / "out"
+    cbuild.build_shared_library("smc_tde", [C_DIR / "smc_tde.c"], depends=[C_DIR / "smc_tde.h"], build_dir=out)
+    load_native_library(out)
+    build_fmu(out, force=True)
+    build_controller_fmu(out, force=True)
+    lines = log.read_text().splitlines()
+    assert len(lines) == 4
+    for line, fmu in zip(lines, (False, False, True, True)):
+        args = line.split()
+        assert args[0] == "-DTRIROTOR_CC_ARG=1" and args[1:1 + len(cbuild.C_FLAGS)] == list(cbuild.C_FLAGS), line
+        assert ("-fvisibility=hidden" in args) is fmu, line
+    with pytest.raises(ValueError, match="one flag set"):
+        cbuild.compile_command([C_DIR / "smc_tde.c"], "out.so", flags=("-O0",))

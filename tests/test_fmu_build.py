@@ -57,7 +57,7 @@ def src_copy(tmp_path, monkeypatch):
 def test_public_api():
     import inspect
 
-    from trirotor_control._build import default_build_dir
+    from trirotor_control.cbuild import default_build_dir
 
     assert fmu_build.FMU_SRC == H.REPO_ROOT / "fmu_src"  # a checkout: the sources themselves
     assert fmu_build.default_build_dir is default_build_dir

@@ -109,3 +109,24 @@ def test_the_checker_sees_function_level_imports(tmp_path: Path) -> None:
     found = [(line, target) for line, target, _ in _imports("sim.master", f)]
     assert (3, "app.cli") in found and (4, "outputs.report") in found and (5, "app.sweep_run") in found
     assert all(_layer(t) > _layer("sim.master") for _, t in found)
+
+
+def _controller_imports(path: Path) -> list[tuple[int, str, list[str]]]:
+    """(line, module, names) of every import of the controller package trirotor_control, at any depth."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, a.name, []) for a in node.names if a.name.split(".")[0] == "trirotor_control"]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "trirotor_control":
+            out.append((node.lineno, node.module, [a.name for a in node.names]))
+    return out
+
+
+@pytest.mark.parametrize("module", _modules())
+def test_no_private_name_of_the_controller_package_is_imported(module: str) -> None:
+    """The controller distribution (trirotor_control) is another package: the harness imports
+    neither its private modules (``trirotor_control._x``) nor its private names."""
+    bad = [f"{module}:{line} imports {target}" + (f": {', '.join(names)}" if names else "")
+           for line, target, names in _controller_imports(_path(module))
+           if any(p.startswith("_") for p in target.split(".")) or any(n.startswith("_") for n in names)]
+    assert not bad, "\n".join(bad)

@@ -6,8 +6,8 @@ numbers: the C step is a transcription of the Python one and agrees with it bit 
 glibc (tests/test_controller_c.py replays every shipped scenario through both).
 
 The shared library is compiled on first use with the system C compiler (``$CC``, default ``cc``)
-by :func:`trirotor_control._build.build_shared_library` into the build folder of the FMUs
-(:func:`trirotor_control._build.default_build_dir`, or ``build_dir``), and rebuilt only when a
+by :func:`trirotor_control.cbuild.build_shared_library` into the build folder of the FMUs
+(:func:`trirotor_control.cbuild.default_build_dir`, or ``build_dir``), and rebuilt only when a
 source or flag changes. Standard library only.
 
     >>> from trirotor_control import SmcTdeParams
@@ -29,7 +29,7 @@ import struct
 import sys
 from pathlib import Path
 
-from ._build import C_FLAGS, build_shared_library
+from .cbuild import build_shared_library
 from .errors import (
     EulerSingularityError,
     NonFiniteInputError,
@@ -41,6 +41,7 @@ from .params import SmcTdeParams
 from .thrust_allocation import DEFAULT_MASS, STANDARD_GRAVITY, ThrustAllocation, ThrustAllocator
 
 __all__ = [
+    "AllocParams",
     "C_SOURCE_DIR",
     "CSmcTdeController",
     "CThrustAllocator",
@@ -109,14 +110,12 @@ def load_library(build_dir: Path | str | None = None, *, max_delay: int = _DEFAU
     """Build (if needed) and load the C controller library; one load per library file.
 
     ``max_delay`` is the compile-time SMC_TDE_MAX_DELAY. Raises
-    :class:`trirotor_control._build.CBuildError` when compiling fails.
+    :class:`trirotor_control.cbuild.CBuildError` when compiling fails.
     """
     header, source = c_sources()
-    flags = ()
-    if max_delay != _DEFAULT_MAX_DELAY:
-        flags = (f"-DSMC_TDE_MAX_DELAY={int(max_delay)}",)
+    defines = () if max_delay == _DEFAULT_MAX_DELAY else (f"SMC_TDE_MAX_DELAY={int(max_delay)}",)
     path = build_shared_library("smc_tde", [source], depends=[header], build_dir=build_dir,
-                                flags=(*C_FLAGS, *flags), force=force)
+                                defines=defines, force=force)
     lib = _libraries.get(path)
     if lib is None:
         lib = ctypes.CDLL(str(path))
@@ -361,8 +360,9 @@ _ALLOC_ERR_NONFINITE_TAU = -40
 _ALLOC_ERR_NONFINITE_T = -41
 
 
-class _AllocParams(ctypes.Structure):
-    """struct thrust_alloc_params of thrust_allocation.h (an infinity stands for None)."""
+class AllocParams(ctypes.Structure):
+    """struct thrust_alloc_params of thrust_allocation.h (an infinity stands for None): the
+    parameters of thrust_alloc_init, for a C caller of the allocator such as the native engine."""
 
     _fields_ = [(name, ctypes.c_double) for name in
                 ("l1", "l2", "l3", "mass", "g", "f_min", "f_max", "alpha_min", "alpha_max", "alpha_rest")]
@@ -377,9 +377,9 @@ def load_allocation_library(build_dir: Path | str | None = None, *, force: bool 
     """Build (if needed) and load the C thrust allocator (its own library: thrust_allocation.c)."""
     header, source = allocation_sources()
     # math.hypot's algorithm changed in CPython 3.12: the C allocator follows this interpreter's.
-    hypot = f"-DTHRUST_ALLOC_CPYTHON={312 if sys.version_info >= (3, 12) else 311}"
+    hypot = f"THRUST_ALLOC_CPYTHON={312 if sys.version_info >= (3, 12) else 311}"
     path = build_shared_library("thrust_allocation", [source], depends=[header], build_dir=build_dir,
-                                flags=(*C_FLAGS, hypot), force=force)
+                                defines=(hypot,), force=force)
     lib = _libraries.get(path)
     if lib is None:
         lib = ctypes.CDLL(str(path))
@@ -411,7 +411,7 @@ class CThrustAllocator:
             setattr(self, name, getattr(ref, name))
         lib = load_allocation_library(build_dir)
         inf = math.inf
-        cp = _AllocParams(ref.l1, ref.l2, ref.l3, ref.mass, ref.g,
+        cp = AllocParams(ref.l1, ref.l2, ref.l3, ref.mass, ref.g,
                           -inf if f_min is None else ref.f_min, inf if f_max is None else ref.f_max,
                           -inf if alpha_min is None else ref.alpha_min, inf if alpha_max is None else ref.alpha_max,
                           float(alpha_rest))

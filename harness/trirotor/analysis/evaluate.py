@@ -12,7 +12,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from trirotor_control._build import CBuildError
+from trirotor_control.cbuild import CBuildError
 from trirotor.sim.controllers import ControllerBuildFailed
 from trirotor.errors import BadInput
 from trirotor.sim.master import Simulator, Trajectory

@@ -25,11 +25,9 @@ from __future__ import annotations
 
 import collections
 import ctypes
-import hashlib
 import math
 import os
 import shutil
-import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
@@ -46,9 +44,10 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
-from trirotor.fmi.fmu_build import COMPILE_FLAGS, FMU_SRC, FmuBuildError
+from trirotor.fmi.fmu_build import FMU_SRC, FmuBuildError, platform_folder
 from trirotor.fmi.plant import FmuFileMissing, FmuUnavailable, status_text
-from trirotor_control._build import default_build_dir
+from trirotor_control import cbuild
+from trirotor_control.cbuild import default_build_dir
 from trirotor_control.c_binding import C_SOURCE_DIR
 
 __all__ = [
@@ -123,21 +122,18 @@ def _inputs(v: _Variant) -> list[Path]:
     return [law_c, law_h, *own, *(FMU_SRC / "include" / h for h in v.fmi_headers)]
 
 
-def _compile_command(v: _Variant, output: Path, src: Path, law: Path, include: Path) -> list[str]:
-    cc = os.environ.get("CC", "").strip() or "cc"
-    return [*cc.split(), *COMPILE_FLAGS, "-shared", f"-I{include}", f"-I{src}", f"-I{law}", "-o", str(output),
-            str(law / "smc_tde.c"), *(str(src / s) for s in v.wrapper_sources),
-            "-Wl,--no-undefined", "-Wl,--no-as-needed", "-lm"]
+def _compile_args(v: _Variant, src: Path, law: Path, include: Path) -> tuple[list[Path], dict]:
+    """The sources and the arguments of :func:`trirotor_control.cbuild.compile_command` of the
+    controller FMU's library (the one C build of the project: $CC, its flag set for an FMU)."""
+    sources = [law / "smc_tde.c", *(src / s for s in v.wrapper_sources)]
+    return sources, {"include_dirs": (include, src, law), "flags": cbuild.FMU_FLAGS}
 
 
 def _stamp(v: _Variant) -> bytes:
-    h = hashlib.sha256()
-    for path in _inputs(v):
-        h.update(path.name.encode() + b"\0")
-        h.update(hashlib.sha256(path.read_bytes()).digest())
-    h.update(Path(__file__).read_bytes())
-    h.update("\0".join(_compile_command(v, Path("OUT"), Path("SRC"), Path("LAW"), Path("INC"))).encode())
-    return _STAMP_PREFIX + h.hexdigest().encode()
+    sources, args = _compile_args(v, Path("SRC"), Path("LAW"), Path("INC"))
+    command = cbuild.compile_command(sources, "OUT", **args)
+    key = cbuild.digest(((p.name, p) for p in _inputs(v)), Path(__file__).read_bytes(), "\0".join(command))
+    return _STAMP_PREFIX + key.encode()
 
 
 def _check_description(v: _Variant) -> None:
@@ -177,11 +173,7 @@ def _build_description(v: _Variant) -> bytes:
 
 
 def _binary_folder(v: _Variant) -> str:
-    import platform
-
-    if v.fmi_version == "2.0":
-        return "linux64"
-    return f"{'aarch64' if platform.machine() == 'aarch64' else 'x86_64'}-linux"
+    return platform_folder(v.fmi_version)
 
 
 def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> None:
@@ -192,14 +184,8 @@ def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> N
 
 
 def _compile(v: _Variant, library: Path) -> None:
-    command = _compile_command(v, library, CONTROLLER_SRC, C_SOURCE_DIR, FMU_SRC / "include")
-    try:
-        result = subprocess.run(command, capture_output=True, text=True, check=False)
-    except OSError as e:
-        raise FmuBuildError(f"cannot run the C compiler {command[0]!r} (set CC?): {e}") from e
-    if result.returncode != 0:
-        raise FmuBuildError(f"compiling the controller FMU failed (exit code {result.returncode}): "
-                            f"{' '.join(command)}", (result.stdout + result.stderr).strip())
+    sources, args = _compile_args(v, CONTROLLER_SRC, C_SOURCE_DIR, FMU_SRC / "include")
+    cbuild.compile_shared_library(sources, library, what="the controller FMU", error=FmuBuildError, **args)
 
 
 def _write_zip(v: _Variant, partial: Path, library: Path, stamp: bytes) -> None:
@@ -218,7 +204,7 @@ def _write_zip(v: _Variant, partial: Path, library: Path, stamp: bytes) -> None:
 
 def build_controller_fmu(build_dir: Path | str | None = None, force: bool = False, fmi_version: str = "2.0") -> Path:
     """Compile the controller FMU into ``build_dir`` (default
-    :func:`trirotor_control._build.default_build_dir`) and return its path: ``SmcTdeController.fmu``
+    :func:`trirotor_control.cbuild.default_build_dir`) and return its path: ``SmcTdeController.fmu``
     (FMI 2.0 Co-Simulation) or, with ``fmi_version="3.0"``, ``SmcTdeController-fmi3.fmu`` (FMI 3.0
     Co-Simulation, the same core and value references).
 
@@ -235,16 +221,12 @@ def build_controller_fmu(build_dir: Path | str | None = None, force: bool = Fals
     if not force and fmu.is_file() and _zip_comment(fmu) == stamp:
         return fmu
     _check_description(v)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise FmuBuildError(f"cannot create the build folder {out_dir}: {e}") from e
-    with tempfile.TemporaryDirectory(dir=out_dir, prefix=".controller-fmu-build-") as tmp:
-        library = Path(tmp) / f"{CONTROLLER_IDENTIFIER}.so"
+    with cbuild.staging(out_dir, "controller-fmu", error=FmuBuildError) as tmp:
+        library = tmp / f"{CONTROLLER_IDENTIFIER}.so"
         _compile(v, library)
-        partial = Path(tmp) / f"{v.file_name}.partial"
+        partial = tmp / f"{v.file_name}.partial"
         _write_zip(v, partial, library, stamp)
-        os.replace(partial, fmu)  # atomic: same folder
+        cbuild.publish(partial, fmu)
     return fmu
 
 

@@ -7,14 +7,15 @@ variant    file                             contents
 ``fmi3``   ``TriRotorAttitude-fmi3.fmu``    FMI 3.0, Model Exchange and Co-Simulation
 =========  ===============================  ====================================================
 
-Each FMU is compiled with the system C compiler (``cc``, or ``$CC``) and zipped as::
+Each FMU is compiled by :mod:`trirotor_control.cbuild` (the one C build of the project: ``$CC``
+or ``cc``, its flag set, its digest and atomic write) and zipped as::
 
     modelDescription.xml
     binaries/<platform>/TriRotorAttitude.<so|dylib>     linux64 / x86_64-linux, ...
     sources/   the C files, their headers, the FMI headers (FMI 3.0: and buildDescription.xml)
     documentation/index.html, documentation/externalDependencies.txt
 
-Builds go to ``build_dir``, by default :func:`trirotor_control._build.default_build_dir`
+Builds go to ``build_dir``, by default :func:`trirotor_control.cbuild.default_build_dir`
 (``$TRIROTOR_BUILD_DIR``, the checkout's ``build/``, or the per-user cache ``~/.cache/trirotor/<version>``),
 never into site-packages or the current folder. In an installed package the C sources are package
 data (``trirotor/_fmu_src``); in a checkout they are ``fmu_src/``.
@@ -24,26 +25,22 @@ under the sources, of this module, the variant and the compiler command line. Th
 comment, so FMU and stamp can never disagree. The zip is written to a temporary file and renamed into
 place, so a process reading the FMU never sees half a file.
 
-This module imports nothing from the rest of ``trirotor`` (only ``trirotor_control._build``).
+This module imports nothing from the rest of ``trirotor`` (only ``trirotor_control.cbuild``).
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
 import platform as _platform_module
 import re
-import shlex
-import subprocess
 import sys
-import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
 
-from trirotor_control._build import default_build_dir
+from trirotor_control import cbuild
+from trirotor_control.cbuild import default_build_dir
 
 __all__ = [
     "COMPILE_FLAGS",
@@ -56,6 +53,7 @@ __all__ = [
     "build_fmu",
     "default_build_dir",
     "ensure_fmu",
+    "platform_folder",
 ]
 
 
@@ -76,8 +74,8 @@ MODEL_IDENTIFIER = "TriRotorAttitude"
 CORE_SOURCES = ("model.c", "trig.c", "cosim.c", "instance.c")
 CORE_HEADERS = ("model.h", "config.h", "trig.h", "cosim.h", "instance.h")
 
-COMPILE_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
-                 "-fvisibility=hidden", "-fPIC", "-O2", "-ffp-contract=off")
+#: The flags every FMU is compiled with: the one flag set of trirotor_control.cbuild, for an FMU.
+COMPILE_FLAGS = cbuild.FMU_FLAGS
 
 DOCUMENTATION = ("documentation/index.html", "documentation/externalDependencies.txt")
 
@@ -111,12 +109,8 @@ VARIANTS: dict[str, FmuVariant] = {
 }
 
 
-class FmuBuildError(RuntimeError):
+class FmuBuildError(cbuild.CBuildError):
     """An FMU could not be built. ``output`` holds the compiler's output, if it ran."""
-
-    def __init__(self, message: str, output: str = "") -> None:
-        super().__init__(message + (f"\n{output}" if output else ""))
-        self.output = output
 
 
 def _variant(name: str) -> FmuVariant:
@@ -126,30 +120,27 @@ def _variant(name: str) -> FmuVariant:
         raise FmuBuildError(f"unknown FMU variant {name!r}; known: {', '.join(VARIANTS)}") from None
 
 
-def _platform(variant: FmuVariant) -> tuple[str, str, tuple[str, ...]]:
-    """Platform folder of the variant's FMI version, shared-library suffix and link flags."""
+def platform_folder(fmi_version: str) -> str:
+    """The FMU's binaries/ folder for this machine in FMI ``fmi_version`` ("2.0": ``linux64``,
+    ``darwin64``; "3.0": ``<arch>-<os>``, e.g. ``x86_64-linux``); FmuBuildError where unsupported."""
     is_64bit = sys.maxsize > 2**32
     machine = _platform_module.machine().lower()
     arch = {"amd64": "x86_64", "x86_64": "x86_64", "arm64": "aarch64", "aarch64": "aarch64"}.get(machine, machine)
-    if sys.platform.startswith("linux") and is_64bit:
-        # --no-as-needed: libm stays a DT_NEEDED dependency although trig.c refers to it weakly
-        flags = ("-Wl,--no-undefined", "-Wl,--no-as-needed")
-        return ("linux64" if variant.fmi_version == "2.0" else f"{arch}-linux"), ".so", flags
-    if sys.platform == "darwin" and is_64bit:
-        return ("darwin64" if variant.fmi_version == "2.0" else f"{arch}-darwin"), ".dylib", ()
-    raise FmuBuildError(f"building the FMU is not supported on {sys.platform!r} "
-                        f"({'64' if is_64bit else '32'}-bit)")
+    system = "linux" if sys.platform.startswith("linux") else "darwin" if sys.platform == "darwin" else None
+    if system is None or not is_64bit:
+        raise FmuBuildError(f"building the FMU is not supported on {sys.platform!r} "
+                            f"({'64' if is_64bit else '32'}-bit)")
+    return f"{system}64" if fmi_version.startswith("2") else f"{arch}-{system}"
 
 
-def _compiler() -> list[str]:
-    cc = os.environ.get("CC", "").strip() or "cc"
-    return shlex.split(cc)
+def _platform(variant: FmuVariant) -> tuple[str, str]:
+    """Platform folder of the variant's FMI version and the shared-library suffix."""
+    return platform_folder(variant.fmi_version), cbuild.shared_library_suffix(FmuBuildError)
 
 
-def _compile_command(variant: FmuVariant, src: Path, output: Path) -> list[str]:
-    _, _, link_flags = _platform(variant)
-    return [*_compiler(), *COMPILE_FLAGS, "-shared", f"-I{src / 'include'}", f"-I{src}",
-            "-o", str(output), *(str(src / name) for name in variant.c_sources), *link_flags, "-lm"]
+def _compile_args(variant: FmuVariant, src: Path) -> dict:
+    """The arguments of :func:`trirotor_control.cbuild.compile_command` for the variant's library."""
+    return {"include_dirs": (src / "include", src), "flags": cbuild.FMU_FLAGS}
 
 
 def _source_files(src: Path) -> list[Path]:
@@ -159,16 +150,15 @@ def _source_files(src: Path) -> list[Path]:
 
 
 def _stamp(variant: FmuVariant, src: Path) -> bytes:
-    """Digest of everything that determines the FMU's bytes."""
-    h = hashlib.sha256()
-    for path in _source_files(src):
-        h.update(path.relative_to(src).as_posix().encode() + b"\0")
-        h.update(hashlib.sha256(path.read_bytes()).digest())
-    h.update(Path(__file__).read_bytes())
-    h.update(variant.name.encode() + b"\0")
-    # the command with placeholder paths, so that the stamp does not depend on where we build
-    h.update("\0".join(_compile_command(variant, Path("SRC"), Path("OUT"))).encode())
-    return _STAMP_PREFIX + h.hexdigest().encode()
+    """Digest of everything that determines the FMU's bytes: every file under the sources, this
+    module, the variant and the compiler command (with placeholder paths, so that the stamp does
+    not depend on where we build)."""
+    placeholder = Path("SRC")
+    command = cbuild.compile_command([placeholder / n for n in variant.c_sources], "OUT",
+                                     **_compile_args(variant, placeholder))
+    files = ((p.relative_to(src).as_posix(), p) for p in _source_files(src))
+    key = cbuild.digest(files, Path(__file__).read_bytes(), variant.name, "\0".join(command))
+    return _STAMP_PREFIX + key.encode()
 
 
 def _current_stamp(fmu: Path) -> bytes | None:
@@ -232,15 +222,9 @@ def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> N
 
 
 def _compile(variant: FmuVariant, src: Path, library: Path) -> None:
-    command = _compile_command(variant, src, library)
-    try:
-        result = subprocess.run(command, capture_output=True, text=True, check=False)
-    except OSError as e:
-        raise FmuBuildError(f"cannot run the C compiler {command[0]!r} (set CC?): {e}") from e
-    output = (result.stdout + result.stderr).strip()
-    if result.returncode != 0:
-        raise FmuBuildError(f"compiling the {variant.name} FMU failed (exit code {result.returncode}): "
-                            f"{shlex.join(command)}", output)
+    cbuild.compile_shared_library([src / name for name in variant.c_sources], library,
+                                  what=f"the {variant.name} FMU", error=FmuBuildError,
+                                  **_compile_args(variant, src))
 
 
 def build_fmu(build_dir: Path | str | None = None, force: bool = False, variant: str = "fmi2") -> Path:
@@ -255,21 +239,17 @@ def build_fmu(build_dir: Path | str | None = None, force: bool = False, variant:
     build_dir = Path(build_dir) if build_dir is not None else default_build_dir()
     src = FMU_SRC
     fmu = build_dir / spec.file_name
-    platform_dir, suffix, _ = _platform(spec)
+    platform_dir, suffix = _platform(spec)
 
     stamp = _stamp(spec, src)
     if not force and fmu.is_file() and _current_stamp(fmu) == stamp:
         return fmu
 
     _check_description(spec, src)
-    try:
-        build_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise FmuBuildError(f"cannot create the build folder {build_dir}: {e}") from e
-    with tempfile.TemporaryDirectory(dir=build_dir, prefix=".fmu-build-") as tmp:
-        library = Path(tmp) / f"{MODEL_IDENTIFIER}{suffix}"
+    with cbuild.staging(build_dir, "fmu", error=FmuBuildError) as tmp:
+        library = tmp / f"{MODEL_IDENTIFIER}{suffix}"
         _compile(spec, src, library)
-        partial = Path(tmp) / f"{spec.file_name}.partial"
+        partial = tmp / f"{spec.file_name}.partial"
         with zipfile.ZipFile(partial, "w") as zf:
             _add(zf, "modelDescription.xml", (src / spec.model_description).read_bytes())
             _add(zf, f"binaries/{platform_dir}/{library.name}", library.read_bytes(), 0o755)
@@ -278,7 +258,7 @@ def build_fmu(build_dir: Path | str | None = None, force: bool = False, variant:
             for name in DOCUMENTATION:
                 _add(zf, name, (src / name).read_bytes())
             zf.comment = stamp
-        os.replace(partial, fmu)  # atomic: same directory tree, same file system
+        cbuild.publish(partial, fmu)
     return fmu
 
 

@@ -15,7 +15,7 @@ from operator import attrgetter
 from typing import Any, Callable
 
 from trirotor_control import SmcTdeController, torques_to_thrusts
-from trirotor_control._build import CBuildError
+from trirotor_control.cbuild import CBuildError
 from trirotor_control.c_binding import CSmcTdeController
 from trirotor.fmi.controller_fmu import ControllerFmuMappingError, FmuController, ensure_controller_fmu
 from trirotor.errors import EXIT_BUILD, BadInput, TrirotorError

@@ -39,9 +39,9 @@ from typing import Callable
 import numpy as np
 
 from trirotor_control import SmcTdeParams, ThrustAllocator
-from trirotor_control._build import C_FLAGS, build_shared_library
+from trirotor_control.cbuild import build_shared_library
 from trirotor_control.thrust_allocation import STANDARD_GRAVITY
-from trirotor_control.c_binding import _AllocParams, allocation_sources, c_params, c_sources
+from trirotor_control.c_binding import AllocParams, allocation_sources, c_params, c_sources
 from trirotor.sim.controllers import ControllerFailed, make_controller
 from trirotor.sim.master import APPLIED_COLUMNS, COLUMNS, configure_plant, make_actuation
 from trirotor.fmi.plant import EXTERNAL_TORQUES, NX, THRUSTS, TORQUES, FmuError, PlantFMU
@@ -66,7 +66,7 @@ _THRUST, _TORQUE, _TAIL_SERVO = 0, 1, 2
 _SENSOR_EXCEPTIONS = {1: "OverflowError: cannot convert float infinity to integer",
                       2: "ValueError: cannot convert float NaN to integer", 3: "ValueError: math domain error"}
 # thrust_allocation.c's hypot: CPython's math.hypot algorithm of the running interpreter's version.
-_HYPOT_FLAG = f"-DTHRUST_ALLOC_CPYTHON={312 if sys.version_info >= (3, 12) else 311}"
+_HYPOT_DEFINE = f"THRUST_ALLOC_CPYTHON={312 if sys.version_info >= (3, 12) else 311}"
 # smc_tde statuses whose exception a fresh controller raises with the same text (the inputs
 # alone decide them: non-finite inputs, the Euler singularity); the others depend on its history.
 _STATELESS_STATUSES = frozenset({-40, -41, -42, -43, -44, -45, -48})
@@ -170,11 +170,11 @@ def _max_delay(n: int) -> int:
 def load_native_library(build_dir: Path | str | None = None, max_delay: int = _DEFAULT_MAX_DELAY) -> ctypes.CDLL:
     """Build (once, content-addressed in the build folder) and load the native loop library."""
     loop_h, loop_c, smc_h, smc_c, alloc_h, alloc_c = native_sources()
-    flags = (*C_FLAGS, _HYPOT_FLAG)
+    defines: tuple[str, ...] = (_HYPOT_DEFINE,)
     if max_delay != _DEFAULT_MAX_DELAY:
-        flags += (f"-DSMC_TDE_MAX_DELAY={max_delay}",)
+        defines += (f"SMC_TDE_MAX_DELAY={max_delay}",)
     path = build_shared_library("trirotor_native", [loop_c, smc_c, alloc_c], depends=[loop_h, smc_h, alloc_h],
-                                build_dir=build_dir, flags=flags)
+                                build_dir=build_dir, defines=defines)
     lib = ctypes.CDLL(str(path))
     lib.trn_run_samples.argtypes = (_P, ctypes.c_longlong)
     lib.trn_run_samples.restype = ctypes.c_int
@@ -342,7 +342,7 @@ class NativeEngine:
         if key != self._alloc_key:
             self._alloc_key = None
             inf = math.inf
-            params = _AllocParams(nom.l1, nom.l2, nom.l3, a.mass, STANDARD_GRAVITY,
+            params = AllocParams(nom.l1, nom.l2, nom.l3, a.mass, STANDARD_GRAVITY,
                                   -inf if a.f_min is None else a.f_min, inf if a.f_max is None else a.f_max,
                                   -inf if a.alpha_min is None else a.alpha_min,
                                   inf if a.alpha_max is None else a.alpha_max, 0.0)
