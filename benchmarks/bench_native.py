@@ -125,7 +125,7 @@ def direct_library(fmu: Path, build_dir: Path, stub: bool) -> ctypes.CDLL:
         model = [src / Path(n).name for n in names if Path(n).name in ("model.c", "trig.c")]
         sources += model
         depends += [src / Path(n).name for n in names if n.endswith(".h")]
-    defines = (ne._HYPOT_DEFINE, *(("DIRECT_STUB",) if stub else ()))
+    defines = ("DIRECT_STUB",) if stub else ()
     lib = ctypes.CDLL(str(build_shared_library("trirotor_native_direct", sources, depends=depends,
                                                build_dir=build_dir, defines=defines)))
     lib.trn_run_samples.argtypes = (ctypes.c_void_p, ctypes.c_longlong)

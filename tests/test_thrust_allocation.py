@@ -20,6 +20,7 @@ from trirotor_control.thrust_allocation import (
     ThrustAllocator,
     allocate,
     forward,
+    norm2,
 )
 
 L1, L2, L3 = 0.275, 0.42, 0.52
@@ -256,8 +257,8 @@ def _rel(a, b) -> float:
                                               for c in C_CONFIGS])
 def test_c_allocator_equals_python(kw):
     """Random demands (most of them saturating when there are limits): f, alpha, the achieved torque
-    and thrust are bit-identical and the unmet demands are the same (the C f3 is CPython's
-    math.hypot algorithm, thrust_alloc_hypot, not the C library's hypot)."""
+    and thrust are bit-identical and the unmet demands are the same (f3 is the same IEEE expression
+    in both, norm2 and thrust_alloc_norm2)."""
     py, cc = ThrustAllocator(**kw), CThrustAllocator(**kw)
     rng = np.random.default_rng(len(str(kw)))
     n, saturated = 2500, 0
@@ -311,7 +312,7 @@ def test_c_validation_names_the_field(name, value):
                 alpha_min=-0.6, alpha_max=0.6, alpha_rest=0.0)
     base[name] = value
     mem = (c_binding.ctypes.c_double * 16)()
-    st = lib.thrust_alloc_init(mem, c_binding.ctypes.byref(c_binding._AllocParams(**base)))
+    st = lib.thrust_alloc_init(mem, c_binding.ctypes.byref(c_binding.AllocParams(**base)))
     assert st == _C_CODES[name] and name in lib.thrust_alloc_status_string(st).decode()
     kw = {k: v for k, v in base.items() if k != "alpha_rest" or name == "alpha_rest"}
     with pytest.raises(ParameterError, match=name):
@@ -352,34 +353,37 @@ def _same_double(a: float, b: float) -> bool:
     return (math.isnan(a) and math.isnan(b)) or (a == b and math.copysign(1.0, a) == math.copysign(1.0, b))
 
 
-def test_c_hypot_is_cpythons_math_hypot():
-    """thrust_alloc_hypot, the allocator's f3, gives math.hypot's double for every input (the C
-    library's hypot differs from it in the last bit on some of these: the test would catch its use)."""
+def _c_norm2():
     lib = c_binding.load_allocation_library()
-    lib.thrust_alloc_hypot.restype = c_binding.ctypes.c_double
-    lib.thrust_alloc_hypot.argtypes = (c_binding.ctypes.c_double, c_binding.ctypes.c_double)
+    fn = lib.thrust_alloc_norm2
+    fn.restype = c_binding.ctypes.c_double
+    fn.argtypes = (c_binding.ctypes.c_double, c_binding.ctypes.c_double)
+    return fn
+
+
+def test_c_norm2_is_pythons_norm2_bit_for_bit():
+    """thrust_alloc_norm2, the C allocator's f3, gives the Python norm2's double for every input, the
+    whole double range included (the scaled branches, subnormals, NaNs, signed zeros, infinities):
+    the same IEEE expression in the same order, no interpreter's or C library's hypot."""
+    c_norm2 = _c_norm2()
     pairs = _hypot_inputs(20000, 7)
-    bad = [(x, y) for x, y in pairs if not _same_double(lib.thrust_alloc_hypot(x, y), math.hypot(x, y))]
+    bad = [(x, y) for x, y in pairs if not _same_double(c_norm2(x, y), norm2(x, y))]
     assert not bad, bad[:5]
-    libm = c_binding.ctypes.CDLL(None).hypot  # the C library's, which the allocator used before
-    libm.restype = c_binding.ctypes.c_double
-    libm.argtypes = lib.thrust_alloc_hypot.argtypes
-    assert sum(libm(x, y) != math.hypot(x, y) for x, y in pairs[:20000]) > 5  # the inputs tell them apart
+    big, small = 2.0 ** 500, 2.0 ** -500
+    branches = {("big" if max(abs(x), abs(y)) > big else "small" if max(abs(x), abs(y)) < small else "plain")
+                for x, y in pairs if math.isfinite(x) and math.isfinite(y)}
+    assert branches == {"big", "small", "plain"}  # every branch compared
 
 
-@pytest.mark.parametrize("version", [311, 312])
-def test_both_cpython_hypot_variants_compile_and_agree(version, tmp_path):
-    """-DTHRUST_ALLOC_CPYTHON=311 (CPython 3.10, 3.11) and =312 (3.12 on) build with the strict
-    flags and give this interpreter's math.hypot (the two CPython algorithms agree on these inputs;
-    each is the interpreter's own on its versions)."""
-    from trirotor_control._build import C_FLAGS, build_shared_library
-    from trirotor_control.c_binding import allocation_sources
-
-    header, source = allocation_sources()
-    path = build_shared_library("thrust_allocation", [source], depends=[header], build_dir=tmp_path,
-                                flags=(*C_FLAGS, f"-DTHRUST_ALLOC_CPYTHON={version}"))
-    lib = c_binding.ctypes.CDLL(str(path))
-    lib.thrust_alloc_hypot.restype = c_binding.ctypes.c_double
-    lib.thrust_alloc_hypot.argtypes = (c_binding.ctypes.c_double, c_binding.ctypes.c_double)
-    bad = [(x, y) for x, y in _hypot_inputs(5000, version) if not _same_double(lib.thrust_alloc_hypot(x, y), math.hypot(x, y))]
-    assert not bad, bad[:5]
+def test_norm2_is_within_2_ulp_of_the_exact_length():
+    """norm2 = sqrt(x*x + y*y) with power-of-two scaling: within 2 ulp of math.hypot (correctly
+    rounded or nearly) wherever the length is finite; no overflow below the largest double."""
+    for x, y in _hypot_inputs(20000, 8):
+        want = math.hypot(x, y)
+        got = norm2(x, y)
+        if math.isnan(x) or math.isnan(y) or math.isinf(want):
+            continue
+        assert math.isfinite(got) and abs(got - want) <= 2 * math.ulp(want), (x, y, got, want)
+    assert norm2(3.0, 4.0) == 5.0 and norm2(-3.0, 4.0) == 5.0 and norm2(0.0, -2.5) == 2.5
+    assert norm2(1e308, 1e308) == 1.4142135623730951e308 and norm2(0.0, 0.0) == 0.0
+    assert math.copysign(1.0, norm2(-0.0, -0.0)) == 1.0 and math.isnan(norm2(math.nan, 1.0))

@@ -26,7 +26,6 @@ from __future__ import annotations
 import ctypes
 import math
 import struct
-import sys
 from pathlib import Path
 
 from .cbuild import build_shared_library
@@ -376,10 +375,8 @@ def allocation_sources() -> tuple[Path, Path]:
 def load_allocation_library(build_dir: Path | str | None = None, *, force: bool = False) -> ctypes.CDLL:
     """Build (if needed) and load the C thrust allocator (its own library: thrust_allocation.c)."""
     header, source = allocation_sources()
-    # math.hypot's algorithm changed in CPython 3.12: the C allocator follows this interpreter's.
-    hypot = f"THRUST_ALLOC_CPYTHON={312 if sys.version_info >= (3, 12) else 311}"
     path = build_shared_library("thrust_allocation", [source], depends=[header], build_dir=build_dir,
-                                defines=(hypot,), force=force)
+                                force=force)
     lib = _libraries.get(path)
     if lib is None:
         lib = ctypes.CDLL(str(path))

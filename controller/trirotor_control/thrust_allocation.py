@@ -17,7 +17,7 @@ are linear in (f1, f2, Z, Y), hence the closed form (:func:`allocate`)::
 
     Z = (tau_theta + l1 T) / (l1 + l3),    f1 + f2 = T - Z = (l3 T - tau_theta) / (l1 + l3)
     f1 = (T - Z + tau_phi / l2) / 2,       f2 = (T - Z - tau_phi / l2) / 2
-    Y = -tau_psi / l3,   f3 = hypot(Z, Y) >= 0,   alpha = atan2(Y, Z)
+    Y = -tau_psi / l3,   f3 = sqrt(Z^2 + Y^2) >= 0,   alpha = atan2(Y, Z)
 
 (alpha = 0 with the tail vertical; the branch f3 >= 0 is the one a rotor can produce; with
 f3 = 0, alpha is undefined and returned as ``alpha_rest`` clipped to the limits). At hover
@@ -61,6 +61,7 @@ __all__ = [
     "ThrustAllocator",
     "allocate",
     "forward",
+    "norm2",
 ]
 
 DEFAULT_MASS = 1.5  # [kg], see the module docstring
@@ -69,6 +70,30 @@ _HALF_PI = 0.5 * math.pi
 _EPS = 1e-12  # relative slack on limit checks (round-off only)
 
 Vec3 = tuple[float, float, float]
+
+# norm2's scaling: beyond these the squares would overflow or lose digits to underflow.
+_NORM2_BIG, _NORM2_SMALL = 2.0 ** 500, 2.0 ** -500
+_NORM2_DOWN, _NORM2_UP = 2.0 ** -600, 2.0 ** 600
+
+
+def norm2(x: float, y: float) -> float:
+    """sqrt(x*x + y*y): the tail thrust f3 [N] from its vertical and lateral parts Z, Y [N].
+
+    One IEEE expression (two products, a sum, a correctly rounded sqrt), the one the C allocator's
+    thrust_alloc_norm2 evaluates in the same order, so the two agree bit for bit on any interpreter
+    (math.hypot's algorithm differs between CPython versions and from the C library's hypot).
+    Where a square would overflow or underflow, x and y are scaled by the same power of two first
+    (exact) and the result scaled back. Error: below 2 ulp of the exact length.
+    """
+    a, b = abs(x), abs(y)
+    m = a if a >= b else b
+    if m > _NORM2_BIG:
+        x, y = x * _NORM2_DOWN, y * _NORM2_DOWN
+        return math.sqrt(x * x + y * y) * _NORM2_UP
+    if m < _NORM2_SMALL:
+        x, y = x * _NORM2_UP, y * _NORM2_UP
+        return math.sqrt(x * x + y * y) * _NORM2_DOWN
+    return math.sqrt(x * x + y * y)
 
 
 def forward(f, alpha: float, l1: float = 0.275, l2: float = 0.42, l3: float = 0.52) -> tuple[Vec3, float]:
@@ -89,7 +114,7 @@ def allocate(tau, T: float, l1: float = 0.275, l2: float = 0.42, l3: float = 0.5
     s = T - z
     d = tp / l2
     y = 0.0 - ty / l3  # 0.0 - : no -0.0 tilt at zero yaw
-    f3 = math.hypot(z, y)
+    f3 = norm2(z, y)
     alpha = math.atan2(y, z) if f3 > 0.0 else alpha_rest
     return (0.5 * (s + d), 0.5 * (s - d), f3), alpha
 
@@ -226,7 +251,7 @@ class ThrustAllocator:
         z = min(max(z_T, lo), hi) if lo <= hi else lo
         sigma = (l3 * z - P) / l1
         f1, f2 = 0.5 * (sigma + D), 0.5 * (sigma - D)
-        f3 = math.hypot(z, y)
+        f3 = norm2(z, y)
         alpha = math.atan2(y, z) if f3 > 0.0 else self.alpha_rest
         # Round-off only: the stages keep every value inside the limits.
         f1, f2 = min(max(f1, a), b), min(max(f2, a), b)

@@ -234,24 +234,24 @@ static void test_parameter_and_input_errors(void)
     CHECK(strcmp(thrust_alloc_status_string(12345), "unknown status") == 0);
 }
 
-/* thrust_alloc_hypot: CPython's math.hypot special cases and exact cases (the equality with
- * math.hypot on random inputs is tested from Python). */
-static void test_hypot(void)
+/* thrust_alloc_norm2: exact cases, signed zeros, NaN, and the scaled branches (no overflow or
+ * underflow of the squares); the equality with Python's norm2 on random inputs is tested from Python. */
+static void test_norm2(void)
 {
-    CHECK(thrust_alloc_hypot(3.0, 4.0) == 5.0);
-    CHECK(thrust_alloc_hypot(-3.0, 4.0) == 5.0);
-    CHECK(thrust_alloc_hypot(0.0, -2.5) == 2.5);
-    CHECK(thrust_alloc_hypot(0.0, 0.0) == 0.0 && !signbit(thrust_alloc_hypot(-0.0, -0.0)));
-    CHECK(thrust_alloc_hypot(INFINITY, NAN) == INFINITY);
-    CHECK(thrust_alloc_hypot(NAN, -INFINITY) == INFINITY);
-    CHECK(isnan(thrust_alloc_hypot(NAN, 1.0)));
-    CHECK(thrust_alloc_hypot(1e308, 1e308) == 1.4142135623730951e308);
-    CHECK(thrust_alloc_hypot(3e-320, 4e-320) == 5e-320);
+    CHECK(thrust_alloc_norm2(3.0, 4.0) == 5.0);
+    CHECK(thrust_alloc_norm2(-3.0, 4.0) == 5.0);
+    CHECK(thrust_alloc_norm2(0.0, -2.5) == 2.5);
+    CHECK(thrust_alloc_norm2(0.0, 0.0) == 0.0 && !signbit(thrust_alloc_norm2(-0.0, -0.0)));
+    CHECK(isnan(thrust_alloc_norm2(NAN, 1.0)));
+    CHECK(thrust_alloc_norm2(1e308, 1e308) == 1.4142135623730951e308);
+    CHECK(thrust_alloc_norm2(ldexp(3.0, 600), ldexp(4.0, 600)) == ldexp(5.0, 600));
+    CHECK(thrust_alloc_norm2(ldexp(3.0, -600), ldexp(-4.0, -600)) == ldexp(5.0, -600));
+    CHECK(thrust_alloc_norm2(3e-320, 4e-320) == 5e-320);
 }
 
 int main(void)
 {
-    test_hypot();
+    test_norm2();
     test_hover();
     test_round_trip_inside_limits();
     test_priority();

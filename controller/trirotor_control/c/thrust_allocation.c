@@ -8,7 +8,6 @@
  */
 #include "thrust_allocation.h"
 
-#include <float.h>
 #include <math.h>
 
 #define THRUST_ALLOC_MAGIC 0x54414c43 /* "TALC" */
@@ -18,136 +17,35 @@
 
 typedef char thrust_alloc_result_has_no_padding[(sizeof(thrust_alloc_result) == 8 * sizeof(double) + 2 * sizeof(int)) ? 1 : -1];
 
-/* math.hypot(x, y) as CPython computes it (Modules/mathmodule.c, vector_norm for n = 2), not the
- * C library's hypot: the two round differently in the last bit for about 0.2 % of inputs. CPython
- * 3.10 and 3.11 split with Veltkamp-Dekker and keep three compensation terms; 3.12 and later take
- * the exact square with fma() and keep two. THRUST_ALLOC_CPYTHON selects the version (311: 3.10
- * and 3.11, the default; 312: 3.12 and later); the Python bindings pass the running interpreter's. */
-#ifndef THRUST_ALLOC_CPYTHON
-#define THRUST_ALLOC_CPYTHON 311
-#endif
-#if THRUST_ALLOC_CPYTHON != 311 && THRUST_ALLOC_CPYTHON != 312
-#error "THRUST_ALLOC_CPYTHON must be 311 (CPython 3.10, 3.11) or 312 (3.12 and later)"
-#endif
+/* norm2(x, y): sqrt(x*x + y*y), the length of the tail rotor's thrust vector, computed as
+ * thrust_allocation.py's norm2 computes it: the same IEEE operations in the same order (two
+ * products, a sum, a correctly rounded sqrt; no fused multiply-add: compile with
+ * -ffp-contract=off), so the two agree bit for bit with no library's hypot involved. Where a
+ * square would overflow or lose its digits to underflow, both scale x and y by the same power of
+ * two first (exact) and undo it after. Error: below 2 ulp of the exact length. */
+#define NORM2_BIG 0x1p500
+#define NORM2_SMALL 0x1p-500
+#define NORM2_DOWN 0x1p-600
+#define NORM2_UP 0x1p600
 
-#if THRUST_ALLOC_CPYTHON == 311
-static double py_norm2(const double vec[2], double max)
+static double norm2(double x, double y)
 {
-    const double T27 = 134217729.0; /* ldexp(1.0, 27) + 1.0 */
-    double x, scale, oldcsum, csum = 1.0, frac1 = 0.0, frac2 = 0.0, frac3 = 0.0, t, hi, lo, h;
-    int max_e, i;
-    frexp(max, &max_e);
-    if (max_e >= -1023) {
-        scale = ldexp(1.0, -max_e);
-        for (i = 0; i < 2; i++) {
-            x = vec[i] * scale;
-            t = x * T27;
-            hi = t - (t - x);
-            lo = x - hi;
-            x = hi * hi;
-            oldcsum = csum;
-            csum += x;
-            frac1 += (oldcsum - csum) + x;
-            x = 2.0 * hi * lo;
-            oldcsum = csum;
-            csum += x;
-            frac2 += (oldcsum - csum) + x;
-            frac3 += lo * lo;
-        }
-        h = sqrt(csum - 1.0 + (frac1 + frac2 + frac3));
-        x = h;
-        t = x * T27;
-        hi = t - (t - x);
-        lo = x - hi;
-        x = -hi * hi;
-        oldcsum = csum;
-        csum += x;
-        frac1 += (oldcsum - csum) + x;
-        x = -2.0 * hi * lo;
-        oldcsum = csum;
-        csum += x;
-        frac2 += (oldcsum - csum) + x;
-        x = -lo * lo;
-        oldcsum = csum;
-        csum += x;
-        frac3 += (oldcsum - csum) + x;
-        x = csum - 1.0 + (frac1 + frac2 + frac3);
-        return (h + x / (2.0 * h)) / scale;
+    double a = fabs(x), b = fabs(y);
+    double m = a >= b ? a : b;
+    if (m > NORM2_BIG) {
+        x *= NORM2_DOWN;
+        y *= NORM2_DOWN;
+        return sqrt(x * x + y * y) * NORM2_UP;
     }
-    /* max_e < -1023: ldexp(1.0, -max_e) would overflow; divide by max instead. */
-    for (i = 0; i < 2; i++) {
-        x = vec[i] / max;
-        x = x * x;
-        oldcsum = csum;
-        csum += x;
-        frac1 += (oldcsum - csum) + x;
+    if (m < NORM2_SMALL) {
+        x *= NORM2_UP;
+        y *= NORM2_UP;
+        return sqrt(x * x + y * y) * NORM2_DOWN;
     }
-    return max * sqrt(csum - 1.0 + frac1);
-}
-#else
-static double py_norm2(const double vec_in[2], double max)
-{
-    double vec[2], x, h, scale, csum = 1.0, frac1 = 0.0, frac2 = 0.0, p_hi, p_lo, s_hi, s_lo;
-    int max_e, i;
-    vec[0] = vec_in[0];
-    vec[1] = vec_in[1];
-    frexp(max, &max_e);
-    if (max_e < -1023) { /* subnormals: converted to normals, then the norm scaled back */
-        vec[0] /= DBL_MIN;
-        vec[1] /= DBL_MIN;
-        return DBL_MIN * py_norm2(vec, max / DBL_MIN);
-    }
-    scale = ldexp(1.0, -max_e);
-    for (i = 0; i < 2; i++) {
-        x = vec[i] * scale;
-        p_hi = x * x; /* dl_mul: the exact square as p_hi + p_lo */
-        p_lo = fma(x, x, -p_hi);
-        s_hi = csum + p_hi; /* dl_fast_sum(csum, p_hi), |csum| >= |p_hi| */
-        s_lo = (csum - s_hi) + p_hi;
-        csum = s_hi;
-        frac1 += p_lo;
-        frac2 += s_lo;
-    }
-    h = sqrt(csum - 1.0 + (frac1 + frac2));
-    p_hi = -h * h;
-    p_lo = fma(-h, h, -p_hi);
-    s_hi = csum + p_hi;
-    s_lo = (csum - s_hi) + p_hi;
-    csum = s_hi;
-    frac1 += p_lo;
-    frac2 += s_lo;
-    x = csum - 1.0 + (frac1 + frac2);
-    h += x / (2.0 * h); /* differential correction */
-    return h / scale;
-}
-#endif
-
-/* math.hypot(x, y): math_hypot's argument loop (fabs, NaN flag, the first maximum), then vector_norm. */
-static double py_hypot(double x, double y)
-{
-    double vec[2], max = 0.0;
-    int found_nan, i;
-    vec[0] = fabs(x);
-    vec[1] = fabs(y);
-    found_nan = isnan(vec[0]) || isnan(vec[1]);
-    for (i = 0; i < 2; i++) {
-        if (vec[i] > max) {
-            max = vec[i];
-        }
-    }
-    if (isinf(max)) {
-        return max;
-    }
-    if (found_nan) {
-        return NAN;
-    }
-    if (max == 0.0) {
-        return max;
-    }
-    return py_norm2(vec, max);
+    return sqrt(x * x + y * y);
 }
 
-double thrust_alloc_hypot(double x, double y) { return py_hypot(x, y); }
+double thrust_alloc_norm2(double x, double y) { return norm2(x, y); }
 
 static double py_max(double a, double b) { return b > a ? b : a; }
 static double py_min(double a, double b) { return b < a ? b : a; }
@@ -241,7 +139,7 @@ static void closed_form(double tp, double tt, double ty, double T, double l1, do
     double s = T - z;
     double d = tp / l2;
     double y = 0.0 - ty / l3; /* 0.0 - : no -0.0 tilt at zero yaw */
-    double f3 = py_hypot(z, y);
+    double f3 = norm2(z, y);
     *alpha = f3 > 0.0 ? atan2(y, z) : alpha_rest;
     f[0] = 0.5 * (s + d);
     f[1] = 0.5 * (s - d);
@@ -461,7 +359,7 @@ static void saturate(const thrust_alloc *al, double tp, double tt, double ty, do
     sigma = (l3 * z - P) / l1;
     f1 = 0.5 * (sigma + D);
     f2 = 0.5 * (sigma - D);
-    f3 = py_hypot(z, y);
+    f3 = norm2(z, y);
     al_ = f3 > 0.0 ? atan2(y, z) : al->p.alpha_rest;
     /* Round-off only: the stages keep every value inside the limits. */
     f[0] = py_min(py_max(f1, a), b);

@@ -30,9 +30,9 @@
  * Errors: every function returns THRUST_ALLOC_OK (0) or a negative code below; on error nothing
  * is written. A NaN or infinity in tau or T is rejected. thrust_alloc_status_string() names each.
  *
- * Build: any C99 compiler; link with -lm; -ffp-contract=off, and -DTHRUST_ALLOC_CPYTHON=312 for
- * CPython 3.12 and later (311, the default, for 3.10 and 3.11): then every result equals the Python
- * package's bit for bit (the tail's thrust f3 is math.hypot's algorithm, thrust_alloc_hypot()).
+ * Build: any C99 compiler; link with -lm; -ffp-contract=off (no fused multiply-add; GCC's default
+ * in its ISO C modes such as -std=c99): then every result equals the Python package's bit for bit,
+ * on any interpreter version (the tail's thrust f3 is one IEEE expression in both, thrust_alloc_norm2()).
  */
 #ifndef THRUST_ALLOCATION_H
 #define THRUST_ALLOCATION_H
@@ -119,10 +119,10 @@ int thrust_alloc_closed_form(const double tau[3], double T, double l1, double l2
 int thrust_alloc_forward(const double f[3], double alpha, double l1, double l2, double l3, double tau[3],
                          double *T);
 
-/* math.hypot(x, y) as CPython computes it (its own algorithm, not the C library's hypot, which
- * rounds differently in the last bit for about 0.2 % of inputs); the allocator's f3. Compiled for
- * CPython 3.10/3.11 (THRUST_ALLOC_CPYTHON=311, the default) or 3.12 and later (=312). */
-double thrust_alloc_hypot(double x, double y);
+/* sqrt(x*x + y*y), the allocator's f3 (the tail thrust from its vertical and lateral parts):
+ * the IEEE expression thrust_allocation.py's norm2 evaluates, in the same order, scaled by a power
+ * of two where a square would overflow or underflow; below 2 ulp of the exact length. */
+double thrust_alloc_norm2(double x, double y);
 
 /* A short, static English description of a status code. */
 const char *thrust_alloc_status_string(int status);

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import ctypes
 import math
-import sys
 from pathlib import Path
 from typing import Callable
 
@@ -65,8 +64,6 @@ _THRUST, _TORQUE, _TAIL_SERVO = 0, 1, 2
 # What trirotor.sim.sensors raises where the C sensor model stops (round() of inf or NaN, math.sin(inf)).
 _SENSOR_EXCEPTIONS = {1: "OverflowError: cannot convert float infinity to integer",
                       2: "ValueError: cannot convert float NaN to integer", 3: "ValueError: math domain error"}
-# thrust_allocation.c's hypot: CPython's math.hypot algorithm of the running interpreter's version.
-_HYPOT_DEFINE = f"THRUST_ALLOC_CPYTHON={312 if sys.version_info >= (3, 12) else 311}"
 # smc_tde statuses whose exception a fresh controller raises with the same text (the inputs
 # alone decide them: non-finite inputs, the Euler singularity); the others depend on its history.
 _STATELESS_STATUSES = frozenset({-40, -41, -42, -43, -44, -45, -48})
@@ -170,9 +167,7 @@ def _max_delay(n: int) -> int:
 def load_native_library(build_dir: Path | str | None = None, max_delay: int = _DEFAULT_MAX_DELAY) -> ctypes.CDLL:
     """Build (once, content-addressed in the build folder) and load the native loop library."""
     loop_h, loop_c, smc_h, smc_c, alloc_h, alloc_c = native_sources()
-    defines: tuple[str, ...] = (_HYPOT_DEFINE,)
-    if max_delay != _DEFAULT_MAX_DELAY:
-        defines += (f"SMC_TDE_MAX_DELAY={max_delay}",)
+    defines = () if max_delay == _DEFAULT_MAX_DELAY else (f"SMC_TDE_MAX_DELAY={max_delay}",)
     path = build_shared_library("trirotor_native", [loop_c, smc_c, alloc_c], depends=[loop_h, smc_h, alloc_h],
                                 build_dir=build_dir, defines=defines)
     lib = ctypes.CDLL(str(path))
