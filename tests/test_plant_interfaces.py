@@ -117,3 +117,27 @@ def test_a_plant_fmu_path_must_exist(tmp_path: Path) -> None:
     p.write_text(textwrap.dedent(OPEN_LOOP.format(solver="")) + '[plant]\nfmu = "fmi4"\n')
     with pytest.raises(ScenarioError, match="must be 'fmi2', 'fmi3' or the path of an .fmu file"):
         load_scenario(p)
+
+
+def test_plant_fmu_is_one_thin_adapter_per_version_and_interface() -> None:
+    """PlantFMU(path, interface) gives the adapter of the FMU's FMI version and the interface (as
+    fmpy's FMU2Model/FMU2Slave); no condition in plant.py tests the version or the interface."""
+    import ast
+    import inspect
+
+    from trirotor.fmi import plant as P
+    from trirotor.fmi.fmu_build import ensure_fmu
+
+    expected = {("fmi2", "me"): P.Fmi2ModelExchange, ("fmi2", "cs"): P.Fmi2CoSimulation,
+                ("fmi3", "me"): P.Fmi3ModelExchange, ("fmi3", "cs"): P.Fmi3CoSimulation}
+    for (variant, interface), cls in expected.items():
+        with P.open_plant(ensure_fmu(variant), interface=interface) as plant:
+            assert type(plant) is cls and isinstance(plant, P.PlantFMU)
+            assert (plant.fmi3, plant.interface) == (variant == "fmi3", interface)
+    with pytest.raises(P.FmuUnavailable, match="interface must be 'me'.*'cs'"):
+        P.open_plant(ensure_fmu("fmi2"), interface="model-exchange")
+    tests = [node.test for node in ast.walk(ast.parse(inspect.getsource(P)))
+             if isinstance(node, (ast.If, ast.IfExp, ast.While))]
+    words = {n.attr if isinstance(n, ast.Attribute) else getattr(n, "id", None)
+             for t in tests for n in ast.walk(t)}
+    assert not words & {"fmi3", "interface", "fmiVersion", "PREFIX"}, words & {"fmi3", "interface", "fmiVersion"}
