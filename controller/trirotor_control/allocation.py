@@ -23,8 +23,10 @@ the attitude part only, and may be negative.
 from __future__ import annotations
 
 import math
+from typing import Any, Callable
 
-__all__ = ["torques_to_thrusts", "thrusts_to_torques", "allocation_matrix", "paper_eq7_matrix"]
+__all__ = ["torques_to_thrusts", "torques_to_thrusts_map", "thrusts_to_torques", "allocation_matrix",
+           "paper_eq7_matrix"]
 
 
 def thrusts_to_torques(f, l1: float, l2: float, l3: float, alpha: float) -> tuple[float, float, float]:
@@ -49,6 +51,24 @@ def torques_to_thrusts(tau, l1: float, l2: float, l3: float, alpha: float) -> tu
     a = tp / l2
     b = -(tt + (math.cos(alpha) / s) * ty) / l1  # = f1 + f2
     return (0.5 * (a + b), 0.5 * (b - a), -ty / (l3 * s))
+
+
+def torques_to_thrusts_map(l1: float, l2: float, l3: float, alpha: float) -> Callable[[Any], tuple[float, float, float]]:
+    """:func:`torques_to_thrusts` for one geometry, as a function of the torques alone: the same
+    operations on the same operands (so the same doubles), with sin(alpha), cos(alpha) / sin(alpha)
+    and l3 sin(alpha) computed once instead of at every call. ``ValueError`` as torques_to_thrusts."""
+    s = math.sin(alpha)
+    if s == 0.0 or l1 == 0.0 or l2 == 0.0 or l3 == 0.0:
+        raise ValueError("allocation (6) is singular: need sin(alpha) != 0 and l1, l2, l3 != 0")
+    cot, l3s = math.cos(alpha) / s, l3 * s
+
+    def allocate(tau) -> tuple[float, float, float]:
+        tp, tt, ty = tau
+        a = tp / l2
+        b = -(tt + cot * ty) / l1  # = f1 + f2
+        return (0.5 * (a + b), 0.5 * (b - a), -ty / l3s)
+
+    return allocate
 
 
 def allocation_matrix(l1: float, l2: float, l3: float, alpha: float) -> tuple[tuple[float, ...], ...]:

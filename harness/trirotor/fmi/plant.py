@@ -41,6 +41,7 @@ from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.util import sha256_checksum
 
 from trirotor.errors import EXIT_BAD_INPUT, EXIT_BUILD, TrirotorError
+from trirotor.fmi.fmu_build import MODEL_IDENTIFIER
 
 NX = 6  # the attitude states, first in every plant FMU; an FMU may have more (actuator dynamics)
 STATES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
@@ -83,7 +84,7 @@ def resolve_fmu(path: Path | str | None = None, variant: str = "fmi2") -> Path:
         if not path.is_file():
             raise FmuFileMissing(f"--fmu {path}: no such file")
         return path
-    from trirotor.fmi.fmu_build import ensure_fmu
+    from trirotor.fmi.fmu_build import ensure_fmu  # noqa: PLC0415 - builds only when asked
 
     try:
         return ensure_fmu(variant)
@@ -117,6 +118,14 @@ def _fresh(dll: ctypes.CDLL, name: str):
     fn = dll._FuncPtr((name, dll))  # a fresh pointer: the CDLL attribute carries argtypes
     fn.restype = ctypes.c_int
     return fn
+
+
+def _holding_the_gil(dll: ctypes.CDLL) -> ctypes.PyDLL:
+    """The same loaded library (no second dlopen) as a PyDLL: its calls keep the GIL instead of
+    releasing and re-taking it around each call, about 0.1 us of the 0.4 us a call costs. The FMU's
+    functions return within microseconds and call back only into our logger, so nothing waits on
+    them; the library itself stays loaded and unloaded by fmpy."""
+    return ctypes.PyDLL(dll._name, handle=dll._handle)
 
 
 class PlantFMU:
@@ -184,7 +193,8 @@ class PlantFMU:
             self.fmu = self._FMPY_CLASS(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=kind.modelIdentifier,
                                         instanceName=instance_name)
             self._instantiate(log_all)
-            self._raw = self._raw_calls(self.fmu.dll)
+            self._dll = _holding_the_gil(self.fmu.dll)
+            self._raw = self._raw_calls(self._dll)
         except BaseException:
             shutil.rmtree(self._tmp, ignore_errors=True)
             raise
@@ -226,7 +236,7 @@ class PlantFMU:
 
     def _fn(self, name: str):
         """A raw (argtypes-free) pointer to one function of the loaded library."""
-        return _fresh(self.fmu.dll, name)
+        return _fresh(self._dll, name)
 
     # -- slow path (set-up, tests) -----------------------------------------------------------------
 
@@ -302,7 +312,7 @@ class PlantFMU:
             st = raw_get(c, vr, n_arg, buf)
             if st > 1:
                 raise fail(label, st)
-            return tuple(buf)
+            return tuple(buf[:])  # a slice is a list made in C: 4x faster than iterating buf
 
         return get_values
 
@@ -369,10 +379,24 @@ class ModelExchange(PlantFMU):
         self._check(self.CALLS["GetDerivatives"], self._raw.GetDerivatives(self._c_ptr, dx, ctypes.c_size_t(n)))
         return list(dx)
 
-    def derivative_function(self, varying: Sequence[str]) -> Callable[..., list[float]]:
+    def active_states(self) -> int:
+        """How many leading states evolve in the run just configured: NX when the states past the
+        attitude are our model's actuator lags with tau_motor = tau_servo = 0 (fmu_src/model.c: then
+        their derivatives are exactly 0 and nothing reads them; the actuators apply their inputs
+        directly), else all ``nx``. An integrator may leave the inert ones out, bit for bit."""
+        md = self.model_description
+        ours = md.modelExchange.modelIdentifier == MODEL_IDENTIFIER and self.nx == NX + 4
+        if not (ours and "tau_motor" in self.vr and "tau_servo" in self.vr):
+            return self.nx
+        return NX if self.get_reals(("tau_motor", "tau_servo")) == [0.0, 0.0] else self.nx
+
+    def derivative_function(self, varying: Sequence[str], n_states: int | None = None) -> Callable[..., list[float]]:
         """``derivs(t, x, values, same_time=False) -> dx``: the derivatives at (t, x) with the
         time-varying inputs ``varying`` set to ``values`` (a tuple; None: keep those last set).
-        ``same_time``: time and inputs are those of the previous call, so neither is set again."""
+        ``same_time``: time and inputs are those of the previous call, so neither is set again.
+
+        ``n_states`` (default all ``nx``): x and dx are the first n_states states only; the others
+        keep the values the FMU holds now (for inert states, :meth:`active_states`)."""
         raw, c, fail, calls = self._raw, self._c_ptr, self.fail, self.CALLS
         set_time, set_real, set_states, get_derivs = raw.SetTime, raw.SetReal, raw.SetContinuousStates, raw.GetDerivatives
         nx = ctypes.c_size_t(self.nx)
@@ -382,6 +406,9 @@ class ModelExchange(PlantFMU):
         vr = self._vrs(varying)
         buf = (ctypes.c_double * max(nd, 1))()
         xs, dx = (ctypes.c_double * self.nx)(), (ctypes.c_double * self.nx)()
+        n = self.nx if n_states is None else n_states
+        if n < self.nx:  # set-up only: the inert states' current values stay in xs
+            xs[:] = self.states()
         set_time_name, set_real_name = calls["SetTime"], f"{calls['SetReal']}(disturbance)"
         set_states_name, get_derivs_name = calls["SetContinuousStates"], calls["GetDerivatives"]
 
@@ -397,7 +424,7 @@ class ModelExchange(PlantFMU):
                     st = set_real(c, vr, nd_arg, buf)
                     if st > 1:
                         raise fail(set_real_name, st)
-            xs[:] = state
+            xs[:n] = state
             st = set_states(c, xs, nx)
             if st > 1:
                 if not all(map(math.isfinite, state)):
@@ -406,7 +433,7 @@ class ModelExchange(PlantFMU):
             st = get_derivs(c, dx, nx)
             if st > 1:
                 raise fail(f"{get_derivs_name} at t={t:.6g}", st)
-            return dx[:]
+            return dx[:n]
 
         return derivs
 

@@ -9,12 +9,14 @@ controller's nominal geometry, for thrust actuation), and the telemetry the reco
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 from operator import attrgetter
 from typing import Any, Callable
 
 from trirotor_control import SmcTdeController, torques_to_thrusts
+from trirotor_control.allocation import torques_to_thrusts_map
 from trirotor_control.cbuild import CBuildError
 from trirotor_control.c_binding import CSmcTdeController
 from trirotor.fmi.controller_fmu import ControllerFmuMappingError, FmuController, ensure_controller_fmu
@@ -142,7 +144,10 @@ def make_controller(sc: Scenario) -> LoopController:
     def allocate(tau: tuple[float, float, float]) -> tuple[float, float, float]:
         return torques_to_thrusts(tau, *geometry)
 
-    if geometry is None:  # controller 'none': zero torque is zero thrust
+    if geometry is not None:  # the same doubles, sin and cos of the tilt taken once
+        with contextlib.suppress(ValueError):  # a singular geometry: torques_to_thrusts says so per call
+            allocate = torques_to_thrusts_map(*geometry)
+    else:  # controller 'none': zero torque is zero thrust
         def allocate(tau: tuple[float, float, float]) -> tuple[float, float, float]:
             return (0.0, 0.0, 0.0)
 

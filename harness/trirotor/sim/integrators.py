@@ -37,6 +37,7 @@ class Rk4:
 
     def __init__(self, derivs: Derivs, Ts: float, m: int, schedule: InputSchedule,
                  completed: Completed | None = None, nx: int = 6) -> None:
+        self.nx = nx  # the states advance takes and returns (the first nx of the plant's)
         self.advance = self._make(derivs, Ts, m, schedule.stage_values if schedule.varying else None,
                                   completed, nx)
 

@@ -12,11 +12,13 @@ continuous-time signals the integrator evaluates at every stage. The parts, each
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -189,6 +191,20 @@ def configure_plant(plant: PlantFMU, sc: Scenario, constant_inputs: dict[str, fl
     plant.configure(params, sc.initial.as_tuple(), inputs, start_time=0.0)
 
 
+@contextlib.contextmanager
+def _no_gc_pauses() -> Iterator[None]:
+    """The cyclic garbage collector off during a run's loop, back as it was after: the loop makes
+    thousands of tuples a run (rows, inputs), which trigger collections that find nothing (no
+    cycles are made), about 6 % of the loop. Reference counting still frees everything."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 class Simulator:
     """Runs scenarios on one FMU instance; reuse it for many runs (the instance is reset between)."""
 
@@ -236,7 +252,8 @@ class Simulator:
             ctrl = make_controller(scenario)
             columns = (COLUMNS + ctrl.extra_columns + (() if scenario.sensors.ideal else MEASURED_COLUMNS)
                        + (() if scenario.plant.ideal_actuators else APPLIED_COLUMNS))
-            self._loop(scenario, plant, ctrl, rows, recorded, progress)
+            with _no_gc_pauses():
+                self._loop(scenario, plant, ctrl, rows, recorded, progress)
         except FmuError as exc:
             status, message = "fmu-error", str(exc)
         except (Diverged, NonFiniteState) as exc:
@@ -266,13 +283,17 @@ class Simulator:
         if sc.solver.method == "fmu":
             step = plant.cs_step_function(schedule.varying)
             return schedule, FmuStep(step, plant.states, sc.Ts, schedule), make_actuation(sc, ctrl, plant)
-        derivs = plant.derivative_function(schedule.varying)
         # Our FMU declares completedIntegratorStepNotNeeded; another FMU may need the call.
         completed = plant.completed_step_function() if plant.needs_completed_integrator_step else None
         if sc.solver.method == "scipy":
+            derivs = plant.derivative_function(schedule.varying)
             integrator = Adaptive(derivs, sc.Ts, schedule, sc.solver.rtol, sc.solver.atol, completed)
         else:
-            integrator = Rk4(derivs, sc.Ts, m, schedule, completed, nx=plant.nx)
+            # Inert actuator states (tau_motor = tau_servo = 0) stay out of RK4: their derivatives
+            # are 0, so RK4 would return them unchanged; leaving them out is the same numbers.
+            nx = plant.active_states() if completed is None else plant.nx
+            derivs = plant.derivative_function(schedule.varying, nx)
+            integrator = Rk4(derivs, sc.Ts, m, schedule, completed, nx=nx)
         return schedule, integrator, make_actuation(sc, ctrl, plant)
 
     def _loop(self, sc: Scenario, plant: PlantFMU, ctrl: LoopController, rows: list, recorded: dict[str, list[float]],
@@ -289,7 +310,7 @@ class Simulator:
         max_angle, max_rate = sc.bounds.max_abs_angle, sc.bounds.max_abs_rate
         N, Ts, append = sc.n_samples, sc.Ts, rows.append
         every = max(1, (N + 1) // 50)
-        x = plant.states()
+        x = plant.states()[: getattr(integrator, "nx", None)]  # the states the integrator advances
         for k in range(N + 1):
             t = k * Ts
             if not (abs(x[0]) <= max_angle and abs(x[1]) <= max_angle and abs(x[2]) <= max_angle

@@ -95,4 +95,8 @@ def build_schedule(sc: Scenario, substeps: int) -> InputSchedule:
 
 
 def _tuples(a: np.ndarray) -> list[tuple[float, ...]]:
-    return list(map(tuple, a.tolist()))
+    """The rows of a 2-D array as tuples of floats (zip builds them from the columns in C, about
+    twice as fast as tuple() of each row's list)."""
+    if a.shape[1] == 0:
+        return [()] * a.shape[0]
+    return list(zip(*a.T.tolist()))
