@@ -702,7 +702,7 @@ def test_engine_auto_without_a_compiler_falls_back_with_a_note_and_the_same_resu
     import numpy as np
 
     from trirotor.analysis import evaluate as ev
-    from trirotor_control._build import CBuildError
+    from trirotor_control.cbuild import CBuildError
 
     def no_compiler(plant):
         raise CBuildError("cannot run the C compiler 'cc': No such file or directory")

@@ -16,6 +16,7 @@ plugin's ``sliding_law`` declaration, a controller FMU's K, lam, delay_samples p
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -26,7 +27,8 @@ from operator import attrgetter
 from typing import Any, Callable
 
 from trirotor_control import SmcTdeController, torques_to_thrusts
-from trirotor_control._build import CBuildError
+from trirotor_control.allocation import torques_to_thrusts_map
+from trirotor_control.cbuild import CBuildError
 from trirotor_control.c_binding import CSmcTdeController
 from trirotor.fmi.controller_fmu import ControllerFmuMappingError, FmuController, ensure_controller_fmu
 from trirotor.errors import EXIT_BUILD, BadInput, TrirotorError
@@ -253,7 +255,10 @@ def make_controller(sc: Scenario) -> LoopController:
     def allocate(tau: tuple[float, float, float]) -> tuple[float, float, float]:
         return torques_to_thrusts(tau, *geometry)
 
-    if geometry is None:  # controller 'none': zero torque is zero thrust
+    if geometry is not None:  # the same doubles, sin and cos of the tilt taken once
+        with contextlib.suppress(ValueError):  # a singular geometry: torques_to_thrusts says so per call
+            allocate = torques_to_thrusts_map(*geometry)
+    else:  # controller 'none': zero torque is zero thrust
         def allocate(tau: tuple[float, float, float]) -> tuple[float, float, float]:
             return (0.0, 0.0, 0.0)
 
@@ -370,9 +375,8 @@ def file_sha256(path: Path) -> str:
 def c_library_sha256() -> str:
     """sha256 of what the C libraries (the C controller, the native engine) are compiled from:
     every C source and header of controller/trirotor_control/c and sim/native, with the flags."""
-    from trirotor_control._build import C_FLAGS
-
     import trirotor_control
+    from trirotor_control.cbuild import C_FLAGS
 
     dirs = dict.fromkeys([*_C_SOURCE_DIRS, Path(trirotor_control.__file__).resolve().parent / "c"])
     h = hashlib.sha256(" ".join(C_FLAGS).encode())
