@@ -132,8 +132,10 @@ def test_version_and_list(capsys) -> None:
     lines = capsys.readouterr().out.strip().splitlines()
     assert [ln.split()[0] for ln in lines] == list(METRIC_UNITS)
     assert main(["list", "signals"]) == 0
-    tags = [ln.split()[0] for ln in capsys.readouterr().out.strip().splitlines()]
+    lines = capsys.readouterr().out.splitlines()
+    tags = [ln.split()[0] for ln in lines[3:] if ln and not ln.startswith(" ")]
     assert {"sine", "table", "pulse", "1-cos"} <= set(tags) and len(tags) == len(set(tags))
     assert main(["list", "controllers"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("smc_tde") and "\npython " in out and "trirotor_control.baselines:SmcTde" in out
+

@@ -409,8 +409,9 @@ def add_compare_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", action="append", default=[], metavar="NAME[:param=value,...]",
                    help="a controller to compare (repeatable): scenario, " + ", ".join(BASELINES)
                         + " or package.module:Class")
-    p.add_argument("-o", "--output", type=Path, default=Path("results"))
-    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("-o", "--output", type=Path, default=Path("results"),
+                   help="results folder (default: results); the comparison goes to <output>/<scenario>/compare/")
+    p.add_argument("--no-figures", action="store_true", help="skip the overlay PNG figures")
     p.add_argument("--fmu", type=Path, default=None, help="use this FMU instead of building ours")
     p.add_argument("--workers", type=int, default=None, help="local Dask workers for a sweep (default: one per core)")
 

@@ -272,6 +272,32 @@ def check_scheduler_address(address: str) -> str:
     return address
 
 
+#: A plain TCP connect to the scheduler first: a refused connection (nothing listens there) is
+#: reported at once, where distributed's connect would retry it until its full timeout.
+TCP_CONNECT_TIMEOUT_S = 5.0
+
+
+def _tcp_reachable(address: str, timeout: float) -> None:
+    """SweepRefused at once when a tcp:// (or bare HOST:PORT) address refuses the connection or
+    its host does not resolve; other protocols are left to distributed."""
+    import socket
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    scheme, loc = parse_address(address)
+    if scheme != "tcp":
+        return
+    host, port = parse_host_port(loc)
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except socket.timeout:
+        raise SweepRefused(f"cannot reach the Dask scheduler {address}: no TCP connection within "
+                           f"{timeout:g} s (is the host up, and the port open?)") from None
+    except OSError as exc:  # ConnectionRefusedError, an unknown host, no route
+        raise SweepRefused(f"cannot reach the Dask scheduler {address}: {exc.strerror or exc} "
+                           "(is the scheduler running, and is the address right?)") from None
+
+
 def probe_scheduler(address: str, timeout: float | None = None) -> None:
     """Connect, ask for the scheduler's identity and check the answer within ``timeout`` s: an
     address where nothing listens, or where something that is not a Dask scheduler (an HTTP
@@ -279,6 +305,7 @@ def probe_scheduler(address: str, timeout: float | None = None) -> None:
     from distributed.comm import connect
 
     timeout = SCHEDULER_TIMEOUT_S if timeout is None else timeout
+    _tcp_reachable(address, min(timeout, TCP_CONNECT_TIMEOUT_S))
 
     async def ask() -> Any:
         comm = await connect(address, timeout=timeout)
@@ -781,8 +808,10 @@ def _finish(sweep: Sweep, outdir: Path, sha: str, ran: int, t_start: float, stat
 
 def add_sweep_arguments(s: argparse.ArgumentParser) -> None:
     """The arguments of ``trirotor sweep`` (the parser lives in trirotor.app.cli)."""
-    s.add_argument("sweep", type=Path, metavar="SWEEP")
-    s.add_argument("-o", "--output", type=Path, default=Path("results"))
+    s.add_argument("sweep", type=Path, metavar="SWEEP",
+                   help="a sweep file (kind = \"trirotor.sweep\"): a base scenario and the dimensions to vary")
+    s.add_argument("-o", "--output", type=Path, default=Path("results"),
+                   help="results folder (default: results); the sweep writes <output>/<name>/ (name: the sweep's)")
     s.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://HOST:PORT)")
     s.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
     s.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
@@ -790,7 +819,8 @@ def add_sweep_arguments(s: argparse.ArgumentParser) -> None:
     s.add_argument("--batch-size", type=int, default=None, metavar="N",
                    help=f"runs per Dask task (default: sized to about {TARGET_TASK_S:g} s of work)")
     s.add_argument("--export-run", type=int, default=None, metavar="N",
-                   help="write run N as a scenario file <output>/<sweep>/<sweep>-<N>.toml and exit")
+                   help="write run N as a scenario file <output>/<name>/<name>-<N>.toml and exit (name: the "
+                        "sweep's name field, N zero-padded to the largest run id, e.g. inertia_mismatch-017.toml)")
     s.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
 

@@ -10,7 +10,8 @@ The protocol (docs/controllers.md)::
         def report_applied(self, tau) -> None      # the torque applied after the last step [N m]
         def reset(self) -> None
 
-A module is imported from the scenario's folder when it is there, else from the installed packages.
+A module is imported from the scenario's folder when it is there, else from the current folder
+(as ``python -m`` would, without ``PYTHONPATH=.``), else from the installed packages.
 Everything that can go wrong before the first step raises :class:`PluginError` naming the scenario
 field (``class`` or ``params``), so that a bad reference is bad input (exit 2), found at load time.
 
@@ -108,9 +109,20 @@ def _is_local(top: str, base_dir: Path) -> bool:
     return (base_dir / f"{top}.py").is_file() or (base_dir / top / "__init__.py").is_file()
 
 
+def search_folders(base_dir: Path) -> list[Path]:
+    """Where a plugin module is looked for before the installed packages: the scenario's folder,
+    then the current folder."""
+    folders = [Path(base_dir)]
+    cwd = Path.cwd()
+    if cwd.resolve() != Path(base_dir).resolve():
+        folders.append(cwd)
+    return folders
+
+
 def _import(module: str, base_dir: Path):
     top = module.split(".")[0]
-    if not _is_local(top, base_dir):
+    base_dir = next((d for d in search_folders(base_dir) if _is_local(top, d)), None)
+    if base_dir is None:
         return importlib.import_module(module)
     _drop_foreign(top, base_dir)
     sys.path.insert(0, str(base_dir))
@@ -131,7 +143,8 @@ def load_controller_class(ref: str, base_dir: Path) -> type:
     except KeyboardInterrupt:
         raise
     except ModuleNotFoundError as exc:
-        raise PluginError("class", f"cannot import {module_name!r}: {exc} (looked in {base_dir} and "
+        where = ", ".join(str(d) for d in search_folders(base_dir))
+        raise PluginError("class", f"cannot import {module_name!r}: {exc} (looked in {where} and "
                                    "the installed packages)") from None
     except BaseException as exc:  # noqa: BLE001 - the user's module failed while importing, sys.exit too
         raise PluginError("class", f"importing {module_name!r} failed: {_raised(exc)}") from None
@@ -383,8 +396,9 @@ def _spec_file(name: str, base_dir: Path) -> tuple[Path, bool] | None:
     """(file, is_package) of module ``name`` as the plugin would import it, without importing it."""
     top = name.split(".")[0]
     parts = name.split(".")
-    if _is_local(top, base_dir):
-        p = base_dir.joinpath(*parts)
+    local = next((d for d in search_folders(base_dir) if _is_local(top, d)), None)  # as _import finds it
+    if local is not None:
+        p = local.joinpath(*parts)
         if (p / "__init__.py").is_file():
             return p / "__init__.py", True
         if p.with_suffix(".py").is_file():
