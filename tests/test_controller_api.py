@@ -316,3 +316,42 @@ def test_import_controller_without_fmpy_or_harness():
     r = subprocess.run([sys.executable, "-I", "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "ok"
+
+
+# --------------------------------------------------------------- usable from a pip install alone
+def test_L_defaults_to_Ts_as_in_scenarios():
+    for ts in (0.002, 0.003, 0.01):
+        p = SmcTdeParams(Ts=ts)
+        assert p.L == ts and p.n == 1
+    assert SmcTdeParams(Ts=0.002, L=0.004).n == 2
+    assert SmcTdeParams() == SmcTdeParams(L=0.003)
+    with pytest.raises(ParameterError, match="L/Ts = 1.5"):
+        SmcTdeParams(Ts=0.002, L=0.003)
+
+
+def test_c_controller_is_importable_from_the_package_and_listed():
+    import trirotor_control
+
+    assert "CSmcTdeController" in dir(trirotor_control) and "CThrustAllocator" in dir(trirotor_control)
+    code = "from trirotor_control import CSmcTdeController, CThrustAllocator; print(CSmcTdeController.__name__)"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == "CSmcTdeController", done.stderr
+
+
+def test_docstrings_never_send_an_installed_user_to_docs_without_saying_what_is_there():
+    """The wheel ships no docs/: a pointer says it is the source repository's, and the sentence
+    around it says what is there (the facts a user needs are in the docstring itself)."""
+    import re
+    from pathlib import Path
+
+    import trirotor_control
+
+    pkg = Path(trirotor_control.__file__).parent
+    for f in sorted(pkg.glob("*.py")):
+        text = f.read_text(encoding="utf-8")
+        for m in re.finditer(r"docs/\w+\.md", text):
+            before = " ".join(text[max(0, m.start() - 40):m.start()].split())
+            assert before.endswith("the source repository's"), f"{f.name}: {m.group()} after {before!r}"
+    doc = trirotor_control.__doc__
+    for needed in ("step(", "report_applied", "Ts", "[N m]", "ParameterError", "CSmcTdeController"):
+        assert needed in doc

@@ -7,7 +7,16 @@ Pure Python (``math`` only); imports neither fmpy nor the harness.
     >>> tau = ctl.step(0.0, (0.1, 0.0, 0.0), (0.0, 0.0, 0.0),
     ...                (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
-See docs/controller.md for the API, units, timing and error policy.
+API: ``SmcTdeController(params).step(t, x1, x2, x1d, x2d, x2d_dot)`` returns the body torques
+(tau_phi, tau_theta, tau_psi) [N m] from the Euler angles x1 [rad], their rates x2 [rad/s] and the
+reference with its first two derivatives; call it every ``Ts`` seconds (a time that does not advance
+by Ts raises SampleTimeError), then ``report_applied(tau)`` with the torque the plant really got
+(after saturation), which the time-delay estimate uses at the next step. ``reset()`` restarts the
+estimate. Bad parameters raise ParameterError naming the parameter; a non-finite input raises
+NonFiniteInputError and leaves the state untouched. ``CSmcTdeController`` is the same law from the
+C library (compiled from the shipped sources on first use), equal bit for bit. SI units, radians.
+The full reference (timing diagram, the C API, error policy) is in the source repository's
+docs/controller.md.
 """
 
 __version__ = "0.2.0"
@@ -60,6 +69,11 @@ __all__ = [
     "nonlinear_torque",
     "f_and_g",
 ]
+
+
+def __dir__() -> list[str]:
+    # The C classes are in __all__ but loaded lazily: dir() and completion list them too.
+    return sorted(set(globals()) | set(__all__))
 
 
 def __getattr__(name: str):

@@ -14,7 +14,7 @@ Its exact inverse (derived here, checked in tests/test_controller_model.py)::
 
 The matrix printed as eq. (7) in Kali et al. is the NEGATIVE of this inverse
 (every entry has the wrong sign: it inverts -M, not M), so it is a misprint;
-this module implements the true inverse of (6). See docs/controller.md.
+this module implements the true inverse of (6) (derivation: the source repository's docs/controller.md).
 
 The map is linear and contains no collective (hover) thrust: the thrusts are
 the attitude part only, and may be negative.

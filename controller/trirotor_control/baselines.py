@@ -24,7 +24,9 @@ parameter, also for an unknown name); a non-finite input raises :class:`NonFinit
 leaves the state exactly as it was; a sample time that does not advance by Ts raises
 :class:`SampleTimeError` (state untouched; ``reset`` after a gap); |cos(theta)| below
 ``cos_theta_min`` raises :class:`EulerSingularityError`. Default gains were tuned by the procedure
-in docs/baselines.md (``python tests/test_baselines.py --tune``).
+in the source repository's docs/baselines.md: a grid search on the paper's tracking case (section
+IV.B) for the smallest largest-axis RMS error from t = 2 s on, under constraints on chattering (control
+total variation at most the paper's law's) and on +-30 % inertia errors (``python tests/test_baselines.py --tune``).
 
 Pure Python (``math`` only), like the rest of the package. The nominal model (W, W', W^-1 and the
 nonlinear torque N(x) of eq. (1)) comes from :mod:`trirotor_control.model`; the SMC+TDE law itself
@@ -248,8 +250,8 @@ class SmcTdeBoundaryLayer(SmcTde):
 
     Inside |S| < phi_b the switching term is the linear K S / phi_b, so S' = -(K / phi_b) S + eps:
     no chattering, but only convergence to |S| <~ phi_b |eps| / K instead of finite-time reaching
-    (the paper's introduction). ``switching`` may be "sat" or "tanh". Defaults (tuned, see
-    docs/baselines.md): lam = 10, K = 2 (the paper's), phi_b = 0.02 rad/s.
+    (the paper's introduction). ``switching`` may be "sat" or "tanh". Defaults (tuned on the paper's tracking
+    case, the source repository's docs/baselines.md): lam = 10, K = 2 (the paper's), phi_b = 0.02 rad/s.
     """
 
     telemetry = ("S", "h_hat")
@@ -269,7 +271,7 @@ class ClassicalSmc(SmcTde):
     dominate the whole uncertainty). ``switching`` "sign" (14), "sat" or "tanh" with ``phi_b``
     (boundary layer); with a layer, |S| settles at about phi_b |h| / K. Parameters as
     :class:`SmcTde` except ``use_tde`` (always False) and ``L`` (unused). Defaults (tuned for the
-    paper's tracking case, whose |h| <= 3 rad/s^2, see docs/baselines.md): lam = 100, K = 6,
+    paper's tracking case, whose |h| <= 3 rad/s^2, tuning in the source repository's docs/baselines.md): lam = 100, K = 6,
     switching "sat", phi_b = 0.06 rad/s.
     """
 
@@ -317,8 +319,8 @@ class CascadedPid:
     (None: no clamp), ``k_aw`` [1/s] (0: no back-calculation), ``rate_max`` [rad/s] (None: no
     limit; PX4's MC_*RATE_MAX default is 220 deg/s), ``tau_max`` [N m] (None: no limit),
     ``feedforward`` (bool: a_ff on/off), ``Ix``, ``Iy``, ``Iz`` [kg m^2], ``cos_theta_min``,
-    ``time_tolerance``. Defaults (tuned on the paper's tracking case, docs/baselines.md):
-    Kp_angle = 50, Kp_rate = 100, Ki_rate = 8000, Kd_rate = 0.05, d_cutoff = 30 Hz, i_limit = 20,
+    ``time_tolerance``. Defaults (tuned on the paper's tracking case, the source repository's
+    docs/baselines.md): Kp_angle = 50, Kp_rate = 100, Ki_rate = 8000, Kd_rate = 0.05, d_cutoff = 30 Hz, i_limit = 20,
     k_aw = 20, rate_max = 3.84 (220 deg/s), tau_max = (0.8, 1.0, 4.5) N m (just under the paper
     controller's peak torques on its tracking case; set the vehicle's own), feedforward on. Telemetry: ``e`` (Euler, [rad]) and ``i_term`` (body x, y, z recorded as _phi, _theta, _psi,
     [rad/s^2]).
@@ -478,7 +480,7 @@ class SuperTwistingTde:
     3 values > 0), ``L`` [s] (integer multiple of Ts, default Ts), ``use_tde`` (False: h_hat = 0,
     super-twisting alone), ``Ix``, ``Iy``, ``Iz`` [kg m^2], ``cos_theta_min``, ``time_tolerance``.
     h_hat uses the applied torque (:meth:`report_applied`) like SmcTdeController, with the same
-    timing (docs/controller.md). Defaults (tuned on the paper's tracking case, docs/baselines.md):
+    timing. Defaults (tuned on the paper's tracking case, the source repository's docs/baselines.md):
     lam = 10, k1 = 2, k2 = 5.
     """
 

@@ -56,7 +56,8 @@ class SmcTdeParams:
     lam      sliding-surface slopes lambda_i [1/s], eq. (9); scalar broadcasts to 3.
     K        switching gains K_i [rad/s^2], eq. (13); scalar broadcasts to 3.
     Ts       sample period [s]; ``step`` must be called every Ts.
-    L        TDE delay [s], a positive integer multiple n of Ts (``n`` property).
+    L        TDE delay [s], a positive integer multiple n of Ts (``n`` property); default (None): Ts,
+             as in a scenario file.
     Ix, Iy, Iz  nominal principal inertias [kg m^2] (the controller's model J).
     l1, l2, l3  lever arms [m] of eq. (6) (used only by the ``thrusts`` allocation).
     alpha    tail-rotor tilt [rad], in (0, pi) (allocation only).
@@ -65,14 +66,14 @@ class SmcTdeParams:
     use_tde  False: h_hat = 0 always (plain SMC, for comparisons).
     cos_theta_min  smallest |cos(theta)| accepted before raising EulerSingularityError.
     tde_filter_tau  time constant [s] of the optional first-order low-pass on h_hat (eq. (15)):
-             h_k = a h_{k-1} + (1 - a) h_raw,k with a = exp(-Ts / tau) (docs/controller.md).
+             h_k = a h_{k-1} + (1 - a) h_raw,k with a = exp(-Ts / tau).
              None or 0 (the default): no filter, the paper's estimate.
     """
 
     lam: tuple[float, float, float] | float = 10.0
     K: tuple[float, float, float] | float = 2.0
     Ts: float = 0.003
-    L: float = 0.003
+    L: float | None = None
     Ix: float = 0.111132
     Iy: float = 0.13282
     Iz: float = 0.249039
@@ -89,6 +90,8 @@ class SmcTdeParams:
 
     def __post_init__(self) -> None:
         s = object.__setattr__
+        if self.L is None:  # one sample, as scenarios default it: SmcTdeParams(Ts=0.002) is valid
+            s(self, "L", self.Ts)
         s(self, "lam", _vec3_positive("lam", self.lam))
         s(self, "K", _vec3_positive("K", self.K))
         for name in ("Ts", "L", "Ix", "Iy", "Iz", "l1", "l2", "l3"):

@@ -10,7 +10,7 @@ Per sample k (t_k = t_0 + k Ts) :meth:`SmcTdeController.step` computes
 For n > 1 the rate difference is taken over the one sample interval on which
 u_{k-n} acted, so h_hat is exactly h(t - L); the difference over the whole
 window, (x2_k - x2_{k-n}) / L, mixes n different torques with only u_{k-n}
-subtracted and makes the closed loop diverge (see docs/controller.md).)
+subtracted and makes the closed loop diverge (a run showing it: the source repository's docs/controller.md).)
 
 Optionally (``tde_filter_tau`` = tau > 0) h_hat is low-passed before it enters (11):
 
@@ -18,7 +18,7 @@ Optionally (``tde_filter_tau`` = tau > 0) h_hat is low-passed before it enters (
 
 with h_raw the estimate (15) and h_hat_n = h_raw_n at the first estimate (k = n; reset restarts
 it there). It is the exact response at t_k of 1 / (tau s + 1) to h_raw_k held over the sample
-interval before t_k; see docs/controller.md for why the whole estimate, not only the rate
+interval before t_k; see the source repository's docs/controller.md for why the whole estimate, not only the rate
 difference, is filtered.
 
 with g^-1 = J W and -g^-1 f = N(x) = J W' x2 + (W x2) x (J W x2) (see

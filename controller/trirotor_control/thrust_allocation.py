@@ -43,7 +43,7 @@ is reproduced exactly by point masses of 0.315 kg at the three rotors (Ix = 2 m 
 Iy = m (2 l1^2 + l3^2) = 0.13282 to 5e-7; Iz = Ix + Iy plus 0.005087 kg m^2 of a flat central part),
 i.e. 0.945 kg in the rotor groups. A central body (battery, electronics) adds mass at the centre
 but no Ix, Iy; 0.555 kg for it (a 4S LiPo of 3-4 Ah is 0.3-0.4 kg, plus the flight controller and
-hub) gives 1.5 kg, an assumption, documented in docs/baselines.md; pass ``mass`` to change it.
+hub) gives 1.5 kg, an assumption (argued in the source repository's docs/baselines.md); pass ``mass`` to change it.
 """
 
 from __future__ import annotations
