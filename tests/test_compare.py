@@ -92,13 +92,31 @@ def test_the_papers_claim_a_small_K_needs_the_TDE(tmp_path: Path) -> None:
         assert plain[("max_error", axis)] > 10 * 5e-4
 
 
-def test_the_report_and_figures(tmp_path: Path) -> None:
+def test_the_report_and_figures(tmp_path: Path, capsys) -> None:
+    import re
+
     sc = tmp_path / "cmp.toml"
     sc.write_text(SHORT)
     main(["compare", str(sc), "-o", str(tmp_path / "r")])
     out = tmp_path / "r" / "cmp" / "compare"
     md = (out / "comparison.md").read_text()
-    assert "| scenario |" in md and "| pid |" in md and "hf_torque_rms [N m]" in md
+    assert "hf_torque_rms [N m]" in md and "Ranked by verdict (PASS first)" in md
+    table = [ln for ln in md.splitlines() if re.match(r"^\| \d+ \|", ln)]
+    assert [ln.split("|")[1].strip() for ln in table] == ["1", "2", "3"]  # one row per controller
+    assert table[0].split("|")[2].strip().endswith("(best)") and md.count("(best)") == 1
+    names = [ln.split("|")[2].strip().removeprefix("**").replace("** (best)", "") for ln in table]
+    assert sorted(names) == ["pid", "scenario (smc_tde)", "super_twisting_k1=3.0"]
+    # the ranking is the stated key: PASS first, then criteria met, then the worst rms_error
+    key = []
+    for ln in table:
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        met = int(cells[3].split("/")[0])
+        rms = max(float(x) for x in cells[4].split(" / ") if x != "-")
+        key.append((not cells[2].startswith("PASS"), -met, rms))
+    assert key == sorted(key)
+    printed = capsys.readouterr().out
+    assert "(* best; ranked by verdict" in printed and "scenario (smc_tde)" in printed
+    assert md.rstrip().endswith(")") and not md.rstrip().splitlines()[-1].startswith("|")
     for f in ("errors.png", "torques.png", "thrusts.png"):
         assert (out / f).stat().st_size > 5000 and f"({f})" in md
     for label in ("scenario", "pid", "super_twisting_k1_3.0"):
@@ -159,4 +177,21 @@ def test_a_sweep_is_compared_on_the_same_draws(tmp_path: Path) -> None:
             drawn[label] = sorted((r["run_id"], r["plant.Ix"]) for r in csv.DictReader(fh))
     assert len(drawn["pid"]) == 3 and drawn["pid"] == drawn["scenario"]
     md = (out / "comparison.md").read_text()
-    assert "| scenario |" in md and "| pid |" in md
+    assert "Ranked by the pass rate" in md and md.count("(best)") == 1
+    assert "| 1 | **" in md and ("| scenario |" in md or "| pid |" in md)
+
+
+def test_figures_and_tables_name_each_contender_even_a_plugin(tmp_path: Path) -> None:
+    import tomllib
+    from types import SimpleNamespace
+
+    from trirotor.app.compare import display_name, scenario_for
+
+    text = SHORT.replace('type = "smc_tde"', 'type = "python"\nclass = "trirotor_control.baselines:SmcTde"')
+    path = tmp_path / "plug.toml"
+    path.write_text(text)
+    data = tomllib.loads(text)
+    own, pid = contenders(data, ["pid"])
+    res = SimpleNamespace(scenario=scenario_for(data, path, own))
+    assert display_name(own, res) == "scenario (trirotor_control.baselines:SmcTde)"
+    assert display_name(pid, SimpleNamespace(scenario=scenario_for(data, path, pid))) == "pid"

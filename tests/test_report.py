@@ -333,3 +333,112 @@ def test_timeseries_sidecar_describes_optional_columns() -> None:
     assert cols["alpha"]["unit"] == "rad" and "tail tilt" in cols["alpha"]["description"]
     assert cols["phi_meas"]["unit"] == "rad" and "sensors" in cols["phi_meas"]["description"]
     assert cols["gain_phi"]["unit"] == "(the controller's)"
+
+
+# --- figures keep their promises ----------------------------------------------------------------
+
+def test_no_title_is_clipped_on_any_figure(runs) -> None:
+    """Every title (the figure's and each panel's) lies inside the figure, on the paper's long
+    captions too."""
+    import matplotlib.pyplot as plt
+
+    from trirotor.spec.scenario import load_scenario
+
+    tracking, _ = runs["step_roll"]
+    long_named = tracking.scenario.model_copy(update={"name": "paper_tracking"})  # the cited captions
+    from dataclasses import replace
+
+    for result in (tracking, replace(tracking, scenario=long_named), runs["torque_mode"][0]):
+        for name in report.figure_names(result):
+            fig = report.draw_figure(result, name)
+            renderer = fig.canvas.get_renderer()
+            for t in [*fig.texts, *(ax.title for ax in fig.axes)]:
+                if not t.get_text():
+                    continue
+                box = t.get_window_extent(renderer)
+                assert box.x0 >= -0.5 and box.x1 <= fig.bbox.x1 + 0.5, (name, t.get_text())
+                assert box.y1 <= fig.bbox.y1 + 0.5, (name, t.get_text())
+            plt.close(fig)
+    del load_scenario
+
+
+def _promises(caption: str) -> list[str]:
+    return [m for m in ("max_error", "final_error", "settling_time", "peak_torque", "f_min", "f_max",
+                        "bound (17)") if m in caption]
+
+
+def test_every_bound_a_caption_promises_is_drawn_and_none_is_promised_that_is_not(runs) -> None:
+    import matplotlib.pyplot as plt
+
+    for key in ("step_roll", "torque_mode"):
+        result, _ = runs[key]
+        for name in report.figure_names(result):
+            cap = report.caption(result.scenario, name)
+            fig = report.draw_figure(result, name)
+            labels = " | ".join(_labels(fig))
+            for promised in _promises(cap.split(":", 1)[-1] if name == "sliding_surface" else cap):
+                assert promised in labels, (key, name, promised, cap)
+            plt.close(fig)
+    torque_only, _ = runs["torque_mode"]  # no criteria: no bound promised
+    assert all(not _promises(report.caption(torque_only.scenario, n)) or n == "sliding_surface"
+               for n in report.figure_names(torque_only))
+    assert "peak_torque" not in report.caption(torque_only.scenario, "torques")
+    assert "thrust limits" not in " ".join(report.caption(runs["step_roll"][0].scenario, n) for n in report.FIGURES)
+
+
+def test_negative_thrusts_are_marked_against_the_limits(runs, tmp_path: Path) -> None:
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    result, _ = runs["step_roll"]  # f_min = -30 N: negative thrusts allowed, and shaded
+    f = np.column_stack([result.column(n) for n in ("f1", "f2", "f3")])
+    labels = _labels(report.draw_figure(result, "thrusts"))
+    assert "f_min = -30 N" in labels and "f_max = 30 N" in labels
+    if np.any(f < 0):
+        share = 100 * np.mean(np.any(f < 0, axis=1))
+        assert f"negative thrust: {share:.3g} % of the samples" in labels and "0 N" in labels
+    plt.close("all")
+    sc = _load(STEP.replace("f_min = -30.0\nf_max = 30.0\n", "").replace('name = "step_roll"', 'name = "free"'),
+               tmp_path, "free")
+    with Simulator() as sim:
+        free = evaluate(sim, sc)
+    labels = _labels(report.draw_figure(free, "thrusts"))
+    assert "0 N (no f_min set)" in labels and any(lbl.startswith("negative thrust: ") for lbl in labels)
+    assert "no thrust limits set" in report.caption(free.scenario, "thrusts")
+    plt.close("all")
+
+
+def test_small_errors_are_readable_on_a_log_panel(runs) -> None:
+    import matplotlib.pyplot as plt
+
+    result, _ = runs["step_roll"]
+    fig = report.draw_figure(result, "tracking_error")
+    logs = [ax for ax in fig.axes if ax.get_yscale() == "log"]
+    assert len(logs) == 3 and logs[0].get_ylabel() == "|e_phi| [rad] (log)"
+    labels = [ln.get_label() for ln in logs[0].get_lines()]
+    assert "|e_phi|" in labels and "max_error <= 0.004: pass" in labels
+    import numpy as np
+
+    lo, hi = logs[0].get_ylim()
+    t = result.column("time")
+    e = np.abs(result.column("phi") - result.column("phi_ref"))[t >= result.scenario.metrics.start_time - 1e-12]
+    assert lo <= float(np.median(e)) and hi >= 0.004  # the error at its own scale, under its bound
+    plt.close(fig)
+
+
+def test_report_html_embeds_uplot_and_every_sample(runs) -> None:
+    import html as _html
+
+    result, d = runs["step_roll"]
+    text = (d / "report.html").read_text()
+    assert text.count("<script") == 3 and 'src="http' not in text and "<link" not in text
+    assert "Copyright (c) 2022 Leon Sorokin" in text and "var uPlot=" in text
+    data = json.loads(_html.unescape(re.search(r'<script type="application/json" id="trirotor-data">(.*?)</script>',
+                                               text, flags=re.S).group(1)).replace("<\\/", "</"))
+    n = result.data.shape[0]
+    assert len(data["time"]) == n and all(len(v) == n for v in data["columns"].values())
+    assert [p["id"] for p in data["plots"]] == ["angles", "tracking_error", "torques", "thrusts", "sliding_surface"]
+    err = data["columns"]["e_phi"]
+    assert err[-1] == pytest.approx(float(result.column("phi")[-1] - result.column("phi_ref")[-1]), rel=1e-6, abs=1e-12)
+    bounds = {ln["label"] for p in data["plots"] for ln in p["lines"]}
+    assert "max_error <= 0.004 (phi)" in bounds and "peak_torque <= 0.01 (theta)" in bounds

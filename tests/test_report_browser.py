@@ -183,3 +183,106 @@ def test_the_first_figure_is_painted_where_it_sits(rendered: dict) -> None:
     assert (shot.max(axis=-1) < 0.5).mean() > 0.01  # lines and text of the plot
     differs = np.abs(shot - bare).max(axis=-1) > 0.1
     assert differs.mean() > 0.03, "the page looks the same without its images"
+
+
+# --- the zoomable time-series plots (uPlot, embedded) ---------------------------------------------
+
+CHART_PROBE = """<script>
+window.addEventListener("load", function () { setTimeout(function () {
+  var out = {uplot: typeof uPlot, charts: [], steps: {}};
+  var charts = window.trirotorCharts || [];
+  function scales() { return charts.map(function (c) { return [c.scales.x.min, c.scales.x.max]; }); }
+  charts.forEach(function (c) {
+    var r = c.root.getBoundingClientRect();
+    out.charts.push({id: c.root.parentNode.id, w: c.width, h: c.height, n: c.data[0].length,
+                     series: c.series.length, box: {x: r.left + scrollX, y: r.top + scrollY, w: r.width, h: r.height}});
+  });
+  function done() {
+    var pre = document.createElement("pre"); pre.id = "probe"; pre.textContent = JSON.stringify(out);
+    document.body.appendChild(pre);
+  }
+  out.steps.initial = scales();
+  if (charts.length < 2) { done(); return; }
+  var c = charts[1], r = c.over.getBoundingClientRect();
+  var cx = r.left + r.width / 2, cy = r.top + r.height / 2;
+  var steps = [  // uPlot commits a new scale in a microtask: each step is read after a tick
+    function () {
+      c.over.dispatchEvent(new WheelEvent("wheel", {deltaY: -120, clientX: cx, clientY: cy, bubbles: true, cancelable: true}));
+      c.over.dispatchEvent(new WheelEvent("wheel", {deltaY: -120, clientX: cx, clientY: cy, bubbles: true, cancelable: true}));
+    },
+    function () {
+      out.steps.wheel = scales();
+      c.over.dispatchEvent(new MouseEvent("mousedown", {shiftKey: true, clientX: cx, clientY: cy, bubbles: true, cancelable: true}));
+      document.dispatchEvent(new MouseEvent("mousemove", {shiftKey: true, clientX: cx - 150, clientY: cy, bubbles: true}));
+      document.dispatchEvent(new MouseEvent("mouseup", {clientX: cx - 150, clientY: cy, bubbles: true}));
+    },
+    function () {
+      out.steps.pan = scales();
+      c.over.dispatchEvent(new MouseEvent("dblclick", {clientX: cx, clientY: cy, bubbles: true}));
+    },
+    function () { out.steps.reset = scales(); }
+  ];
+  (function next(i) { if (i === steps.length) { done(); return; } steps[i](); setTimeout(function () { next(i + 1); }, 30); })(0);
+}, 50); });
+</script>"""
+
+LONG = SCENARIO.replace("duration = 0.9", "duration = 10.0").replace('name = "browser_check"', 'name = "browser_long"')
+
+
+@pytest.fixture(scope="module")
+def charts(chromium: str, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """A 10 s run of 3,335 samples (as paper_tracking), its report's plots probed and zoomed."""
+    tmp = tmp_path_factory.mktemp("charts")
+    src = tmp / "browser_long.toml"
+    src.write_text(textwrap.dedent(LONG), encoding="utf-8")
+    with Simulator() as sim:
+        result = evaluate(sim, load_scenario(src))
+        outdir = write_outputs(result, tmp / "out" / "browser_long", figures=False, fmu_path=sim.plant.fmu_path)
+    page = outdir / "report.html"
+    text = page.read_text(encoding="utf-8")
+    probe_page = tmp / "probe.html"
+    probe_page.write_text(text.replace("</body>", CHART_PROBE + "</body>"), encoding="utf-8")
+    dom = _run_chromium(chromium, tmp / "profile-dom", probe_page, "--virtual-time-budget=10000",
+                        "--dump-dom", f"--window-size={WIDTH},2400").stdout
+    found = re.search(r'<pre id="probe">(.*?)</pre>', dom, flags=re.S)
+    assert found, "the chart probe did not run"
+    import html
+
+    probe = json.loads(html.unescape(found.group(1)))
+    last = max((c["box"]["y"] + c["box"]["h"] for c in probe["charts"]), default=2400)
+    height = int(min(max(2400, last + 40), 9000))
+    return {"result": result, "text": text, "probe": probe, "height": height,
+            "shot": _screenshot(chromium, tmp, page, height, "charts")}
+
+
+def test_the_report_is_one_file_with_uplot_embedded_and_its_licence(charts: dict) -> None:
+    text = charts["text"]
+    assert not re.search(r"<(script|link|img)[^>]+(src|href)=\"(?!data:)", text), "an external resource"
+    assert "Copyright (c) 2022 Leon Sorokin" in text and "uPlot 1.6.32" in text
+    assert charts["probe"]["uplot"] == "function"
+
+
+def test_the_time_series_plots_are_drawn_with_every_sample(charts: dict) -> None:
+    probe, result = charts["probe"], charts["result"]
+    ids = [c["id"] for c in probe["charts"]]
+    assert ids == ["plot-angles", "plot-tracking_error", "plot-torques", "plot-thrusts", "plot-sliding_surface"]
+    assert result.data.shape[0] == 3335
+    for c in probe["charts"]:
+        assert c["n"] == 3335 and c["w"] > 300 and c["h"] > 200 and c["series"] >= 4, c
+        region = _region(charts["shot"], c["box"])
+        ink = (region.min(axis=-1) < 0.7).mean()  # lines in colour, axes and labels in grey
+        assert ink > 0.01, f"{c['id']} is blank on screen ({ink:.2%} ink)"
+
+
+def test_the_plots_zoom_pan_and_reset_together(charts: dict) -> None:
+    steps = charts["probe"]["steps"]
+    t_end = float(charts["result"].t_end)
+    full = steps["initial"][0]
+    assert full[0] == pytest.approx(0.0) and full[1] == pytest.approx(t_end, rel=1e-6)
+    zoomed = steps["wheel"]
+    assert all(z == zoomed[0] for z in zoomed), "the plots do not share the zoom"
+    span = zoomed[0][1] - zoomed[0][0]
+    assert span == pytest.approx(0.75 ** 2 * t_end, rel=1e-3)
+    panned = steps["pan"][0]
+    assert panned[1] - panned[0] == pytest.approx(span, rel=1e-6) and panned[0] > zoomed[0][0]
+    assert steps["reset"][0] == pytest.approx(full)

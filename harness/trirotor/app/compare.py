@@ -223,6 +223,40 @@ def _fmt(v: float | None) -> str:
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.4g}"
 
 
+def display_name(c: Contender, res: RunResult) -> str:
+    """The contender as figures and tables name it: the scenario's own controller says what it is
+    (``scenario (smc_tde)``, ``scenario (pd_feedforward:PdFeedforward)``), never a bare "scenario"."""
+    if not c.label.startswith("scenario"):
+        return c.label
+    ctrl = res.scenario.controller
+    what = getattr(ctrl, "class_", None) or getattr(ctrl, "class_name", None) or getattr(ctrl, "type", "?")
+    if what == "python":
+        what = c.controller.get("class", "python")
+    elif what == "fmu":
+        what = f"fmu {Path(str(c.controller.get('path', 'SmcTdeController.fmu'))).name}"
+    return f"{c.label} ({what})"
+
+
+#: What the comparison ranks by, as comparison.md states it.
+RANK_KEY = ("verdict (PASS first), then criteria met (more first), then the largest of the three "
+            "axes' rms_error (smaller first)")
+
+
+def _worst(res: RunResult, metric: str) -> float:
+    m = table_metrics(res)
+    vals = [m[a][metric] for a in AXES if m[a][metric] is not None and math.isfinite(m[a][metric])]
+    return max(vals) if vals else math.inf
+
+
+def ranked(results: list[tuple[Contender, RunResult]]) -> list[tuple[Contender, RunResult]]:
+    """The contenders best first, by :data:`RANK_KEY` (ties keep the command line's order)."""
+    def key(item: tuple[int, tuple[Contender, RunResult]]):
+        i, (_, res) = item
+        return (not res.passed, -sum(v.passed for v in res.verdicts), _worst(res, "rms_error"), i)
+
+    return [cr for _, cr in sorted(enumerate(results), key=key)]
+
+
 def write_table(results: list[tuple[Contender, RunResult]], outdir: Path) -> list[dict[str, Any]]:
     """comparison.csv (long form) and the rows it holds."""
     rows = []
@@ -258,7 +292,7 @@ def write_figures(results: list[tuple[Contender, RunResult]], outdir: Path) -> l
                 if r.data.shape[0] < 2:
                     continue
                 y = get(r, AXES[i]) if get else r.column(f"f{i + 1}")
-                ax.plot(r.column("time"), y, linewidth=0.9, label=c.label)
+                ax.plot(r.column("time"), y, linewidth=0.9, label=display_name(c, r))
             ax.set_ylabel((AXES[i] if get else f"f{i + 1}") + f": {ylabel}", fontsize=8)
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=7, loc="upper right")
@@ -279,13 +313,15 @@ def write_report(scenario_name: str, results: list[tuple[Contender, RunResult]],
              f"Every controller ran the identical scenario (plant, references, disturbances, seeds, "
              f"solver, criteria); only `[controller]` differs. `hf_torque_rms` is the RMS of the applied "
              f"torque above {CHATTER_CUTOFF_HZ:g} Hz (chattering, docs/compare.md). Cells: phi / theta / psi.", "",
-             "| controller | verdict | criteria met | " + " | ".join(f"{k} [{UNITS[k]}]" for k in TABLE_METRICS) + " |",
-             "|---|---|---|" + "---|" * len(TABLE_METRICS)]
-    for c, res in results:
+             f"Ranked by {RANK_KEY}; the best is marked **best**.", "",
+             "| rank | controller | verdict | criteria met | " + " | ".join(f"{k} [{UNITS[k]}]" for k in TABLE_METRICS) + " |",
+             "|---|---|---|---|" + "---|" * len(TABLE_METRICS)]
+    for i, (c, res) in enumerate(ranked(results), start=1):
         m = table_metrics(res)
         verdict = ("PASS" if res.passed else "FAIL") + ("" if res.status == "ok" else f" ({res.status})")
         cells = [" / ".join(_fmt(m[a][k]) for a in AXES) for k in TABLE_METRICS]
-        lines.append(f"| {c.label} | {verdict} | {criteria_count(res)} | " + " | ".join(cells) + " |")
+        name = f"**{display_name(c, res)}** (best)" if i == 1 else display_name(c, res)
+        lines.append(f"| {i} | {name} | {verdict} | {criteria_count(res)} | " + " | ".join(cells) + " |")
     undefined = [(c, v) for c, res in results for v in res.verdicts if v.value is None]
     lines += ["", "A criterion whose metric the controller does not define (reaching_margin without S and a "
               "stated law, h_error_rms without h_hat) counts as not met, unless it says undefined = \"skip\"."]
@@ -385,17 +421,26 @@ def _write_sweep_comparison(name: str, results: list[tuple[Contender, dict]], ou
              "Every controller ran the same draws (the sweep's seed and dimensions; only `[controller]` "
              "differs). Cells: the median and the 95th percentile over the finished runs of the largest of "
              "the three axes' values.", "",
-             "| controller | runs passed | " + " | ".join(f"{m} [{UNITS[m]}] p50 / p95" for m in SWEEP_TABLE) + " |",
-             "|---|---|" + "---|" * len(SWEEP_TABLE)]
-    for c, s in results:
-        cells = []
-        for m in SWEEP_TABLE:
-            stats = [s["metrics"].get(f"{m}.{a}", {}) for a in AXES]
-            p50 = [x.get("p50") for x in stats if x.get("n")]
-            p95 = [x.get("p95") for x in stats if x.get("n")]
-            cells.append(f"{_fmt(max(p50)) if p50 else '-'} / {_fmt(max(p95)) if p95 else '-'}")
+             "Ranked by the pass rate (higher first), then the 95th percentile of max_error (smaller "
+             "first); the best is marked **best**.", "",
+             "| rank | controller | runs passed | " + " | ".join(f"{m} [{UNITS[m]}] p50 / p95" for m in SWEEP_TABLE) + " |",
+             "|---|---|---|" + "---|" * len(SWEEP_TABLE)]
+
+    def worst(s: dict, m: str, q: str) -> float | None:
+        vals = [x.get(q) for x in (s["metrics"].get(f"{m}.{a}", {}) for a in AXES) if x.get("n")]
+        vals = [v for v in vals if v is not None]
+        return max(vals) if vals else None
+
+    def key(item: tuple[int, tuple[Contender, dict]]):
+        i, (_, s) = item
+        p95 = worst(s, "max_error", "p95")
+        return (-(s["pass_rate"] or 0.0), math.inf if p95 is None else p95, i)
+
+    for rank, (_, (c, s)) in enumerate(sorted(enumerate(results), key=key), start=1):
+        cells = [f"{_fmt(worst(s, m, 'p50'))} / {_fmt(worst(s, m, 'p95'))}" for m in SWEEP_TABLE]
         rate = s["pass_rate"]
-        lines.append(f"| {c.label} | {s['passed']}/{s['runs_recorded']} ({100 * (rate or 0):.0f} %) | "
+        shown = f"**{c.label}** (best)" if rank == 1 else c.label
+        lines.append(f"| {rank} | {shown} | {s['passed']}/{s['runs_recorded']} ({100 * (rate or 0):.0f} %) | "
                      + " | ".join(cells) + " |")
     lines += ["", "Each controller's runs: " + ", ".join(f"`{c.label}/runs.csv`" for c, _ in results), ""]
     with _atomic(outdir / "comparison.md") as fh:
@@ -424,13 +469,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
         return EXIT_PASS if all(s["pass_rate"] == 1.0 for _, s in sweeps) else EXIT_FAIL
     results, outdir = run_comparison(args.scenario, args.controller, args.output, args.fmu,
                                      figures=not args.no_figures)
-    width = max(len(c.label) for c, _ in results)
+    order = ranked(results)
+    names = [display_name(c, r) + (" *" if i == 0 else "") for i, (c, r) in enumerate(order)]
+    width = max(len("controller"), *(len(n) for n in names))
     print(f"\n{'controller':<{width}}  verdict  {'criteria met':<18}" + "  ".join(f"{k:>13}" for k in ("rms_error", "max_error", "hf_torque_rms")))
-    for c, res in results:
+    for name, (c, res) in zip(names, order):
         m = table_metrics(res)
         worst = [max((m[a][k] for a in AXES if m[a][k] is not None), default=None)
                  for k in ("rms_error", "max_error", "hf_torque_rms")]
-        print(f"{c.label:<{width}}  {'PASS' if res.passed else 'FAIL':<7}  {criteria_count(res):<18}"
+        print(f"{name:<{width}}  {'PASS' if res.passed else 'FAIL':<7}  {criteria_count(res):<18}"
               + "  ".join(f"{_fmt(v):>13}" for v in worst))
-    print(f"(largest of the three axes; all metrics in {outdir / 'comparison.md'})")
+    print(f"(* best; ranked by {RANK_KEY}; values: the largest of the three axes; all metrics in "
+          f"{outdir / 'comparison.md'})")
     return EXIT_PASS if all(r.passed for _, r in results) else EXIT_FAIL

@@ -26,21 +26,23 @@ import trirotor_control
 from trirotor.errors import WriteError
 from trirotor.outputs.lock import ResultsFolder  # the folder and its lock live in outputs/lock.py
 from trirotor.analysis.evaluate import RunResult
+from trirotor.outputs.interactive import plots_html
 from trirotor.sim.master import COLUMN_INFO, OPTIONAL_COLUMN_INFO
 from trirotor.analysis.metrics import (
     METRIC_UNITS, Verdict, bound_17_applicability, lumped_disturbance, settling_start, worst_verdict,
 )
 from trirotor.spec.scenario import AXES, DEFAULT_ALPHA, TABLE_I, Scenario
 
-#: Figure name -> caption. Every figure of a run, in the order of the report.
+#: Figure name -> caption. Every figure of a run, in the order of the report. A caption names the
+#: bounds it draws only where the scenario has them (:func:`caption`).
 FIGURES = {
     "disturbance": "Disturbance inputs: the lumped disturbance h and the external torque tau_d",
-    "angles": "Euler angles against their references (max_error bounds around the reference)",
-    "tracking_error": ("Tracking error e = angle - reference with the criteria bounds, the settling "
-                       "band and the metrics start time; right: zoomed on the judged part"),
-    "torques": "Body torques applied to the plant (peak_torque bounds)",
-    "thrusts": "Rotor thrusts f1, f2, f3 (thrust limits) and the tail tilt alpha",
-    "sliding_surface": "Sliding variables S_i of eq. (9), with the reaching time and bound (17)",
+    "angles": "Euler angles against their references",
+    "tracking_error": ("Tracking error e = angle - reference with the settling band and the metrics start "
+                       "time; middle: zoomed on the judged part; right: |e| on a log scale"),
+    "torques": "Body torques applied to the plant",
+    "thrusts": "Rotor thrusts f1, f2, f3 and the tail tilt alpha",
+    "sliding_surface": "Sliding variables S_i of eq. (9) with the reaching time",
     "h_hat": "TDE estimate h_hat against the lumped disturbance h_total it estimates",
 }
 
@@ -53,9 +55,34 @@ PAPER_FIGURES = {
 }
 
 
+def _criteria_metrics(scenario: Scenario) -> set[str]:
+    return {c.metric for c in getattr(scenario, "criteria", [])}
+
+
+def _promised(scenario: Scenario, figure: str) -> str:
+    """What a figure of this scenario draws beyond its base caption (each item is drawn)."""
+    have = _criteria_metrics(scenario)
+    if figure == "angles" and "max_error" in have:
+        return " (max_error bounds around the reference, dashed red)"
+    if figure == "tracking_error":
+        bounds = [m for m in ("max_error", "final_error", "settling_time") if m in have]
+        return f" ({', '.join(bounds)} bounds dashed red)" if bounds else ""
+    if figure == "torques" and "peak_torque" in have:
+        return " (peak_torque bounds, dashed red)"
+    if figure == "thrusts":
+        act = scenario.actuation
+        limits = [n for n in ("f_min", "f_max") if getattr(act, n, None) is not None]
+        return (f" (limits {' and '.join(limits)} dashed red; shaded: samples at a limit, samples with a "
+                "negative thrust)" if limits else " (no thrust limits set; shaded: samples with a negative thrust)")
+    if figure == "sliding_surface":
+        return " and bound (17)" if bound_17_applicability(scenario) is None else ""
+    return ""
+
+
 def caption(scenario: Scenario, figure: str) -> str:
-    """The caption of ``figure`` for ``scenario``, citing the paper only on section IV's scenarios."""
-    text = FIGURES.get(figure, figure)
+    """The caption of ``figure`` for ``scenario``: the bounds it draws named only where the scenario
+    has them, citing the paper only on section IV's scenarios."""
+    text = FIGURES.get(figure, figure) + _promised(scenario, figure)
     cited = PAPER_FIGURES.get(scenario.name, {}).get(figure)
     return f"{text} (cf. the paper's {cited})" if cited else text
 
@@ -202,8 +229,28 @@ class _Run:
             ax.axvline(self.start, label=f"metrics start {self.start:g} s", **_MARK)
 
 
-def _title(sc: Scenario, text: str) -> str:
-    return textwrap.fill(f"{sc.name}: {text}", width=110)
+def _title(sc: Scenario, text: str, fig=None, fontsize: float = 9.5) -> str:
+    """``<scenario>: <text>``, wrapped to the characters a line of the figure holds."""
+    width = 110 if fig is None else int(fig.get_figwidth() * 72 / (0.55 * fontsize))
+    return textwrap.fill(f"{sc.name}: {text}", width=width)
+
+
+def fit_titles(fig) -> None:
+    """Re-wrap the figure's title (and the panels' titles) until each lies inside the figure: a
+    title is never clipped, whatever the font's real widths."""
+    renderer = fig.canvas.get_renderer()
+    texts = [t for t in [*fig.texts, *(ax.title for ax in fig.axes)] if t.get_text()]
+    fig_box = fig.bbox
+    for t in texts:
+        words = " ".join(t.get_text().split())
+        width = max(20, len(max(t.get_text().splitlines(), key=len)))
+        for _ in range(12):
+            box = t.get_window_extent(renderer)
+            if box.x0 >= fig_box.x0 - 0.5 and box.x1 <= fig_box.x1 + 0.5:
+                break
+            width = int(width * 0.9)
+            t.set_text(textwrap.fill(words, width=width))
+    fig.tight_layout()
 
 
 def _three_axes(plt, run: _Run, title: str, ncols: int = 1, width: float = 7.5):
@@ -213,7 +260,7 @@ def _three_axes(plt, run: _Run, title: str, ncols: int = 1, width: float = 7.5):
             ax.grid(True, alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("time t [s]")
-    fig.suptitle(_title(run.result.scenario, title), fontsize=9.5)
+    fig.suptitle(_title(run.result.scenario, title, fig), fontsize=9.5)
     return fig, axes
 
 
@@ -279,11 +326,34 @@ def _error_panel(ax, run: _Run, a: str, e: np.ndarray) -> None:
                            **_BOUND)
 
 
+def _log_error_panel(ax, run: _Run, a: str, e: np.ndarray) -> None:
+    """|e| on a log scale from the metrics start: errors of 1e-6 rad stay readable next to the
+    bounds (a linear axis scaled to the settling band shows them as a flat line)."""
+    sel = run.t >= run.start - 1e-12
+    mag = np.abs(e[sel])
+    floor = max(float(np.max(mag)) * 1e-6, 1e-15) if mag.size and np.max(mag) > 0 else 1e-15
+    ax.semilogy(run.t[sel], np.maximum(mag, floor), "-", linewidth=0.8, label=f"|e_{a}|")
+    ax.axhline(run.band, color="tab:green", linestyle="-", linewidth=0.8, alpha=0.6,
+               label=f"settling band {run.band:g} rad")
+    for v in _verdicts_on(run.result, a, ("max_error", "final_error")):
+        if v.max is not None:
+            ax.axhline(v.max, label=f"{v.metric} <= {v.max:g}: {'pass' if v.passed else 'FAIL'}", **_BOUND)
+    for v in _verdicts_on(run.result, a, ("rms_error",)):
+        if v.value is not None and v.value > 0:
+            ax.axhline(v.value, color="tab:purple", linestyle=":", linewidth=0.9,
+                       label=f"rms_error = {v.value:.3g} rad")
+    ax.set_ylabel(f"|e_{a}| [rad] (log)")
+    if np.any(sel):
+        ax.set_xlim(run.start, float(run.t[-1]))
+    _legend(ax)
+
+
 def _fig_tracking_error(plt, run: _Run):
-    fig, axes = _three_axes(plt, run, caption(run.result.scenario, "tracking_error"), ncols=2, width=11.0)
+    fig, axes = _three_axes(plt, run, caption(run.result.scenario, "tracking_error"), ncols=3, width=15.0)
     for i, a in enumerate(AXES):
         e = run.col(a) - run.col(f"{a}_ref")
-        full, zoom = axes[i]
+        full, zoom, log = axes[i]
+        _log_error_panel(log, run, a, e)
         _error_panel(full, run, a, e)
         _error_panel(zoom, run, a, e)
         full.set_ylabel(f"e_{a} [rad]")
@@ -319,9 +389,7 @@ def _fig_thrusts(plt, run: _Run):
                                       gridspec_kw={"height_ratios": [2, 1]})
     for name in ("f1", "f2", "f3"):
         top.plot(run.t, run.col(name), "-", linewidth=0.8, label=name)
-    for b, what in ((sc.actuation.f_min, "f_min"), (sc.actuation.f_max, "f_max")):
-        if b is not None:
-            top.axhline(b, label=f"{what} = {b:g} N", **_BOUND)
+    _thrust_limits(top, run)
     top.set_ylabel("thrust [N]")
     if "alpha" in run.result.columns:
         bottom.plot(run.t, run.col("alpha"), "-", linewidth=1.0, label="alpha (commanded tail tilt)")
@@ -339,8 +407,33 @@ def _fig_thrusts(plt, run: _Run):
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)
         _legend(ax)
-    fig.suptitle(_title(sc, caption(sc, "thrusts")), fontsize=9.5)
+    fig.suptitle(_title(sc, caption(sc, "thrusts"), fig), fontsize=9.5)
     return fig
+
+
+def _thrust_limits(ax, run: _Run) -> None:
+    """The limits as dashed lines, the samples where a rotor sits at a limit shaded; without a
+    lower limit, the zero line and the samples with a negative thrust (a fixed-tilt allocation
+    gives the attitude part only, which a real rotor cannot produce below zero)."""
+    act = run.result.scenario.actuation
+    f = np.column_stack([run.col(n) for n in ("f1", "f2", "f3")])
+    lo, hi = act.f_min, act.f_max
+    negative = np.any(f < 0.0, axis=1)
+    marks = [("negative thrust", negative, "tab:orange")]
+    if np.any(negative):
+        ax.axhline(0.0, color="0.2", linewidth=0.8, label="0 N" + ("" if lo is not None else " (no f_min set)"))
+    if lo is not None:
+        ax.axhline(lo, label=f"f_min = {lo:g} N", **_BOUND)
+        marks.append(("at f_min", np.any(f <= lo + 1e-12 * max(1.0, abs(lo)), axis=1), "tab:red"))
+    if hi is not None:
+        ax.axhline(hi, label=f"f_max = {hi:g} N", **_BOUND)
+        marks.append(("at f_max", np.any(f >= hi - 1e-12 * max(1.0, abs(hi)), axis=1), "tab:purple"))
+    for what, where, color in marks:
+        if np.any(where):
+            share = 100.0 * float(np.mean(where))
+            ax.fill_between(run.t, 0, 1, where=where, transform=ax.get_xaxis_transform(), color=color,
+                            alpha=0.10 if what == "negative thrust" else 0.2, linewidth=0, step="post",
+                            label=f"{what}: {share:.3g} % of the samples")
 
 
 def _fig_sliding_surface(plt, run: _Run):
@@ -396,6 +489,16 @@ def figure_names(result: RunResult) -> list[str]:
     return [n for n in FIGURES if n != "thrusts" or result.scenario.actuation.mode == "thrust"]
 
 
+def draw_figure(result: RunResult, name: str, run: "_Run | None" = None):
+    """Figure ``name`` of a run, laid out with its titles fitted (the caller closes it)."""
+    plt = _pyplot()
+    with np.errstate(all="ignore"):
+        fig = _DRAW[name](plt, run or _Run.of(result))
+        fig.tight_layout()
+        fit_titles(fig)
+    return fig
+
+
 def write_figures(result: RunResult, outdir: Path) -> list[Path]:
     """PNG figures in the spirit of the paper's Figs. 4-9 with each criterion's bound drawn where it
     applies, plus the thrusts, S and h_hat against h_total. Returns the files written."""
@@ -404,8 +507,7 @@ def write_figures(result: RunResult, outdir: Path) -> list[Path]:
     paths = []
     with np.errstate(all="ignore"):
         for name in figure_names(result):
-            fig = _DRAW[name](plt, run)
-            fig.tight_layout()
+            fig = draw_figure(result, name, run)
             p = outdir / f"{name}.png"
             try:
                 fig.savefig(p, dpi=110)
@@ -600,8 +702,9 @@ _CSS = ("body{font-family:sans-serif;margin:1.5em auto;max-width:80em;padding:0 
 
 def report_html(result: RunResult, tables: list[tuple[str, list[str], list[list[str]]]],
                 figures: list[Path]) -> str:
-    """The report as one HTML page: inline CSS, figures as base64 PNG, no script, no external
-    resource (what a CI artifact viewer or an e-mail client shows as is)."""
+    """The report as one HTML page: inline CSS, zoomable time-series plots drawn by the embedded
+    uPlot (outputs/interactive.py), the figures as base64 PNG, no external resource: one file that
+    works offline (without JavaScript, as in an e-mail client, the tables and figures still show)."""
     e = html.escape
     sc = result.scenario
     cls = "pass" if result.passed else "fail"
@@ -625,6 +728,7 @@ def report_html(result: RunResult, tables: list[tuple[str, list[str], list[list[
                 cells.append(f"<td{mark}>{e(c)}</td>")
             parts.append("<tr>" + "".join(cells) + "</tr>")
         parts.append("</table>")
+    parts.append(plots_html(result))
     if figures:
         parts.append("<h2>Figures</h2>")
     for p in figures:
