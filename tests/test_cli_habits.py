@@ -234,3 +234,26 @@ def test_a_refused_scheduler_connection_fails_within_seconds(tmp_path: Path, cap
     took = time.perf_counter() - t0
     assert code == 2 and "cannot reach the Dask scheduler" in capsys.readouterr().err
     assert took < 10.0, f"a refused connection took {took:.1f} s to report"
+
+
+# --- glitches -----------------------------------------------------------------------------------
+
+def test_the_sweep_summary_table_lines_up_with_long_criterion_names() -> None:
+    from trirotor.outputs.sweep_report import format_summary
+
+    crit = [{"metric": "reaching_time", "axis": "theta", "max": 0.271, "min": None, "pass_rate": 1.0},
+            {"metric": "max_error", "axis": "phi", "max": 0.001, "min": None, "pass_rate": 0.5},
+            {"metric": "reaching_margin", "axis": "theta", "max": None, "min": 0.0, "pass_rate": 1.0}]
+    stats = {"p5": 0.1, "p50": 0.2, "p95": 0.3, "max": 0.4, "min": 0.05, "n": 10}
+    summary = {"sweep": "s", "runs_recorded": 10, "runs_total": 10, "passed": 5, "pass_rate": 0.5,
+               "status_counts": {"ok": 10}, "throughput_runs_per_s": 0, "criteria": crit,
+               "metrics": {f"{c['metric']}.{c['axis']}": stats for c in crit}, "worst_runs": [],
+               "not_finished_count": 0}
+    lines = format_summary(summary).splitlines()
+    table = [ln for ln in lines if "pass rate" in ln or "%" in ln and ln.startswith("   ") and "." in ln.split()[0]]
+    header, rows = table[0], table[1:]
+    assert len(rows) == 3
+    end = header.index("pass rate") + len("pass rate")
+    for row in rows:
+        assert row[end - 1] == "%", (header, row)  # the pass rate column ends under its header
+        assert len(row) == len(header), (header, row)

@@ -372,17 +372,20 @@ def format_summary(summary: dict[str, Any], outdir: Path | None = None) -> str:
                          f"{100 * s['worker_utilisation']:.0f} % of the time), {rest:.1f} s summary "
                          "and figures")
     if s["criteria"]:
-        lines.append(f"   {'criterion':<26} {'pass rate':>9} {'p5':>11} {'p50':>11} {'p95':>11} {'worst':>11}")
+        def label(c: dict[str, Any]) -> str:
+            return f"{c['metric']}.{c['axis']} " + (f"<= {c['max']:g}" if c["max"] is not None else f">= {c['min']:g}")
+
+        w = max(26, *(len(label(c)) for c in s["criteria"]))  # the columns line up, whatever the names
+        lines.append(f"   {'criterion':<{w}} {'pass rate':>9} {'p5':>11} {'p50':>11} {'p95':>11} {'worst':>11}")
         for c in s["criteria"]:
             col = f"{c['metric']}.{c['axis']}"
             st = s["metrics"].get(col, {})
-            bound = f"<= {c['max']:g}" if c["max"] is not None else f">= {c['min']:g}"
             worst = st.get("max") if c["max"] is not None else st.get("min")
 
             def g(x):
                 return f"{x:11.4g}" if isinstance(x, float) else f"{'-':>11}"
 
-            lines.append(f"   {col + ' ' + bound:<26} {100 * (c['pass_rate'] or 0):8.1f}% "
+            lines.append(f"   {label(c):<{w}} {100 * (c['pass_rate'] or 0):8.1f}% "
                          f"{g(st.get('p5'))} {g(st.get('p50'))} {g(st.get('p95'))} {g(worst)}")
     crit_rates = {f"{c['metric']}.{c['axis']}": c["pass_rate"] for c in s["criteria"]}
     for w in s["worst_runs"]:
