@@ -257,3 +257,17 @@ def test_the_sweep_summary_table_lines_up_with_long_criterion_names() -> None:
     for row in rows:
         assert row[end - 1] == "%", (header, row)  # the pass rate column ends under its header
         assert len(row) == len(header), (header, row)
+
+
+def test_the_exported_run_is_named_as_the_help_says(tmp_path: Path, capsys) -> None:
+    write(tmp_path, "base")
+    sweep = tmp_path / "sweep_file.toml"
+    sweep.write_text('kind = "trirotor.sweep"\nname = "mismatch"\nbase = "base.toml"\n[[dimension]]\n'
+                     'path = "plant.Ix"\nvalues = [' + ", ".join(f"{0.1 + 0.001 * i}" for i in range(12)) + ']\n')
+    sub = _subparsers()["sweep"]
+    help_text = " ".join(sub.format_help().split())
+    assert "<output>/<name>/<name>-<N>.toml" in help_text and "zero-padded" in help_text
+    assert main(["sweep", str(sweep), "--export-run", "7", "-o", str(tmp_path / "r")]) == 0
+    path = Path(capsys.readouterr().out.strip().splitlines()[-1])
+    assert path == tmp_path / "r" / "mismatch" / "mismatch-07.toml" and path.is_file()
+    assert main(["check", str(path)]) == 0
