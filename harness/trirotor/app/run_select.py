@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import socket
@@ -171,14 +172,26 @@ def _write_atomic(path: Path, text: str, option: str) -> None:
         raise WriteError(f"{option} {path}: cannot write: {exc}") from None
 
 
+def _finite(x: Any) -> Any:
+    """JSON has no inf or nan: a non-finite number is written as null (as an undefined metric)."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x
+
+
 def write_json(path: Path, outcomes: list[Outcome], started: float) -> None:
-    """``--json FILE``: the run as one JSON document (totals, then one entry per scenario)."""
+    """``--json FILE``: the run as one JSON document (totals, then one entry per scenario;
+    non-finite numbers as null)."""
     counts = {k: sum(o.verdict == k for o in outcomes) for k in ("pass", "fail", "error", "not run")}
     doc = {"tool": "trirotor run", "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
            "wall_time_s": time.perf_counter() - started,
            "totals": {"scenarios": len(outcomes), "passed": counts["pass"], "failed": counts["fail"],
                       "errors": counts["error"], "not_run": counts["not run"]},
-           "scenarios": [{k: v for k, v in o.__dict__.items() if k != "table"} for o in outcomes]}
+           "scenarios": [_finite({k: v for k, v in o.__dict__.items() if k != "table"}) for o in outcomes]}
     _write_atomic(path, json.dumps(doc, indent=2, allow_nan=False, default=str) + "\n", "--json")
 
 

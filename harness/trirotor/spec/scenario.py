@@ -248,8 +248,9 @@ class NoControlSpec(_Strict):
 
 class PythonControllerSpec(_Strict):
     """A controller class written by a user (docs/controllers.md): ``class = "package.module:Name"``,
-    imported from the scenario's folder or from installed packages, built with ``params`` as keyword
-    arguments (and ``Ts``). ``nominal`` is the geometry the harness allocates a torque command with."""
+    imported from the scenario's folder, the current folder or the installed packages, built with
+    ``params`` as keyword arguments (and ``Ts``). ``nominal`` is the geometry the harness allocates a
+    torque command with."""
 
     type: Literal["python"]
     class_: str = Field(alias="class", description="'package.module:ClassName'")
