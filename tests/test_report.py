@@ -278,7 +278,10 @@ def test_captions_cite_the_paper_only_on_section_iv_scenarios(runs) -> None:
 def test_html_is_self_contained_with_the_verdict_first(runs) -> None:
     result, d = runs["step_roll"]
     page = (d / "report.html").read_text()
-    assert "<script" not in page.lower() and "http://" not in page and "https://" not in page
+    # Scripts only inline (uPlot and the data, outputs/interactive.py); the only URL is uPlot's home
+    # in its licence comments, never a resource the page fetches.
+    assert not re.search(r"<script[^>]*\ssrc=", page, flags=re.I) and "http://" not in page
+    assert set(re.findall(r"https://[^\s\"')]+", page)) == {"https://github.com/leeoniya/uPlot"}
     assert re.findall(r"""(?:src|href)\s*=\s*["']([^"']{0,19})""", page) == ["data:image/png;base"] * 7
     body = page.split("<body>")[1]
     assert body.index('id="verdict"') < body.index("<table")
