@@ -96,11 +96,12 @@ def test_build_fmu_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert "unknown FMU fmi4; known: fmi2, fmi3" in capsys.readouterr().err
 
 
-def test_output_that_is_a_file_is_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_output_that_is_a_file_cannot_be_written(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # exit 4 since the results-folder work of 923721f: the results cannot be written there
     scen = write(tmp_path, "short_ok", 100.0)
     blocker = tmp_path / "afile"
     blocker.write_text("")
-    assert main(["run", str(scen), "-o", str(blocker)]) == 2
+    assert main(["run", str(scen), "-o", str(blocker)]) == 4
     err = capsys.readouterr().err
     assert "cannot create the results folder" in err and "Traceback" not in err
 

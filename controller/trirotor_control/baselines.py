@@ -225,7 +225,8 @@ class SmcTde:
 
     @property
     def sliding_law(self) -> dict:
-        """What the harness's bound (17) needs of the law (docs/controllers.md): gains K [rad/s^2],
+        """What the harness's bound (17) needs of the law (the contract: the source repository's
+        docs/controllers.md): gains K [rad/s^2],
         lam [1/s], the TDE delay L [s], the switching function, whether the TDE is on and the
         model inertias [kg m^2]."""
         p = self.params

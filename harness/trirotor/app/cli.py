@@ -285,7 +285,7 @@ def _load_scenarios(paths: Sequence[Path], keyword: str | None = None) -> list:
         except ScenarioError as exc:
             errors.append(str(exc))
             continue
-        for w in scenarios[-1].warnings:
+        for w in scenarios[-1][1].warnings:
             print(f"warning: {f}: {w}", file=sys.stderr)
     if errors:
         raise _FileErrors("\n".join(errors))
