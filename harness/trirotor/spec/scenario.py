@@ -20,7 +20,7 @@ from trirotor_control import DEFAULT_MASS, ParameterError, SmcTdeParams
 from trirotor.errors import BadInput
 from trirotor.spec.plugins import PluginError, check_controller_class
 from trirotor.spec.schema import MAX_FILE_BYTES, FileProblem, StrictModel, check_folder_name, did_you_mean, read_text_file
-from trirotor.spec.signals import SignalSpec
+from trirotor.spec.signals import SignalSpec, for_axis
 
 SCENARIO_KIND = "trirotor.scenario"
 SWEEP_KIND = "trirotor.sweep"
@@ -450,6 +450,12 @@ class Scenario(_Strict):
         if not MIN_TS <= v <= MAX_TS:
             raise ValueError(f"Ts = {v!r} s is outside [{MIN_TS:g}, {MAX_TS:g}] s, the sample times a run may have")
         return v
+
+    @field_validator("reference")
+    @classmethod
+    def _reference_axes(cls, v: dict[str, Any]) -> dict[str, Any]:
+        # a ulog reference's quaternion angle defaults to its axis (signals.for_axis)
+        return {axis: for_axis(spec, axis) for axis, spec in v.items()}
 
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":

@@ -41,6 +41,9 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, model_validator
 
 __all__ = [
     "DEFAULT_MAX_KNOTS",
+    "DEFAULT_MAX_LOG_BYTES",
+    "DEFAULT_ULOG_BANDWIDTH",
+    "ULOG_GRID",
     "DEFAULT_MAX_TABLE_BYTES",
     "BuildContext",
     "ChirpSpec",
@@ -57,6 +60,10 @@ __all__ = [
     "StepSpec",
     "SumSpec",
     "TableSpec",
+    "UlogSpec",
+    "for_axis",
+    "quaternion_to_euler",
+    "read_ulog_topic",
     "parse_signal",
 ]
 
@@ -65,6 +72,8 @@ _TWO_PI = 2.0 * math.pi
 DEFAULT_MAX_KNOTS = 2_000_000
 #: Default size limit of one table file [bytes].
 DEFAULT_MAX_TABLE_BYTES = 20_000_000
+#: Default size limit of one ULog file [bytes] (pyulog reads the whole file, keeping one topic).
+DEFAULT_MAX_LOG_BYTES = 1_000_000_000
 _ORDER_NAMES = ("value", "first derivative", "second derivative")
 
 
@@ -92,13 +101,15 @@ class BuildContext:
     value and derivatives are checked finite over it.
     ``max_knots``: budget of noise knots plus table rows for *all* signals built with this
     context (one context per scenario check or run); ``max_table_bytes``: size limit of one table
-    file [bytes]. Over either limit, ``build`` raises :class:`SignalError` naming the limit.
+    file [bytes]; ``max_log_bytes``: size limit of one ULog file [bytes]. Over any limit, ``build``
+    raises :class:`SignalError` naming the limit.
     """
 
     base_dir: Path = field(default_factory=lambda: Path("."))
     duration: float = 0.0
     max_knots: int = DEFAULT_MAX_KNOTS
     max_table_bytes: int = DEFAULT_MAX_TABLE_BYTES
+    max_log_bytes: int = DEFAULT_MAX_LOG_BYTES
     _used: list[int] = field(default_factory=lambda: [0], init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -110,7 +121,7 @@ class BuildContext:
         if not math.isfinite(d) or d < 0.0:
             raise SignalError(f"BuildContext.duration must be finite and >= 0 s, got {self.duration!r}")
         object.__setattr__(self, "duration", d)
-        for name in ("max_knots", "max_table_bytes"):
+        for name in ("max_knots", "max_table_bytes", "max_log_bytes"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise SignalError(f"BuildContext.{name} must be an int >= 0, got {v!r}")
@@ -1062,9 +1073,254 @@ class NoiseSpec(_SignalModel):
         return maker(ts, vs, f"noise/{self.interpolation}", segment)
 
 
+# --------------------------------------------------------------------------------------------
+# Flight logs: PX4 ULog, read with pyulog
+# --------------------------------------------------------------------------------------------
+
+#: Spacing of the uniform grid a ulog signal's samples are linearly interpolated onto before the
+#: smoothing [s] (the log's own samples are irregular: PX4 logs each topic as it is published).
+ULOG_GRID = 1e-3
+#: Default smoothing bandwidth of a ulog signal [Hz]: the smoothing's gain is 1/2 there.
+DEFAULT_ULOG_BANDWIDTH = 10.0
+_ULOG_CACHE: dict[tuple, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
+_ULOG_CACHE_SIZE = 8
+_QUATERNION = ("[0]", "[1]", "[2]", "[3]")
+
+
+def _field_names(keys: Any) -> str:
+    """A topic's fields as a user reads them: arrays collapsed (``q[0..3]``), no timestamp."""
+    names: list[str] = []
+    counts: dict[str, int] = {}
+    for k in keys:
+        if k == "timestamp":
+            continue
+        base, bracket, _ = k.partition("[")
+        if bracket:
+            if base not in counts:
+                names.append(base)
+            counts[base] = counts.get(base, 0) + 1
+        else:
+            names.append(k)
+    return ", ".join(f"{n}[0..{counts[n] - 1}]" if n in counts else n for n in names)
+
+
+def _stat_log(path: Path, limit: int) -> os.stat_result:
+    where = f"ulog file {path}"
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise SignalError(f"{where}: not found") from None
+    except ValueError:
+        raise SignalError(f"ulog file {str(path)!r}: not a valid file name") from None
+    except OSError as exc:
+        raise SignalError(f"{where}: cannot be read ({_os_reason(exc)})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise SignalError(f"{where}: is a directory, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise SignalError(f"{where}: not a regular file (a FIFO, socket or device)")
+    if st.st_size > limit:
+        raise SignalError(f"{where}: larger than the limit of {limit} bytes per log file ({st.st_size} bytes)")
+    return st
+
+
+def _parse_ulog(path: Path, topics: list[str] | None) -> Any:
+    """pyulog's ULog of ``path`` (only ``topics``' data); pyulog's own failures and prints contained."""
+    import contextlib
+
+    from pyulog import ULog
+
+    where = f"ulog file {path}"
+    sink = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+            return ULog(str(path), topics)
+    except MemoryError:
+        raise SignalError(f"{where}: not enough memory to read it") from None
+    except Exception as exc:  # pyulog is not our code: whatever it raises is a bad file to the user
+        raise SignalError(f"{where}: not a readable ULog file (pyulog: {type(exc).__name__}: {exc})") from None
+
+
+def read_ulog_topic(path: Path | str, topic: str, instance: int = 0,
+                    max_bytes: int = DEFAULT_MAX_LOG_BYTES) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """One topic instance (multi_id) of a ULog file, parsed by pyulog: times [s] after the topic's
+    first sample and its fields as float64 arrays (``q[0]`` ..., no ``timestamp``). Raises
+    SignalError naming the file, the topic and what the log has instead (missing file, not a ULog,
+    unknown topic or instance, over ``max_bytes``)."""
+    ts, fields = _read_topic(Path(path), topic, instance, max_bytes)
+    return (ts - ts[0]) * 1e-6, dict(fields)
+
+
+def _read_topic(path: Path, topic: str, instance: int, max_bytes: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Timestamps [us, int64] and fields (float64 arrays) of one topic instance of a ULog file, or
+    SignalError naming the file, the topic and what the log has instead. Cached by file identity."""
+    st = _stat_log(path, max_bytes)
+    key = (str(path), st.st_size, st.st_mtime_ns, st.st_ino, topic, instance)
+    hit = _ULOG_CACHE.get(key)
+    if hit is not None:
+        return hit
+    where = f"ulog file {path}"
+    found = [d for d in _parse_ulog(path, [topic]).data_list if d.name == topic]
+    if not found:
+        names = sorted({d.name for d in _parse_ulog(path, None).data_list})
+        raise SignalError(f"{where}: topic {topic!r} is not in the log; its topics: {', '.join(names) or 'none'}")
+    data = next((d for d in found if d.multi_id == instance), None)
+    if data is None:
+        ids = ", ".join(str(d.multi_id) for d in sorted(found, key=lambda d: d.multi_id))
+        raise SignalError(f"{where}, topic {topic!r}: no instance {instance} (multi_id); the log has {ids}")
+    ts = np.asarray(data.data["timestamp"]).astype(np.int64)
+    fields = {k: np.asarray(v, dtype=np.float64) for k, v in data.data.items() if k != "timestamp"}
+    for arr in (ts, *fields.values()):
+        arr.setflags(write=False)  # shared through the cache
+    if len(_ULOG_CACHE) >= _ULOG_CACHE_SIZE:
+        _ULOG_CACHE.pop(next(iter(_ULOG_CACHE)))
+    _ULOG_CACHE[key] = (ts, fields)
+    return ts, fields
+
+
+def quaternion_to_euler(w: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The paper's Z-Y-X Euler angles (phi, theta, psi) [rad] of unit quaternions w, x, y, z
+    (Hamilton, body to world: PX4's convention); R = Rz(psi) Ry(theta) Rx(phi), the rotation whose
+    Euler matrix is the paper's W (2). Yaw is wrapped to (-pi, pi] here."""
+    phi = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    theta = np.arcsin(np.clip(2.0 * (w * y - x * z), -1.0, 1.0))
+    psi = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return phi, theta, psi
+
+
+class UlogSpec(_SignalModel):
+    """An angle (or any scalar) from a PX4 flight log (ULog), read with pyulog.
+
+    ``field`` is a quaternion (``q``, ``q_d``: elements [0..3] = w, x, y, z), converted to the
+    paper's Z-Y-X Euler angle ``angle`` (under ``[reference.X]`` it defaults to X), or a scalar field
+    (``roll_body``, ``gyro_rad[0]``), taken as it is. The scenario's t = 0 is ``start`` s after the
+    topic's first sample. ``psi`` is unwrapped (jumps of more than pi between samples are wraps).
+
+    How value and derivatives are made: the log's samples are joined by straight lines (linear
+    interpolation), sampled every ULOG_GRID = 1 ms, and smoothed by a cubic smoothing spline
+    (scipy ``make_smoothing_spline``, penalty lam = 1 / (ULOG_GRID (2 pi bandwidth)^4)), whose gain on a
+    sine of frequency f is 1 / (1 + (f / bandwidth)^4): 1/2 at ``bandwidth``, 0.94 at half of it. Value,
+    first and second derivative are that spline's exact ones (consistent: the derivative is the
+    value's). The spline is fitted over the window plus ten decay times of its kernel on each side
+    (2.25 / bandwidth s, clipped to the log), so the window's ends see no edge effect. The smoothed
+    value differs from the log by the log's content above the bandwidth (docs/real_flight.md).
+    """
+
+    type: Literal["ulog"] = "ulog"
+    file: str = Field(description="ULog file path; a relative path is resolved against the scenario file's folder.")
+    topic: str = Field("vehicle_attitude_setpoint", description="uORB topic (message name) in the log.")
+    field: str = Field("q_d", description="Quaternion field (q, q_d: w, x, y, z) or scalar field (roll_body, "
+                                          "gyro_rad[0]).")
+    angle: Literal["phi", "theta", "psi"] | None = Field(
+        None, description="Euler angle of a quaternion field; under [reference.X] it defaults to X.")
+    instance: int = Field(0, ge=0, description="Topic instance (multi_id) when the topic is logged more than once.")
+    start: float = Field(0.0, ge=0.0, description="Time after the topic's first sample that is the scenario's t = 0 [s].")
+    bandwidth: float = Field(DEFAULT_ULOG_BANDWIDTH, gt=0.0, le=100.0,
+                             description="Smoothing bandwidth [Hz] (0 < bandwidth <= 100): gain 1/2 there.")
+
+    def resolve(self, ctx: BuildContext) -> Path:
+        """The log file's path: a relative ``file`` is taken from the scenario's folder."""
+        try:
+            p = Path(self.file).expanduser()
+        except RuntimeError:
+            raise SignalError(f"ulog file {self.file!r}: its home directory cannot be determined") from None
+        return p if p.is_absolute() else ctx.base_dir / p
+
+    def samples(self, ctx: BuildContext) -> tuple[np.ndarray, np.ndarray]:
+        """The log's samples of this signal: times [s] after the topic's first sample and values
+        (the Euler angle, psi unwrapped; or the scalar field), before interpolation and smoothing."""
+        path = self.resolve(ctx)
+        ts, fields = _read_topic(path, self.topic, self.instance, ctx.max_log_bytes)
+        where = f"ulog file {path}, topic {self.topic!r}"
+        f = self.field
+        if f == "timestamp":
+            raise SignalError(f"{where}: field 'timestamp' is the time axis; fields: {_field_names(fields)}")
+        if f in fields:
+            y = fields[f].copy()
+        elif all(f + i in fields for i in _QUATERNION) and f + "[4]" not in fields:
+            y = self._euler(where, ts, [fields[f + i] for i in _QUATERNION])
+        elif f + "[0]" in fields:
+            n = sum(1 for k in fields if k.startswith(f + "["))
+            raise SignalError(f"{where}: field {f!r} has {n} elements, not the 4 of a quaternion; take one "
+                              f"element as {f}[0] .. {f}[{n - 1}]")
+        else:
+            raise SignalError(f"{where}: field {f!r} not found; its fields: {_field_names(fields)}")
+        if self.angle == "psi":
+            y = np.unwrap(y)
+        return (ts - ts[0]) * 1e-6, y
+
+    def _euler(self, where: str, ts: np.ndarray, q: list[np.ndarray]) -> np.ndarray:
+        if self.angle is None:
+            raise SignalError(f"{where}: field {self.field!r} is a quaternion; say which Euler angle with "
+                              "angle = 'phi', 'theta' or 'psi' (under [reference.X] it is X)")
+        norm = np.sqrt(sum(c * c for c in q))
+        bad = np.flatnonzero(~(np.isfinite(norm) & (norm > 0.5)))
+        if bad.size:
+            t = (ts[bad[0]] - ts[0]) * 1e-6
+            raise SignalError(f"{where}: field {self.field!r} at sample {int(bad[0])} (t = {t:g} s) is not a unit "
+                              f"quaternion (norm {float(norm[bad[0]]):g})")
+        w, x, y, z = (c / norm for c in q)
+        return quaternion_to_euler(w, x, y, z)[("phi", "theta", "psi").index(self.angle)]
+
+    def _build(self, ctx: BuildContext) -> Signal:
+        path = self.resolve(ctx)
+        t, y = self.samples(ctx)
+        where = f"ulog file {path}, topic {self.topic!r}"
+        start, end, span = self.start, self.start + ctx.duration, float(t[-1])
+        if not end <= span:
+            raise SignalError(
+                f"{where}: the window {_num(start)} .. {end:g} s (start + the run's duration and one sample, "
+                f"{ctx.duration:g} s) ends after the topic's last sample, at {span:g} s after its first "
+                f"({len(t)} samples)")
+        margin = 10.0 * math.sqrt(2.0) / (_TWO_PI * self.bandwidth)
+        lo, hi = max(0.0, start - margin), min(span, end + margin)
+        i0 = max(int(np.searchsorted(t, lo, side="right")) - 1, 0)
+        i1 = min(int(np.searchsorted(t, hi, side="left")) + 1, len(t))
+        ts, ys = t[i0:i1], y[i0:i1]
+        bad = np.flatnonzero(~np.isfinite(ys))
+        if bad.size:
+            raise SignalError(f"{where}: field {self.field!r} is not finite at t = {ts[bad[0]]:g} s")
+        back = np.flatnonzero(~(np.diff(ts) > 0.0))
+        if back.size:
+            raise SignalError(f"{where}: the timestamp at t = {ts[back[0] + 1]:g} s is not after the one before "
+                              "(timestamps must increase)")
+        n = math.ceil((hi - lo) / ULOG_GRID) + 1
+        ctx.charge(n, f"{where} (a {ULOG_GRID * 1e3:g} ms grid over {hi - lo:g} s)")
+        return _smoothed(lo + np.arange(n) * ULOG_GRID, ts, ys, self.bandwidth, start, where)
+
+
+def _smoothed(grid: np.ndarray, ts: np.ndarray, ys: np.ndarray, bandwidth: float, start: float,
+              where: str) -> Signal:
+    """The cubic smoothing spline of the samples' linear interpolation on ``grid`` (log time), as a
+    piecewise cubic in scenario time (log time - ``start``)."""
+    from scipy.interpolate import make_smoothing_spline
+
+    lam = 1.0 / (ULOG_GRID * (_TWO_PI * bandwidth) ** 4)
+    spl = make_smoothing_spline(grid, np.interp(grid, ts, ys), lam=lam)
+    left, mid = grid[:-1], 0.5 * (grid[:-1] + grid[1:])
+    c = np.stack([spl(mid, 3) / 6.0, spl(left, 2) / 2.0, spl(left, 1), spl(left)])
+    knots = grid - start
+
+    def segment(i: int) -> str:
+        return where + (f", t = {knots[i]:g} .. {knots[i + 1]:g} s" if i >= 0 else "")
+
+    return _ppoly_signal(knots, spl(grid), c, "ulog", _ppoly_bounds(knots, c, "ulog smoothing", segment))
+
+
+def for_axis(spec: Any, axis: str) -> Any:
+    """``spec`` as the reference of ``axis``: a ulog signal without an ``angle`` takes the axis's
+    (also inside a sum); any other spec is returned unchanged."""
+    if isinstance(spec, UlogSpec) and spec.angle is None:
+        return spec.model_copy(update={"angle": axis})
+    if isinstance(spec, SumSpec):
+        terms = [for_axis(t, axis) for t in spec.terms]
+        if any(a is not b for a, b in zip(terms, spec.terms)):
+            return spec.model_copy(update={"terms": terms})
+    return spec
+
+
 SignalSpec = Annotated[
     Union[ConstantSpec, StepSpec, RampSpec, SineSpec, SquareSpec, ChirpSpec, PulseSpec, OneMinusCosineSpec,
-          SumSpec, TableSpec, NoiseSpec],
+          SumSpec, TableSpec, NoiseSpec, UlogSpec],
     Field(discriminator="type"),
 ]
 """Any signal spec; the ``type`` field selects the model."""
