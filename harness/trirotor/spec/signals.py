@@ -1268,9 +1268,8 @@ class UlogSpec(_SignalModel):
         start, end, span = self.start, self.start + ctx.duration, float(t[-1])
         if not end <= span:
             raise SignalError(
-                f"{where}: the window {_num(start)} .. {end:g} s (start + the run's duration and one sample, "
-                f"{ctx.duration:g} s) ends after the topic's last sample, at {span:g} s after its first "
-                f"({len(t)} samples)")
+                f"{where}: the window {_num(start)} .. {end:g} s after the topic's first sample (start + the "
+                f"run's horizon, {ctx.duration:g} s) ends after its last sample, at {span:g} s ({len(t)} samples)")
         margin = 10.0 * math.sqrt(2.0) / (_TWO_PI * self.bandwidth)
         lo, hi = max(0.0, start - margin), min(span, end + margin)
         i0 = max(int(np.searchsorted(t, lo, side="right")) - 1, 0)
