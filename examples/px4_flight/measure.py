@@ -31,7 +31,8 @@ def residuals() -> None:
     psi, theta, phi = Rotation.from_quat(np.stack([d[f"q[{i}]"] for i in (1, 2, 3, 0)], axis=1)).as_euler("ZYX").T
     ang = {"phi": phi, "theta": theta, "psi": np.unwrap(psi)}
     m = (t >= 1.0) & (t <= 8.0)
-    print("| bandwidth [Hz] | max (RMS) residual phi, theta, psi [mrad] | peak acceleration phi, theta, psi [rad/s^2] |")
+    print("| bandwidth [Hz] | max (RMS) residual phi, theta, psi [mrad] "
+          "| peak acceleration phi, theta, psi [rad/s^2] |")
     print("|---|---|---|")
     for bw in (2.0, 5.0, 10.0, 20.0, 40.0, 100.0):
         res, acc = [], []

@@ -1213,7 +1213,8 @@ class UlogSpec(_SignalModel):
     angle: Literal["phi", "theta", "psi"] | None = Field(
         None, description="Euler angle of a quaternion field; under [reference.X] it defaults to X.")
     instance: int = Field(0, ge=0, description="Topic instance (multi_id) when the topic is logged more than once.")
-    start: float = Field(0.0, ge=0.0, description="Time after the topic's first sample that is the scenario's t = 0 [s].")
+    start: float = Field(0.0, ge=0.0,
+                         description="Time after the topic's first sample that is the scenario's t = 0 [s].")
     bandwidth: float = Field(DEFAULT_ULOG_BANDWIDTH, gt=0.0, le=100.0,
                              description="Smoothing bandwidth [Hz] (0 < bandwidth <= 100): gain 1/2 there.")
 
