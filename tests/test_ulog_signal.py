@@ -204,6 +204,20 @@ def test_bad_files(tmp_path: Path) -> None:
         ulog_spec(topic="sensor_combined", field="gyro_rad", angle="phi").build(BuildContext(duration=1.0))
 
 
+def test_a_bad_sample_matters_only_inside_the_window(tmp_path: Path) -> None:
+    """A logged NaN quaternion (sample 1000, 10.7 s): a window before it builds, one across it is
+    refused with the time."""
+    u = ULog(str(LOG), ["vehicle_attitude"])
+    d = u.get_dataset("vehicle_attitude").data
+    d["q[0]"][1000] = np.nan
+    t_bad = (int(d["timestamp"][1000]) - int(d["timestamp"][0])) * 1e-6
+    path = tmp_path / "nan.ulg"
+    u.write_ulog(str(path))
+    ulog_spec(file=str(path), angle="psi", start=1.0).build(BuildContext(duration=7.0))
+    with pytest.raises(SignalError, match=rf"field 'q' is not finite \(or not a unit quaternion\) at t = {t_bad:g} s"):
+        ulog_spec(file=str(path), angle="psi", start=t_bad - 3.0).build(BuildContext(duration=7.0))
+
+
 def test_a_bad_ulog_reference_is_a_scenario_error_and_exit_2(tmp_path: Path) -> None:
     """Through the scenario: the message names the reference, the file and the topic; `trirotor check`
     exits 2."""

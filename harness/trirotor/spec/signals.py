@@ -1168,6 +1168,8 @@ def _read_topic(path: Path, topic: str, instance: int, max_bytes: int) -> tuple[
         ids = ", ".join(str(d.multi_id) for d in sorted(found, key=lambda d: d.multi_id))
         raise SignalError(f"{where}, topic {topic!r}: no instance {instance} (multi_id); the log has {ids}")
     ts = np.asarray(data.data["timestamp"]).astype(np.int64)
+    if len(ts) < 2:
+        raise SignalError(f"{where}, topic {topic!r}: {len(ts)} samples; at least 2 are needed")
     fields = {k: np.asarray(v, dtype=np.float64) for k, v in data.data.items() if k != "timestamp"}
     for arr in (ts, *fields.values()):
         arr.setflags(write=False)  # shared through the cache
@@ -1246,7 +1248,8 @@ class UlogSpec(_SignalModel):
         else:
             raise SignalError(f"{where}: field {f!r} not found; its fields: {_field_names(fields)}")
         if self.angle == "psi":
-            y = np.unwrap(y)
+            ok = np.isfinite(y)
+            y[ok] = np.unwrap(y[ok])
         return (ts - ts[0]) * 1e-6, y
 
     def _euler(self, where: str, ts: np.ndarray, q: list[np.ndarray]) -> np.ndarray:
@@ -1254,11 +1257,9 @@ class UlogSpec(_SignalModel):
             raise SignalError(f"{where}: field {self.field!r} is a quaternion; say which Euler angle with "
                               "angle = 'phi', 'theta' or 'psi' (under [reference.X] it is X)")
         norm = np.sqrt(sum(c * c for c in q))
-        bad = np.flatnonzero(~(np.isfinite(norm) & (norm > 0.5)))
-        if bad.size:
-            t = (ts[bad[0]] - ts[0]) * 1e-6
-            raise SignalError(f"{where}: field {self.field!r} at sample {int(bad[0])} (t = {t:g} s) is not a unit "
-                              f"quaternion (norm {float(norm[bad[0]]):g})")
+        # a sample that is no rotation (a logged NaN, a zero quaternion) is nan here: an error only
+        # where the window needs it (_build), so a bad sample elsewhere in the log does not matter
+        norm = np.where(np.isfinite(norm) & (np.abs(norm - 1.0) < 0.1), norm, np.nan)
         w, x, y, z = (c / norm for c in q)
         return quaternion_to_euler(w, x, y, z)[("phi", "theta", "psi").index(self.angle)]
 
@@ -1278,7 +1279,8 @@ class UlogSpec(_SignalModel):
         ts, ys = t[i0:i1], y[i0:i1]
         bad = np.flatnonzero(~np.isfinite(ys))
         if bad.size:
-            raise SignalError(f"{where}: field {self.field!r} is not finite at t = {ts[bad[0]]:g} s")
+            raise SignalError(f"{where}: field {self.field!r} is not finite (or not a unit quaternion) at "
+                              f"t = {ts[bad[0]]:g} s after the topic's first sample")
         back = np.flatnonzero(~(np.diff(ts) > 0.0))
         if back.size:
             raise SignalError(f"{where}: the timestamp at t = {ts[back[0] + 1]:g} s is not after the one before "
