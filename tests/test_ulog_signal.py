@@ -177,10 +177,12 @@ def test_yaw_is_unwrapped(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("kw, duration, expected", [
     ({"file": "no_such.ulg"}, 1.0, r"ulog file .*no_such\.ulg: not found"),
-    ({"topic": "vehicle_atitude"}, 1.0, r"topic 'vehicle_atitude' is not in the log; its topics: .*sensor_combined.*"
+    ({"topic": "vehicle_atitude"}, 1.0, r"topic 'vehicle_atitude' is not in the log \(did you mean 'vehicle_attitude'\?\); its topics: "
+                                         r".*sensor_combined.*"
                                          r"vehicle_attitude, vehicle_attitude_setpoint"),
     ({"field": "quat"}, 1.0, r"topic 'vehicle_attitude': field 'quat' not found; its fields: rollspeed, pitchspeed, "
                              r"yawspeed, q\[0\.\.3\]"),
+    ({"field": "rolspeed"}, 1.0, r"field 'rolspeed' not found \(did you mean 'rollspeed'\?\)"),
     ({"start": 60.0}, 10.0, r"topic 'vehicle_attitude': the window 60\.0 \.\. 70 s after the topic's first "
                             r"sample .* ends after its last sample, at 68\.9144 s"),
     ({"instance": 1}, 1.0, r"topic 'vehicle_attitude': no instance 1 \(multi_id\); the log has 0"),

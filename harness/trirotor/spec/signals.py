@@ -1104,6 +1104,13 @@ def _field_names(keys: Any) -> str:
     return ", ".join(f"{n}[0..{counts[n] - 1}]" if n in counts else n for n in names)
 
 
+def _did_you_mean(name: str, names: list[str]) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, names, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
 def _stat_log(path: Path, limit: int) -> os.stat_result:
     where = f"ulog file {path}"
     try:
@@ -1162,7 +1169,8 @@ def _read_topic(path: Path, topic: str, instance: int, max_bytes: int) -> tuple[
     found = [d for d in _parse_ulog(path, [topic]).data_list if d.name == topic]
     if not found:
         names = sorted({d.name for d in _parse_ulog(path, None).data_list})
-        raise SignalError(f"{where}: topic {topic!r} is not in the log; its topics: {', '.join(names) or 'none'}")
+        raise SignalError(f"{where}: topic {topic!r} is not in the log{_did_you_mean(topic, names)}; its topics: "
+                          f"{', '.join(names) or 'none'}")
     data = next((d for d in found if d.multi_id == instance), None)
     if data is None:
         ids = ", ".join(str(d.multi_id) for d in sorted(found, key=lambda d: d.multi_id))
@@ -1246,7 +1254,9 @@ class UlogSpec(_SignalModel):
             raise SignalError(f"{where}: field {f!r} has {n} elements, not the 4 of a quaternion; take one "
                               f"element as {f}[0] .. {f}[{n - 1}]")
         else:
-            raise SignalError(f"{where}: field {f!r} not found; its fields: {_field_names(fields)}")
+            bases = list(dict.fromkeys(k.partition("[")[0] for k in fields))
+            raise SignalError(f"{where}: field {f!r} not found{_did_you_mean(f, bases)}; its fields: "
+                              f"{_field_names(fields)}")
         if self.angle == "psi":
             ok = np.isfinite(y)
             y[ok] = np.unwrap(y[ok])
