@@ -76,7 +76,7 @@ def test_the_script_writes_the_shipped_scenarios_sensors_table(tmp_path: Path, c
 
 @pytest.mark.parametrize("args, expected", [
     (["/no/such.ulg"], "ulog file /no/such.ulg: not found"),
-    ([str(LOG), "--topic", "sensor_gyro"], "topic 'sensor_gyro' is not in the log; its topics: actuator_controls_0"),
+    ([str(LOG), "--topic", "sensor_gyro"], "topic 'sensor_gyro' is not in the log (did you mean 'sensor_combined'?); its topics: actuator_controls_0"),
     ([str(LOG), "--field", "gyro"], "field 'gyro' with 3 elements not found; its fields: accelerometer_integral_dt"),
     ([str(LOG), "--window", "60", "80"], "the window 60 .. 80 s is not inside the topic's 0 .. 68.8792 s"),
     ([str(LOG), "--band", "1", "200"], "band 1-200 Hz: must be increasing and within 0 .. 125 Hz"),
