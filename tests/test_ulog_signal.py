@@ -233,3 +233,19 @@ def test_a_bad_ulog_reference_is_a_scenario_error_and_exit_2(tmp_path: Path) -> 
         "start = 1.0", "start = 65.0", 1)
     path.write_text(text)
     assert cli_main(["check", str(path)]) == 2
+
+
+def test_a_sweep_of_a_ulog_scenario_hashes_the_log_and_exports_it_absolute(tmp_path: Path) -> None:
+    """The log is one of the files a sweep reads (its definition hash changes with it, --resume
+    notices), and an exported run names it by its absolute path, so it runs from anywhere."""
+    from trirotor.outputs.sweep_report import export_run
+    from trirotor.spec.sweep_spec import load_sweep
+
+    path = tmp_path / "sweep_px4.toml"
+    path.write_text(f'kind = "trirotor.sweep"\nname = "px4_test"\nbase = "{SCENARIO}"\n\n'
+                    '[[dimension]]\npath = "reference.phi.bandwidth"\nvalues = [5.0, 10.0]\n')
+    sweep = load_sweep(path)
+    assert sweep.files_read()["../tests/data/px4/sample.ulg"].resolve() == LOG.resolve()
+    out, _ = export_run(sweep, 0, tmp_path / "export")
+    sc = load_scenario(out)
+    assert Path(sc.reference["phi"].file) == LOG.resolve() and sc.reference["phi"].bandwidth == 5.0

@@ -508,13 +508,13 @@ def _suggest_key(word: str, node: dict, defaults: dict, prefix: list) -> str:
 
 
 def table_dicts(data: Any) -> Iterator[dict]:
-    """Every table signal (``type = "table"`` with a string ``file``) in a raw scenario dict's
-    references and disturbances, sums' terms included."""
+    """Every signal that reads a file (``type = "table"`` or ``"ulog"`` with a string ``file``) in a
+    raw scenario dict's references and disturbances, sums' terms included."""
     stack = [data.get(k) for k in ("reference", "disturbance")] if isinstance(data, dict) else []
     while stack:
         node = stack.pop()
         if isinstance(node, dict):
-            if node.get("type") == "table" and isinstance(node.get("file"), str):
+            if node.get("type") in ("table", "ulog") and isinstance(node.get("file"), str):
                 yield node
             stack.extend(node.values())
         elif isinstance(node, list):
