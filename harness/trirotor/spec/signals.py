@@ -1225,8 +1225,10 @@ class UlogSpec(_SignalModel):
     instance: int = Field(0, ge=0, description="Topic instance (multi_id) when the topic is logged more than once.")
     start: float = Field(0.0, ge=0.0,
                          description="Time after the topic's first sample that is the scenario's t = 0 [s].")
-    bandwidth: float = Field(DEFAULT_ULOG_BANDWIDTH, gt=0.0, le=100.0,
-                             description="Smoothing bandwidth [Hz] (0 < bandwidth <= 100): gain 1/2 there.")
+    # 0.1 Hz: a kernel reaching 22 s each way, already more a trend than an attitude; 100 Hz: beyond
+    # any log's attitude rate, where the 1 ms grid of the linear interpolation is what is left
+    bandwidth: float = Field(DEFAULT_ULOG_BANDWIDTH, ge=0.1, le=100.0,
+                             description="Smoothing bandwidth [Hz] (0.1 to 100): the smoothing's gain is 1/2 there.")
 
     def resolve(self, ctx: BuildContext) -> Path:
         """The log file's path: a relative ``file`` is taken from the scenario's folder."""
