@@ -63,9 +63,7 @@ def test_the_shipped_log_at_rest() -> None:
 
 def test_the_script_writes_the_shipped_scenarios_sensors_table(tmp_path: Path, capsys) -> None:
     out = tmp_path / "sensors.toml"
-    run = subprocess.run([sys.executable, str(SCRIPT), str(LOG), "--Ts", "0.003", "-o", str(out)],
-                         capture_output=True, text=True, timeout=120)
-    assert run.returncode == 0, run.stderr
+    assert load_script().main([str(LOG), "--Ts", "0.003", "-o", str(out)]) == 0
     table = tomllib.loads(out.read_text())["sensors"]
     shipped = load_scenario(ROOT / "scenarios" / "px4_flight_gyro_noise.toml").sensors
     assert shipped.gyro and table["gyro"]
@@ -96,3 +94,12 @@ def test_the_steady_segment_is_the_longest_quiet_run() -> None:
     assert steady_window(t, g) == (10.0, 22.0)
     with pytest.raises(ValueError, match="no steady segment of 15 s: the longest quiet run is 12 s"):
         steady_window(t, g, min_length=15.0)
+
+
+@pytest.mark.slow  # a fresh interpreter: ~5 s; the fast sibling calls main() in this one
+def test_the_script_runs_as_a_script(tmp_path: Path) -> None:
+    run = subprocess.run([sys.executable, str(SCRIPT), str(LOG), "--Ts", "0.004"], capture_output=True, text=True,
+                         timeout=120, cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    table = tomllib.loads(run.stdout)["sensors"]
+    assert table["gyro"] and len(table["rate_noise"]) == 3 and list(tmp_path.iterdir()) == []
