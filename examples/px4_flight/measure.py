@@ -105,9 +105,10 @@ def main() -> int:
         worst = []
         for seed in range(1, 11):
             sc = variant(noise, sensors={"seed": seed})
-            s = summary(sim.run(sc), sc)
-            worst.append([float(x) for x in s["max error [mrad]"].split(", ")])
-            worst[-1] += [float(x) for x in s["RMS error [mrad]"].split(", ")]
+            res = sim.run(sc)
+            col = {n: res.data[:, i] for i, n in enumerate(res.columns)}
+            e = [(col[a] - col[f"{a}_ref"])[col["time"] >= sc.metrics.start_time] * 1e3 for a in AXES]
+            worst.append([np.abs(x).max() for x in e] + [np.sqrt(np.mean(x * x)) for x in e])  # unrounded
         w = np.array(worst)
         print("gyro noise, seeds 1-10: max error phi, theta, psi [mrad] "
               + ", ".join(f"{lo:.3g}-{hi:.3g}" for lo, hi in zip(w[:, :3].min(0), w[:, :3].max(0)))
