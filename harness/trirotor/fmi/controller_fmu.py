@@ -1,5 +1,6 @@
-"""The controller as an FMU: build ``SmcTdeController.fmu``, run any controller FMU in the loop, and
-write the closed loop (plant FMU + controller FMU) as an SSP 1.0 file.
+"""The controller as an FMU: build ``SmcTdeController.fmu`` (FMI 2.0) and ``SmcTdeController-fmi3.fmu``
+(FMI 3.0), and run any controller FMU in the loop. (The closed loop as an SSP: :mod:`trirotor.fmi.ssp`
+writes the archive, :mod:`trirotor.app.export_ssp` a scenario as one.)
 
 =============================  ================================================================
 ``build_controller_fmu``       FMI 2.0 (``SmcTdeController.fmu``) or, with ``fmi_version="3.0"``,
@@ -10,8 +11,6 @@ write the closed loop (plant FMU + controller FMU) as an SSP 1.0 file.
                                stamped and written atomically like :mod:`trirotor.fmi.fmu_build` does
 ``FmuController``              the controller protocol (docs/controllers.md) on an instance of a
                                controller FMU, through a variable mapping (defaults: our names)
-``write_closed_loop_ssp``      ``TriRotorClosedLoop.ssp``: both FMUs, their connections and the
-                               paper's stabilization case as a parameter set
 =============================  ================================================================
 
 The FMU's sample semantics (docs/controller_fmu.md): after the inputs of t_k are set, the outputs
@@ -35,7 +34,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (
@@ -61,9 +60,7 @@ __all__ = [
     "ControllerFmuMappingError",
     "FmuController",
     "build_controller_fmu",
-    "ensure_closed_loop_ssp",
     "ensure_controller_fmu",
-    "write_closed_loop_ssp",
 ]
 
 CONTROLLER_IDENTIFIER = "SmcTdeController"
@@ -591,124 +588,3 @@ class FmuController:
             self.close()
         except Exception:  # noqa: BLE001 - interpreter shutdown
             pass
-
-
-# ---- the closed loop as SSP 1.0 --------------------------------------------------------------------
-
-_SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-_SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
-_SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-_STATES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
-_THRUSTS = ("f1", "f2", "f3")
-_UNITS = {"phi": "rad", "theta": "rad", "psi": "rad", "phi_dot": "rad/s", "theta_dot": "rad/s",
-          "psi_dot": "rad/s", "f1": "N", "f2": "N", "f3": "N"}
-
-#: The paper's stabilization case (scenarios/paper_stabilization.toml), as far as SSP 1.0 can hold
-#: it: the initial state, zero reference (the controller's reference inputs keep their start value
-#: 0), the gains, and the disturbance h frozen at its value at t = 0 (a parameter set holds
-#: constants, not functions of time): h = (3 sin 0, 1 + 2 sin 0, 2.5 sin(pi/2)) = (0, 1, 2.5) rad/s^2.
-PAPER_STABILIZATION: dict[str, dict[str, float | int]] = {
-    "plant": {"phi": -0.4363, "theta": 0.3142, "psi": 0.3491, "h_phi": 0.0, "h_theta": 1.0, "h_psi": 2.5},
-    "controller": {"Ts": 0.003, "lam_phi": 10.0, "lam_theta": 10.0, "lam_psi": 10.0, "K_phi": 2.0,
-                   "K_theta": 2.0, "K_psi": 2.0, "delay_samples": 1},
-}
-SSP_STOP_TIME = 10.0
-SSP_STEP = 0.003
-
-
-def _q(ns: str, tag: str) -> str:
-    return f"{{{ns}}}{tag}"
-
-
-def _component(parent: ET.Element, name: str, source: str, inputs: Sequence[str], outputs: Sequence[str]) -> None:
-    comp = ET.SubElement(parent, _q(_SSD, "Component"), name=name, type="application/x-fmu-sharedlibrary",
-                         source=source)
-    conns = ET.SubElement(comp, _q(_SSD, "Connectors"))
-    for kind, names in (("input", inputs), ("output", outputs)):
-        for n in names:
-            c = ET.SubElement(conns, _q(_SSD, "Connector"), name=n, kind=kind)
-            unit = _UNITS.get(n) or ("rad/s" if n.startswith("S_") else "rad/s2" if n.startswith("h_hat") else "N.m")
-            ET.SubElement(c, _q(_SSC, "Real"), unit=unit)
-
-
-def _parameter_set(values: Mapping[str, Mapping[str, float | int]]) -> bytes:
-    root = ET.Element(_q(_SSV, "ParameterSet"), version="1.0", name="paper_stabilization")
-    params = ET.SubElement(root, _q(_SSV, "Parameters"))
-    for element, entries in values.items():
-        for name, value in entries.items():
-            p = ET.SubElement(params, _q(_SSV, "Parameter"), name=f"{element}.{name}")
-            if isinstance(value, int) and not isinstance(value, bool):
-                ET.SubElement(p, _q(_SSV, "Integer"), value=str(value))
-            else:
-                ET.SubElement(p, _q(_SSV, "Real"), value=repr(float(value)))
-    ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
-
-
-def _system_structure(plant_name: str, controller_name: str) -> bytes:
-    ET.register_namespace("ssd", _SSD)
-    ET.register_namespace("ssc", _SSC)
-    ET.register_namespace("ssv", _SSV)
-    root = ET.Element(_q(_SSD, "SystemStructureDescription"), version="1.0", name="TriRotorClosedLoop",
-                      generationTool="trirotor.controller_fmu")
-    system = ET.SubElement(root, _q(_SSD, "System"), name="TriRotorClosedLoop",
-                           description="Tri-rotor attitude plant in closed loop with the SMC+TDE controller "
-                                       "(Kali et al.), the paper's stabilization case (section IV.A)")
-    binds = ET.SubElement(system, _q(_SSD, "ParameterBindings"))
-    ET.SubElement(binds, _q(_SSD, "ParameterBinding"), type="application/x-ssp-parameter-set",
-                  source="resources/paper_stabilization.ssv")
-    elements = ET.SubElement(system, _q(_SSD, "Elements"))
-    telemetry = (*(f"tau_{a}" for a in _AXES), *(f"S_{a}" for a in _AXES), *(f"h_hat_{a}" for a in _AXES))
-    _component(elements, "controller", f"resources/{controller_name}", _STATES, (*_THRUSTS, *telemetry))
-    _component(elements, "plant", f"resources/{plant_name}", _THRUSTS, _STATES)
-    connections = ET.SubElement(system, _q(_SSD, "Connections"))
-    for n in _STATES:
-        ET.SubElement(connections, _q(_SSD, "Connection"), startElement="plant", startConnector=n,
-                      endElement="controller", endConnector=n)
-    for n in _THRUSTS:
-        ET.SubElement(connections, _q(_SSD, "Connection"), startElement="controller", startConnector=n,
-                      endElement="plant", endConnector=n)
-    ET.SubElement(root, _q(_SSD, "DefaultExperiment"), startTime="0", stopTime=repr(SSP_STOP_TIME))
-    ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
-
-
-def write_closed_loop_ssp(path: Path | str, plant_fmu: Path | str, controller_fmu: Path | str) -> Path:
-    """Write the closed loop as an SSP 1.0 archive at ``path`` and return it.
-
-    Inside: ``SystemStructure.ssd`` (one system, components ``plant`` and ``controller``; plant
-    outputs phi..psi_dot -> controller inputs, controller thrusts f1..f3 -> plant inputs; the
-    controller's torques, S and h_hat as extra output connectors for recording),
-    ``resources/<plant>.fmu``, ``resources/<controller>.fmu`` and
-    ``resources/paper_stabilization.ssv`` (:data:`PAPER_STABILIZATION`, bound at system level).
-    The archive is written to a temporary file and renamed into place.
-    """
-    path, plant_fmu, controller_fmu = Path(path), Path(plant_fmu), Path(controller_fmu)
-    for fmu in (plant_fmu, controller_fmu):
-        if not fmu.is_file():
-            raise FmuFileMissing(f"{fmu}: no such FMU")
-    if plant_fmu.name == controller_fmu.name:
-        raise ValueError(f"plant and controller FMU have the same file name {plant_fmu.name!r}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=path.parent, prefix=".ssp-") as tmp:
-        partial = Path(tmp) / path.name
-        with zipfile.ZipFile(partial, "w") as zf:
-            _add(zf, "SystemStructure.ssd", _system_structure(plant_fmu.name, controller_fmu.name))
-            _add(zf, "resources/paper_stabilization.ssv", _parameter_set(PAPER_STABILIZATION))
-            for fmu in (plant_fmu, controller_fmu):
-                info = zipfile.ZipInfo(f"resources/{fmu.name}", date_time=_ZIP_DATE)
-                info.compress_type = zipfile.ZIP_STORED  # an FMU is a zip already
-                info.external_attr = 0o100644 << 16
-                zf.writestr(info, fmu.read_bytes())
-        os.replace(partial, path)
-    return path
-
-
-def ensure_closed_loop_ssp(build_dir: Path | str | None = None) -> Path:
-    """``TriRotorClosedLoop.ssp`` in ``build_dir`` (default :func:`default_build_dir`) from the
-    current plant FMU (FMI 2.0) and controller FMU, both rebuilt first when a source changed."""
-    from trirotor.fmi.fmu_build import build_fmu
-
-    out = Path(build_dir) if build_dir is not None else default_build_dir()
-    plant, controller = build_fmu(out, variant="fmi2"), build_controller_fmu(out)
-    return write_closed_loop_ssp(out / "TriRotorClosedLoop.ssp", plant, controller)

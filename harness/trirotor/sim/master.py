@@ -12,9 +12,10 @@ continuous-time signals the integrator evaluates at every stage. The parts, each
 
 from __future__ import annotations
 
+import collections
 import math
 import time as _time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -28,7 +29,7 @@ from trirotor.fmi.plant import (
 )
 from trirotor.spec.plugins import PluginError
 from trirotor.sim.schedule import InputError, InputSchedule, build_schedule
-from trirotor.spec.scenario import Scenario
+from trirotor.spec.scenario import DISTURBANCE_INPUTS, Scenario
 from trirotor.sim.sensors import MEASURED_COLUMNS, make_sensors
 
 COLUMNS = (
@@ -171,6 +172,51 @@ def _tail_servo(sc: Scenario, ctrl: LoopController, plant: PlantFMU) -> Actuate:
     return apply_servo
 
 
+def delayed_actuation(sc: Scenario, ctrl: LoopController, actuate: Actuate) -> Actuate:
+    """``actuate`` with ``[actuation] delay_samples`` d: the command of t_k acts from t_(k+d) (u_0
+    before that, as the SSP engines pass u_0 at initialization); with ``delay_compensation`` the
+    controller is told, at each sample, the command that acts (a limit's report, made after, wins)."""
+    d = sc.actuation.delay_samples
+    if not d:
+        return actuate
+    pending: collections.deque = collections.deque()
+    report = _reporter(ctrl) if sc.actuation.delay_compensation else None
+    nom = getattr(sc.controller, "nominal", None)
+    thrust_out = ctrl.output == "thrust" and nom is not None
+
+    def delayed(t: float, u):
+        pending.append(u)
+        acting = pending[0] if len(pending) <= d else pending.popleft()
+        if report is not None:
+            report(t, thrusts_to_torques(acting, nom.l1, nom.l2, nom.l3, nom.alpha) if thrust_out else acting)
+        return actuate(t, acting)
+
+    if hasattr(actuate, "recorded"):
+        delayed.recorded = actuate.recorded  # type: ignore[attr-defined]
+    return delayed
+
+
+class _HeldInputs:
+    """An integrator whose disturbance inputs the loop sets at each sample t_k and the plant holds
+    over [t_k, t_k+1) (``[solver] hold_inputs``)."""
+
+    def __init__(self, names: tuple[str, ...], values: list[tuple[float, ...]], plant: PlantFMU, inner) -> None:
+        set_values, inner_advance = plant.real_setter(names), inner.advance
+
+        def advance(k: int, t: float, x: list[float]) -> list[float]:
+            set_values(t, values[k])
+            return inner_advance(k, t, x)
+
+        self.advance = advance
+
+
+def held_inputs(schedule: InputSchedule, plant: PlantFMU, inner):
+    """``inner`` with the schedule's varying disturbances held at their sample values."""
+    idx = [DISTURBANCE_INPUTS.index(n) for n in schedule.varying]
+    values = [tuple(row[i] for i in idx) for row in schedule.at_samples]
+    return _HeldInputs(schedule.varying, values, plant, inner)
+
+
 def configure_plant(plant: PlantFMU, sc: Scenario, constant_inputs: dict[str, float]) -> None:
     """Start the plant for a run: the scenario's parameters (Table I overrides, pitch limit, the
     real actuators' limits and lags), its initial state, the tail tilt and the constant inputs."""
@@ -261,11 +307,15 @@ class Simulator:
     def _setup(sc: Scenario, plant: PlantFMU, ctrl: LoopController):
         """Schedule, plant configuration, integrator and actuation of one run."""
         m = sc.solver.substeps if sc.solver.method == "rk4" else 1
-        schedule = build_schedule(sc, m)
+        schedule = full = build_schedule(sc, m)
+        if sc.solver.hold_inputs:  # the integrator sees no varying input; the loop holds them (held_inputs)
+            schedule = replace(schedule, varying=(), stage_values=[])
         configure_plant(plant, sc, schedule.constant)
+        actuate = delayed_actuation(sc, ctrl, make_actuation(sc, ctrl, plant))
         if sc.solver.method == "fmu":
             step = plant.cs_step_function(schedule.varying)
-            return schedule, FmuStep(step, plant.states, sc.Ts, schedule), make_actuation(sc, ctrl, plant)
+            integrator = FmuStep(step, plant.states, sc.Ts, schedule)
+            return full, held_inputs(full, plant, integrator) if schedule is not full else integrator, actuate
         derivs = plant.derivative_function(schedule.varying)
         # Our FMU declares completedIntegratorStepNotNeeded; another FMU may need the call.
         completed = plant.completed_step_function() if plant.needs_completed_integrator_step else None
@@ -273,7 +323,7 @@ class Simulator:
             integrator = Adaptive(derivs, sc.Ts, schedule, sc.solver.rtol, sc.solver.atol, completed)
         else:
             integrator = Rk4(derivs, sc.Ts, m, schedule, completed, nx=plant.nx)
-        return schedule, integrator, make_actuation(sc, ctrl, plant)
+        return full, held_inputs(full, plant, integrator) if schedule is not full else integrator, actuate
 
     def _loop(self, sc: Scenario, plant: PlantFMU, ctrl: LoopController, rows: list, recorded: dict[str, list[float]],
               progress: Callable[[float], None] | None) -> None:

@@ -109,6 +109,11 @@ def unsupported(sc: Scenario, plant: PlantFMU | None = None) -> str | None:
     if sc.solver.method != "rk4":
         return (f"solver.method = {sc.solver.method!r}: the native engine integrates with rk4 only "
                 "(scipy's solver needs engine = 'python')")
+    if sc.actuation.delay_samples:
+        return "actuation.delay_samples: the native engine applies each command at once (use engine = 'python')"
+    if sc.solver.hold_inputs:
+        return ("solver.hold_inputs: the native engine evaluates disturbances at every stage "
+                "(use engine = 'python')")
     if getattr(sc.plant, "fmu", "fmi2") == "fmi3":
         return "plant.fmu = 'fmi3': the native engine drives FMI 2.0 Model Exchange plants only (use engine = 'python')"
     if plant is not None and (getattr(plant, "fmi3", False) or getattr(plant, "interface", "me") != "me"):

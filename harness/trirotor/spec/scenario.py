@@ -253,6 +253,14 @@ class ActuationSpec(_Strict):
     alpha_max: Annotated[float, Field(ge=-math.pi / 2, le=math.pi / 2)] | None = None
     mass: PositiveFloat = Field(DEFAULT_MASS, description="vehicle mass [kg] for the hover thrust m g")
     thrust: PositiveFloat | None = Field(None, description="total thrust demand [N]; default mass * g")
+    # What an SSP engine that exchanges values after each step does (docs/ssp.md): the command computed
+    # at t_k acts on [t_(k+d), t_(k+d+1)); the first command u_0 also acts on the first d intervals
+    # (the engines pass u_0 to the plant at initialization).
+    delay_samples: Annotated[int, Field(ge=0, le=1000)] = Field(
+        0, description="actuation delay d [samples]: u_k acts on [t_(k+d), t_(k+d+1)); u_0 before that")
+    delay_compensation: bool = Field(
+        False, description="tell the controller at each sample which command acts (report_applied), so "
+                           "its TDE subtracts that one; needs delay_samples > 0")
 
     @model_validator(mode="after")
     def _limits_ordered(self) -> "ActuationSpec":
@@ -262,6 +270,8 @@ class ActuationSpec(_Strict):
             raise ValueError("thrust limits f_min/f_max apply only with mode = 'thrust'")
         if self.allocation == "tail_servo" and self.mode != "thrust":
             raise ValueError("allocation = 'tail_servo' needs mode = 'thrust'")
+        if self.delay_compensation and not self.delay_samples:
+            raise ValueError("delay_compensation needs delay_samples > 0 (without a delay the command acts)")
         servo_only = [n for n in ("alpha_min", "alpha_max", "thrust") if getattr(self, n) is not None]
         if servo_only and self.allocation != "tail_servo":
             raise ValueError(f"{', '.join(servo_only)} apply only with allocation = 'tail_servo'")
@@ -280,6 +290,10 @@ class SolverSpec(_Strict):
         "python", description="python: the master's loop; native: the compiled closed loop (docs/native.md), "
                               "refused where it lacks a feature; auto: native where it can, else python")
     substeps: Annotated[int, Field(ge=1, le=1000)] = 1
+    hold_inputs: bool = Field(
+        False, description="hold each disturbance at its value at t_k over [t_k, t_k+1) (zero-order hold, "
+                           "as an SSP engine holds a signal-source FMU's output) instead of evaluating it "
+                           "at every integrator stage")
     rtol: PositiveFloat = 1e-10
     atol: PositiveFloat = 1e-12
 
