@@ -44,7 +44,9 @@ def _parser() -> argparse.ArgumentParser:
     ls = sub.add_parser("list", help="what a scenario can name: metrics, signals or controllers")
     ls.add_argument("what", choices=("metrics", "signals", "controllers"))
     b = sub.add_parser("build-fmu", help="build the plant FMUs (FMI 2.0 and 3.0) from their C sources")
-    b.add_argument("names", nargs="*", metavar="NAME", help="fmi2 and/or fmi3 (default: both)")
+    b.add_argument("names", nargs="*", metavar="NAME",
+                   help="fmi2, fmi3 (the plant; default: both), controller (both controller FMUs), "
+                        "controller-fmi2, controller-fmi3")
     b.add_argument("--force", action="store_true", help="rebuild even when the sources are unchanged")
     b.add_argument("-o", "--output-dir", type=Path, default=None,
                    help="build folder (default: the checkout's build/, or the per-user cache)")
@@ -56,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
     add_compare_arguments(sub.add_parser("compare", help="several controllers on the identical scenario"))
 
     add_sweep_arguments(sub.add_parser("sweep", help="run a Monte Carlo / parameter sweep on Dask"))
+    from trirotor.app.export_ssp import add_export_arguments
+
+    add_export_arguments(sub.add_parser("export-ssp", help="write a scenario as one SSP 1.0 file (docs/ssp.md)"))
     return p
 
 
@@ -218,13 +223,17 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
+    from trirotor.app.export_ssp import CONTROLLER_FMU_NAMES, build_controller_fmus
     from trirotor.fmi.fmu_build import VARIANTS, build_all
 
-    unknown = [n for n in args.names if n not in VARIANTS]
+    unknown = [n for n in args.names if n not in VARIANTS and n not in CONTROLLER_FMU_NAMES]
     if unknown:
-        raise TrirotorError(f"unknown FMU {', '.join(unknown)}; known: {', '.join(VARIANTS)}")
+        raise TrirotorError(f"unknown FMU {', '.join(unknown)}; known: {', '.join([*VARIANTS, *CONTROLLER_FMU_NAMES])}")
+    plants = [n for n in args.names if n in VARIANTS]
+    controllers = [n for n in args.names if n in CONTROLLER_FMU_NAMES]
     try:
-        paths = build_all(args.output_dir, force=args.force, names=args.names or None)
+        paths = build_all(args.output_dir, force=args.force, names=plants) if plants or not controllers else []
+        paths += build_controller_fmus(controllers, args.output_dir, force=args.force)
     except Exception as exc:  # noqa: BLE001 - FmuBuildError, a missing compiler, an unwritable folder
         _error(f"could not build the FMU: {exc}")
         return EXIT_BUILD
@@ -245,10 +254,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``trirotor`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
     from trirotor.app.compare import cmd_compare
+    from trirotor.app.export_ssp import cmd_export_ssp
     from trirotor.app.sweep_run import cmd_sweep
 
     commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files), "build-fmu": cmd_build,
-                "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what), "compare": cmd_compare}
+                "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what), "compare": cmd_compare,
+                "export-ssp": cmd_export_ssp}
     try:
         return commands[args.command](args)
     except TrirotorError as exc:  # every error that carries its exit code; the message says it all

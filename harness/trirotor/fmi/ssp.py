@@ -22,7 +22,7 @@ applies none itself and takes one set, with names prefixed ``component.``, as an
 Every value is typed from the FMU's model description (Real, Integer, Boolean; an Enumeration by
 its item's integer value as ``ssv:Integer``, which is what ``fmi2SetInteger`` takes), and every name
 is checked against it (a connector must be an input or output of the FMU, a bound value a
-parameter or an input): a wrong name is an :class:`SspError`, never a silently unapplied value.
+parameter, an input or a variable with ``initial="exact"``, such as the plant's initial state): a wrong name is an :class:`SspError`, never a silently unapplied value.
 
 Layer: fmi (imports fmpy and trirotor.fmi.plant only).
 """
@@ -89,6 +89,7 @@ def _q(ns: str, tag: str) -> str:
 class _Var:
     type: str  # Real, Integer, Boolean, Enumeration (FMI 3.0 Float64 -> Real, Int32/Int64 -> Integer)
     causality: str
+    initial: str | None
     unit: str | None
     items: Mapping[str, int]  # an Enumeration's item name -> value
 
@@ -105,7 +106,7 @@ def _variables(fmu: Path) -> dict[str, _Var]:
         unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
         items = {i.name: int(i.value) for i in (v.declaredType.items if v.declaredType is not None
                                                  and getattr(v.declaredType, "items", None) else ())}
-        out[v.name] = _Var(kind, v.causality, unit, items)
+        out[v.name] = _Var(kind, v.causality, v.initial, unit, items)
     return out
 
 
@@ -117,8 +118,9 @@ def _check(c: SspComponent, variables: Mapping[str, _Var]) -> None:
                 raise SspError(f"component {c.name!r}: {c.fmu.name} has no {kind} {n!r}")
     for n, value in c.values.items():
         v = variables.get(n)
-        if v is None or v.causality not in ("parameter", "input"):
-            raise SspError(f"component {c.name!r}: {c.fmu.name} has no parameter or input {n!r}")
+        if v is None or not (v.causality in ("parameter", "input") or v.initial == "exact"):
+            raise SspError(f"component {c.name!r}: {c.fmu.name} has no parameter, input or variable with "
+                           f"initial = 'exact' named {n!r}")
         if v.type == "Enumeration" and isinstance(value, str) and value not in v.items:
             raise SspError(f"component {c.name!r}: {n} = {value!r} is not an item of {sorted(v.items)}")
 
