@@ -24,12 +24,14 @@ FMU parameter), a delay of more than one sample (the engine's own delay is the o
 from __future__ import annotations
 
 import argparse
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 from trirotor.errors import EXIT_BUILD, EXIT_PASS, BadInput, TrirotorError, WriteError
 from trirotor.fmi.controller_fmu import build_controller_fmu
 from trirotor.fmi.fmu_build import build_fmu
+from trirotor.fmi.source_fmu import SOURCE_OUTPUTS, ensure_source_fmu
 from trirotor.fmi.ssp import SspComponent, SspConnection, SspError, write_ssp
 from trirotor.sim.schedule import sample_inputs
 from trirotor.spec.scenario import (
@@ -160,12 +162,16 @@ def _signals(sc: Scenario) -> _Signals:
     return _Signals(plant_c, ctrl_c, varying)
 
 
-def _signal_source(sc: Scenario, varying: dict[str, tuple[str, list[float]]], out_dir: Path) -> SspComponent:
-    """The signal-source FMU playing ``varying`` (H1's FMU on the unified C FMI layer)."""
-    raise ExportRefused(
-        f"{sc.name}: {', '.join(sorted(varying))} vary in time; the SSP needs the signal-source FMU to play "
-        "them, which this build does not have yet (docs/ssp.md, 'Not done'). Constant references and "
-        "disturbances are exported as start values.")
+def _signal_source(sc: Scenario, varying: dict[str, tuple[str, list[float]]], fmi_version: str,
+                   build_dir: Path, tmp: Path) -> SspComponent:
+    """The signal-source FMU (trirotor.fmi.source_fmu) playing the varying signals at t_k = k Ts,
+    held in between: its table has the harness's own samples (the other outputs at 0, unconnected)."""
+    n = sc.n_samples + 1
+    columns = {name: varying[name][1] if name in varying else [0.0] * n for name in SOURCE_OUTPUTS}
+    time = [k * sc.Ts for k in range(n)]
+    name = "SignalSource.fmu" if fmi_version == "2.0" else "SignalSource-fmi3.fmu"
+    fmu = ensure_source_fmu((time, columns), tmp / name, fmi_version=fmi_version, build_dir=build_dir)
+    return SspComponent("signals", fmu, (), tuple(varying))
 
 
 def _fmus(sc: Scenario, fmi_version: str, build_dir: Path) -> tuple[Path, Path]:
@@ -211,16 +217,19 @@ def export_ssp(sc: Scenario, path: Path | str, *, fmi_version: str = "2.0",
     wires = [SspConnection("plant", n, "controller", n) for n in STATE_NAMES]
     wires += [SspConnection("controller", c, "plant", p) for c, p in zip(command, plant_in)]
     wires += [SspConnection("controller", f"tau_{a}", "controller", f"tau_{a}_applied") for a in AXES if compensate]
-    if sig.varying:
-        source = _signal_source(sc, sig.varying, out)
-        components.append(source)
-        wires += [SspConnection(source.name, n, comp, n) for n, (comp, _) in sig.varying.items()]
-    stop = sc.n_samples * sc.Ts
-    try:
-        return write_ssp(path, sc.name or "scenario", components, wires, stop_time=stop, step_size=sc.Ts,
-                         description=(sc.description.strip().splitlines() or [""])[0][:200])
-    except SspError as exc:
-        raise ExportRefused(f"{sc.name}: {exc}") from None
+    with tempfile.TemporaryDirectory(prefix="trirotor-export-ssp-") as tmp:
+        if sig.varying:
+            try:
+                source = _signal_source(sc, sig.varying, fmi_version, out, Path(tmp))
+            except Exception as exc:  # noqa: BLE001 - the compiler, an unwritable build folder
+                raise FmuBuildFailed(f"could not build the signal-source FMU: {exc}") from None
+            components.append(source)
+            wires += [SspConnection(source.name, n, comp, n) for n, (comp, _) in sig.varying.items()]
+        try:
+            return write_ssp(path, sc.name or "scenario", components, wires, stop_time=sc.n_samples * sc.Ts,
+                             step_size=sc.Ts, description=(sc.description.strip().splitlines() or [""])[0][:200])
+        except SspError as exc:
+            raise ExportRefused(f"{sc.name}: {exc}") from None
 
 
 def build_controller_fmus(names: list[str], build_dir: Path | str | None, force: bool = False) -> list[Path]:
