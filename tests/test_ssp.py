@@ -1,167 +1,282 @@
-"""build/TriRotorClosedLoop.ssp: an SSP 1.0 archive that fmpy reads (schema-validated) and runs.
-
-fmpy.ssp.simulate_ssp is a Jacobi master: every step it sets each FMU's inputs from the outputs of
-the previous step, steps all FMUs, then copies outputs to inputs. The controller's command computed
-from x(t_k) therefore reaches the plant on [t_(k+1), t_(k+2)): one sample late. The tests show
-exactly that (a replay of the recorded controller inputs reproduces its outputs bit for bit), and
-what it does to the paper's stabilization case: our master (controller, then plant, in one sample)
-settles; the Jacobi loop diverges and the plant stops at its pitch limit (docs/controller_fmu.md).
-
-    python tests/test_ssp.py FIGURE.png     # the figure of docs/controller_fmu.md
+"""SSP archives: the writer (trirotor.fmi.ssp), `trirotor export-ssp` (trirotor.app.export_ssp)
+and the scenario options that give an SSP engine's run its harness equivalent
+([actuation] delay_samples / delay_compensation, [solver] hold_inputs). The engines themselves
+(libcosim, ecos, fmpy.ssp) run the exports in tests/test_ssp_engines.py.
 """
 
 from __future__ import annotations
 
-import re
-import sys
+import csv
+import dataclasses
+import io
 import tomllib
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import read_ssd, read_ssv
 
-from trirotor.fmi.controller_fmu import (
-    PAPER_STABILIZATION,
-    ensure_closed_loop_ssp,
-    ensure_controller_fmu,
-    write_closed_loop_ssp,
-)
+from trirotor.app.cli import main
+from trirotor.app.export_ssp import ExportRefused, engine_equivalent, export_ssp
+from trirotor.fmi.controller_fmu import ensure_controller_fmu
 from trirotor.fmi.fmu_build import ensure_fmu
-from trirotor.sim.master import Simulator
 from trirotor.fmi.plant import FmuFileMissing
-from trirotor.spec.scenario import parse_scenario
-from trirotor_control import SmcTdeController
+from trirotor.fmi.ssp import PARAMETER_SET, SspComponent, SspConnection, SspError, fmpy_parameter_set, write_ssp
+from trirotor.sim.master import Simulator
+from trirotor.sim.native_engine import unsupported
+from trirotor.sim.schedule import sample_inputs
+from trirotor.spec.scenario import ScenarioError, load_scenario, parse_scenario
+from trirotor_control import SmcTdeController, torques_to_thrusts
 
 ROOT = Path(__file__).resolve().parents[1]
 STATES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
 AXES = ("phi", "theta", "psi")
-TS = 0.003
-T_STABLE = 1.7  # [s] the Jacobi loop is still inside the pitch limit here
 
 
-@pytest.fixture(scope="module")
-def ssp(tmp_path_factory) -> Path:
-    return write_closed_loop_ssp(tmp_path_factory.mktemp("ssp") / "TriRotorClosedLoop.ssp", ensure_fmu("fmi2"),
-                                 ensure_controller_fmu())
+def scenario(name: str, drop_criteria: bool = True, **sections) -> "object":
+    """A shipped scenario with sections updated (``actuation={"delay_samples": 1}``)."""
+    path = ROOT / "scenarios" / f"{name}.toml"
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    if drop_criteria:
+        data.pop("criteria", None)
+    for key, value in sections.items():
+        if isinstance(value, dict) and "type" not in value:  # a section with a type is replaced
+            data.setdefault(key, {}).update(value)
+        else:
+            data[key] = value
+    return parse_scenario(data, path)
 
 
-def _parameter_set(path: Path):
-    return read_ssd(str(path)).system.parameterBindings[0].parameterValues[0]
-
-
-def _jacobi(path: Path, stop_time: float) -> np.ndarray:
-    return simulate_ssp(str(path), stop_time=stop_time, step_size=TS, parameter_set=_parameter_set(path))
-
-
-def _ours(plant: Path | None = None, delay: int = 0):
-    """Our master on the SSP's case: the paper's stabilization with h frozen at h(0)."""
+def constant_case(**actuation):
+    """paper_stabilization's start, a constant reference and constant disturbances: nothing for a
+    signal source to play."""
     data = tomllib.loads((ROOT / "scenarios" / "paper_stabilization.toml").read_text(encoding="utf-8"))
-    h = PAPER_STABILIZATION["plant"]
-    data["disturbance"] = {n: {"type": "constant", "value": h[n]} for n in ("h_phi", "h_theta", "h_psi")}
-    data["name"] = "ssp_case"
-    if delay:
-        data["sensors"] = {"delay": delay}
-        data.pop("criteria")
-    with Simulator(plant) as sim:
-        return sim.run(parse_scenario(data, ROOT / "scenarios" / "ssp_case.toml"))
+    data.pop("criteria", None)
+    data.pop("metrics", None)
+    data.update(name="constant_case", duration=3.0, reference={"phi": {"type": "constant", "value": 0.1}},
+                disturbance={"h_theta": {"type": "constant", "value": 1.0},
+                             "tau_d_psi": {"type": "constant", "value": 0.2}},
+                actuation={"delay_samples": 1, "delay_compensation": True, **actuation})
+    return parse_scenario(data, ROOT / "scenarios" / "constant_case.toml")
 
 
-def test_the_archive_holds_both_fmus_and_a_valid_system_structure(ssp: Path) -> None:
-    with zipfile.ZipFile(ssp) as zf:
+# ---- the writer ---------------------------------------------------------------------------------
+
+
+def _closed_loop(tmp: Path, **values) -> tuple[list[SspComponent], list[SspConnection]]:
+    comps = [SspComponent("controller", ensure_controller_fmu(), STATES, ("f1", "f2", "f3"), {"Ts": 0.003, **values}),
+             SspComponent("plant", ensure_fmu("fmi2"), ("f1", "f2", "f3"), STATES, {"phi": 0.1, "h_theta": 1.0})]
+    wires = [SspConnection("plant", s, "controller", s) for s in STATES]
+    wires += [SspConnection("controller", f, "plant", f) for f in ("f1", "f2", "f3")]
+    return comps, wires
+
+
+def test_the_archive_binds_each_components_values_at_component_level(tmp_path: Path) -> None:
+    comps, wires = _closed_loop(tmp_path, switching="tanh", phi_b=0.05, use_tde=False, delay_samples=2)
+    path = write_ssp(tmp_path / "x.ssp", "X", comps, wires, stop_time=1.0, step_size=0.003)
+    with zipfile.ZipFile(path) as zf:
         assert sorted(zf.namelist()) == ["SystemStructure.ssd", "resources/SmcTdeController.fmu",
-                                         "resources/TriRotorAttitude.fmu", "resources/paper_stabilization.ssv"]
+                                         "resources/TriRotorAttitude.fmu", "resources/controller.ssv",
+                                         "resources/plant.ssv"]
         assert zf.read("resources/SmcTdeController.fmu") == ensure_controller_fmu().read_bytes()
-    ssd = read_ssd(str(ssp), validate=True)  # the SSP 1.0 schema fmpy ships
-    assert ssd.version == "1.0" and ssd.name == "TriRotorClosedLoop"
-    assert [e.name for e in ssd.system.elements] == ["controller", "plant"]
-    wires = {(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections}
-    assert wires == {("plant", s, "controller", s) for s in STATES} | {("controller", f, "plant", f)
-                                                                       for f in ("f1", "f2", "f3")}
-    params = read_ssv(str(ssp), resource="resources/paper_stabilization.ssv", validate=True)
-    got = {p.name: float(p.value) for p in params.parameters}
-    want = {f"{e}.{n}": float(v) for e, entries in PAPER_STABILIZATION.items() for n, v in entries.items()}
-    assert got == want
+        assert b"org.open-simulation-platform" in zf.read("SystemStructure.ssd")
+    ssd = read_ssd(str(path), validate=True)  # the SSP 1.0 schema fmpy ships
+    assert ssd.system.parameterBindings == []  # none at system level: libcosim and ecos ignore those
+    by_name = {e.name: e for e in ssd.system.elements}
+    for name in ("controller", "plant"):
+        (binding,) = by_name[name].parameterBindings
+        assert binding.source == f"resources/{name}.ssv"
+        params = read_ssv(str(path), resource=f"resources/{name}.ssv", validate=True)
+        assert params.name == PARAMETER_SET
+    ctl = {p.name: (p.type, p.value) for p in read_ssv(str(path), resource="resources/controller.ssv").parameters}
+    # typed from the model description: the Enumeration by its item's value, the Boolean as a literal
+    assert ctl == {"Ts": ("Real", "0.003"), "switching": ("Integer", "3"), "phi_b": ("Real", "0.05"),
+                   "use_tde": ("Boolean", "false"), "delay_samples": ("Integer", "2")}
+    merged = {p.name: p.value for p in fmpy_parameter_set(path).parameters}
+    assert merged["plant.phi"] == "0.1" and merged["controller.switching"] == "3"
 
 
-def test_the_writer_refuses_missing_or_clashing_fmus(tmp_path: Path) -> None:
-    with pytest.raises(FmuFileMissing):
-        write_closed_loop_ssp(tmp_path / "x.ssp", tmp_path / "none.fmu", ensure_controller_fmu())
-    with pytest.raises(ValueError, match="same file name"):
-        write_closed_loop_ssp(tmp_path / "x.ssp", ensure_controller_fmu(), ensure_controller_fmu())
+@pytest.mark.parametrize("index, field, value, message", [
+    (0, "inputs", ("phi", "nope"), "no input 'nope'"),
+    (1, "outputs", ("phi", "f1"), "no output 'f1'"),
+    (1, "values", {"Ixx": 1.0}, "named 'Ixx'"),
+    (1, "values", {"tau_phi": 1.0}, "named 'tau_phi'"),  # a calculated output: nothing to set
+    (0, "values", {"switching": "fuzzy"}, "not an item"),
+])
+def test_every_name_is_checked_against_the_fmu_before_writing(tmp_path: Path, index, field, value, message) -> None:
+    comps, wires = _closed_loop(tmp_path)
+    comps[index] = dataclasses.replace(comps[index], **{field: value})
+    with pytest.raises(SspError, match=message):
+        write_ssp(tmp_path / "x.ssp", "X", comps, [], stop_time=1.0, step_size=0.003)
     assert not (tmp_path / "x.ssp").exists()
 
 
-def test_build_holds_the_closed_loop_ssp() -> None:
-    path = ensure_closed_loop_ssp()
-    assert path.name == "TriRotorClosedLoop.ssp" and zipfile.is_zipfile(path)
+def test_connections_and_files_are_checked(tmp_path: Path) -> None:
+    comps, wires = _closed_loop(tmp_path)
+    with pytest.raises(SspError, match="fed by two"):
+        write_ssp(tmp_path / "x.ssp", "X", comps, wires + [SspConnection("plant", "phi", "controller", "phi")],
+                  stop_time=1.0, step_size=0.003)
+    with pytest.raises(SspError, match="no such output"):
+        write_ssp(tmp_path / "x.ssp", "X", comps, [SspConnection("plant", "f1", "controller", "phi")],
+                  stop_time=1.0, step_size=0.003)
+    with pytest.raises(FmuFileMissing):
+        write_ssp(tmp_path / "x.ssp", "X", [SspComponent("a", tmp_path / "none.fmu")], [], stop_time=1, step_size=1)
+    with pytest.raises(SspError, match="different names"):
+        write_ssp(tmp_path / "x.ssp", "X", [comps[0], SspComponent("b", comps[0].fmu)], [], stop_time=1, step_size=1)
+    assert not (tmp_path / "x.ssp").exists()
 
 
-def test_fmpy_runs_it_with_the_controller_one_sample_behind(ssp: Path) -> None:
-    """Replay: the controller's outputs in fmpy's row k are the Python law applied to the plant's
-    outputs of row k-1 (zeros at k = 0, fmpy's initial connector values), bit for bit; the plant gets
-    them in row k+1. That is the Jacobi master's one-sample delay."""
-    r = _jacobi(ssp, T_STABLE)
-    assert len(r) > 500 and np.allclose(r["time"], TS * np.arange(len(r)), rtol=0, atol=1e-12)
-    py, z = SmcTdeController(), (0.0, 0.0, 0.0)
-    for k in range(len(r)):
-        x = [float(r[f"plant.{s}"][k - 1]) if k else 0.0 for s in STATES]
-        u = py.step(k * TS, tuple(x[:3]), tuple(x[3:]), z, z, z)
-        assert u == tuple(float(r[f"controller.tau_{a}"][k]) for a in AXES), k
-        assert py.S == tuple(float(r[f"controller.S_{a}"][k]) for a in AXES)
-    # at k = 0 the controller saw fmpy's zeros, not the initial state: its first command is 0
-    assert all(float(r[f"controller.tau_{a}"][0]) == 0.0 for a in AXES)
+# ---- export-ssp ---------------------------------------------------------------------------------
 
 
-def test_our_master_settles_where_the_jacobi_loop_diverges(ssp: Path, capfd, record_property) -> None:
-    """Same FMUs, same case: our master (controller and plant in one sample) settles within the
-    paper's 5 mrad band; under fmpy's Jacobi master the one-sample delay corrupts the TDE and the
-    plant reaches its pitch limit (fmi2Discard, which ends fmpy's run)."""
-    ours = _ours()
-    assert ours.status == "ok"
-    col = {n: i for i, n in enumerate(ours.columns)}
-    late = ours.data[:, 0] >= 4.0
-    assert all(np.max(np.abs(ours.data[late, col[a]])) < 5e-3 for a in AXES)
-    with pytest.raises(Exception, match="discard"):
-        _jacobi(ssp, 10.0)
-    found = re.search(r"pitch_limit = [0-9.]+ rad at t = ([0-9.]+) s", capfd.readouterr().out)
-    assert found, "the plant FMU's Discard message"
-    t_end = float(found.group(1))
-    assert 1.7 < t_end < 2.0
-    r = _jacobi(ssp, T_STABLE)
-    n = len(r)
-    diff = {a: float(np.max(np.abs(r[f"plant.{a}"] - ours.data[1:n + 1, col[a]]))) for a in AXES}
-    record_property("jacobi_pitch_limit_time", t_end)
-    record_property("max_abs_diff_to_1_7s", diff)
-    assert min(diff.values()) > 0.01  # not a rounding difference: a different closed loop
+def test_export_of_paper_tracking_holds_the_harness_samples(tmp_path: Path) -> None:
+    sc = scenario("paper_tracking")
+    path = export_ssp(sc, tmp_path / "t.ssp")
+    ssd = read_ssd(str(path), validate=True)
+    assert [e.name for e in ssd.system.elements] == ["controller", "plant", "signals"]
+    wires = {(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections}
+    refs = {f"{a}{s}" for a in AXES for s in ("_ref", "_dot_ref", "_ddot_ref")}
+    assert wires == ({("plant", s, "controller", s) for s in STATES}
+                     | {("controller", f, "plant", f) for f in ("f1", "f2", "f3")}
+                     | {("signals", n, "controller", n) for n in refs}
+                     | {("signals", f"h_{a}", "plant", f"h_{a}") for a in AXES})
+    with zipfile.ZipFile(path) as zf, zipfile.ZipFile(io.BytesIO(zf.read("resources/SignalSource.fmu"))) as src:
+        rows = list(csv.reader(io.StringIO(src.read("resources/signals.csv").decode())))
+    head, data = rows[0], np.array(rows[1:], dtype=float)
+    s = sample_inputs(sc, 1)
+    assert len(data) == sc.n_samples + 1
+    assert np.array_equal(data[:, 0], np.arange(sc.n_samples + 1) * sc.Ts)
+    for i, a in enumerate(AXES):  # bit for bit: what the harness feeds its controller and plant
+        assert np.array_equal(data[:, head.index(f"{a}_ref")], s.x1d[:, i])
+        assert np.array_equal(data[:, head.index(f"{a}_dot_ref")], s.x2d[:, i])
+        assert np.array_equal(data[:, head.index(f"{a}_ddot_ref")], s.x2d_dot[:, i])
+        assert np.array_equal(data[:, head.index(f"h_{a}")], s.at_samples[:, i])
+    plant = {p.name: float(p.value) for p in read_ssv(str(path), resource="resources/plant.ssv").parameters}
+    assert plant["cs_max_step"] == sc.Ts and plant["Ix"] == sc.plant.Ix and plant["phi"] == 0.0
+    ctl = {p.name: p.value for p in read_ssv(str(path), resource="resources/controller.ssv").parameters}
+    assert ctl["delay_samples"] == "1" and ctl["switching"] == "1" and "tau_applied_valid" not in ctl
 
 
-def _figure(path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fmu = ensure_closed_loop_ssp()
-    r = _jacobi(fmu, 1.77)
-    ours = _ours()
-    col = {n: i for i, n in enumerate(ours.columns)}
-    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 6.5))
-    for ax, a in zip(axes, AXES):
-        ax.plot(ours.data[:, 0], ours.data[:, col[a]], label="trirotor master (controller, then plant)")
-        ax.plot(r["time"] + TS, r[f"plant.{a}"], "--", label="fmpy.ssp Jacobi master (one sample late)")
-        ax.set_ylabel(f"{a} [rad]")
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("t [s]")
-    axes[-1].set_xlim(0, 4)
-    fig.suptitle("TriRotorClosedLoop.ssp, paper stabilization case (h frozen at h(0)); Jacobi run "
-                 "ends at the pitch limit", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+def test_constant_signals_are_start_values_and_compensation_feeds_the_command_back(tmp_path: Path) -> None:
+    sc = constant_case()
+    path = export_ssp(sc, tmp_path / "c.ssp", fmi_version="3.0")
+    ssd = read_ssd(str(path), validate=True)
+    assert [e.name for e in ssd.system.elements] == ["controller", "plant"]  # nothing varies: no source
+    wires = {(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections}
+    assert {("controller", f"tau_{a}", "controller", f"tau_{a}_applied") for a in AXES} <= wires
+    with zipfile.ZipFile(path) as zf:
+        assert "resources/SmcTdeController-fmi3.fmu" in zf.namelist()
+    ctl = {p.name: p.value for p in read_ssv(str(path), resource="resources/controller.ssv").parameters}
+    assert ctl["tau_applied_valid"] == "true"
+    plant = {p.name: float(p.value) for p in read_ssv(str(path), resource="resources/plant.ssv").parameters}
+    assert {n: plant[n] for n in ("h_theta", "tau_d_psi", "phi", "theta")} == {
+        "h_theta": 1.0, "tau_d_psi": 0.2, "phi": -0.4363, "theta": 0.3142}
+    assert (float(ctl["phi_ref"]), float(ctl["phi_dot_ref"])) == (0.1, 0.0)
 
 
-if __name__ == "__main__":
-    _figure(Path(sys.argv[1]))
+@pytest.mark.parametrize("name, sections, reason", [
+    ("hover_tail_servo", {}, "tail_servo"),
+    ("fast_reference", {}, "actuation.f_min/f_max"),
+    ("gyro_noise_rest", {}, "sensors"),
+    ("paper_tracking", {"controller": {"tde_filter_tau": 0.01}}, "tde_filter_tau"),
+    ("paper_tracking", {"controller": {"type": "none"}}, "controller.type = 'none'"),
+])
+def test_what_an_ssp_cannot_carry_is_refused_with_the_reason(tmp_path: Path, name, sections, reason) -> None:
+    sc = scenario(name, **sections)
+    with pytest.raises(ExportRefused, match=reason):
+        export_ssp(sc, tmp_path / "x.ssp")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_export_ssp_and_build_fmu_controller_from_the_command_line(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "out" / "tracking.ssp"
+    assert main(["export-ssp", str(ROOT / "scenarios" / "paper_tracking.toml"), "-o", str(out)]) == 0
+    assert zipfile.is_zipfile(out) and str(out) in capsys.readouterr().out
+    assert main(["export-ssp", str(ROOT / "scenarios" / "hover_tail_servo.toml"), "-o", str(tmp_path / "h.ssp")]) == 2
+    assert "tail_servo" in capsys.readouterr().err and not (tmp_path / "h.ssp").exists()
+    assert main(["export-ssp", str(ROOT / "scenarios" / "paper_tracking.toml"), "-o", str(tmp_path / "x.zip")]) == 2
+    assert main(["build-fmu", "controller", "-o", str(tmp_path / "b")]) == 0
+    built = capsys.readouterr().out.split()
+    assert [Path(p).name for p in built] == ["SmcTdeController.fmu", "SmcTdeController-fmi3.fmu"]
+    assert main(["build-fmu", "controller-fmi3", "fmi2", "-o", str(tmp_path / "b")]) == 0
+    assert [Path(p).name for p in capsys.readouterr().out.split()] == ["TriRotorAttitude.fmu",
+                                                                       "SmcTdeController-fmi3.fmu"]
+    assert main(["build-fmu", "controller-fmi4"]) == 2
+    assert "controller-fmi2" in capsys.readouterr().err
+
+
+# ---- the scenario options an engine's run is compared with ----------------------------------------
+
+
+def test_delay_and_compensation_act_and_report_as_documented() -> None:
+    """Replay: u_k from the recorded state; the thrust recorded at k is the allocation of u_(k-1)
+    (u_0 at k = 0), and the controller is told u_(k-1) acted (its TDE subtracts that one)."""
+    sc = scenario("paper_tracking", actuation={"delay_samples": 1, "delay_compensation": True}, duration=0.6,
+                  metrics={"start_time": 0.0})
+    with Simulator() as sim:
+        r = sim.run(sc)
+    assert r.status == "ok"
+    py, u = SmcTdeController(), []
+    nom = sc.controller.nominal
+    geometry = (nom.l1, nom.l2, nom.l3, nom.alpha)
+    col = {n: i for i, n in enumerate(r.columns)}
+    s = sample_inputs(sc, 1)
+    for k, row in enumerate(r.data):
+        uk = py.step(row[0], tuple(row[col[a]] for a in AXES), tuple(row[col[f"{a}_dot"]] for a in AXES),
+                     tuple(s.x1d[k]), tuple(s.x2d[k]), tuple(s.x2d_dot[k]))
+        u.append(uk)
+        acting = u[max(k - 1, 0)]
+        assert tuple(row[col[f]] for f in ("f1", "f2", "f3")) == torques_to_thrusts(acting, *geometry), k
+        py.report_applied(acting)
+        assert tuple(row[col[f"h_hat_{a}"]] for a in AXES) == py.h_hat, k
+
+
+def test_the_delay_alone_destabilizes_and_compensation_restores_regulation() -> None:
+    with Simulator() as sim:
+        plain = sim.run(scenario("paper_stabilization", actuation={"delay_samples": 1}))
+        comp = sim.run(scenario("paper_stabilization", drop_criteria=False,
+                                actuation={"delay_samples": 1, "delay_compensation": True}))
+    assert plain.status == "diverged" and 1.5 < plain.t_end < 2.0
+    assert comp.status == "ok"
+    late = comp.column("time") >= 4.0
+    assert max(np.max(np.abs(comp.column(a)[late])) for a in AXES) < 5e-4
+
+
+def test_hold_inputs_is_what_the_plants_co_simulation_step_integrates() -> None:
+    """rk4 with the disturbances held over each sample = the plant FMU's own Co-Simulation step
+    (RK4 with held inputs, fmu_src/cosim.c); both differ from the continuous evaluation by tens
+    of urad on paper_tracking."""
+    with Simulator() as sim:
+        cont = sim.run(scenario("paper_tracking"))
+        held = sim.run(scenario("paper_tracking", solver={"hold_inputs": True}))
+        cs = sim.run(scenario("paper_tracking", solver={"hold_inputs": True, "method": "fmu"}))
+    assert held.status == cs.status == "ok"
+    angles = slice(1, 4)
+    assert np.max(np.abs(held.data[:, angles] - cs.data[:, angles])) <= 1e-12
+    diff = np.max(np.abs(held.data[:, angles] - cont.data[:, angles]))
+    assert 1e-6 < diff < 1e-4  # measured 3.6e-5 rad
+    assert np.array_equal(held.column("h_theta"), cont.column("h_theta"))  # the recorded h is h(t_k) in both
+
+
+def test_options_validated_and_refused_by_the_native_engine() -> None:
+    with pytest.raises(ScenarioError, match="delay_compensation needs delay_samples"):
+        scenario("paper_tracking", actuation={"delay_compensation": True})
+    assert "delay_samples" in unsupported(scenario("paper_tracking", actuation={"delay_samples": 1}))
+    assert "hold_inputs" in unsupported(scenario("paper_tracking", solver={"hold_inputs": True}))
+    sc = scenario("paper_tracking", actuation={"delay_samples": 1, "delay_compensation": True})
+    eq = engine_equivalent(sc)
+    assert eq.actuation.delay_samples == 1 and eq.actuation.delay_compensation and eq.solver.hold_inputs
+    assert eq.base_dir == sc.base_dir
+
+
+def test_a_scenario_file_with_the_options_loads(tmp_path: Path) -> None:
+    text = (ROOT / "scenarios" / "paper_tracking.toml").read_text(encoding="utf-8")
+    f = tmp_path / "s.toml"
+    f.write_text(text + "\n[actuation]\ndelay_samples = 1\ndelay_compensation = true\n\n[solver]\nhold_inputs = true\n",
+                 encoding="utf-8")
+    sc = load_scenario(f)
+    assert sc.actuation.delay_samples == 1 and sc.solver.hold_inputs
+    f.write_text(text + "\n[actuation]\ndelay_samples = -1\n", encoding="utf-8")
+    with pytest.raises(ScenarioError, match="delay_samples"):
+        load_scenario(f)

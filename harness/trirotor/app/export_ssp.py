@@ -73,6 +73,11 @@ def unexportable(sc: Scenario) -> list[str]:
     elif isinstance(ctrl, FmuControllerSpec):
         if ctrl.path is not None or ctrl.mapping:
             why.append("controller.path/mapping: only our controller FMU, with its own names, is exported")
+        clash = [n for n in ("l1", "l2", "l3", "alpha") if n in ctrl.params
+                 and ctrl.params[n] != getattr(ctrl.nominal, n)]
+        if clash:
+            why.append(f"controller.params {', '.join(clash)} differ from controller.nominal, which the harness "
+                       "allocates with: the SSP's FMU would allocate with the params")
     else:
         why.append(f"controller.type = {ctrl.type!r}: only smc_tde and our controller FMU exist as FMUs")
     if act.f_min is not None or act.f_max is not None:
@@ -101,7 +106,9 @@ def engine_equivalent(sc: Scenario) -> Scenario:
 def _controller_values(sc: Scenario) -> dict[str, float | int | bool | str]:
     ctrl = sc.controller
     if isinstance(ctrl, FmuControllerSpec):
-        return {"Ts": sc.Ts, **ctrl.params}
+        # the harness allocates the FMU's torque with controller.nominal; in the SSP the FMU's own f outputs do
+        geometry = {n: getattr(ctrl.nominal, n) for n in ("l1", "l2", "l3", "alpha")}
+        return {"Ts": sc.Ts, **geometry, **ctrl.params}
     nom = ctrl.nominal
     values: dict[str, float | int | bool | str] = {"Ts": sc.Ts}
     for i, a in enumerate(AXES):

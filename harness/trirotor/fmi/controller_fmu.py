@@ -44,6 +44,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
+from fmpy.fmi3 import FMU3Slave
 
 from trirotor.fmi.fmu_build import COMPILE_FLAGS, FMU_SRC, FmuBuildError
 from trirotor.fmi.plant import FmuFileMissing, FmuUnavailable, status_text
@@ -317,10 +318,11 @@ def _fresh(dll: ctypes.CDLL, name: str):
 
 class FmuController:
     """The controller protocol (``step``, ``report_applied``, ``reset``, ``output``, ``telemetry``)
-    on one instance of an FMI 2.0 Co-Simulation controller FMU.
+    on one instance of an FMI 2.0 or FMI 3.0 Co-Simulation controller FMU (the same calls in either
+    version: ``fmi2SetReal``/``fmi3SetFloat64``, ``fmi2DoStep``/``fmi3DoStep``, ...).
 
     ``path``: the FMU. ``Ts`` [s]: the sample time; set on the FMU's ``Ts`` parameter (mapping key
-    ``"Ts"``) when it has one, and the step of every ``fmi2DoStep``. ``params``: start values by FMU
+    ``"Ts"``) when it has one, and the step of every ``fmi2DoStep``/``fmi3DoStep``. ``params``: start values by FMU
     variable name (Real, Integer, Boolean, or an Enumeration's item name such as ``"sat"``), set
     before initialization. ``mapping``: protocol name -> FMU variable name (keys of
     :data:`DEFAULT_MAPPING`), merged over the defaults; ``None`` as a value says the FMU has no
@@ -346,9 +348,10 @@ class FmuController:
             md = read_model_description(str(self.path))
         except Exception as exc:  # noqa: BLE001 - zip, XML and schema errors alike
             raise FmuUnavailable(f"cannot read the controller FMU {self.path}: {type(exc).__name__}: {exc}") from None
-        if not md.fmiVersion.startswith("2") or md.coSimulation is None:
-            raise ControllerFmuMappingError(f"{self.path}: need an FMI 2.0 Co-Simulation FMU (this one is FMI "
-                                            f"{md.fmiVersion}{'' if md.coSimulation else ', no Co-Simulation'})")
+        if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+            raise ControllerFmuMappingError(f"{self.path}: need an FMI 2.0 or 3.0 Co-Simulation FMU (this one is "
+                                            f"FMI {md.fmiVersion}{'' if md.coSimulation else ', no Co-Simulation'})")
+        self.fmi3 = md.fmiVersion == "3.0"
         self._vars = {v.name: v for v in md.modelVariables}
         self._resolve(dict(DEFAULT_MAPPING, **(mapping or {})), mapping or {})
         self._params = self._check_params(dict(params or {}))
@@ -418,31 +421,54 @@ class FmuController:
         return out
 
     def _typed(self, v, value: Any) -> tuple[str, str, Any]:
-        if v.type == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool):
+        vtype = {"Float64": "Real", "Int32": "Integer"}.get(v.type, v.type) if self.fmi3 else v.type
+        integer = "Int32" if self.fmi3 else "Integer"  # the setter: fmi3SetInt32 or fmi2SetInteger
+        if vtype == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool):
             if not math.isfinite(value):
                 raise ControllerFmuMappingError(f"params: {v.name} = {value!r} is not a finite number")
             return ("Real", v.name, float(value))
-        if v.type == "Boolean" and isinstance(value, bool):
+        if vtype == "Boolean" and isinstance(value, bool):
             return ("Boolean", v.name, value)
-        if v.type == "Integer" and isinstance(value, int) and not isinstance(value, bool):
-            return ("Integer", v.name, value)
-        if v.type == "Enumeration":
+        if vtype == "Integer" and isinstance(value, int) and not isinstance(value, bool):
+            return (integer, v.name, value)
+        if vtype == "Enumeration":  # FMI 3.0: an Enumeration is set with fmi3SetInt64 only
             items = {item.name: int(item.value) for item in v.declaredType.items}
+            kind = "Int64" if self.fmi3 else "Integer"
             if isinstance(value, str) and value in items:
-                return ("Integer", v.name, items[value])
+                return (kind, v.name, items[value])
             if isinstance(value, int) and not isinstance(value, bool) and value in items.values():
-                return ("Integer", v.name, value)
+                return (kind, v.name, value)
             raise ControllerFmuMappingError(f"params: {v.name} = {value!r}: one of {list(items)}")
         raise ControllerFmuMappingError(f"params: {v.name} = {value!r}: the FMU's variable is {v.type}")
 
     def _on_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         # FMI 2.0: the message is a printf format; our FMU escapes '%' as '%%' and '#' as '##'
-        text = message.decode("utf-8", "replace").replace("%%", "%").replace("##", "#") if message else ""
+        # (FMI 3.0: '#' only, a message is not a format)
+        text = message.decode("utf-8", "replace") if message else ""
+        text = (text if self.fmi3 else text.replace("%%", "%")).replace("##", "#")
         cat = category.decode("utf-8", "replace") if category else ""
         self.log.append(f"[{cat}] {text}" if cat else text)
 
     def _instantiate(self, md) -> None:
         unzipdir = extract(str(self.path), unzipdir=str(self._tmp))
+        if self.fmi3:
+            self._instantiate3(md, unzipdir)
+        else:
+            self._instantiate2(md, unzipdir)
+        vr = lambda n: self._vars[n].valueReference  # noqa: E731
+        in_idx = [i for i, n in enumerate(self._in_names) if n is not None]
+        self._in_pos = in_idx
+        self._in_vr = (ctypes.c_uint * len(in_idx))(*(vr(self._in_names[i]) for i in in_idx))
+        self._in_buf = (ctypes.c_double * len(in_idx))()
+        self._n_in = ctypes.c_size_t(len(in_idx))
+        self._out_vr = (ctypes.c_uint * len(self._out_names))(*(vr(n) for n in self._out_names))
+        self._out_buf = (ctypes.c_double * len(self._out_names))()
+        self._n_out = ctypes.c_size_t(len(self._out_names))
+        if self._applied is not None:
+            self._app_vr = (ctypes.c_uint * 3)(*(vr(n) for n in self._applied[:3]))
+            self._valid_vr = (ctypes.c_uint * 1)(vr(self._applied[3]))
+
+    def _instantiate2(self, md, unzipdir: str) -> None:
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, inst, st, cat, msg: self._on_log(st, cat, msg))
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -456,18 +482,27 @@ class FmuController:
         self._do_step, self._set_real = _fresh(dll, "fmi2DoStep"), _fresh(dll, "fmi2SetReal")
         self._get_real, self._set_bool = _fresh(dll, "fmi2GetReal"), _fresh(dll, "fmi2SetBoolean")
         self._fn = lambda name: _fresh(dll, name)
-        vr = lambda n: self._vars[n].valueReference  # noqa: E731
-        in_idx = [i for i, n in enumerate(self._in_names) if n is not None]
-        self._in_pos = in_idx
-        self._in_vr = (ctypes.c_uint * len(in_idx))(*(vr(self._in_names[i]) for i in in_idx))
-        self._in_buf = (ctypes.c_double * len(in_idx))()
-        self._n_in = ctypes.c_size_t(len(in_idx))
-        self._out_vr = (ctypes.c_uint * len(self._out_names))(*(vr(n) for n in self._out_names))
-        self._out_buf = (ctypes.c_double * len(self._out_names))()
-        self._n_out = ctypes.c_size_t(len(self._out_names))
-        if self._applied is not None:
-            self._app_vr = (ctypes.c_uint * 3)(*(vr(n) for n in self._applied[:3]))
-            self._valid_vr = (ctypes.c_uint * 1)(vr(self._applied[3]))
+        self._prefix = "fmi2"
+
+    def _instantiate3(self, md, unzipdir: str) -> None:
+        """FMI 3.0: the same call signatures as FMI 2.0's (below), so that step() is one code path."""
+        self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName="controller")
+        # FMI 3.0 logs only enabled categories: on, or a refused call would say nothing
+        self.fmu.instantiate(loggingOn=True, logMessage=lambda env, st, cat, msg: self._on_log(st, cat, msg))
+        dll = self.fmu.dll
+        self._c = ctypes.c_void_p(self.fmu.component)
+        step, set_f, get_f = _fresh(dll, "fmi3DoStep"), _fresh(dll, "fmi3SetFloat64"), _fresh(dll, "fmi3GetFloat64")
+        set_b = _fresh(dll, "fmi3SetBoolean")
+        out = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
+        refs, keep = [ctypes.byref(x) for x in out], ctypes.c_bool(True)
+        self._step_out = out
+        self._do_step = lambda c, t, h, _no_set_state: step(c, t, h, keep, *refs)
+        self._set_real = lambda c, vr, n, buf: set_f(c, vr, n, buf, n)
+        self._get_real = lambda c, vr, n, buf: get_f(c, vr, n, buf, n)
+        self._set_bool = lambda c, vr, n, ints: set_b(c, vr, n, (ctypes.c_bool * len(ints))(*map(bool, ints)), n)
+        self._fn = lambda name: _fresh(dll, name)
+        self._prefix = "fmi3"
 
     def _check(self, what: str, status: int) -> None:
         if status > 1:  # fmi2OK = 0, fmi2Warning = 1
@@ -483,6 +518,9 @@ class FmuController:
             st = self._set_real(self._c, vr, one, (ctypes.c_double * 1)(value))
         elif kind == "Boolean":
             st = self._set_bool(self._c, vr, one, (ctypes.c_int * 1)(int(value)))
+        elif kind in ("Int32", "Int64"):
+            ct = ctypes.c_int32 if kind == "Int32" else ctypes.c_int64
+            st = self._fn(f"fmi3Set{kind}")(self._c, vr, one, (ct * 1)(value), one)
         else:
             st = self._fn("fmi2SetInteger")(self._c, vr, one, (ctypes.c_int * 1)(value))
         if st > 1:
@@ -502,9 +540,14 @@ class FmuController:
 
     def _initialize(self, t0: float) -> None:
         d, no = ctypes.c_double, ctypes.c_int(0)
-        self._check("fmi2SetupExperiment", self._fn("fmi2SetupExperiment")(self._c, no, d(0.0), d(t0), no, d(0.0)))
-        self._check("fmi2EnterInitializationMode", self._fn("fmi2EnterInitializationMode")(self._c))
-        self._check("fmi2ExitInitializationMode", self._fn("fmi2ExitInitializationMode")(self._c))
+        if self.fmi3:
+            false = ctypes.c_bool(False)
+            self._check("fmi3EnterInitializationMode",
+                        self._fn("fmi3EnterInitializationMode")(self._c, false, d(0.0), d(t0), false, d(0.0)))
+        else:
+            self._check("fmi2SetupExperiment", self._fn("fmi2SetupExperiment")(self._c, no, d(0.0), d(t0), no, d(0.0)))
+            self._check("fmi2EnterInitializationMode", self._fn("fmi2EnterInitializationMode")(self._c))
+        self._check(f"{self._prefix}ExitInitializationMode", self._fn(f"{self._prefix}ExitInitializationMode")(self._c))
         self._initialized = True
 
     # -- the protocol ------------------------------------------------------------------------------
@@ -516,7 +559,7 @@ class FmuController:
         else:
             st = self._do_step(self._c, ctypes.c_double(self._t_prev), ctypes.c_double(t - self._t_prev), 0)
             if st > 1:
-                self._check(f"fmi2DoStep({self._t_prev!r}, {t - self._t_prev!r})", st)
+                self._check(f"{self._prefix}DoStep({self._t_prev!r}, {t - self._t_prev!r})", st)
             if self._reported:
                 self._set_bool(self._c, self._valid_vr, ctypes.c_size_t(1), (ctypes.c_int * 1)(0))
                 self._reported = False
@@ -526,10 +569,10 @@ class FmuController:
             buf[j] = values[i]
         st = self._set_real(self._c, self._in_vr, self._n_in, buf)
         if st > 1:
-            self._check("fmi2SetReal(inputs)", st)
+            self._check(f"{self._prefix}Set{'Float64' if self.fmi3 else 'Real'}(inputs)", st)
         st = self._get_real(self._c, self._out_vr, self._n_out, self._out_buf)
         if st > 1:
-            self._check("fmi2GetReal(outputs)", st)
+            self._check(f"{self._prefix}Get{'Float64' if self.fmi3 else 'Real'}(outputs)", st)
         self._t_prev = t
         out = self._out_buf
         return (out[0], out[1], out[2])
@@ -541,15 +584,15 @@ class FmuController:
             return
         st = self._set_real(self._c, self._app_vr, ctypes.c_size_t(3), (ctypes.c_double * 3)(*tau))
         if st > 1:
-            self._check("fmi2SetReal(tau_applied)", st)
+            self._check(f"{self._prefix}Set{'Float64' if self.fmi3 else 'Real'}(tau_applied)", st)
         st = self._set_bool(self._c, self._valid_vr, ctypes.c_size_t(1), (ctypes.c_int * 1)(1))
         if st > 1:
-            self._check("fmi2SetBoolean(tau_applied_valid)", st)
+            self._check(f"{self._prefix}SetBoolean(tau_applied_valid)", st)
         self._reported = True
 
     def reset(self) -> None:
-        """Back to the state after construction (fmi2Reset, the parameters set again)."""
-        self._check("fmi2Reset", self._fn("fmi2Reset")(self._c))
+        """Back to the state after construction (fmi2Reset/fmi3Reset, the parameters set again)."""
+        self._check(f"{self._prefix}Reset", self._fn(f"{self._prefix}Reset")(self._c))
         self.log.clear()
         self._start()
 
@@ -578,7 +621,7 @@ class FmuController:
         self._closed = True
         try:
             if self._initialized and not self._failed:
-                self._fn("fmi2Terminate")(self._c)
+                self._fn(f"{self._prefix}Terminate")(self._c)
             self.fmu.freeInstance()
         finally:
             shutil.rmtree(self._tmp, ignore_errors=True)

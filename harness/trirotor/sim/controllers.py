@@ -119,7 +119,7 @@ def _implementation(sc: Scenario) -> tuple[Any, tuple[str, ...]]:
         return _ZeroController(), ()
     if isinstance(spec, FmuControllerSpec):
         try:
-            path = ensure_controller_fmu() if spec.path is None else sc.base_dir / spec.path
+            path = ensure_controller_fmu(spec.fmi_version) if spec.path is None else sc.base_dir / spec.path
         except Exception as exc:  # noqa: BLE001 - the compiler, an unwritable build folder
             raise ControllerBuildFailed(f"could not build the controller FMU: {exc}") from None
         try:

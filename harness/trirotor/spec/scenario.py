@@ -219,13 +219,15 @@ class PythonControllerSpec(_Strict):
 
 
 class FmuControllerSpec(_Strict):
-    """A controller FMU (FMI 2.0 Co-Simulation) in the loop: ``path`` (relative to the scenario's
+    """A controller FMU (FMI 2.0 or 3.0 Co-Simulation) in the loop: ``path`` (relative to the scenario's
     folder; default: ours, build/SmcTdeController.fmu, built from controller/c), its ``params`` by
     variable name, and ``mapping`` from our names (phi, phi_ref, tau_phi, ...) to the FMU's
     (docs/controller_fmu.md). ``nominal`` is the geometry for allocating its torque command."""
 
     type: Literal["fmu"]
     path: str | None = None
+    fmi_version: Literal["2.0", "3.0"] = Field(
+        "2.0", description="which of our controller FMUs when path is not given (a given FMU says its own)")
     params: dict[str, float | int | bool | str] = {}
     mapping: dict[str, str | None] = {}
     nominal: NominalModel = NominalModel()
