@@ -24,6 +24,7 @@ FMU parameter), a delay of more than one sample (the engine's own delay is the o
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,7 +41,7 @@ from trirotor.spec.scenario import (
 from trirotor_control._build import default_build_dir
 
 __all__ = ["CONTROLLER_FMU_NAMES", "ExportRefused", "add_export_arguments", "build_controller_fmus",
-           "cmd_export_ssp", "engine_equivalent", "export_ssp", "unexportable"]
+           "cmd_export_ssp", "engine_equivalent", "export_notes", "export_ssp", "unexportable"]
 
 #: ``trirotor build-fmu`` names of the controller FMUs -> FMI versions.
 CONTROLLER_FMU_NAMES: dict[str, tuple[str, ...]] = {
@@ -91,6 +92,21 @@ def unexportable(sc: Scenario) -> list[str]:
     if not sc.sensors.ideal:
         why.append("sensors: noise, bias, quantization, delay and gyro are harness models, not FMUs")
     return why
+
+
+def export_notes(sc: Scenario) -> list[str]:
+    """What the measured engines do not apply of an exported ``sc`` (docs/ssp.md), one line each."""
+    notes = []
+    if any(sc.initial.as_tuple()):
+        notes.append("the initial state is a start value of the plant's outputs (initial = 'exact'): ecos and "
+                     "fmpy.ssp apply it, libcosim does not (it sets parameters and inputs only) and starts at rest")
+    if isinstance(sc.controller, SmcTdeSpec) and sc.controller.switching != "sign" or (
+            isinstance(sc.controller, FmuControllerSpec) and "switching" in sc.controller.params):
+        notes.append("switching is an Enumeration of the controller FMU: neither libcosim nor ecos sets it "
+                     "(fmpy.ssp does); they run sign switching")
+    notes.append("fmpy.ssp starts every connection at 0: on its first step the controller sees zeros and the "
+                 "plant gets zero thrust and signals; later steps are the loop above")
+    return notes
 
 
 def engine_equivalent(sc: Scenario) -> Scenario:
@@ -264,7 +280,9 @@ def cmd_export_ssp(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise WriteError(f"{args.output}: {exc}") from None
     print(path)
+    for note in export_notes(sc):
+        print(f"note: {note}", file=sys.stderr)
     print(f"note: an engine that exchanges values after each step (libcosim, ecos, fmpy.ssp) runs this as "
           f"`trirotor run` of {args.scenario} with [actuation] delay_samples = 1 and [solver] hold_inputs = "
-          "true (docs/ssp.md)")
+          "true (docs/ssp.md)", file=sys.stderr)
     return EXIT_PASS

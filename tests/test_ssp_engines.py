@@ -1,0 +1,199 @@
+"""`trirotor export-ssp` archives run in engines nobody here wrote: libcosim (libcosimpy), ecos
+(ecospy), fmpy.ssp; pyssp-standard reads them. Real engines, no mocks (tests/ssp_engines.py).
+
+Each engine exchanges values after the step: the plant integrates [t_k, t_k+1) with the command of
+t_(k-1) and the source's values of t_k held. Their runs are compared with ``trirotor run`` of
+``engine_equivalent(scenario)`` (delay_samples = 1, hold_inputs = true), row by row.
+
+    python tests/test_ssp_engines.py      # the table of docs/ssp.md, measured
+"""
+
+from __future__ import annotations
+
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from ssp_engines import STATES, run_ecos, run_fmpy, run_libcosim, versions  # noqa: E402
+
+from trirotor.app.export_ssp import engine_equivalent, export_notes, export_ssp  # noqa: E402
+from trirotor.sim.master import Simulator  # noqa: E402
+from trirotor.spec.scenario import parse_scenario  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+AXES = ("phi", "theta", "psi")
+RECORD = {"plant": STATES, "controller": ("tau_phi", "tau_theta", "tau_psi")}
+TOL = 1e-9  # [rad]
+
+
+def compensated(name: str, **changes):
+    """A shipped scenario with [actuation] delay_samples = 1, delay_compensation = true."""
+    path = ROOT / "scenarios" / f"{name}.toml"
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    data.pop("criteria", None)
+    data.setdefault("actuation", {}).update(delay_samples=1, delay_compensation=True)
+    for key, value in changes.items():
+        data.setdefault(key, {}).update(value)
+    return parse_scenario(data, path)
+
+
+def harness(sc):
+    with Simulator() as sim:
+        return sim.run(engine_equivalent(sc))
+
+
+def max_diff(engine: dict, ref) -> float:
+    """max |angle| difference over the rows both have (engine rows are t_1, t_2, ...)."""
+    m = min(len(engine["plant.phi"]), len(ref.data) - 1)
+    return max(float(np.max(np.abs(engine[f"plant.{a}"][:m] - ref.column(a)[1:m + 1]))) for a in AXES)
+
+
+def tracking_error(engine: dict, ref, after: float = 4.0) -> float:
+    t = ref.column("time")[1:]
+    late = t >= after
+    return max(float(np.max(np.abs(engine[f"plant.{a}"][late] - ref.column(f"{a}_ref")[1:][late]))) for a in AXES)
+
+
+@pytest.fixture(scope="module")
+def tracking(tmp_path_factory):
+    sc = compensated("paper_tracking")
+    return sc, export_ssp(sc, tmp_path_factory.mktemp("ssp") / "tracking.ssp"), harness(sc)
+
+
+@pytest.mark.parametrize("run, lead", [(run_libcosim, 1), (run_ecos, 2)], ids=["libcosim", "ecos"])
+def test_libcosim_and_ecos_run_paper_tracking_as_the_harness_with_one_sample_of_delay(tracking, run, lead) -> None:
+    sc, ssp, ref = tracking
+    assert ref.status == "ok"
+    r = run(ssp, sc.n_samples, sc.Ts, RECORD)
+    assert len(r["plant.phi"]) == sc.n_samples  # to the end: t_1 .. t_N = 10.002 s
+    assert max_diff(r, ref) <= TOL  # measured: libcosim 3.9e-15, ecos 0
+    # the engine's controller computed the harness's commands u_k (the harness records u_(k-1) at
+    # t_k, the one acting). What an engine shows after step k differs: libcosim reads the output
+    # after the step (u_k, held), ecos after it has set the inputs of t_(k+1) (the FMU's direct
+    # feedthrough then shows u_(k+1)).
+    n = sc.n_samples - lead
+    for a in AXES:
+        np.testing.assert_allclose(r[f"controller.tau_{a}"][:n], ref.column(f"tau_{a}")[lead:n + lead], rtol=0,
+                                   atol=1e-9)
+    assert tracking_error(r, ref) < 5e-4  # the loop regulates: measured 2.5e-4 rad after 4 s
+
+
+def test_fmpy_runs_it_to_the_end_from_zeros(tracking) -> None:
+    """fmpy.ssp starts every connector at 0 and passes nothing at initialization: on its first
+    step the controller sees zero state and references and the plant zero thrust and h (the
+    harness: x_0, the references and h of t_0, u_0). The rest of the run is the same loop, so it
+    regulates, a different trajectory by up to ~1e-2 rad (measured 1.1e-2)."""
+    sc, ssp, ref = tracking
+    r = run_fmpy(ssp, sc.n_samples, sc.Ts)
+    assert len(r["plant.phi"]) == sc.n_samples
+    assert 1e-4 < max_diff(r, ref) < 5e-2
+    assert float(r["plant.f1"][0]) == 0.0 == float(r["controller.tau_phi"][0])  # zeros in, zeros out
+    assert tracking_error(r, ref) < 5e-4
+
+
+def test_ecos_applies_the_initial_state_libcosim_does_not(tmp_path: Path) -> None:
+    """paper_stabilization starts at (-0.4363, 0.3142, 0.3491) rad: a start value of outputs with
+    initial = "exact". ecos sets it; libcosim refuses every non-input ('SSP parameter set
+    scenario: Non-input causality for variable plant:phi', its log) and starts at 0."""
+    sc = compensated("paper_stabilization")
+    ssp, ref = export_ssp(sc, tmp_path / "s.ssp"), harness(sc)
+    ecos = run_ecos(ssp, sc.n_samples, sc.Ts, RECORD)
+    assert max_diff(ecos, ref) <= TOL and tracking_error(ecos, ref) < 5e-4
+    cosim = run_libcosim(ssp, sc.n_samples, sc.Ts, RECORD)
+    assert len(cosim["plant.phi"]) == sc.n_samples
+    assert abs(cosim["plant.phi"][0]) < 1e-3 and abs(ref.column("phi")[1] + 0.4363) < 1e-3
+    zero_start = compensated("paper_stabilization", initial={"phi": 0.0, "theta": 0.0, "psi": 0.0})
+    assert max_diff(cosim, harness(zero_start)) <= TOL  # the rest applied: the loop from rest
+    assert any("initial state" in note for note in export_notes(sc))
+
+
+@pytest.mark.parametrize("run", [run_libcosim, run_ecos], ids=["libcosim", "ecos"])
+def test_neither_engine_applies_the_switching_enumeration(tmp_path: Path, run) -> None:
+    """tanh_boundary_layer: switching = tanh, the controller FMU's Enumeration (bound as its item's
+    value, ssv:Integer 3). libcosim drops Enumeration variables ('FMI 2.0 Enumeration variable type
+    not supported, variable with name switching will be ignored'); ecos does not set an Integer on
+    one and refuses ssv:Enumeration ('Unknown XML node in ssv:Parameter encountered!'). Both run
+    exactly the harness's loop with sign switching; phi_b, applied, changes nothing there.
+    export-ssp says so (export_notes)."""
+    sc = compensated("tanh_boundary_layer")
+    ssp = export_ssp(sc, tmp_path / "t.ssp")
+    r = run(ssp, sc.n_samples, sc.Ts, RECORD)
+    assert max_diff(r, harness(sc)) > 1e-4  # measured 5.9e-4 rad
+    assert max_diff(r, harness(compensated("tanh_boundary_layer", controller={"switching": "sign"}))) <= TOL
+    assert any("switching" in note for note in export_notes(sc))
+
+
+def test_without_compensation_the_engines_reproduce_the_delayed_loop_diverging(tmp_path: Path) -> None:
+    """The shipped paper_stabilization as it is: the engines' one-sample delay corrupts the TDE
+    and the loop diverges; the harness with delay_samples = 1 diverges identically (to its end)."""
+    path = ROOT / "scenarios" / "paper_stabilization.toml"
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    sc = parse_scenario(data, path)
+    ref = harness(sc)
+    assert ref.status == "diverged" and 1.8 < ref.t_end < 1.9
+    r = run_ecos(export_ssp(sc, tmp_path / "p.ssp"), len(ref.data) - 1, sc.Ts, RECORD)
+    assert max_diff(r, ref) <= TOL
+
+
+def test_an_fmi3_export_runs_in_ecos_only(tmp_path: Path) -> None:
+    """Plant, controller and signal source as FMI 3.0: ecos runs it as the FMI 2.0 one; libcosim
+    cannot create the execution (FMI 1.0/2.0 only), fmpy.ssp instantiates FMI 1.0/2.0 only."""
+    sc = compensated("paper_tracking", plant={"fmu": "fmi3"})
+    ssp = export_ssp(sc, tmp_path / "t3.ssp", fmi_version="3.0")
+    r = run_ecos(ssp, sc.n_samples, sc.Ts, RECORD)
+    assert max_diff(r, harness(sc)) <= TOL
+    with pytest.raises(AssertionError, match="Unable to create execution"):
+        run_libcosim(ssp, 10, sc.Ts, RECORD)
+    with pytest.raises(Exception):
+        run_fmpy(ssp, 10, sc.Ts)
+
+
+def test_pyssp_standard_reads_the_archive(tracking) -> None:
+    from pyssp_standard import SSP
+
+    _, ssp, _ = tracking
+    with SSP(ssp) as archive:
+        assert sorted(archive.resources) == ["SignalSource.fmu", "SmcTdeController.fmu", "TriRotorAttitude.fmu",
+                                             "controller.ssv", "plant.ssv"]
+        with archive.system_structure as ssd:
+            ssd.__check_compliance__()  # its SSP 1.0 schemas (xmlschema)
+            assert ssd.check_connections() == []
+            assert len(ssd.connections()) == 6 + 3 + 9 + 3 + 3  # states, thrusts, references, h, fed-back torque
+
+
+# ---- the table of docs/ssp.md --------------------------------------------------------------------
+
+
+def _table() -> None:  # pragma: no cover - run by hand, printed for the docs
+    import tempfile
+    import time
+
+    cases = [("paper_tracking", {}, "2.0"), ("paper_stabilization", {}, "2.0"),
+             ("tanh_boundary_layer", {}, "2.0"), ("paper_tracking", {"plant": {"fmu": "fmi3"}}, "3.0")]
+    print(versions())
+    print("| scenario (compensated) | FMI | engine | loads | runs to the end | max abs angle diff [rad] | "
+          "tracking error after 4 s [rad] | wall [s] |")
+    print("|---|---|---|---|---|---:|---:|---:|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, changes, fv in cases:
+            sc = compensated(name, **changes)
+            ssp = export_ssp(sc, Path(tmp) / f"{name}-{fv}.ssp", fmi_version=fv)
+            ref = harness(sc)
+            for label, run in (("libcosim", run_libcosim), ("ecos", run_ecos), ("fmpy.ssp", None)):
+                t0 = time.perf_counter()
+                try:
+                    r = run(ssp, sc.n_samples, sc.Ts, RECORD) if run else run_fmpy(ssp, sc.n_samples, sc.Ts)
+                except Exception as exc:  # noqa: BLE001 - the table says what failed
+                    print(f"| {name} | {fv} | {label} | no: {type(exc).__name__}: {str(exc)[:70]} | | | | |")
+                    continue
+                end = len(r["plant.phi"]) == sc.n_samples
+                print(f"| {name} | {fv} | {label} | yes | {'yes' if end else 'no'} | {max_diff(r, ref):.2g} | "
+                      f"{tracking_error(r, ref):.2g} | {time.perf_counter() - t0:.2f} |")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    _table()
