@@ -83,14 +83,23 @@ def run_fmpy(ssp: Path, n: int, step: float) -> dict[str, np.ndarray]:
 
 
 def versions() -> dict[str, str]:
-    """The version of each engine's Python package (the engine's own where it says it)."""
+    """The version of each engine: its Python package's and, where it says it, the library's."""
     out = {"libcosimpy": version("libcosimpy"), "ecospy": version("ecospy"), "fmpy": version("fmpy")}
+
+    class _V(ctypes.Structure):
+        _fields_ = [("major", ctypes.c_int), ("minor", ctypes.c_int), ("patch", ctypes.c_int)]
+
     try:
+        from libcosimpy._internal import libcosimc
+
+        fn = libcosimc().cosim_libcosim_version
+        fn.restype = _V
+        v = fn()
+        out["libcosim"] = f"{v.major}.{v.minor}.{v.patch}"
         _preload_tbb()
         from ecospy.lib import EcosLib
 
-        v = EcosLib.get_library_version()
-        out["ecos"] = f"{v.major}.{v.minor}.{v.patch}"
+        out["ecos"] = str(EcosLib.version()).lstrip("v")
     except Exception:  # noqa: BLE001 - the version is information, not a requirement
         pass
     return out
