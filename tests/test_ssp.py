@@ -196,10 +196,11 @@ def test_export_ssp_and_build_fmu_controller_from_the_command_line(tmp_path: Pat
     assert main(["export-ssp", str(ROOT / "scenarios" / "hover_tail_servo.toml"), "-o", str(tmp_path / "h.ssp")]) == 2
     assert "tail_servo" in capsys.readouterr().err and not (tmp_path / "h.ssp").exists()
     assert main(["export-ssp", str(ROOT / "scenarios" / "paper_tracking.toml"), "-o", str(tmp_path / "x.zip")]) == 2
-    assert main(["build-fmu", "controller", "-o", str(tmp_path / "b")]) == 0
+    capsys.readouterr()
+    assert main(["build-fmu", "controller"]) == 0  # the default build folder: built already, stamps current
     built = capsys.readouterr().out.split()
-    assert [Path(p).name for p in built] == ["SmcTdeController.fmu", "SmcTdeController-fmi3.fmu"]
-    assert main(["build-fmu", "controller-fmi3", "fmi2", "-o", str(tmp_path / "b")]) == 0
+    assert built == [str(ensure_controller_fmu("2.0")), str(ensure_controller_fmu("3.0"))]
+    assert main(["build-fmu", "controller-fmi3", "fmi2"]) == 0
     assert [Path(p).name for p in capsys.readouterr().out.split()] == ["TriRotorAttitude.fmu",
                                                                        "SmcTdeController-fmi3.fmu"]
     assert main(["build-fmu", "controller-fmi4"]) == 2
