@@ -43,10 +43,9 @@ def run_libcosim(ssp: Path, n: int, step: float, record: dict[str, tuple[str, ..
     def read() -> list[float]:
         return [x for c, names in record.items() for x in obs.last_real_values(index[c], [refs[c][m] for m in names])]
 
-    ex.step(1)  # libcosim initializes on its first step; the observer then has t_1
-    rows.append(read())
-    for _ in range(n - 1):
-        assert ex.step(1), "libcosim: a step failed"
+    for _ in range(n):  # libcosim initializes on its first step; the observer then has t_1
+        if not ex.step(1):  # a failed step (the plant's Discard at its pitch limit): the rows so far
+            break
         rows.append(read())
     names = [f"{c}.{m}" for c, ms in record.items() for m in ms]
     data = np.array(rows)
@@ -64,7 +63,10 @@ def run_ecos(ssp: Path, n: int, step: float, record: dict[str, tuple[str, ...]],
     with EcosSimulation(ssp_path=str(ssp), step_size=step) as sim:
         sim.init(parameter_set=parameter_set)
         for _ in range(n):
-            sim.step(1)
+            try:
+                sim.step(1)
+            except Exception:  # noqa: BLE001 - a failed step (the plant's Discard): the rows so far
+                break
             rows.append([sim.get_real(f"{c}::{m}") for c, m in names])
         sim.terminate()
     data = np.array(rows)

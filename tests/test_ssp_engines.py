@@ -53,9 +53,13 @@ def max_diff(engine: dict, ref) -> float:
 
 
 def tracking_error(engine: dict, ref, after: float = 4.0) -> float:
-    t = ref.column("time")[1:]
-    late = t >= after
-    return max(float(np.max(np.abs(engine[f"plant.{a}"][late] - ref.column(f"{a}_ref")[1:][late]))) for a in AXES)
+    """max |angle - reference| of the engine's run from ``after`` [s] (the references are the run's)."""
+    m = min(len(engine["plant.phi"]), len(ref.data) - 1)
+    late = ref.column("time")[1:m + 1] >= after
+    if not late.any():
+        return float("nan")
+    return max(float(np.max(np.abs(engine[f"plant.{a}"][:m][late] - ref.column(f"{a}_ref")[1:m + 1][late])))
+               for a in AXES)
 
 
 @pytest.fixture(scope="module")
@@ -95,6 +99,21 @@ def test_fmpy_runs_it_to_the_end_from_zeros(tracking) -> None:
     assert tracking_error(r, ref) < 5e-4
 
 
+def test_fmpy_applies_booleans_and_the_switching_enumeration(tmp_path: Path) -> None:
+    """With fmpy_parameter_set's Booleans as numbers, fmpy sets use_tde = false (smc_without_tde
+    tracks as badly as in the harness: 0.145 rad) and switching = tanh (fmi2SetInteger): the
+    torque's total variation drops from ~524 to ~6.5 N m."""
+    sc = compensated("smc_without_tde")
+    r, ref = run_fmpy(export_ssp(sc, tmp_path / "s.ssp"), sc.n_samples, sc.Ts), harness(sc)
+    assert tracking_error(r, ref) > 0.1  # measured 0.145; with the TDE on it would be 2.5e-4
+    tv = {}
+    for switching in ("tanh", "sign"):
+        sc = compensated("tanh_boundary_layer", controller={"switching": switching})
+        r = run_fmpy(export_ssp(sc, tmp_path / f"{switching}.ssp"), sc.n_samples, sc.Ts)
+        tv[switching] = float(np.abs(np.diff(r["controller.tau_phi"])).sum())
+    assert tv["tanh"] < 20 < 200 < tv["sign"]
+
+
 def test_ecos_applies_the_initial_state_libcosim_does_not(tmp_path: Path) -> None:
     """paper_stabilization starts at (-0.4363, 0.3142, 0.3491) rad: a start value of outputs with
     initial = "exact". ecos sets it; libcosim refuses every non-input ('SSP parameter set
@@ -125,6 +144,18 @@ def test_neither_engine_applies_the_switching_enumeration(tmp_path: Path, run) -
     assert max_diff(r, harness(sc)) > 1e-4  # measured 5.9e-4 rad
     assert max_diff(r, harness(compensated("tanh_boundary_layer", controller={"switching": "sign"}))) <= TOL
     assert any("switching" in note for note in export_notes(sc))
+
+
+def test_with_a_motor_lag_the_engines_start_the_motors_at_the_first_command(tmp_path: Path) -> None:
+    """The plant's motor states start at the command set before ExitInitializationMode
+    (docs/fmu.md): the engines pass u_0 there, the harness sets 0 and u_0 after. So on
+    motor_lag_20ms the engines' rotors start spun up (f1_applied = f1(u_0) at t_1), the harness's
+    from rest, and the runs differ by 3.4e-3 rad; export-ssp says so."""
+    sc = compensated("motor_lag_20ms")
+    ssp, ref = export_ssp(sc, tmp_path / "m.ssp"), harness(sc)
+    r = run_ecos(ssp, 2, sc.Ts, {"plant": ("f1_applied",)})
+    assert r["plant.f1_applied"][0] == ref.column("f1")[0] != 0.0 == ref.column("f1_applied")[0]
+    assert any("motor" in note for note in export_notes(sc))
 
 
 def test_without_compensation_the_engines_reproduce_the_delayed_loop_diverging(tmp_path: Path) -> None:
@@ -173,7 +204,10 @@ def _table() -> None:  # pragma: no cover - run by hand, printed for the docs
     import time
 
     cases = [("paper_tracking", {}, "2.0"), ("paper_stabilization", {}, "2.0"),
-             ("tanh_boundary_layer", {}, "2.0"), ("paper_tracking", {"plant": {"fmu": "fmi3"}}, "3.0")]
+             ("tanh_boundary_layer", {}, "2.0"), ("paper_tracking", {"plant": {"fmu": "fmi3"}}, "3.0"),
+             *((name, {}, "2.0") for name in ("constant_disturbance_torque", "motor_lag_20ms", "motor_lag_50ms",
+                                               "nominal_inertia_plus30", "nominal_inertia_minus30",
+                                               "smc_without_tde", "tde_delay_2Ts"))]
     print(versions())
     print("| scenario (compensated) | FMI | engine | loads | runs to the end | max abs angle diff [rad] | "
           "tracking error after 4 s [rad] | wall [s] |")
@@ -190,8 +224,10 @@ def _table() -> None:  # pragma: no cover - run by hand, printed for the docs
                 except Exception as exc:  # noqa: BLE001 - the table says what failed
                     print(f"| {name} | {fv} | {label} | no: {type(exc).__name__}: {str(exc)[:70]} | | | | |")
                     continue
-                end = len(r["plant.phi"]) == sc.n_samples
-                print(f"| {name} | {fv} | {label} | yes | {'yes' if end else 'no'} | {max_diff(r, ref):.2g} | "
+                got = len(r["plant.phi"])
+                end = "yes" if got == sc.n_samples else f"no: t = {got * sc.Ts:.4g} s"
+                print(f"| {name} | {fv} | {label} | yes | {end} (harness: {ref.status}, {ref.t_end:.4g} s) | "
+                      f"{max_diff(r, ref):.2g} | "
                       f"{tracking_error(r, ref):.2g} | {time.perf_counter() - t0:.2f} |")
 
 

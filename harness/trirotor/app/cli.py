@@ -232,7 +232,7 @@ def cmd_build(args: argparse.Namespace) -> int:
     plants = [n for n in args.names if n in VARIANTS]
     controllers = [n for n in args.names if n in CONTROLLER_FMU_NAMES]
     try:
-        paths = build_all(args.output_dir, force=args.force, names=plants) if plants or not controllers else []
+        paths = build_all(args.output_dir, force=args.force, names=plants or None) if plants or not controllers else []
         paths += build_controller_fmus(controllers, args.output_dir, force=args.force)
     except Exception as exc:  # noqa: BLE001 - FmuBuildError, a missing compiler, an unwritable folder
         _error(f"could not build the FMU: {exc}")

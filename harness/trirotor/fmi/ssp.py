@@ -250,7 +250,9 @@ def write_ssp(path: Path | str, name: str, components: Sequence[SspComponent], c
 def fmpy_parameter_set(path: Path | str):
     """The component-level parameter sets of an SSP written by :func:`write_ssp` as the one
     parameter set ``fmpy.ssp.simulate_ssp(..., parameter_set=...)`` applies (names
-    ``component.variable``): fmpy reads bindings but applies only the set it is handed."""
+    ``component.variable``): fmpy reads bindings but applies only the set it is handed. Booleans
+    become 1.0 / 0.0: fmpy sets a Boolean to ``value != 0.0``, which is true for the string
+    ``"false"`` (fmpy 0.3.32, simulation.set_value)."""
     from fmpy.ssp.ssd import ParameterSet, read_ssd
 
     ssd = read_ssd(str(path))
@@ -261,5 +263,7 @@ def fmpy_parameter_set(path: Path | str):
             for values in binding.parameterValues:
                 for p in values.parameters:
                     p.name = f"{element.name}.{p.name}"
+                    if p.type == "Boolean":
+                        p.value = 1.0 if p.value in ("true", "1") else 0.0
                     merged.parameters.append(p)
     return merged
