@@ -146,16 +146,17 @@ def test_neither_engine_applies_the_switching_enumeration(tmp_path: Path, run) -
     assert any("switching" in note for note in export_notes(sc))
 
 
-def test_with_a_motor_lag_the_engines_start_the_motors_at_the_first_command(tmp_path: Path) -> None:
+@pytest.mark.parametrize("run", [run_libcosim, run_ecos], ids=["libcosim", "ecos"])
+def test_with_a_motor_lag_the_motors_start_at_the_first_command(tmp_path: Path, run) -> None:
     """The plant's motor states start at the command set before ExitInitializationMode
-    (docs/fmu.md): the engines pass u_0 there, the harness sets 0 and u_0 after. So on
-    motor_lag_20ms the engines' rotors start spun up (f1_applied = f1(u_0) at t_1), the harness's
-    from rest, and the runs differ by 3.4e-3 rad; export-ssp says so."""
+    (docs/fmu.md); the engines pass u_0 there, and so does trirotor run with delay_samples (it
+    initializes the plant again with u_0 at k = 0): motor_lag_20ms equal to 1e-9 (measured 0 and
+    3.7e-15; starting the motors at rest instead differs by 3.4e-3 rad)."""
     sc = compensated("motor_lag_20ms")
     ssp, ref = export_ssp(sc, tmp_path / "m.ssp"), harness(sc)
-    r = run_ecos(ssp, 2, sc.Ts, {"plant": ("f1_applied",)})
-    assert r["plant.f1_applied"][0] == ref.column("f1")[0] != 0.0 == ref.column("f1_applied")[0]
-    assert any("motor" in note for note in export_notes(sc))
+    assert ref.column("f1_applied")[0] == ref.column("f1")[0] != 0.0
+    r = run(ssp, sc.n_samples, sc.Ts, RECORD)
+    assert len(r["plant.phi"]) == sc.n_samples and max_diff(r, ref) <= TOL
 
 
 def test_without_compensation_the_engines_reproduce_the_delayed_loop_diverging(tmp_path: Path) -> None:

@@ -104,10 +104,6 @@ def export_notes(sc: Scenario) -> list[str]:
             isinstance(sc.controller, FmuControllerSpec) and "switching" in sc.controller.params):
         notes.append("switching is an Enumeration of the controller FMU: neither libcosim nor ecos sets it "
                      "(fmpy.ssp does); they run sign switching")
-    if sc.plant.tau_motor or sc.plant.tau_servo:
-        notes.append("the plant's motor/servo states start at the command set before its initialization: the "
-                     "engines pass the first command there, trirotor run starts them at 0, so the runs differ "
-                     "(3.4e-3 rad on motor_lag_20ms)")
     notes.append("fmpy.ssp starts every connection at 0: on its first step the controller sees zeros and the "
                  "plant gets zero thrust and signals; later steps are the loop above")
     return notes

@@ -172,10 +172,13 @@ def _tail_servo(sc: Scenario, ctrl: LoopController, plant: PlantFMU) -> Actuate:
     return apply_servo
 
 
-def delayed_actuation(sc: Scenario, ctrl: LoopController, actuate: Actuate) -> Actuate:
-    """``actuate`` with ``[actuation] delay_samples`` d: the command of t_k acts from t_(k+d) (u_0
-    before that, as the SSP engines pass u_0 at initialization); with ``delay_compensation`` the
-    controller is told, at each sample, the command that acts (a limit's report, made after, wins)."""
+def delayed_actuation(sc: Scenario, ctrl: LoopController, actuate: Actuate,
+                      restart: Callable[[tuple[float, ...]], None] | None = None) -> Actuate:
+    """``actuate`` with ``[actuation] delay_samples`` d: the command of t_k acts from t_(k+d), u_0
+    before that and from the plant's initialization on, as the SSP engines pass u_0 there
+    (``restart(f)`` initializes the plant again with the thrusts f, for a plant whose motor states
+    start at the command). With ``delay_compensation`` the controller is told, at each sample, the
+    command that acts (a limit's report, made after, wins)."""
     d = sc.actuation.delay_samples
     if not d:
         return actuate
@@ -185,15 +188,49 @@ def delayed_actuation(sc: Scenario, ctrl: LoopController, actuate: Actuate) -> A
     thrust_out = ctrl.output == "thrust" and nom is not None
 
     def delayed(t: float, u):
+        nonlocal restart
         pending.append(u)
         acting = pending[0] if len(pending) <= d else pending.popleft()
         if report is not None:
             report(t, thrusts_to_torques(acting, nom.l1, nom.l2, nom.l3, nom.alpha) if thrust_out else acting)
-        return actuate(t, acting)
+        tau, f = actuate(t, acting)
+        if restart is not None:  # k = 0: nothing integrated yet
+            restart(f)
+            restart = None
+        return tau, f
 
     if hasattr(actuate, "recorded"):
         delayed.recorded = actuate.recorded  # type: ignore[attr-defined]
     return delayed
+
+
+def _restart(sc: Scenario, plant: PlantFMU, constant: dict[str, float]):
+    """With a delay and a motor lag: ``restart(f)`` initializes the plant again with the first
+    thrusts f, so that its motor states start at u_0 as in an engine that passes u_0 at
+    initialization (the states start at the command then: docs/fmu.md); else None."""
+    if not (sc.actuation.delay_samples and sc.plant.tau_motor and sc.actuation.mode == "thrust"):
+        return None
+
+    def restart(f: tuple[float, ...]) -> None:
+        configure_plant(plant, sc, {**constant, **dict(zip(THRUSTS, f))})
+
+    return restart
+
+
+class _FromPlantAtStart:
+    """An integrator whose first step starts from the plant's states (after a restart at k = 0)."""
+
+    def __init__(self, inner, plant: PlantFMU) -> None:
+        inner_advance, states = inner.advance, plant.states
+
+        def advance(k: int, t: float, x: list[float]) -> list[float]:
+            return inner_advance(k, t, states() if k == 0 else x)
+
+        self.advance = advance
+
+
+def _from_plant_at_start(inner, plant: PlantFMU, restart):
+    return inner if restart is None else _FromPlantAtStart(inner, plant)
 
 
 class _HeldInputs:
@@ -311,10 +348,11 @@ class Simulator:
         if sc.solver.hold_inputs:  # the integrator sees no varying input; the loop holds them (held_inputs)
             schedule = replace(schedule, varying=(), stage_values=[])
         configure_plant(plant, sc, schedule.constant)
-        actuate = delayed_actuation(sc, ctrl, make_actuation(sc, ctrl, plant))
+        restart = _restart(sc, plant, schedule.constant)
+        actuate = delayed_actuation(sc, ctrl, make_actuation(sc, ctrl, plant), restart)
         if sc.solver.method == "fmu":
             step = plant.cs_step_function(schedule.varying)
-            integrator = FmuStep(step, plant.states, sc.Ts, schedule)
+            integrator = _from_plant_at_start(FmuStep(step, plant.states, sc.Ts, schedule), plant, restart)
             return full, held_inputs(full, plant, integrator) if schedule is not full else integrator, actuate
         derivs = plant.derivative_function(schedule.varying)
         # Our FMU declares completedIntegratorStepNotNeeded; another FMU may need the call.
@@ -323,6 +361,7 @@ class Simulator:
             integrator = Adaptive(derivs, sc.Ts, schedule, sc.solver.rtol, sc.solver.atol, completed)
         else:
             integrator = Rk4(derivs, sc.Ts, m, schedule, completed, nx=plant.nx)
+        integrator = _from_plant_at_start(integrator, plant, restart)
         return full, held_inputs(full, plant, integrator) if schedule is not full else integrator, actuate
 
     def _loop(self, sc: Scenario, plant: PlantFMU, ctrl: LoopController, rows: list, recorded: dict[str, list[float]],
