@@ -1,5 +1,5 @@
-"""[controller] type = "fmu": the controller FMU in the loop records the pinned columns of the
-paper's controller; a wrong mapping is bad input naming the field."""
+"""[controller] type = "fmu": the controller FMU (FMI 2.0 or 3.0) in the loop records the pinned
+columns of the paper's controller; a wrong mapping is bad input naming the field."""
 
 from __future__ import annotations
 
@@ -34,9 +34,10 @@ def as_fmu_controller(name: str, **extra):
     return parse_scenario(d, path)
 
 
+@pytest.mark.parametrize("fmi_version", ["2.0", "3.0"])
 @pytest.mark.parametrize("name", ["paper_stabilization", "paper_tracking"])
-def test_the_controller_fmu_in_the_loop_gives_the_pinned_columns(sim: Simulator, name: str) -> None:
-    res = evaluate(sim, as_fmu_controller(name))
+def test_the_controller_fmu_in_the_loop_gives_the_pinned_columns(sim: Simulator, name: str, fmi_version: str) -> None:
+    res = evaluate(sim, as_fmu_controller(name, fmi_version=fmi_version))
     ref = np.load(ROOT / "tests" / "reference" / f"{name}.npz")
     assert res.status == "ok", res.message
     for i, col in enumerate(res.columns):
@@ -54,3 +55,18 @@ def test_a_bad_mapping_is_bad_input(sim: Simulator) -> None:
 def test_a_missing_controller_fmu_is_found_at_load() -> None:
     with pytest.raises(ScenarioError, match="controller.path: file not found"):
         as_fmu_controller("paper_tracking", path="nowhere/ctl.fmu")
+
+
+def test_the_fmi3_fmu_refuses_a_bad_parameter_with_its_log_line(sim: Simulator) -> None:
+    with pytest.raises(BadInput, match=r"controller.params: .*fmi3SetFloat64: K_phi \(vr 33\) = 0 refused: must be > 0"):
+        evaluate(sim, as_fmu_controller("paper_tracking", fmi_version="3.0", params={"K_phi": 0.0}))
+
+
+def test_the_fmi3_fmu_reports_a_failed_call_as_a_controller_error(sim: Simulator) -> None:
+    """theta = 1.53 rad, past the FMU's Euler-singularity guard (cos 1.53 < cos_theta_min = 0.05) and
+    inside the plant's pitch limit: the FMU's getter refuses (fmi3GetFloat64, Error) and the
+    run ends with controller-error, the FMU's message in it."""
+    sc = as_fmu_controller("paper_stabilization", fmi_version="3.0")
+    sc = sc.model_copy(update={"initial": sc.initial.model_copy(update={"theta": 1.53})})
+    res = sim.run(sc)
+    assert res.status == "controller-error" and "fmi3GetFloat64" in res.message and "cos_theta_min" in res.message
