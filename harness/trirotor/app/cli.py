@@ -56,8 +56,13 @@ _COMMANDS = {
             ["trirotor new my_case", "trirotor new hover_test --template stabilization -d scenarios"]),
     "list": ("what a scenario can name: metrics, signals (with fields and units) or controllers",
              ["trirotor list metrics", "trirotor list signals", "trirotor list controllers"]),
-    "build-fmu": ("build the plant FMUs (FMI 2.0 and 3.0) from their C sources",
-                  ["trirotor build-fmu", "trirotor build-fmu fmi3 -o build/ --cross-check xc/"]),
+    "build-fmu": ("build the plant FMUs (FMI 2.0 and 3.0) or the controller FMUs from their C sources",
+                  ["trirotor build-fmu", "trirotor build-fmu fmi3 -o build/ --cross-check xc/",
+                   "trirotor build-fmu controller"]),
+    "export-ssp": ("write a scenario as one SSP 1.0 file: plant, controller and signal-source FMUs, every "
+                   "value bound",
+                   ["trirotor export-ssp scenarios/paper_tracking.toml -o paper_tracking.ssp",
+                    "trirotor export-ssp scenarios/paper_tracking.toml -o pt3.ssp --fmi-version 3.0"]),
     "compare": ("several controllers on the identical scenario (or sweep), side by side",
                 ["trirotor compare scenarios/paper_tracking.toml --controller pid --controller boundary_layer",
                  "trirotor compare scenarios/paper_tracking.toml --controller \"scenario:K=4.0\" --no-figures"]),
@@ -117,7 +122,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="metrics: name, unit, meaning; signals: each type with its fields and units; "
                          "controllers: each type, and the names compare --controller accepts")
     b = _sub(sub, "build-fmu")
-    b.add_argument("names", nargs="*", metavar="NAME", help="fmi2 and/or fmi3 (default: both)")
+    b.add_argument("names", nargs="*", metavar="NAME",
+                   help="fmi2, fmi3 (the plant; default: both), controller (both controller FMUs), "
+                        "controller-fmi2, controller-fmi3")
     b.add_argument("--force", action="store_true", help="rebuild even when the sources are unchanged")
     b.add_argument("-o", "--output-dir", type=Path, default=None,
                    help="build folder (default: the checkout's build/, or the per-user cache)")
@@ -128,6 +135,9 @@ def _parser() -> argparse.ArgumentParser:
 
     add_compare_arguments(_sub(sub, "compare"))
     add_sweep_arguments(_sub(sub, "sweep"))
+    from trirotor.app.export_ssp import add_export_arguments
+
+    add_export_arguments(_sub(sub, "export-ssp"))
     return p
 
 def _progress(name: str):
@@ -419,13 +429,17 @@ def cmd_new(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
+    from trirotor.app.export_ssp import CONTROLLER_FMU_NAMES, build_controller_fmus
     from trirotor.fmi.fmu_build import VARIANTS, build_all
 
-    unknown = [n for n in args.names if n not in VARIANTS]
+    unknown = [n for n in args.names if n not in VARIANTS and n not in CONTROLLER_FMU_NAMES]
     if unknown:
-        raise TrirotorError(f"unknown FMU {', '.join(unknown)}; known: {', '.join(VARIANTS)}")
+        raise TrirotorError(f"unknown FMU {', '.join(unknown)}; known: {', '.join([*VARIANTS, *CONTROLLER_FMU_NAMES])}")
+    plants = [n for n in args.names if n in VARIANTS]
+    controllers = [n for n in args.names if n in CONTROLLER_FMU_NAMES]
     try:
-        paths = build_all(args.output_dir, force=args.force, names=args.names or None)
+        paths = build_all(args.output_dir, force=args.force, names=plants or None) if plants or not controllers else []
+        paths += build_controller_fmus(controllers, args.output_dir, force=args.force)
     except Exception as exc:  # noqa: BLE001 - FmuBuildError, a missing compiler, an unwritable folder
         _error(f"could not build the FMU: {exc}")
         return EXIT_BUILD
@@ -459,11 +473,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     _absolute_paths(args)
     from trirotor.app.compare import cmd_compare
+    from trirotor.app.export_ssp import cmd_export_ssp
     from trirotor.app.sweep_run import cmd_sweep
 
     commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files, a.strict), "build-fmu": cmd_build,
-                "new": cmd_new,
-                "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what), "compare": cmd_compare}
+                "new": cmd_new, "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what), "compare": cmd_compare,
+                "export-ssp": cmd_export_ssp}
     try:
         return commands[args.command](args)
     except TrirotorError as exc:  # every error that carries its exit code; the message says it all

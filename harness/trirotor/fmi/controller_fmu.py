@@ -1,5 +1,6 @@
-"""The controller as an FMU: build ``SmcTdeController.fmu``, run any controller FMU in the loop, and
-write the closed loop (plant FMU + controller FMU) as an SSP 1.0 file.
+"""The controller as an FMU: build ``SmcTdeController.fmu`` (FMI 2.0) and ``SmcTdeController-fmi3.fmu``
+(FMI 3.0), and run any controller FMU in the loop. (The closed loop as an SSP: :mod:`trirotor.fmi.ssp`
+writes the archive, :mod:`trirotor.app.export_ssp` a scenario as one.)
 
 =============================  ================================================================
 ``build_controller_fmu``       FMI 2.0 (``SmcTdeController.fmu``) or, with ``fmi_version="3.0"``,
@@ -10,8 +11,6 @@ write the closed loop (plant FMU + controller FMU) as an SSP 1.0 file.
                                stamped and written atomically like :mod:`trirotor.fmi.fmu_build` does
 ``FmuController``              the controller protocol (docs/controllers.md) on an instance of a
                                controller FMU, through a variable mapping (defaults: our names)
-``write_closed_loop_ssp``      ``TriRotorClosedLoop.ssp``: both FMUs, their connections and the
-                               paper's stabilization case as a parameter set
 =============================  ================================================================
 
 The FMU's sample semantics (docs/controller_fmu.md): after the inputs of t_k are set, the outputs
@@ -33,7 +32,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (
@@ -43,6 +42,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
+from fmpy.fmi3 import FMU3Slave
 
 from trirotor.fmi.fmu_build import FMU_SRC, FmuBuildError, platform_folder
 from trirotor.fmi.plant import FmuFileMissing, FmuUnavailable, status_text
@@ -60,9 +60,7 @@ __all__ = [
     "ControllerFmuMappingError",
     "FmuController",
     "build_controller_fmu",
-    "ensure_closed_loop_ssp",
     "ensure_controller_fmu",
-    "write_closed_loop_ssp",
 ]
 
 CONTROLLER_IDENTIFIER = "SmcTdeController"
@@ -305,10 +303,11 @@ def _fresh(dll: ctypes.CDLL, name: str):
 
 class FmuController:
     """The controller protocol (``step``, ``report_applied``, ``reset``, ``output``, ``telemetry``)
-    on one instance of an FMI 2.0 Co-Simulation controller FMU.
+    on one instance of an FMI 2.0 or FMI 3.0 Co-Simulation controller FMU (the same calls in either
+    version: ``fmi2SetReal``/``fmi3SetFloat64``, ``fmi2DoStep``/``fmi3DoStep``, ...).
 
     ``path``: the FMU. ``Ts`` [s]: the sample time; set on the FMU's ``Ts`` parameter (mapping key
-    ``"Ts"``) when it has one, and the step of every ``fmi2DoStep``. ``params``: start values by FMU
+    ``"Ts"``) when it has one, and the step of every ``fmi2DoStep``/``fmi3DoStep``. ``params``: start values by FMU
     variable name (Real, Integer, Boolean, or an Enumeration's item name such as ``"sat"``), set
     before initialization. ``mapping``: protocol name -> FMU variable name (keys of
     :data:`DEFAULT_MAPPING`), merged over the defaults; ``None`` as a value says the FMU has no
@@ -334,9 +333,10 @@ class FmuController:
             md = read_model_description(str(self.path))
         except Exception as exc:  # noqa: BLE001 - zip, XML and schema errors alike
             raise FmuUnavailable(f"cannot read the controller FMU {self.path}: {type(exc).__name__}: {exc}") from None
-        if not md.fmiVersion.startswith("2") or md.coSimulation is None:
-            raise ControllerFmuMappingError(f"{self.path}: need an FMI 2.0 Co-Simulation FMU (this one is FMI "
-                                            f"{md.fmiVersion}{'' if md.coSimulation else ', no Co-Simulation'})")
+        if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+            raise ControllerFmuMappingError(f"{self.path}: need an FMI 2.0 or 3.0 Co-Simulation FMU (this one is "
+                                            f"FMI {md.fmiVersion}{'' if md.coSimulation else ', no Co-Simulation'})")
+        self.fmi3 = md.fmiVersion == "3.0"
         self._vars = {v.name: v for v in md.modelVariables}
         self._resolve(dict(DEFAULT_MAPPING, **(mapping or {})), mapping or {})
         self._params = self._check_params(dict(params or {}))
@@ -406,31 +406,54 @@ class FmuController:
         return out
 
     def _typed(self, v, value: Any) -> tuple[str, str, Any]:
-        if v.type == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool):
+        vtype = {"Float64": "Real", "Int32": "Integer"}.get(v.type, v.type) if self.fmi3 else v.type
+        integer = "Int32" if self.fmi3 else "Integer"  # the setter: fmi3SetInt32 or fmi2SetInteger
+        if vtype == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool):
             if not math.isfinite(value):
                 raise ControllerFmuMappingError(f"params: {v.name} = {value!r} is not a finite number")
             return ("Real", v.name, float(value))
-        if v.type == "Boolean" and isinstance(value, bool):
+        if vtype == "Boolean" and isinstance(value, bool):
             return ("Boolean", v.name, value)
-        if v.type == "Integer" and isinstance(value, int) and not isinstance(value, bool):
-            return ("Integer", v.name, value)
-        if v.type == "Enumeration":
+        if vtype == "Integer" and isinstance(value, int) and not isinstance(value, bool):
+            return (integer, v.name, value)
+        if vtype == "Enumeration":  # FMI 3.0: an Enumeration is set with fmi3SetInt64 only
             items = {item.name: int(item.value) for item in v.declaredType.items}
+            kind = "Int64" if self.fmi3 else "Integer"
             if isinstance(value, str) and value in items:
-                return ("Integer", v.name, items[value])
+                return (kind, v.name, items[value])
             if isinstance(value, int) and not isinstance(value, bool) and value in items.values():
-                return ("Integer", v.name, value)
+                return (kind, v.name, value)
             raise ControllerFmuMappingError(f"params: {v.name} = {value!r}: one of {list(items)}")
         raise ControllerFmuMappingError(f"params: {v.name} = {value!r}: the FMU's variable is {v.type}")
 
     def _on_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         # FMI 2.0: the message is a printf format; our FMU escapes '%' as '%%' and '#' as '##'
-        text = message.decode("utf-8", "replace").replace("%%", "%").replace("##", "#") if message else ""
+        # (FMI 3.0: '#' only, a message is not a format)
+        text = message.decode("utf-8", "replace") if message else ""
+        text = (text if self.fmi3 else text.replace("%%", "%")).replace("##", "#")
         cat = category.decode("utf-8", "replace") if category else ""
         self.log.append(f"[{cat}] {text}" if cat else text)
 
     def _instantiate(self, md) -> None:
         unzipdir = extract(str(self.path), unzipdir=str(self._tmp))
+        if self.fmi3:
+            self._instantiate3(md, unzipdir)
+        else:
+            self._instantiate2(md, unzipdir)
+        vr = lambda n: self._vars[n].valueReference  # noqa: E731
+        in_idx = [i for i, n in enumerate(self._in_names) if n is not None]
+        self._in_pos = in_idx
+        self._in_vr = (ctypes.c_uint * len(in_idx))(*(vr(self._in_names[i]) for i in in_idx))
+        self._in_buf = (ctypes.c_double * len(in_idx))()
+        self._n_in = ctypes.c_size_t(len(in_idx))
+        self._out_vr = (ctypes.c_uint * len(self._out_names))(*(vr(n) for n in self._out_names))
+        self._out_buf = (ctypes.c_double * len(self._out_names))()
+        self._n_out = ctypes.c_size_t(len(self._out_names))
+        if self._applied is not None:
+            self._app_vr = (ctypes.c_uint * 3)(*(vr(n) for n in self._applied[:3]))
+            self._valid_vr = (ctypes.c_uint * 1)(vr(self._applied[3]))
+
+    def _instantiate2(self, md, unzipdir: str) -> None:
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, inst, st, cat, msg: self._on_log(st, cat, msg))
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -444,18 +467,27 @@ class FmuController:
         self._do_step, self._set_real = _fresh(dll, "fmi2DoStep"), _fresh(dll, "fmi2SetReal")
         self._get_real, self._set_bool = _fresh(dll, "fmi2GetReal"), _fresh(dll, "fmi2SetBoolean")
         self._fn = lambda name: _fresh(dll, name)
-        vr = lambda n: self._vars[n].valueReference  # noqa: E731
-        in_idx = [i for i, n in enumerate(self._in_names) if n is not None]
-        self._in_pos = in_idx
-        self._in_vr = (ctypes.c_uint * len(in_idx))(*(vr(self._in_names[i]) for i in in_idx))
-        self._in_buf = (ctypes.c_double * len(in_idx))()
-        self._n_in = ctypes.c_size_t(len(in_idx))
-        self._out_vr = (ctypes.c_uint * len(self._out_names))(*(vr(n) for n in self._out_names))
-        self._out_buf = (ctypes.c_double * len(self._out_names))()
-        self._n_out = ctypes.c_size_t(len(self._out_names))
-        if self._applied is not None:
-            self._app_vr = (ctypes.c_uint * 3)(*(vr(n) for n in self._applied[:3]))
-            self._valid_vr = (ctypes.c_uint * 1)(vr(self._applied[3]))
+        self._prefix = "fmi2"
+
+    def _instantiate3(self, md, unzipdir: str) -> None:
+        """FMI 3.0: the same call signatures as FMI 2.0's (below), so that step() is one code path."""
+        self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName="controller")
+        # FMI 3.0 logs only enabled categories: on, or a refused call would say nothing
+        self.fmu.instantiate(loggingOn=True, logMessage=lambda env, st, cat, msg: self._on_log(st, cat, msg))
+        dll = self.fmu.dll
+        self._c = ctypes.c_void_p(self.fmu.component)
+        step, set_f, get_f = _fresh(dll, "fmi3DoStep"), _fresh(dll, "fmi3SetFloat64"), _fresh(dll, "fmi3GetFloat64")
+        set_b = _fresh(dll, "fmi3SetBoolean")
+        out = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
+        refs, keep = [ctypes.byref(x) for x in out], ctypes.c_bool(True)
+        self._step_out = out
+        self._do_step = lambda c, t, h, _no_set_state: step(c, t, h, keep, *refs)
+        self._set_real = lambda c, vr, n, buf: set_f(c, vr, n, buf, n)
+        self._get_real = lambda c, vr, n, buf: get_f(c, vr, n, buf, n)
+        self._set_bool = lambda c, vr, n, ints: set_b(c, vr, n, (ctypes.c_bool * len(ints))(*map(bool, ints)), n)
+        self._fn = lambda name: _fresh(dll, name)
+        self._prefix = "fmi3"
 
     def _check(self, what: str, status: int) -> None:
         if status > 1:  # fmi2OK = 0, fmi2Warning = 1
@@ -471,6 +503,9 @@ class FmuController:
             st = self._set_real(self._c, vr, one, (ctypes.c_double * 1)(value))
         elif kind == "Boolean":
             st = self._set_bool(self._c, vr, one, (ctypes.c_int * 1)(int(value)))
+        elif kind in ("Int32", "Int64"):
+            ct = ctypes.c_int32 if kind == "Int32" else ctypes.c_int64
+            st = self._fn(f"fmi3Set{kind}")(self._c, vr, one, (ct * 1)(value), one)
         else:
             st = self._fn("fmi2SetInteger")(self._c, vr, one, (ctypes.c_int * 1)(value))
         if st > 1:
@@ -490,9 +525,14 @@ class FmuController:
 
     def _initialize(self, t0: float) -> None:
         d, no = ctypes.c_double, ctypes.c_int(0)
-        self._check("fmi2SetupExperiment", self._fn("fmi2SetupExperiment")(self._c, no, d(0.0), d(t0), no, d(0.0)))
-        self._check("fmi2EnterInitializationMode", self._fn("fmi2EnterInitializationMode")(self._c))
-        self._check("fmi2ExitInitializationMode", self._fn("fmi2ExitInitializationMode")(self._c))
+        if self.fmi3:
+            false = ctypes.c_bool(False)
+            self._check("fmi3EnterInitializationMode",
+                        self._fn("fmi3EnterInitializationMode")(self._c, false, d(0.0), d(t0), false, d(0.0)))
+        else:
+            self._check("fmi2SetupExperiment", self._fn("fmi2SetupExperiment")(self._c, no, d(0.0), d(t0), no, d(0.0)))
+            self._check("fmi2EnterInitializationMode", self._fn("fmi2EnterInitializationMode")(self._c))
+        self._check(f"{self._prefix}ExitInitializationMode", self._fn(f"{self._prefix}ExitInitializationMode")(self._c))
         self._initialized = True
 
     # -- the protocol ------------------------------------------------------------------------------
@@ -504,7 +544,7 @@ class FmuController:
         else:
             st = self._do_step(self._c, ctypes.c_double(self._t_prev), ctypes.c_double(t - self._t_prev), 0)
             if st > 1:
-                self._check(f"fmi2DoStep({self._t_prev!r}, {t - self._t_prev!r})", st)
+                self._check(f"{self._prefix}DoStep({self._t_prev!r}, {t - self._t_prev!r})", st)
             if self._reported:
                 self._set_bool(self._c, self._valid_vr, ctypes.c_size_t(1), (ctypes.c_int * 1)(0))
                 self._reported = False
@@ -514,10 +554,10 @@ class FmuController:
             buf[j] = values[i]
         st = self._set_real(self._c, self._in_vr, self._n_in, buf)
         if st > 1:
-            self._check("fmi2SetReal(inputs)", st)
+            self._check(f"{self._prefix}Set{'Float64' if self.fmi3 else 'Real'}(inputs)", st)
         st = self._get_real(self._c, self._out_vr, self._n_out, self._out_buf)
         if st > 1:
-            self._check("fmi2GetReal(outputs)", st)
+            self._check(f"{self._prefix}Get{'Float64' if self.fmi3 else 'Real'}(outputs)", st)
         self._t_prev = t
         out = self._out_buf
         return (out[0], out[1], out[2])
@@ -529,15 +569,15 @@ class FmuController:
             return
         st = self._set_real(self._c, self._app_vr, ctypes.c_size_t(3), (ctypes.c_double * 3)(*tau))
         if st > 1:
-            self._check("fmi2SetReal(tau_applied)", st)
+            self._check(f"{self._prefix}Set{'Float64' if self.fmi3 else 'Real'}(tau_applied)", st)
         st = self._set_bool(self._c, self._valid_vr, ctypes.c_size_t(1), (ctypes.c_int * 1)(1))
         if st > 1:
-            self._check("fmi2SetBoolean(tau_applied_valid)", st)
+            self._check(f"{self._prefix}SetBoolean(tau_applied_valid)", st)
         self._reported = True
 
     def reset(self) -> None:
-        """Back to the state after construction (fmi2Reset, the parameters set again)."""
-        self._check("fmi2Reset", self._fn("fmi2Reset")(self._c))
+        """Back to the state after construction (fmi2Reset/fmi3Reset, the parameters set again)."""
+        self._check(f"{self._prefix}Reset", self._fn(f"{self._prefix}Reset")(self._c))
         self.log.clear()
         self._start()
 
@@ -566,7 +606,7 @@ class FmuController:
         self._closed = True
         try:
             if self._initialized and not self._failed:
-                self._fn("fmi2Terminate")(self._c)
+                self._fn(f"{self._prefix}Terminate")(self._c)
             self.fmu.freeInstance()
         finally:
             shutil.rmtree(self._tmp, ignore_errors=True)
@@ -582,124 +622,3 @@ class FmuController:
             self.close()
         except Exception:  # noqa: BLE001 - interpreter shutdown
             pass
-
-
-# ---- the closed loop as SSP 1.0 --------------------------------------------------------------------
-
-_SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-_SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
-_SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-_STATES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
-_THRUSTS = ("f1", "f2", "f3")
-_UNITS = {"phi": "rad", "theta": "rad", "psi": "rad", "phi_dot": "rad/s", "theta_dot": "rad/s",
-          "psi_dot": "rad/s", "f1": "N", "f2": "N", "f3": "N"}
-
-#: The paper's stabilization case (scenarios/paper_stabilization.toml), as far as SSP 1.0 can hold
-#: it: the initial state, zero reference (the controller's reference inputs keep their start value
-#: 0), the gains, and the disturbance h frozen at its value at t = 0 (a parameter set holds
-#: constants, not functions of time): h = (3 sin 0, 1 + 2 sin 0, 2.5 sin(pi/2)) = (0, 1, 2.5) rad/s^2.
-PAPER_STABILIZATION: dict[str, dict[str, float | int]] = {
-    "plant": {"phi": -0.4363, "theta": 0.3142, "psi": 0.3491, "h_phi": 0.0, "h_theta": 1.0, "h_psi": 2.5},
-    "controller": {"Ts": 0.003, "lam_phi": 10.0, "lam_theta": 10.0, "lam_psi": 10.0, "K_phi": 2.0,
-                   "K_theta": 2.0, "K_psi": 2.0, "delay_samples": 1},
-}
-SSP_STOP_TIME = 10.0
-SSP_STEP = 0.003
-
-
-def _q(ns: str, tag: str) -> str:
-    return f"{{{ns}}}{tag}"
-
-
-def _component(parent: ET.Element, name: str, source: str, inputs: Sequence[str], outputs: Sequence[str]) -> None:
-    comp = ET.SubElement(parent, _q(_SSD, "Component"), name=name, type="application/x-fmu-sharedlibrary",
-                         source=source)
-    conns = ET.SubElement(comp, _q(_SSD, "Connectors"))
-    for kind, names in (("input", inputs), ("output", outputs)):
-        for n in names:
-            c = ET.SubElement(conns, _q(_SSD, "Connector"), name=n, kind=kind)
-            unit = _UNITS.get(n) or ("rad/s" if n.startswith("S_") else "rad/s2" if n.startswith("h_hat") else "N.m")
-            ET.SubElement(c, _q(_SSC, "Real"), unit=unit)
-
-
-def _parameter_set(values: Mapping[str, Mapping[str, float | int]]) -> bytes:
-    root = ET.Element(_q(_SSV, "ParameterSet"), version="1.0", name="paper_stabilization")
-    params = ET.SubElement(root, _q(_SSV, "Parameters"))
-    for element, entries in values.items():
-        for name, value in entries.items():
-            p = ET.SubElement(params, _q(_SSV, "Parameter"), name=f"{element}.{name}")
-            if isinstance(value, int) and not isinstance(value, bool):
-                ET.SubElement(p, _q(_SSV, "Integer"), value=str(value))
-            else:
-                ET.SubElement(p, _q(_SSV, "Real"), value=repr(float(value)))
-    ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
-
-
-def _system_structure(plant_name: str, controller_name: str) -> bytes:
-    ET.register_namespace("ssd", _SSD)
-    ET.register_namespace("ssc", _SSC)
-    ET.register_namespace("ssv", _SSV)
-    root = ET.Element(_q(_SSD, "SystemStructureDescription"), version="1.0", name="TriRotorClosedLoop",
-                      generationTool="trirotor.controller_fmu")
-    system = ET.SubElement(root, _q(_SSD, "System"), name="TriRotorClosedLoop",
-                           description="Tri-rotor attitude plant in closed loop with the SMC+TDE controller "
-                                       "(Kali et al.), the paper's stabilization case (section IV.A)")
-    binds = ET.SubElement(system, _q(_SSD, "ParameterBindings"))
-    ET.SubElement(binds, _q(_SSD, "ParameterBinding"), type="application/x-ssp-parameter-set",
-                  source="resources/paper_stabilization.ssv")
-    elements = ET.SubElement(system, _q(_SSD, "Elements"))
-    telemetry = (*(f"tau_{a}" for a in _AXES), *(f"S_{a}" for a in _AXES), *(f"h_hat_{a}" for a in _AXES))
-    _component(elements, "controller", f"resources/{controller_name}", _STATES, (*_THRUSTS, *telemetry))
-    _component(elements, "plant", f"resources/{plant_name}", _THRUSTS, _STATES)
-    connections = ET.SubElement(system, _q(_SSD, "Connections"))
-    for n in _STATES:
-        ET.SubElement(connections, _q(_SSD, "Connection"), startElement="plant", startConnector=n,
-                      endElement="controller", endConnector=n)
-    for n in _THRUSTS:
-        ET.SubElement(connections, _q(_SSD, "Connection"), startElement="controller", startConnector=n,
-                      endElement="plant", endConnector=n)
-    ET.SubElement(root, _q(_SSD, "DefaultExperiment"), startTime="0", stopTime=repr(SSP_STOP_TIME))
-    ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
-
-
-def write_closed_loop_ssp(path: Path | str, plant_fmu: Path | str, controller_fmu: Path | str) -> Path:
-    """Write the closed loop as an SSP 1.0 archive at ``path`` and return it.
-
-    Inside: ``SystemStructure.ssd`` (one system, components ``plant`` and ``controller``; plant
-    outputs phi..psi_dot -> controller inputs, controller thrusts f1..f3 -> plant inputs; the
-    controller's torques, S and h_hat as extra output connectors for recording),
-    ``resources/<plant>.fmu``, ``resources/<controller>.fmu`` and
-    ``resources/paper_stabilization.ssv`` (:data:`PAPER_STABILIZATION`, bound at system level).
-    The archive is written to a temporary file and renamed into place.
-    """
-    path, plant_fmu, controller_fmu = Path(path), Path(plant_fmu), Path(controller_fmu)
-    for fmu in (plant_fmu, controller_fmu):
-        if not fmu.is_file():
-            raise FmuFileMissing(f"{fmu}: no such FMU")
-    if plant_fmu.name == controller_fmu.name:
-        raise ValueError(f"plant and controller FMU have the same file name {plant_fmu.name!r}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=path.parent, prefix=".ssp-") as tmp:
-        partial = Path(tmp) / path.name
-        with zipfile.ZipFile(partial, "w") as zf:
-            _add(zf, "SystemStructure.ssd", _system_structure(plant_fmu.name, controller_fmu.name))
-            _add(zf, "resources/paper_stabilization.ssv", _parameter_set(PAPER_STABILIZATION))
-            for fmu in (plant_fmu, controller_fmu):
-                info = zipfile.ZipInfo(f"resources/{fmu.name}", date_time=_ZIP_DATE)
-                info.compress_type = zipfile.ZIP_STORED  # an FMU is a zip already
-                info.external_attr = 0o100644 << 16
-                zf.writestr(info, fmu.read_bytes())
-        os.replace(partial, path)
-    return path
-
-
-def ensure_closed_loop_ssp(build_dir: Path | str | None = None) -> Path:
-    """``TriRotorClosedLoop.ssp`` in ``build_dir`` (default :func:`default_build_dir`) from the
-    current plant FMU (FMI 2.0) and controller FMU, both rebuilt first when a source changed."""
-    from trirotor.fmi.fmu_build import build_fmu
-
-    out = Path(build_dir) if build_dir is not None else default_build_dir()
-    plant, controller = build_fmu(out, variant="fmi2"), build_controller_fmu(out)
-    return write_closed_loop_ssp(out / "TriRotorClosedLoop.ssp", plant, controller)
