@@ -170,6 +170,11 @@ static double *slot(TriRotorModel *m, unsigned int vr)
     return (double *)(void *)((char *)m + stored_offsets[vr]);
 }
 
+static double stored(const TriRotorModel *m, unsigned int vr)
+{
+    return *(const double *)(const void *)((const char *)m + stored_offsets[vr]);
+}
+
 void model_set(Instance *inst, unsigned int vr, double value)
 {
     *slot(&inst->d.model, vr) = value;
@@ -210,7 +215,7 @@ Status model_get(Instance *inst, const char *function, const unsigned int vr[], 
         case VAR_INDEPENDENT:
             break; /* the layer's */
         default:
-            value[i] = *slot((TriRotorModel *)(void *)&inst->d.model, r);
+            value[i] = stored(m, r);
             break;
         }
     }
@@ -222,7 +227,7 @@ int model_is_consistent(const ModelData *m)
     unsigned int vr;
     char buf[256];
     for (vr = 0; vr < (unsigned int)VR_COUNT; vr++) {
-        if (stored_offsets[vr] != NOT_STORED && !admissible(vr, *slot((TriRotorModel *)(void *)m, vr))) {
+        if (stored_offsets[vr] != NOT_STORED && !admissible(vr, stored(m, vr))) {
             return 0;
         }
     }

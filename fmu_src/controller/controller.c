@@ -313,7 +313,7 @@ Status model_get(Instance *inst, const char *function, const unsigned int vr[], 
         } else if (r < CTL_N_REAL) {
             value[i] = d->real[r];
         } else if (r != CVR_TIME) {
-            value[i] = (double)*int_slot((ModelData *)(void *)&inst->d.model, r);
+            value[i] = (double)*int_slot(&inst->d.model, r);
         }
     }
     return STATUS_OK;
