@@ -73,6 +73,13 @@ def _complete(block: str) -> str:
 
 
 def _provide_files(folder: Path, text: str) -> None:
+    """``folder`` stands where the docs are (``folder/..`` is the repository's root): a file an
+    example names relative to it (``../tests/data/px4/sample.ulg``) is copied from the repository."""
+    for name in re.findall(r'^\s*file\s*=\s*"([^"]+)"', text, flags=re.M):
+        src, dest = (REPO / "docs" / name).resolve(), (folder / name).resolve()
+        if src.is_file() and dest.is_relative_to(folder.parent):
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy(src, dest)
     for f in (REPO / "scenarios").glob("*.toml"):
         shutil.copy(f, folder / f.name)
     for f in (REPO / "examples").glob("*/*.py"):
@@ -80,6 +87,8 @@ def _provide_files(folder: Path, text: str) -> None:
     (folder / "doc_base.toml").write_text(SWEEP_BASE, encoding="utf-8")
     for name in re.findall(r'^\s*file\s*=\s*"([^"]+\.csv)"', text, flags=re.M):
         csv = folder / name
+        if csv.exists():
+            continue
         csv.parent.mkdir(parents=True, exist_ok=True)
         csv.write_text("time,value\n0,0\n1,0.1\n2,0.15\n4,0.15\n5,0\n", encoding="utf-8")
 
@@ -91,10 +100,12 @@ def test_every_toml_example_passes_check(where: str, block: str, tmp_path: Path,
         text = _complete(block)
     except tomllib.TOMLDecodeError as exc:
         pytest.fail(f"{where}: the example is not TOML: {exc}")
-    _provide_files(tmp_path, text)
-    path = tmp_path / "doc_example.toml"
+    folder = tmp_path / "docs"
+    folder.mkdir()
+    _provide_files(folder, text)
+    path = folder / "doc_example.toml"
     path.write_text(text, encoding="utf-8")
-    monkeypatch.chdir(tmp_path)
+    monkeypatch.chdir(folder)
     code = main(["check", str(path)])
     err = capsys.readouterr().err
     assert code == 0, f"{where}: `trirotor check` refuses the example:\n{err}\n--- as checked:\n{text}"

@@ -38,7 +38,7 @@ from trirotor.sim.schedule import sample_inputs
 from trirotor.spec.scenario import (
     AXES, DISTURBANCE_INPUTS, STATE_NAMES, FmuControllerSpec, Scenario, SmcTdeSpec, load_scenario, tde_delay,
 )
-from trirotor_control._build import default_build_dir
+from trirotor_control.cbuild import default_build_dir
 
 __all__ = ["CONTROLLER_FMU_NAMES", "ExportRefused", "add_export_arguments", "build_controller_fmus",
            "cmd_export_ssp", "engine_equivalent", "export_notes", "export_ssp", "unexportable"]
@@ -264,7 +264,7 @@ def build_controller_fmus(names: list[str], build_dir: Path | str | None, force:
 
 def add_export_arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``trirotor export-ssp``."""
-    p.add_argument("scenario", type=Path, metavar="SCENARIO")
+    p.add_argument("scenario", type=Path, metavar="SCENARIO", help="the scenario file to export (.toml)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="FILE.ssp", help="the SSP file to write")
     p.add_argument("--fmi-version", choices=("2.0", "3.0"), default="2.0",
                    help="FMI version of the controller FMU (default 2.0; the plant is the scenario's plant.fmu)")
