@@ -4,8 +4,8 @@ A block that declares its ``kind`` (a whole scenario or sweep file) is checked a
 fragment (``[reference.psi]``, ``[[dimension]]``, ...) is checked inside a minimal scenario (or a
 minimal sweep over a minimal base scenario), where the fragment's own tables and keys replace the
 minimal ones. The files an example names are provided in its folder: the shipped scenarios (a
-sweep's ``base``), the example plugin modules (examples/*/*.py) and a small CSV for a ``table``
-signal's ``file``.
+sweep's ``base``), the example plugin modules (examples/*/*.py), a small CSV for a ``table``
+signal's ``file`` and the shipped PX4 log for a ``ulog`` signal's.
 """
 
 from __future__ import annotations
@@ -82,6 +82,10 @@ def _provide_files(folder: Path, text: str) -> None:
         csv = folder / name
         csv.parent.mkdir(parents=True, exist_ok=True)
         csv.write_text("time,value\n0,0\n1,0.1\n2,0.15\n4,0.15\n5,0\n", encoding="utf-8")
+    for name in re.findall(r'^\s*file\s*=\s*"([^"]+\.ulg)"', text, flags=re.M):  # a ulog signal's: the shipped log
+        log = folder / name
+        log.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(REPO / "tests" / "data" / "px4" / "sample.ulg", log)
 
 
 @pytest.mark.parametrize("where,block", examples(), ids=[w for w, _ in examples()])
