@@ -193,6 +193,14 @@ def test_export_ssp_and_build_fmu_controller_from_the_command_line(tmp_path: Pat
     out = tmp_path / "out" / "tracking.ssp"
     assert main(["export-ssp", str(ROOT / "scenarios" / "paper_tracking.toml"), "-o", str(out)]) == 0
     assert zipfile.is_zipfile(out) and str(out) in capsys.readouterr().out
+    comp = tmp_path / "comp.ssp"
+    assert main(["export-ssp", str(ROOT / "scenarios" / "paper_tracking.toml"), "-o", str(comp),
+                 "--delay-compensation", "--fmi-version", "3.0"]) == 0
+    assert "delay_compensation = true" in capsys.readouterr().err
+    ctl = {p.name: p.value for p in read_ssv(str(comp), resource="resources/controller.ssv").parameters}
+    assert ctl["tau_applied_valid"] == "true"
+    with zipfile.ZipFile(comp) as zf:
+        assert "resources/SmcTdeController-fmi3.fmu" in zf.namelist()
     assert main(["export-ssp", str(ROOT / "scenarios" / "hover_tail_servo.toml"), "-o", str(tmp_path / "h.ssp")]) == 2
     assert "tail_servo" in capsys.readouterr().err and not (tmp_path / "h.ssp").exists()
     assert main(["export-ssp", str(ROOT / "scenarios" / "paper_tracking.toml"), "-o", str(tmp_path / "x.zip")]) == 2

@@ -41,7 +41,8 @@ from trirotor.spec.scenario import (
 from trirotor_control._build import default_build_dir
 
 __all__ = ["CONTROLLER_FMU_NAMES", "ExportRefused", "add_export_arguments", "build_controller_fmus",
-           "cmd_export_ssp", "engine_equivalent", "export_notes", "export_ssp", "unexportable"]
+           "cmd_export_ssp", "engine_equivalent", "export_notes", "export_ssp", "unexportable",
+           "with_delay_compensation"]
 
 #: ``trirotor build-fmu`` names of the controller FMUs -> FMI versions.
 CONTROLLER_FMU_NAMES: dict[str, tuple[str, ...]] = {
@@ -107,6 +108,15 @@ def export_notes(sc: Scenario) -> list[str]:
     notes.append("fmpy.ssp starts every connection at 0: on its first step the controller sees zeros and the "
                  "plant gets zero thrust and signals; later steps are the loop above")
     return notes
+
+
+def with_delay_compensation(sc: Scenario) -> Scenario:
+    """``sc`` with ``[actuation] delay_samples = 1, delay_compensation = true``: exported, the
+    controller is told the command that acted, and the loop regulates in an after-the-step engine."""
+    act = sc.actuation.model_copy(update={"delay_samples": 1, "delay_compensation": True})
+    out = sc.model_copy(update={"actuation": act})
+    out._base_dir = sc.base_dir
+    return out
 
 
 def engine_equivalent(sc: Scenario) -> Scenario:
@@ -268,6 +278,10 @@ def add_export_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="FILE.ssp", help="the SSP file to write")
     p.add_argument("--fmi-version", choices=("2.0", "3.0"), default="2.0",
                    help="FMI version of the controller FMU (default 2.0; the plant is the scenario's plant.fmu)")
+    p.add_argument("--delay-compensation", action="store_true",
+                   help="export with [actuation] delay_samples = 1, delay_compensation = true: the controller's "
+                        "TDE is told which command acted, so the loop regulates in engines that exchange values "
+                        "after the step (libcosim, ecos, fmpy.ssp)")
 
 
 def cmd_export_ssp(args: argparse.Namespace) -> int:
@@ -275,6 +289,8 @@ def cmd_export_ssp(args: argparse.Namespace) -> int:
     if args.output.suffix != ".ssp":
         raise BadInput(f"-o {args.output}: the file name must end in .ssp")
     sc = load_scenario(args.scenario)
+    if args.delay_compensation:
+        sc = with_delay_compensation(sc)
     try:
         path = export_ssp(sc, args.output, fmi_version=args.fmi_version)
     except OSError as exc:
@@ -283,6 +299,7 @@ def cmd_export_ssp(args: argparse.Namespace) -> int:
     for note in export_notes(sc):
         print(f"note: {note}", file=sys.stderr)
     print(f"note: an engine that exchanges values after each step (libcosim, ecos, fmpy.ssp) runs this as "
-          f"`trirotor run` of {args.scenario} with [actuation] delay_samples = 1 and [solver] hold_inputs = "
-          "true (docs/ssp.md)", file=sys.stderr)
+          f"`trirotor run` of {args.scenario} with [actuation] delay_samples = 1"
+          f"{', delay_compensation = true' if sc.actuation.delay_compensation else ''} and [solver] "
+          "hold_inputs = true (docs/ssp.md)", file=sys.stderr)
     return EXIT_PASS
