@@ -5,6 +5,7 @@ The command line, the pytest plugin and the sweep workers all call :func:`evalua
 
 from __future__ import annotations
 
+import sys
 import time
 import weakref
 from dataclasses import dataclass, field, fields
@@ -12,22 +13,30 @@ from typing import Any, Callable
 
 import numpy as np
 
-from trirotor_control._build import CBuildError
-from trirotor.sim.controllers import ControllerBuildFailed
+from trirotor_control.cbuild import CBuildError
+from trirotor.sim.controllers import ControllerBuildFailed, run_provenance, sliding_law
 from trirotor.errors import BadInput
 from trirotor.sim.master import Simulator, Trajectory
 from trirotor.sim.native_engine import NativeEngine, unsupported
 from trirotor.fmi.plant import PlantFMU
-from trirotor.analysis.metrics import Verdict, compute_metrics, evaluate_criteria
+from trirotor.analysis.metrics import Verdict, compute_metrics, evaluate_criteria, undefined_reasons
 from trirotor.spec.scenario import Scenario
 
 
 @dataclass
 class RunResult(Trajectory):
-    """A trajectory with its metrics (per axis, None = undefined) and the criteria's verdicts."""
+    """A trajectory with its metrics (per axis, None = undefined), why each undefined one is
+    (``undefined``: axis -> metric -> reason), the criteria's verdicts and what made the result
+    (``provenance``: :func:`trirotor.sim.controllers.run_provenance`)."""
 
     metrics: dict[str, Any] = field(default_factory=dict)
     verdicts: list[Verdict] = field(default_factory=list)
+    undefined: dict[str, dict[str, str]] = field(default_factory=dict)
+
+    @property
+    def provenance(self) -> dict[str, Any]:
+        """The hashes of what made this result (computed when asked: a sweep's rows need none)."""
+        return run_provenance(self.scenario, self.fmu_sha256)
 
     @property
     def passed(self) -> bool:
@@ -38,33 +47,63 @@ class RunResult(Trajectory):
 
 def judge(trajectory: Trajectory) -> RunResult:
     """The metrics and verdicts of a finished (or ended) run."""
+    law = sliding_law(trajectory.scenario)  # the same law, the same bound (17): smc_tde, plugin or FMU
     with np.errstate(all="ignore"):  # undefined metrics are None, not RuntimeWarnings
-        metrics = compute_metrics(trajectory)
-    verdicts = evaluate_criteria(trajectory.scenario, metrics, trajectory.status)
+        metrics = compute_metrics(trajectory, law)
+        reasons = undefined_reasons(trajectory, metrics, law)
+    verdicts = evaluate_criteria(trajectory.scenario, metrics, trajectory.status, reasons)
     base = {f.name: getattr(trajectory, f.name) for f in fields(Trajectory)}
-    return RunResult(**base, metrics=metrics, verdicts=verdicts)
+    return RunResult(**base, metrics=metrics, verdicts=verdicts, undefined=reasons)
 
 
 _ENGINES: "weakref.WeakKeyDictionary[PlantFMU, NativeEngine]" = weakref.WeakKeyDictionary()
 
 
-def simulate(sim: Simulator, sc: Scenario, progress: Callable[[float], None] | None = None) -> Trajectory:
-    """One run on the engine ``solver.engine`` names: the master's Python loop, or the compiled
-    closed loop (native; one per FMU instance, built once) where it supports the scenario."""
+def _notice(message: str) -> None:
+    """A note on stderr, once per process and message (a fallback is said, not repeated per run)."""
+    if message not in _NOTED:
+        _NOTED.add(message)
+        print(f"note: {message}", file=sys.stderr)
+
+
+_NOTED: set[str] = set()
+
+
+def prepare(sim: Simulator, sc: Scenario) -> NativeEngine | None:
+    """The native engine ``sc`` runs on (built once per FMU instance), or None for the Python
+    master: ``engine = "python"``, a scenario the native engine does not support under ``"auto"``,
+    or, under ``"auto"``, a native engine that cannot be built (no C compiler): then the Python
+    master runs, with a note, to the same results. Under ``"native"`` an unsupported scenario is
+    BadInput (exit 2) and an engine that cannot be built ControllerBuildFailed (exit 3). Call it
+    before anything moves: the error comes before the results folder changes."""
     if sc.solver.engine == "python":
-        return sim.run(sc, progress=progress)
+        return None
     plant = sim.plant_for(sc)
     why = unsupported(sc, plant)
     if why is not None:
         if sc.solver.engine == "native":
             raise BadInput(f"{sc.name}: solver.engine = 'native' cannot run this scenario: {why}")
-        return sim.run(sc, progress=progress)
+        return None
     engine = _ENGINES.get(plant)
     if engine is None:
         try:
             engine = _ENGINES[plant] = NativeEngine(plant)
-        except CBuildError as exc:
-            raise ControllerBuildFailed(f"could not build the native engine: {exc}") from None
+        except (CBuildError, OSError) as exc:
+            if sc.solver.engine == "native":
+                raise ControllerBuildFailed(f"could not build the native engine: {exc}") from None
+            _notice(f"solver.engine = 'auto': the native engine could not be built ({str(exc).splitlines()[0]}); "
+                    "the Python master runs instead, to the same results")
+            return None
+    return engine
+
+
+def simulate(sim: Simulator, sc: Scenario, progress: Callable[[float], None] | None = None) -> Trajectory:
+    """One run on the engine ``solver.engine`` names (see :func:`prepare`): the master's Python
+    loop, or the compiled closed loop where it supports the scenario."""
+    engine = prepare(sim, sc)
+    if engine is None:
+        return sim.run(sc, progress=progress)
+    plant = sim.plant_for(sc)
     wall0 = time.perf_counter()
     data, status, message = engine.run(sc, progress=progress)
     t_end = float(data[-1, 0]) if len(data) else 0.0

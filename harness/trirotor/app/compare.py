@@ -21,6 +21,7 @@ import argparse
 import contextlib
 import copy
 import csv
+import hashlib
 import math
 import os
 import re
@@ -35,6 +36,7 @@ from trirotor.errors import EXIT_FAIL, EXIT_PASS, BadInput, WriteError
 from trirotor.analysis.evaluate import RunResult, evaluate
 from trirotor.sim.master import Simulator
 from trirotor.fmi.plant import resolve_fmu
+from trirotor.outputs.lock import FolderLock, ResultsFolder, check_folder_slot, remove
 from trirotor.outputs.report import write_outputs
 from trirotor.spec.scenario import AXES, METRIC_UNITS, SWEEP_KIND, ScenarioError, parse_scenario, read_toml
 from trirotor.spec.schema import check_folder_name, did_you_mean
@@ -56,15 +58,51 @@ UNITS = {**METRIC_UNITS, "hf_torque_rms": "N m"}
 
 @dataclass(frozen=True)
 class Contender:
-    """One controller of a comparison: its label and its ``[controller]`` table."""
+    """One controller of a comparison: its label, its ``[controller]`` table and its folder (the
+    label as a folder name, made distinct from every other contender's by :func:`contenders`)."""
 
     label: str
     controller: dict[str, Any]
+    folder_name: str = ""
 
     @property
     def folder(self) -> str:
-        """The label as a folder (and scenario) name: other characters become '_'."""
-        return check_folder_name(re.sub(r"[^A-Za-z0-9_.-]+", "_", self.label))
+        """The folder (and scenario) name of this contender's results."""
+        return self.folder_name or label_folder(self.label)
+
+
+#: Names in the comparison folder that a contender's folder must not take (its files, and the
+#: .partial / .previous / .lock names a folder's writer uses beside it).
+_RESERVED = ("comparison.csv", "comparison.md", "errors.png", "torques.png", "thrusts.png")
+_AUX = (".partial", ".previous", ".lock")
+_FOLDER_MAX = 100
+
+
+def label_folder(label: str) -> str:
+    """A label as a folder name: characters other than letters, digits, '_', '-', '.' become '_';
+    a long one is cut and given a digest of the whole label, so that two long labels stay apart."""
+    name = re.sub(r"[^A-Za-z0-9_.-]+", "_", label).strip(".") or "controller"
+    if len(name) > _FOLDER_MAX:
+        name = name[: _FOLDER_MAX - 13] + "-" + hashlib.sha256(label.encode()).hexdigest()[:12]
+    return check_folder_name(name)
+
+
+def distinct_folders(labels: list[str]) -> list[str]:
+    """One folder per label, no two alike (compared case-insensitively, for file systems that fold
+    case), none a reserved name or another's .partial/.previous/.lock: a label whose folder is
+    taken gets ``-2``, ``-3``, ... (the comparison lists label and folder side by side)."""
+    natural = [label_folder(x) for x in labels]
+    taken: set[str] = set()
+    out = []
+    for name in natural:
+        candidate, k = name, 1
+        while (candidate.casefold() in taken or candidate in _RESERVED or candidate.endswith(_AUX)
+               or any(candidate.casefold() == (other + aux).casefold() for other in natural for aux in _AUX)):
+            k += 1
+            candidate = f"{name}-{k}"
+        taken.add(candidate.casefold())
+        out.append(candidate)
+    return out
 
 
 def _value(text: str, where: str) -> Any:
@@ -139,7 +177,8 @@ def contenders(data: dict[str, Any], specs: list[str]) -> list[Contender]:
     dup = sorted({x for x in labels if labels.count(x) > 1})
     if dup:
         raise BadInput(f"the comparison names the same controller twice: {', '.join(dup)}")
-    return out
+    folders = distinct_folders(labels)
+    return [Contender(c.label, c.controller, f) for c, f in zip(out, folders)]
 
 
 def scenario_for(data: dict[str, Any], path: Path, c: Contender):
@@ -172,14 +211,50 @@ def _atomic(path: Path):
 
 
 def criteria_count(res: RunResult) -> str:
-    """``met/total`` and how many of the others are undefined for this controller."""
-    met = sum(v.passed for v in res.verdicts)
-    undefined = sum(v.value is None for v in res.verdicts)
-    return f"{met}/{len(res.verdicts)}" + (f" ({undefined} undefined)" if undefined else "")
+    """``met/total`` and how many of the others are undefined (skipped ones are said apart)."""
+    skipped = sum(v.skipped for v in res.verdicts)
+    met = sum(v.passed and not v.skipped for v in res.verdicts)
+    undefined = sum(v.value is None and not v.skipped for v in res.verdicts)
+    extra = [f"{undefined} undefined"] * bool(undefined) + [f"{skipped} skipped"] * bool(skipped)
+    return f"{met}/{len(res.verdicts) - skipped}" + (f" ({', '.join(extra)})" if extra else "")
 
 
 def _fmt(v: float | None) -> str:
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.4g}"
+
+
+def display_name(c: Contender, res: RunResult) -> str:
+    """The contender as figures and tables name it: the scenario's own controller says what it is
+    (``scenario (smc_tde)``, ``scenario (pd_feedforward:PdFeedforward)``), never a bare "scenario"."""
+    if not c.label.startswith("scenario"):
+        return c.label
+    ctrl = res.scenario.controller
+    what = getattr(ctrl, "class_", None) or getattr(ctrl, "class_name", None) or getattr(ctrl, "type", "?")
+    if what == "python":
+        what = c.controller.get("class", "python")
+    elif what == "fmu":
+        what = f"fmu {Path(str(c.controller.get('path', 'SmcTdeController.fmu'))).name}"
+    return f"{c.label} ({what})"
+
+
+#: What the comparison ranks by, as comparison.md states it.
+RANK_KEY = ("verdict (PASS first), then criteria met (more first), then the largest of the three "
+            "axes' rms_error (smaller first)")
+
+
+def _worst(res: RunResult, metric: str) -> float:
+    m = table_metrics(res)
+    vals = [m[a][metric] for a in AXES if m[a][metric] is not None and math.isfinite(m[a][metric])]
+    return max(vals) if vals else math.inf
+
+
+def ranked(results: list[tuple[Contender, RunResult]]) -> list[tuple[Contender, RunResult]]:
+    """The contenders best first, by :data:`RANK_KEY` (ties keep the command line's order)."""
+    def key(item: tuple[int, tuple[Contender, RunResult]]):
+        i, (_, res) = item
+        return (not res.passed, -sum(v.passed for v in res.verdicts), _worst(res, "rms_error"), i)
+
+    return [cr for _, cr in sorted(enumerate(results), key=key)]
 
 
 def write_table(results: list[tuple[Contender, RunResult]], outdir: Path) -> list[dict[str, Any]]:
@@ -217,7 +292,7 @@ def write_figures(results: list[tuple[Contender, RunResult]], outdir: Path) -> l
                 if r.data.shape[0] < 2:
                     continue
                 y = get(r, AXES[i]) if get else r.column(f"f{i + 1}")
-                ax.plot(r.column("time"), y, linewidth=0.9, label=c.label)
+                ax.plot(r.column("time"), y, linewidth=0.9, label=display_name(c, r))
             ax.set_ylabel((AXES[i] if get else f"f{i + 1}") + f": {ylabel}", fontsize=8)
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=7, loc="upper right")
@@ -238,15 +313,24 @@ def write_report(scenario_name: str, results: list[tuple[Contender, RunResult]],
              f"Every controller ran the identical scenario (plant, references, disturbances, seeds, "
              f"solver, criteria); only `[controller]` differs. `hf_torque_rms` is the RMS of the applied "
              f"torque above {CHATTER_CUTOFF_HZ:g} Hz (chattering, docs/compare.md). Cells: phi / theta / psi.", "",
-             "| controller | verdict | criteria met | " + " | ".join(f"{k} [{UNITS[k]}]" for k in TABLE_METRICS) + " |",
-             "|---|---|---|" + "---|" * len(TABLE_METRICS)]
-    for c, res in results:
+             f"Ranked by {RANK_KEY}; the best is marked **best**.", "",
+             "| rank | controller | verdict | criteria met | " + " | ".join(f"{k} [{UNITS[k]}]" for k in TABLE_METRICS) + " |",
+             "|---|---|---|---|" + "---|" * len(TABLE_METRICS)]
+    for i, (c, res) in enumerate(ranked(results), start=1):
         m = table_metrics(res)
         verdict = ("PASS" if res.passed else "FAIL") + ("" if res.status == "ok" else f" ({res.status})")
         cells = [" / ".join(_fmt(m[a][k]) for a in AXES) for k in TABLE_METRICS]
-        lines.append(f"| {c.label} | {verdict} | {criteria_count(res)} | " + " | ".join(cells) + " |")
-    lines += ["", "A criterion whose metric the controller does not define (reaching_margin without S and K, "
-              "h_error_rms without h_hat) counts as not met.", "",
+        name = f"**{display_name(c, res)}** (best)" if i == 1 else display_name(c, res)
+        lines.append(f"| {i} | {name} | {verdict} | {criteria_count(res)} | " + " | ".join(cells) + " |")
+    undefined = [(c, v) for c, res in results for v in res.verdicts if v.value is None]
+    lines += ["", "A criterion whose metric the controller does not define (reaching_margin without S and a "
+              "stated law, h_error_rms without h_hat) counts as not met, unless it says undefined = \"skip\"."]
+    if undefined:
+        lines += [""] + [f"- {c.label}: {v.metric} on {v.axis}: {v.outcome()} ({v.value_text()})" for c, v in undefined]
+    if any(c.folder != label_folder(c.label) for c, _ in results):
+        lines += ["", "Labels whose folder names would coincide were given distinct folders: "
+                  + ", ".join(f"{c.label} -> {c.folder}/" for c, _ in results)]
+    lines += ["",
               "Each controller's own results (timeseries, metrics.json, report): "
               + ", ".join(f"[{c.label}]({res.scenario.name}/report.md)" for c, res in results), ""]
     for f in figures:
@@ -268,20 +352,25 @@ def run_comparison(path: Path, specs: list[str], output: Path, fmu: Path | None 
         except ScenarioError as exc:
             raise ScenarioError(path, [f"--controller {c.label}: {p}" for p in exc.problems]) from None
     outdir = output / base.name / "compare"
-    results = []
-    with Simulator(resolve_fmu(fmu)) as sim:
+    fmu_path = resolve_fmu(fmu)
+    # One writer: the scenario's folder (a run of it replaces the whole tree) and the comparison's.
+    with FolderLock(output / base.name), ResultsFolder(outdir) as folder, Simulator(fmu_path) as sim:
+        folder.retire()  # the old comparison is not current while this one runs (compare.previous)
+        stage = folder.stage()
+        results = []
         for c, sc in scenarios:
             print(f"== {base.name} with {c.label}", flush=True)
             res = evaluate(sim, sc)
-            write_outputs(res, outdir / sc.name, figures=False, fmu_path=sim.plant_for(sc).fmu_path)
+            write_outputs(res, stage / sc.name, figures=False, fmu_path=sim.plant_for(sc).fmu_path)
             results.append((c, res))
             print(f"   {'PASS' if res.passed else 'FAIL'} ({res.status}; {res.wall_time:.2f} s)", flush=True)
-    try:
-        write_table(results, outdir)
-        figs = write_figures(results, outdir) if figures else []
-        write_report(base.name, results, outdir, figs)
-    except OSError as exc:
-        raise WriteError(f"cannot write the comparison to {outdir}: {exc}") from None
+        try:
+            write_table(results, stage)
+            figs = write_figures(results, stage) if figures else []
+            write_report(base.name, results, stage, figs)
+        except OSError as exc:
+            raise WriteError(f"cannot write the comparison to {stage}: {exc}") from None
+        folder.commit()
     return results, outdir
 
 
@@ -309,14 +398,18 @@ def run_sweep_comparison(path: Path, specs: list[str], output: Path, fmu: Path |
     outdir = output / sweep.name / "compare"
     fmu_path = resolve_fmu(fmu)
     results = []
-    for c, sw in sweeps:
-        print(f"== sweep {sweep.name} with {c.label}: {sw.n_runs} runs", flush=True)
-        outcome = run_sweep(sw, outdir / sw.name, fmu_path, workers=workers, figures=False, progress=False)
-        results.append((c, outcome.summary))
-    try:
-        _write_sweep_comparison(sweep.name, results, outdir)
-    except OSError as exc:
-        raise WriteError(f"cannot write the comparison to {outdir}: {exc}") from None
+    with FolderLock(outdir):
+        check_folder_slot(outdir, "comparison folder")
+        for stale in ("comparison.md", "comparison.md.partial"):  # it would describe the old runs
+            remove(outdir / stale)
+        for c, sw in sweeps:
+            print(f"== sweep {sweep.name} with {c.label}: {sw.n_runs} runs", flush=True)
+            outcome = run_sweep(sw, outdir / sw.name, fmu_path, workers=workers, figures=False, progress=False)
+            results.append((c, outcome.summary))
+        try:
+            _write_sweep_comparison(sweep.name, results, outdir)
+        except OSError as exc:
+            raise WriteError(f"cannot write the comparison to {outdir}: {exc}") from None
     return results, outdir
 
 
@@ -328,17 +421,26 @@ def _write_sweep_comparison(name: str, results: list[tuple[Contender, dict]], ou
              "Every controller ran the same draws (the sweep's seed and dimensions; only `[controller]` "
              "differs). Cells: the median and the 95th percentile over the finished runs of the largest of "
              "the three axes' values.", "",
-             "| controller | runs passed | " + " | ".join(f"{m} [{UNITS[m]}] p50 / p95" for m in SWEEP_TABLE) + " |",
-             "|---|---|" + "---|" * len(SWEEP_TABLE)]
-    for c, s in results:
-        cells = []
-        for m in SWEEP_TABLE:
-            stats = [s["metrics"].get(f"{m}.{a}", {}) for a in AXES]
-            p50 = [x.get("p50") for x in stats if x.get("n")]
-            p95 = [x.get("p95") for x in stats if x.get("n")]
-            cells.append(f"{_fmt(max(p50)) if p50 else '-'} / {_fmt(max(p95)) if p95 else '-'}")
+             "Ranked by the pass rate (higher first), then the 95th percentile of max_error (smaller "
+             "first); the best is marked **best**.", "",
+             "| rank | controller | runs passed | " + " | ".join(f"{m} [{UNITS[m]}] p50 / p95" for m in SWEEP_TABLE) + " |",
+             "|---|---|---|" + "---|" * len(SWEEP_TABLE)]
+
+    def worst(s: dict, m: str, q: str) -> float | None:
+        vals = [x.get(q) for x in (s["metrics"].get(f"{m}.{a}", {}) for a in AXES) if x.get("n")]
+        vals = [v for v in vals if v is not None]
+        return max(vals) if vals else None
+
+    def key(item: tuple[int, tuple[Contender, dict]]):
+        i, (_, s) = item
+        p95 = worst(s, "max_error", "p95")
+        return (-(s["pass_rate"] or 0.0), math.inf if p95 is None else p95, i)
+
+    for rank, (_, (c, s)) in enumerate(sorted(enumerate(results), key=key), start=1):
+        cells = [f"{_fmt(worst(s, m, 'p50'))} / {_fmt(worst(s, m, 'p95'))}" for m in SWEEP_TABLE]
         rate = s["pass_rate"]
-        lines.append(f"| {c.label} | {s['passed']}/{s['runs_recorded']} ({100 * (rate or 0):.0f} %) | "
+        shown = f"**{c.label}** (best)" if rank == 1 else c.label
+        lines.append(f"| {rank} | {shown} | {s['passed']}/{s['runs_recorded']} ({100 * (rate or 0):.0f} %) | "
                      + " | ".join(cells) + " |")
     lines += ["", "Each controller's runs: " + ", ".join(f"`{c.label}/runs.csv`" for c, _ in results), ""]
     with _atomic(outdir / "comparison.md") as fh:
@@ -352,8 +454,9 @@ def add_compare_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", action="append", default=[], metavar="NAME[:param=value,...]",
                    help="a controller to compare (repeatable): scenario, " + ", ".join(BASELINES)
                         + " or package.module:Class")
-    p.add_argument("-o", "--output", type=Path, default=Path("results"))
-    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("-o", "--output", type=Path, default=Path("results"),
+                   help="results folder (default: results); the comparison goes to <output>/<scenario>/compare/")
+    p.add_argument("--no-figures", action="store_true", help="skip the overlay PNG figures")
     p.add_argument("--fmu", type=Path, default=None, help="use this FMU instead of building ours")
     p.add_argument("--workers", type=int, default=None, help="local Dask workers for a sweep (default: one per core)")
 
@@ -366,13 +469,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
         return EXIT_PASS if all(s["pass_rate"] == 1.0 for _, s in sweeps) else EXIT_FAIL
     results, outdir = run_comparison(args.scenario, args.controller, args.output, args.fmu,
                                      figures=not args.no_figures)
-    width = max(len(c.label) for c, _ in results)
+    order = ranked(results)
+    names = [display_name(c, r) + (" *" if i == 0 else "") for i, (c, r) in enumerate(order)]
+    width = max(len("controller"), *(len(n) for n in names))
     print(f"\n{'controller':<{width}}  verdict  {'criteria met':<18}" + "  ".join(f"{k:>13}" for k in ("rms_error", "max_error", "hf_torque_rms")))
-    for c, res in results:
+    for name, (c, res) in zip(names, order):
         m = table_metrics(res)
         worst = [max((m[a][k] for a in AXES if m[a][k] is not None), default=None)
                  for k in ("rms_error", "max_error", "hf_torque_rms")]
-        print(f"{c.label:<{width}}  {'PASS' if res.passed else 'FAIL':<7}  {criteria_count(res):<18}"
+        print(f"{name:<{width}}  {'PASS' if res.passed else 'FAIL':<7}  {criteria_count(res):<18}"
               + "  ".join(f"{_fmt(v):>13}" for v in worst))
-    print(f"(largest of the three axes; all metrics in {outdir / 'comparison.md'})")
+    print(f"(* best; ranked by {RANK_KEY}; values: the largest of the three axes; all metrics in "
+          f"{outdir / 'comparison.md'})")
     return EXIT_PASS if all(r.passed for _, r in results) else EXIT_FAIL

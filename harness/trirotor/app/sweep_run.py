@@ -24,6 +24,7 @@ import argparse
 import asyncio
 import atexit
 import functools
+import hashlib
 import json
 import os
 import pickle
@@ -47,6 +48,9 @@ from trirotor.outputs.sweep_report import (
     write_report, write_summary,
 )
 from trirotor.spec.sweep_spec import LOST, Chunk, Sweep, check_runs, load_sweep, planned_run, validate_runs
+from trirotor.outputs.lock import FolderLock, check_folder_slot
+from trirotor.outputs.report import versions
+from trirotor.sim.controllers import c_library_sha256
 
 #: Seconds of work a task aims at (a batch of runs): Dask's cost per task is a few ms.
 TARGET_TASK_S = 0.5
@@ -268,6 +272,32 @@ def check_scheduler_address(address: str) -> str:
     return address
 
 
+#: A plain TCP connect to the scheduler first: a refused connection (nothing listens there) is
+#: reported at once, where distributed's connect would retry it until its full timeout.
+TCP_CONNECT_TIMEOUT_S = 5.0
+
+
+def _tcp_reachable(address: str, timeout: float) -> None:
+    """SweepRefused at once when a tcp:// (or bare HOST:PORT) address refuses the connection or
+    its host does not resolve; other protocols are left to distributed."""
+    import socket
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    scheme, loc = parse_address(address)
+    if scheme != "tcp":
+        return
+    host, port = parse_host_port(loc)
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except socket.timeout:
+        raise SweepRefused(f"cannot reach the Dask scheduler {address}: no TCP connection within "
+                           f"{timeout:g} s (is the host up, and the port open?)") from None
+    except OSError as exc:  # ConnectionRefusedError, an unknown host, no route
+        raise SweepRefused(f"cannot reach the Dask scheduler {address}: {exc.strerror or exc} "
+                           "(is the scheduler running, and is the address right?)") from None
+
+
 def probe_scheduler(address: str, timeout: float | None = None) -> None:
     """Connect, ask for the scheduler's identity and check the answer within ``timeout`` s: an
     address where nothing listens, or where something that is not a Dask scheduler (an HTTP
@@ -275,6 +305,7 @@ def probe_scheduler(address: str, timeout: float | None = None) -> None:
     from distributed.comm import connect
 
     timeout = SCHEDULER_TIMEOUT_S if timeout is None else timeout
+    _tcp_reachable(address, min(timeout, TCP_CONNECT_TIMEOUT_S))
 
     async def ask() -> Any:
         comm = await connect(address, timeout=timeout)
@@ -295,14 +326,30 @@ def probe_scheduler(address: str, timeout: float | None = None) -> None:
         raise SweepRefused(f"{address} answered, but not as a Dask scheduler")
 
 
+#: Tries at starting the local cluster: a worker killed while it starts ("Nanny failed to start")
+#: fails the whole LocalCluster, which then closes what it started; a fresh one is started instead.
+CLUSTER_START_TRIES = 3
+
+
 def _local_cluster(workers: int | None):
     import logging
 
-    from distributed import LocalCluster
+    import distributed
 
     n = workers if workers else (os.cpu_count() or 1)
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                        silence_logs=logging.ERROR)
+    last: BaseException | None = None
+    for attempt in range(1, CLUSTER_START_TRIES + 1):
+        try:
+            return distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                            dashboard_address=":0", silence_logs=logging.ERROR)
+        except Exception as exc:  # noqa: BLE001 - a worker process died while the cluster started
+            last = exc
+            if attempt < CLUSTER_START_TRIES:
+                print(f"note: the local Dask cluster did not start ({type(exc).__name__}: {exc}); "
+                      f"starting it again ({attempt + 1} of {CLUSTER_START_TRIES})", file=sys.stderr)
+                time.sleep(0.5 * attempt)
+    raise RuntimeError(f"the local Dask cluster could not start in {CLUSTER_START_TRIES} tries: "
+                       f"{type(last).__name__}: {last}")
 
 
 def _check_workers(client, fmu: str, sha: str) -> None:
@@ -334,6 +381,51 @@ def _read_manifest(manifest: Path) -> dict[str, Any]:
     return old
 
 
+def _uses_c(sweep: Sweep) -> bool:
+    """The runs may run compiled C of ours (the C controller, the native engine)."""
+    data = sweep.base_data
+    ctrl, solver = data.get("controller", {}), data.get("solver", {})
+    paths = {d.path for d in sweep.dimension}
+    return (isinstance(ctrl, dict) and ctrl.get("implementation") == "c") or \
+        (isinstance(solver, dict) and solver.get("engine") in ("native", "auto")) or \
+        bool(paths & {"controller.implementation", "solver.engine"})
+
+
+def sweep_provenance(sweep: Sweep, fmu_sha: str) -> dict[str, Any]:
+    """What the sweep's rows depend on: the definition's parts (Sweep.definition_parts), the plant
+    FMU's sha256 and, where the runs use it, the C library's; ``hash`` covers them all."""
+    parts: dict[str, Any] = {"definition": sweep.definition_parts(), "plant_fmu_sha256": fmu_sha}
+    if _uses_c(sweep):
+        parts["c_library_sha256"] = c_library_sha256()
+    text = json.dumps(parts, sort_keys=True, separators=(",", ":"))
+    return {"hash": hashlib.sha256(text.encode()).hexdigest(), "parts": parts}
+
+
+def _what_changed(old: Any, new: dict[str, Any]) -> str:
+    """The parts of the definition that differ between a manifest's provenance and this sweep's."""
+    if not isinstance(old, dict) or not isinstance(old.get("parts"), dict):
+        return "the sweep file, its base scenario or a file they read changed"
+    o, n = old["parts"], new["parts"]
+    od, nd = o.get("definition", {}) if isinstance(o.get("definition"), dict) else {}, n["definition"]
+    said = []
+    if od.get("format") != nd["format"]:
+        said.append("the hash format (an older trirotor wrote the manifest)")
+    if od.get("sweep") != nd["sweep"]:
+        said.append("the sweep file changed")
+    if od.get("base_scenario") != nd["base_scenario"]:
+        said.append("the base scenario changed")
+    of, nf = od.get("files", {}) if isinstance(od.get("files"), dict) else {}, nd["files"]
+    for name in sorted(set(of) | set(nf)):
+        if of.get(name) != nf.get(name):
+            how = "is new" if name not in of else "is gone" if name not in nf else "changed"
+            said.append(f"the file {name} {how}")
+    if o.get("plant_fmu_sha256") != n["plant_fmu_sha256"]:
+        said.append(f"the plant FMU changed ({str(o.get('plant_fmu_sha256'))[:12]} -> {n['plant_fmu_sha256'][:12]})")
+    if o.get("c_library_sha256") != n.get("c_library_sha256"):
+        said.append("the C library's sources changed")
+    return "; ".join(said) or "the sweep definition changed"
+
+
 def _resume_state(sweep: Sweep, outdir: Path, fmu_sha: str) -> bytearray | None:
     """For --resume, read only: the runs already done (None when there is nothing to resume)."""
     runs_csv, manifest = outdir / "runs.csv", outdir / "sweep.json"
@@ -342,12 +434,14 @@ def _resume_state(sweep: Sweep, outdir: Path, fmu_sha: str) -> bytearray | None:
     if not manifest.is_file():
         raise SweepRefused(f"{runs_csv}: cannot resume: {manifest.name} (the sweep's hash) is missing")
     old = _read_manifest(manifest)
-    h = sweep.definition_hash()
-    if old["hash"] != h:
+    prov, old_prov = sweep_provenance(sweep, fmu_sha), old.get("provenance")
+    same = old["hash"] == sweep.definition_hash() and (  # a manifest of an older version has no provenance
+        not isinstance(old_prov, dict) or old_prov.get("hash") == prov["hash"])
+    if not same:
         raise SweepRefused(
             f"{runs_csv}: cannot resume: it comes from a different sweep definition (hash "
-            f"{old['hash'][:12]}, this sweep {h[:12]}); the sweep file, its base scenario or a file "
-            f"they read changed. Remove {outdir} or write to another folder with -o.")
+            f"{old['hash'][:12]}, this sweep {sweep.definition_hash()[:12]}): {_what_changed(old_prov, prov)}. "
+            f"Remove {outdir} or write to another folder with -o.")
     try:
         done = scan_runs(runs_csv, sweep.columns, sweep.n_runs)
     except (OSError, UnicodeDecodeError, ValueError) as exc:
@@ -397,8 +491,10 @@ def _start_outdir(sweep: Sweep, outdir: Path, resume: bool, fmu_sha: str) -> Non
         for f in _outputs_in(outdir, ("summary.json", "report.md", "report.html")):
             f.unlink()
     tmp = outdir / "sweep.json.partial"
+    prov = sweep_provenance(sweep, fmu_sha)
     tmp.write_text(json.dumps({
-        "sweep": sweep.name, "hash": sweep.definition_hash(), "sweep_file": str(sweep.path),
+        "sweep": sweep.name, "hash": sweep.definition_hash(), "provenance": prov, "versions": versions(),
+        "sweep_file": str(sweep.path),
         "base": str(sweep.base_path), "runs": sweep.n_runs, "fmu_sha256": fmu_sha,
         "files_read": {k: str(v) for k, v in sweep.files_read().items()},
         "definition": sweep.model_dump(mode="json"),
@@ -592,7 +688,18 @@ def _dask_logs_off(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 
 @_dask_logs_off
-def run_sweep(
+def run_sweep(sweep: Sweep, outdir: Path, fmu: Path, **kwargs: Any) -> SweepOutcome:
+    """:func:`run_unlocked` (its arguments) holding the folder's lock: a second sweep, run or
+    compare writing ``outdir`` refuses at once (FolderBusy, exit 4, with this process's pid)."""
+    outdir = Path(outdir)
+    with FolderLock(outdir):
+        check_folder_slot(outdir, "sweep folder")
+        if outdir.is_symlink():  # dangling (check_folder_slot refuses any other): holds no result
+            outdir.unlink()
+        return run_unlocked(sweep, outdir, fmu, **kwargs)
+
+
+def run_unlocked(
     sweep: Sweep,
     outdir: Path,
     fmu: Path,
@@ -701,8 +808,10 @@ def _finish(sweep: Sweep, outdir: Path, sha: str, ran: int, t_start: float, stat
 
 def add_sweep_arguments(s: argparse.ArgumentParser) -> None:
     """The arguments of ``trirotor sweep`` (the parser lives in trirotor.app.cli)."""
-    s.add_argument("sweep", type=Path, metavar="SWEEP")
-    s.add_argument("-o", "--output", type=Path, default=Path("results"))
+    s.add_argument("sweep", type=Path, metavar="SWEEP",
+                   help="a sweep file (kind = \"trirotor.sweep\"): a base scenario and the dimensions to vary")
+    s.add_argument("-o", "--output", type=Path, default=Path("results"),
+                   help="results folder (default: results); the sweep writes <output>/<name>/ (name: the sweep's)")
     s.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (tcp://HOST:PORT)")
     s.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
     s.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
@@ -710,7 +819,8 @@ def add_sweep_arguments(s: argparse.ArgumentParser) -> None:
     s.add_argument("--batch-size", type=int, default=None, metavar="N",
                    help=f"runs per Dask task (default: sized to about {TARGET_TASK_S:g} s of work)")
     s.add_argument("--export-run", type=int, default=None, metavar="N",
-                   help="write run N as a scenario file <output>/<sweep>/<sweep>-<N>.toml and exit")
+                   help="write run N as a scenario file <output>/<name>/<name>-<N>.toml and exit (name: the "
+                        "sweep's name field, N zero-padded to the largest run id, e.g. inertia_mismatch-017.toml)")
     s.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
 

@@ -26,14 +26,15 @@ import math
 import os
 import platform
 import shutil
-import subprocess
 import sys
 import tempfile
 import zipfile
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from trirotor.fmi.fmu_build import COMPILE_FLAGS, FMU_SRC, FmuBuildError, default_build_dir
+from trirotor_control import cbuild
+
+from trirotor.fmi.fmu_build import FMU_SRC, FmuBuildError, default_build_dir
 
 __all__ = ["SOURCE_IDENTIFIER", "SOURCE_OUTPUTS", "SOURCE_SRC", "TABLE_FILE", "ensure_source_fmu",
            "write_signal_table"]
@@ -77,10 +78,9 @@ def _binary_folder(fmi_version: str) -> str:
 
 
 def _compile_command(fmi_version: str, output: Path, src: Path) -> list[str]:
-    cc = os.environ.get("CC", "").strip() or "cc"
-    return [*cc.split(), *COMPILE_FLAGS, "-shared", f"-I{src / 'include'}", f"-I{src / 'source'}",
-            f"-I{src / 'fmi'}", "-o", str(output), *(str(src / s) for s in _sources(fmi_version)),
-            "-Wl,--no-undefined", "-lm"]
+    """The one C build's command (trirotor_control.cbuild: $CC, the FMU flag set) for this FMU."""
+    return cbuild.compile_command([src / s for s in _sources(fmi_version)], output, flags=cbuild.FMU_FLAGS,
+                                  include_dirs=(src / "include", src / "source", src / "fmi"))
 
 
 def _stamp(fmi_version: str) -> bytes:
@@ -114,14 +114,9 @@ def _build_template(fmi_version: str, build_dir: Path) -> Path:
     build_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=build_dir, prefix=".source-fmu-build-") as tmp:
         library = Path(tmp) / f"{SOURCE_IDENTIFIER}.so"
-        command = _compile_command(fmi_version, library, FMU_SRC)
-        try:
-            result = subprocess.run(command, capture_output=True, text=True, check=False)
-        except OSError as e:
-            raise FmuBuildError(f"cannot run the C compiler {command[0]!r} (set CC?): {e}") from e
-        if result.returncode != 0:
-            raise FmuBuildError(f"compiling the signal-source FMU failed (exit code {result.returncode}): "
-                                f"{' '.join(command)}", (result.stdout + result.stderr).strip())
+        cbuild.compile_shared_library([FMU_SRC / s for s in _sources(fmi_version)], library,
+                                      what="the signal-source FMU", error=FmuBuildError, flags=cbuild.FMU_FLAGS,
+                                      include_dirs=(FMU_SRC / "include", FMU_SRC / "source", FMU_SRC / "fmi"))
         partial = Path(tmp) / "template.partial"
         with zipfile.ZipFile(partial, "w") as zf:
             _add(zf, "modelDescription.xml", (SOURCE_SRC / description).read_bytes())

@@ -13,11 +13,13 @@ continuous-time signals the integrator evaluates at every stage. The parts, each
 from __future__ import annotations
 
 import collections
+import contextlib
+import gc
 import math
 import time as _time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -144,6 +146,8 @@ def _reporter(ctrl: LoopController) -> Callable[[float, tuple], None]:
     def report(t: float, tau) -> None:
         try:
             report_applied(tau)
+        except ControllerFailed:
+            raise
         except Exception as exc:  # noqa: BLE001 - any failure of the controller ends the run
             raise ControllerFailed(f"report_applied: {type(exc).__name__}: {exc} (t = {t:.6g} s)") from None
 
@@ -272,6 +276,20 @@ def configure_plant(plant: PlantFMU, sc: Scenario, constant_inputs: dict[str, fl
     plant.configure(params, sc.initial.as_tuple(), inputs, start_time=0.0)
 
 
+@contextlib.contextmanager
+def _no_gc_pauses() -> Iterator[None]:
+    """The cyclic garbage collector off during a run's loop, back as it was after: the loop makes
+    thousands of tuples a run (rows, inputs), which trigger collections that find nothing (no
+    cycles are made), about 6 % of the loop. Reference counting still frees everything."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 class Simulator:
     """Runs scenarios on one FMU instance; reuse it for many runs (the instance is reset between)."""
 
@@ -319,7 +337,8 @@ class Simulator:
             ctrl = make_controller(scenario)
             columns = (COLUMNS + ctrl.extra_columns + (() if scenario.sensors.ideal else MEASURED_COLUMNS)
                        + (() if scenario.plant.ideal_actuators else APPLIED_COLUMNS))
-            self._loop(scenario, plant, ctrl, rows, recorded, progress)
+            with _no_gc_pauses():
+                self._loop(scenario, plant, ctrl, rows, recorded, progress)
         except FmuError as exc:
             status, message = "fmu-error", str(exc)
         except (Diverged, NonFiniteState) as exc:
@@ -354,13 +373,17 @@ class Simulator:
             step = plant.cs_step_function(schedule.varying)
             integrator = _from_plant_at_start(FmuStep(step, plant.states, sc.Ts, schedule), plant, restart)
             return full, held_inputs(full, plant, integrator) if schedule is not full else integrator, actuate
-        derivs = plant.derivative_function(schedule.varying)
         # Our FMU declares completedIntegratorStepNotNeeded; another FMU may need the call.
         completed = plant.completed_step_function() if plant.needs_completed_integrator_step else None
         if sc.solver.method == "scipy":
+            derivs = plant.derivative_function(schedule.varying)
             integrator = Adaptive(derivs, sc.Ts, schedule, sc.solver.rtol, sc.solver.atol, completed)
         else:
-            integrator = Rk4(derivs, sc.Ts, m, schedule, completed, nx=plant.nx)
+            # Inert actuator states (tau_motor = tau_servo = 0) stay out of RK4: their derivatives
+            # are 0, so RK4 would return them unchanged; leaving them out is the same numbers.
+            nx = plant.active_states() if completed is None else plant.nx
+            derivs = plant.derivative_function(schedule.varying, nx)
+            integrator = Rk4(derivs, sc.Ts, m, schedule, completed, nx=nx)
         integrator = _from_plant_at_start(integrator, plant, restart)
         return full, held_inputs(full, plant, integrator) if schedule is not full else integrator, actuate
 
@@ -378,7 +401,7 @@ class Simulator:
         max_angle, max_rate = sc.bounds.max_abs_angle, sc.bounds.max_abs_rate
         N, Ts, append = sc.n_samples, sc.Ts, rows.append
         every = max(1, (N + 1) // 50)
-        x = plant.states()
+        x = plant.states()[: getattr(integrator, "nx", None)]  # the states the integrator advances
         for k in range(N + 1):
             t = k * Ts
             if not (abs(x[0]) <= max_angle and abs(x[1]) <= max_angle and abs(x[2]) <= max_angle
@@ -391,6 +414,8 @@ class Simulator:
                 else:
                     y1, y2 = measure(k, x)
                     u = step(t, y1, y2, x1d, x2d_k[k], x2dd_k[k])
+            except ControllerFailed:  # a checked controller (sim.controllers) says what failed
+                raise
             except Exception as exc:  # noqa: BLE001 - any failure of the controller ends the run
                 raise ControllerFailed(f"{type(exc).__name__}: {exc} (t = {t:.6g} s)") from None
             chk = u[0] + u[1] + u[2]
