@@ -38,7 +38,7 @@ from trirotor.sim.schedule import sample_inputs
 from trirotor.spec.scenario import (
     AXES, DISTURBANCE_INPUTS, STATE_NAMES, FmuControllerSpec, Scenario, SmcTdeSpec, load_scenario, tde_delay,
 )
-from trirotor_control._build import default_build_dir
+from trirotor_control.cbuild import default_build_dir
 
 __all__ = ["CONTROLLER_FMU_NAMES", "ExportRefused", "add_export_arguments", "build_controller_fmus",
            "cmd_export_ssp", "engine_equivalent", "export_notes", "export_ssp", "unexportable",

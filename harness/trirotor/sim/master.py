@@ -226,9 +226,10 @@ class _FromPlantAtStart:
 
     def __init__(self, inner, plant: PlantFMU) -> None:
         inner_advance, states = inner.advance, plant.states
+        self.nx = nx = getattr(inner, "nx", None)  # the states the inner integrator advances
 
         def advance(k: int, t: float, x: list[float]) -> list[float]:
-            return inner_advance(k, t, states() if k == 0 else x)
+            return inner_advance(k, t, states()[:nx] if k == 0 else x)
 
         self.advance = advance
 
@@ -243,6 +244,7 @@ class _HeldInputs:
 
     def __init__(self, names: tuple[str, ...], values: list[tuple[float, ...]], plant: PlantFMU, inner) -> None:
         set_values, inner_advance = plant.real_setter(names), inner.advance
+        self.nx = getattr(inner, "nx", None)  # the states the inner integrator advances
 
         def advance(k: int, t: float, x: list[float]) -> list[float]:
             set_values(t, values[k])
