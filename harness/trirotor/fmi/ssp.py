@@ -181,12 +181,12 @@ def _system_structure(name: str, description: str, components: Sequence[SspCompo
     for w in connections:
         ET.SubElement(wires, _q(SSD_NS, "Connection"), startElement=w.start_element,
                       startConnector=w.start_connector, endElement=w.end_element, endConnector=w.end_connector)
-    experiment = ET.SubElement(root, _q(SSD_NS, "DefaultExperiment"), startTime="0", stopTime=repr(stop_time))
-    # libcosim reads a fixed step from this annotation (its ssp_parser); others ignore it
-    notes = ET.SubElement(experiment, _q(SSD_NS, "Annotations"))
+    # libcosim reads its fixed step from this annotation of the system (its ssp_parser); others ignore it
+    notes = ET.SubElement(system, _q(SSD_NS, "Annotations"))
     note = ET.SubElement(notes, _q(SSC_NS, "Annotation"), type="org.open-simulation-platform")
     info = ET.SubElement(note, _q(OSP_NS, "SimulationInformation"))
     ET.SubElement(info, _q(OSP_NS, "FixedStepMaster"), description="FixedStepAlgorithm", stepSize=repr(step_size))
+    ET.SubElement(root, _q(SSD_NS, "DefaultExperiment"), startTime="0", stopTime=repr(stop_time))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
@@ -215,8 +215,8 @@ def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, stored: bool = False) -
 def write_ssp(path: Path | str, name: str, components: Sequence[SspComponent], connections: Sequence[SspConnection],
               *, stop_time: float, step_size: float, description: str = "") -> Path:
     """Write an SSP 1.0 archive at ``path`` and return it: ``SystemStructure.ssd`` (one system
-    ``name``; ``DefaultExperiment`` from 0 to ``stop_time`` [s], ``step_size`` [s] in the OSP
-    annotation), ``resources/<fmu file>`` for each component and ``resources/<component>.ssv``
+    ``name``; ``DefaultExperiment`` from 0 to ``stop_time`` [s], ``step_size`` [s] in the system's
+    OSP annotation, which libcosim reads), ``resources/<fmu file>`` for each component and ``resources/<component>.ssv``
     for each component with values. Every name is checked against the FMUs first
     (:class:`SspError`); the archive is written to a temporary file and renamed into place."""
     path = Path(path)
