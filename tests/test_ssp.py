@@ -289,3 +289,13 @@ def test_a_scenario_file_with_the_options_loads(tmp_path: Path) -> None:
     f.write_text(text + "\n[actuation]\ndelay_samples = -1\n", encoding="utf-8")
     with pytest.raises(ScenarioError, match="delay_samples"):
         load_scenario(f)
+
+
+def test_bound_17_is_not_claimed_under_a_delay_or_held_inputs() -> None:
+    """Theorem 3.1 assumes the command acts at once and h is evaluated continuously: with either
+    option the reaching bound is undefined (a criterion on it fails as undefined, never passes)."""
+    from trirotor.analysis.metrics import bound_17_applicability
+
+    assert bound_17_applicability(scenario("paper_tracking")) is None
+    assert "delay_samples" in bound_17_applicability(scenario("paper_tracking", actuation={"delay_samples": 1}))
+    assert "hold_inputs" in bound_17_applicability(scenario("paper_tracking", solver={"hold_inputs": True}))

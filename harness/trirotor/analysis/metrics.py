@@ -138,6 +138,11 @@ def bound_17_applicability(sc: Scenario, law: SlidingLaw | None = None) -> str |
         return "the controller sees a measured state (noise, bias, quantization or delay), not the state: delta_i is unknown"
     if sc.solver.method == "fmu":
         return "with the FMU's own step the disturbance is not evaluated at every stage: delta_i is not L max |dh/dt|"
+    if sc.actuation.delay_samples:
+        return (f"actuation.delay_samples = {sc.actuation.delay_samples}: the command acts late, the theorem "
+                "assumes it acts at once")
+    if sc.solver.hold_inputs:
+        return "solver.hold_inputs: the disturbance is held over each sample, delta_i is not L max |dh/dt|"
     return None
 
 
