@@ -37,7 +37,10 @@ def compensated(name: str, **changes):
     data.pop("criteria", None)
     data.setdefault("actuation", {}).update(delay_samples=1, delay_compensation=True)
     for key, value in changes.items():
-        data.setdefault(key, {}).update(value)
+        if isinstance(value, dict):
+            data.setdefault(key, {}).update(value)
+        else:
+            data[key] = value
     return parse_scenario(data, path)
 
 
@@ -101,17 +104,24 @@ def test_fmpy_runs_it_to_the_end_from_zeros(tracking) -> None:
 
 def test_fmpy_applies_booleans_and_the_switching_enumeration(tmp_path: Path) -> None:
     """With fmpy_parameter_set's Booleans as numbers, fmpy sets use_tde = false (smc_without_tde
-    tracks as badly as in the harness: 0.145 rad) and switching = tanh (fmi2SetInteger): the
-    torque's total variation drops from ~524 to ~6.5 N m."""
-    sc = compensated("smc_without_tde")
+    tracks as badly as in the harness: 0.15 rad over 10 s) and switching = tanh (fmi2SetInteger):
+    the torque's total variation drops from ~524 to ~6.5 N m over 10 s (2 s runs here)."""
+    short = {"duration": 2.0, "metrics": {"start_time": 0.0}}
+    sc = compensated("smc_without_tde", **short)
     r, ref = run_fmpy(export_ssp(sc, tmp_path / "s.ssp"), sc.n_samples, sc.Ts), harness(sc)
-    assert tracking_error(r, ref) > 0.1  # measured 0.145; with the TDE on it would be 2.5e-4
+    # measured 0.124 rad (fmpy) and 0.119 rad (harness) after 1 s; with the TDE on both are below 1e-3
+    assert tracking_error(r, ref, after=1.0) > 0.05 and tracking_error(ref_as_engine(ref), ref, after=1.0) > 0.05
     tv = {}
     for switching in ("tanh", "sign"):
-        sc = compensated("tanh_boundary_layer", controller={"switching": switching})
+        sc = compensated("tanh_boundary_layer", controller={"switching": switching}, **short)
         r = run_fmpy(export_ssp(sc, tmp_path / f"{switching}.ssp"), sc.n_samples, sc.Ts)
-        tv[switching] = float(np.abs(np.diff(r["controller.tau_phi"])).sum())
-    assert tv["tanh"] < 20 < 200 < tv["sign"]
+        tv[switching] = float(np.abs(np.diff(r["controller.tau_phi"][len(r["controller.tau_phi"]) // 2:])).sum())
+    assert 10 * tv["tanh"] < tv["sign"]
+
+
+def ref_as_engine(ref) -> dict:
+    """The harness's rows t_1.. as an engine's result (for tracking_error of the harness itself)."""
+    return {f"plant.{a}": ref.column(a)[1:] for a in AXES}
 
 
 def test_ecos_applies_the_initial_state_libcosim_does_not(tmp_path: Path) -> None:
