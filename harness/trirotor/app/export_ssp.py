@@ -281,7 +281,8 @@ def add_export_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--delay-compensation", action="store_true",
                    help="export with [actuation] delay_samples = 1, delay_compensation = true: the controller's "
                         "TDE is told which command acted, so the loop regulates in engines that exchange values "
-                        "after the step (libcosim, ecos, fmpy.ssp)")
+                        "after the step (libcosim, ecos, fmpy.ssp); not for engines that step the controller "
+                        "first (OMSimulator), where the command acts at once")
 
 
 def cmd_export_ssp(args: argparse.Namespace) -> int:
