@@ -193,6 +193,14 @@ def test_export_ssp_and_build_fmu_controller_from_the_command_line(tmp_path: Pat
     out = tmp_path / "out" / "tracking.ssp"
     assert main(["export-ssp", str(ROOT / "scenarios" / "paper_tracking.toml"), "-o", str(out)]) == 0
     assert zipfile.is_zipfile(out) and str(out) in capsys.readouterr().out
+    comp = tmp_path / "comp.ssp"
+    assert main(["export-ssp", str(ROOT / "scenarios" / "paper_tracking.toml"), "-o", str(comp),
+                 "--delay-compensation", "--fmi-version", "3.0"]) == 0
+    assert "delay_compensation = true" in capsys.readouterr().err
+    ctl = {p.name: p.value for p in read_ssv(str(comp), resource="resources/controller.ssv").parameters}
+    assert ctl["tau_applied_valid"] == "true"
+    with zipfile.ZipFile(comp) as zf:
+        assert "resources/SmcTdeController-fmi3.fmu" in zf.namelist()
     assert main(["export-ssp", str(ROOT / "scenarios" / "hover_tail_servo.toml"), "-o", str(tmp_path / "h.ssp")]) == 2
     assert "tail_servo" in capsys.readouterr().err and not (tmp_path / "h.ssp").exists()
     assert main(["export-ssp", str(ROOT / "scenarios" / "paper_tracking.toml"), "-o", str(tmp_path / "x.zip")]) == 2
@@ -281,3 +289,13 @@ def test_a_scenario_file_with_the_options_loads(tmp_path: Path) -> None:
     f.write_text(text + "\n[actuation]\ndelay_samples = -1\n", encoding="utf-8")
     with pytest.raises(ScenarioError, match="delay_samples"):
         load_scenario(f)
+
+
+def test_bound_17_is_not_claimed_under_a_delay_or_held_inputs() -> None:
+    """Theorem 3.1 assumes the command acts at once and h is evaluated continuously: with either
+    option the reaching bound is undefined (a criterion on it fails as undefined, never passes)."""
+    from trirotor.analysis.metrics import bound_17_applicability
+
+    assert bound_17_applicability(scenario("paper_tracking")) is None
+    assert "delay_samples" in bound_17_applicability(scenario("paper_tracking", actuation={"delay_samples": 1}))
+    assert "hold_inputs" in bound_17_applicability(scenario("paper_tracking", solver={"hold_inputs": True}))
