@@ -333,7 +333,8 @@ def test_a_plan_of_a_million_runs_streams(tmp_path):
     assert sweep.n_runs == 1_000_000 > PLAN_AT_LOAD and not sweep._validated
     assert time.perf_counter() - t0 < 10
     last = planned_run(sweep, 999_999)  # derived alone, without making 10^6 seed children
-    rng = np.random.default_rng(np.random.SeedSequence(3).spawn(1_000_000)[999_999])
+    # the 999,999th child of SeedSequence(3).spawn(10^6), made directly (spawning 10^6 children takes ~10 s)
+    rng = np.random.default_rng(np.random.SeedSequence(3, spawn_key=(999_999,)))
     assert last.drawn["plant.Ix"] == sweep.dimension[0].draw(rng)
     assert last.data["name"] == "big-999999"
     it = iter_runs(sweep)
