@@ -322,7 +322,10 @@ def test_compare_label_folders_avoid_the_comparison_files(tmp_path: Path) -> Non
     assert len(set(got)) == 5 and all(len(g) <= 100 for g in got)
 
 
-def test_the_pytest_plugin_keeps_both_results_of_a_x_and_b_x(pytester: pytest.Pytester) -> None:
+def test_the_pytest_plugin_keeps_both_results_of_a_x_and_b_x(pytester: pytest.Pytester, monkeypatch) -> None:
+    from trirotor.outputs import report
+
+    monkeypatch.setattr(report, "write_figures", lambda result, outdir: [])  # (in-process: no figures, faster)
     for sub in ("a", "b"):
         (pytester.path / sub).mkdir()
         (pytester.path / sub / "x.toml").write_text(BASE.replace('name = "{name}"\n', "").format(
@@ -366,12 +369,11 @@ def test_a_symlink_to_a_folder_is_refused_with_exit_4(tmp_path: Path, capsys) ->
     assert not any(elsewhere.iterdir())
 
 
-@pytest.mark.parametrize("command,in_the_way", [("run", "s"), ("compare", "s/compare"), ("compare", "s"),
-                                                ("run", "")])
+@pytest.mark.parametrize("command,in_the_way", [("run", "s"), ("compare", "s/compare"), ("compare", "s")])
 def test_a_file_where_a_folder_is_expected_is_exit_4_with_the_path(tmp_path: Path, capsys, command: str,
                                                                    in_the_way: str) -> None:
     out = tmp_path / "out"
-    blocker = out / in_the_way if in_the_way else out
+    blocker = out / in_the_way  # (-o naming a file is a bad argument, exit 2: tests/test_cli_run.py)
     blocker.parent.mkdir(parents=True, exist_ok=True)
     blocker.write_text("not a folder")
     args = ["run", "--no-figures"] if command == "run" else ["compare", "--no-figures"]

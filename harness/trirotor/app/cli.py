@@ -195,7 +195,7 @@ def _load_scenarios(paths: Sequence[Path]) -> list:
 def _results_root(output: Path) -> None:
     """The folder given with -o exists (created) and is a folder: found before anything runs."""
     if output.exists() and not output.is_dir():
-        raise WriteError(f"-o {output}: cannot create the results folder: a file of that name is in the way")
+        raise TrirotorError(f"-o {output}: cannot create the results folder: it is a file")
     try:
         output.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
