@@ -219,9 +219,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         for folder in folders:  # a second process on the same results refuses before anything runs
             folder.acquire()
         with Simulator(fmu) as sim:
+            for sc in scenarios:  # every engine built (or refused, exit 2/3) before anything runs or moves
+                prepare(sim, sc)
             for sc, folder in zip(scenarios, folders):
                 print(f"== {sc.name}: {sc.duration:g} s at Ts = {sc.Ts:g} s", flush=True)
-                prepare(sim, sc)  # the engine built (or refused, exit 2/3) before anything moves
                 folder.retire()  # while this run is on, the old result does not look current
                 result = evaluate(sim, sc, progress=_progress(sc.name))
                 code = EXIT_PASS if result.passed else EXIT_FAIL

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from trirotor.errors import EXIT_FAIL, EXIT_PASS, BadInput, WriteError
-from trirotor.analysis.evaluate import RunResult, evaluate
+from trirotor.analysis.evaluate import RunResult, evaluate, prepare
 from trirotor.sim.master import Simulator
 from trirotor.fmi.plant import resolve_fmu
 from trirotor.outputs.lock import FolderLock, ResultsFolder, check_folder_slot, remove
@@ -319,6 +319,8 @@ def run_comparison(path: Path, specs: list[str], output: Path, fmu: Path | None 
     fmu_path = resolve_fmu(fmu)
     # One writer: the scenario's folder (a run of it replaces the whole tree) and the comparison's.
     with FolderLock(output / base.name), ResultsFolder(outdir) as folder, Simulator(fmu_path) as sim:
+        for _, sc in scenarios:  # engines built (or refused, exit 2/3) before anything moves
+            prepare(sim, sc)
         folder.retire()  # the old comparison is not current while this one runs (compare.previous)
         stage = folder.stage()
         results = []
