@@ -326,14 +326,32 @@ def _local_cluster(workers: int | None):
 
 
 def _check_workers(client, fmu: str, sha: str) -> None:
-    """Every worker must import the harness and load this FMU (a shared file system)."""
-    try:
-        client.wait_for_workers(1, timeout=60)
-        client.run(worker_probe, fmu, sha)
-    except Exception as exc:
-        raise RuntimeError(f"the Dask workers cannot run the FMU: {type(exc).__name__}: {exc} "
-                           "(each worker needs this project installed and the FMU file at the same "
-                           "path; see docs/sweeps.md)") from None
+    """Every worker must import the harness and load this FMU (a shared file system). A worker
+    that dies meanwhile (killed, its connection gone) is not a verdict on the others: the check
+    goes on with those that answer, and waits for a restarted one when none did (3 tries)."""
+    def refuse(exc: BaseException) -> RuntimeError:
+        return RuntimeError(f"the Dask workers cannot run the FMU: {type(exc).__name__}: {exc} "
+                            "(each worker needs this project installed and the FMU file at the same "
+                            "path; see docs/sweeps.md)")
+
+    last: BaseException | None = None
+    for _ in range(3):
+        try:
+            client.wait_for_workers(1, timeout=60)
+            answers = client.run(worker_probe, fmu, sha, on_error="return")
+        except OSError as exc:  # the scheduler lost a worker while broadcasting: ask again
+            last = exc
+            continue
+        except Exception as exc:
+            raise refuse(exc) from None
+        failed = [a for a in answers.values() if isinstance(a, BaseException) and not isinstance(a, OSError)]
+        if failed:  # the probe itself raised on a worker: that worker cannot run the sweep
+            raise refuse(failed[0])
+        if any(not isinstance(a, BaseException) for a in answers.values()):
+            return
+        last = next(iter(answers.values()), None) or last  # every worker gone: wait for a restarted one
+        time.sleep(0.5)
+    raise refuse(last if last is not None else RuntimeError("no worker answered"))
 
 
 _MANIFEST_KEYS = {"sweep": str, "hash": str, "runs": int}
