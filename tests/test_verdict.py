@@ -892,3 +892,11 @@ def test_run_refuses_names_whose_folders_collide(tmp_path: Path, capsys, second:
     assert run(a, b, "-o", tmp_path / "out") == 2
     assert "distinct 'name'" in capsys.readouterr().err
     assert not (tmp_path / "out" / "s").exists()
+
+
+def test_check_warns_on_a_sweep_dimension_in_degrees(tmp_path: Path, capsys) -> None:
+    scenario(tmp_path, "s")
+    (tmp_path / "sw.toml").write_text(SWEEP.replace("values = [0.1, 0.2]", "values = [0.1, 45]"))
+    assert main(["check", str(tmp_path / "sw.toml")]) == 0
+    assert "dimension[0] (initial.phi) = 45: beyond 2 pi rad" in capsys.readouterr().err
+    assert main(["check", "--strict", str(tmp_path / "sw.toml")]) == 2

@@ -701,7 +701,7 @@ def files_read(sc: Scenario) -> dict[str, Path]:
 
 
 #: Fields in rad (by path in the file) whose plain numbers are checked for plausibility.
-_ANGLE_PATHS = ("initial.phi", "initial.theta", "initial.psi", "plant.alpha", "plant.alpha_min", "plant.alpha_max",
+ANGLE_PATHS = ("initial.phi", "initial.theta", "initial.psi", "plant.alpha", "plant.alpha_min", "plant.alpha_max",
                 "controller.nominal.alpha", "bounds.max_abs_angle")
 #: Keys of a reference signal that hold an angle [rad].
 _REFERENCE_ANGLE_KEYS = ("amplitude", "value", "offset", "initial", "final", "level", "low", "high", "values")
@@ -736,7 +736,7 @@ def plausibility_warnings(data: dict[str, Any], sc: Scenario) -> list[str]:
         if abs(v) > PLAUSIBLE_ANGLE:
             out.append(f"{where} = {v:g}: beyond 2 pi rad; degrees? write \"{v:g} deg\"")
 
-    for path in _ANGLE_PATHS:
+    for path in ANGLE_PATHS:
         for v in _numbers(_raw(data, path)):
             angle(path, v)
     stack = [(f"reference.{axis}", spec) for axis, spec in (data.get("reference") or {}).items()

@@ -38,8 +38,10 @@ from pydantic import (
 )
 
 from trirotor.spec.scenario import (
+    ANGLE_PATHS,
     AXES,
     METRIC_UNITS,
+    PLAUSIBLE_ANGLE,
     SCENARIO_KIND,
     SWEEP_KIND,
     Scenario,
@@ -331,9 +333,21 @@ class Sweep(_Strict):
 
     @property
     def warnings(self) -> list[str]:
-        """The base scenario's plausibility warnings (trirotor.spec.scenario.plausibility_warnings)."""
+        """Implausible values: the base scenario's (trirotor.spec.scenario.plausibility_warnings)
+        and a dimension's on an angle field [rad] (values or bounds beyond 2 pi: degrees?)."""
         base = self._base_scenario
-        return [f"base scenario {self._base_path.name}: {w}" for w in (base.warnings if base is not None else [])]
+        out = [f"base scenario {self._base_path.name}: {w}" for w in (base.warnings if base is not None else [])]
+        for i, d in enumerate(self.dimension):
+            if d.relative or d.path not in ANGLE_PATHS:
+                continue
+            nums = [v for v in (d.values or []) if isinstance(v, (int, float)) and not isinstance(v, bool)]
+            for dist in (d.uniform, d.normal):
+                nums += [getattr(dist, k) for k in ("low", "high", "mean") if getattr(dist, k, None) is not None]
+            big = [v for v in nums if abs(v) > PLAUSIBLE_ANGLE]
+            if big:
+                out.append(f"dimension[{i}] ({d.path}) = {big[0]:g}: beyond 2 pi rad; degrees? the sweep's "
+                           "values are in rad")
+        return out
 
     def definition_parts(self) -> dict[str, Any]:
         """The parts of :meth:`definition_hash`, each hashed: ``sweep`` (the sweep file's fields,
