@@ -900,3 +900,16 @@ def test_check_warns_on_a_sweep_dimension_in_degrees(tmp_path: Path, capsys) -> 
     assert main(["check", str(tmp_path / "sw.toml")]) == 0
     assert "dimension[0] (initial.phi) = 45: beyond 2 pi rad" in capsys.readouterr().err
     assert main(["check", "--strict", str(tmp_path / "sw.toml")]) == 2
+
+
+def test_reference_angles_and_rates_take_units_too(tmp_path: Path, capsys) -> None:
+    import math
+
+    from trirotor.spec.scenario import load_scenario
+
+    p = _plausible(tmp_path, ref='"10 deg"')
+    assert load_scenario(p).reference["theta"].final == math.radians(10)
+    assert main(["check", "--strict", str(p)]) == 0
+    p.write_text(p.read_text().replace('final = "10 deg"', 'final = "10 degs"'))
+    assert main(["check", str(p)]) == 2
+    assert "reference.theta.final" in capsys.readouterr().err

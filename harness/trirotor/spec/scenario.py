@@ -643,6 +643,7 @@ def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>", check_
     and sampled once, not once per draw."""
     path = Path(path)
     require_kind(data, path, SCENARIO_KIND)
+    written, data = data, reference_units(data)
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
@@ -654,7 +655,7 @@ def parse_scenario(data: dict[str, Any], path: Path | str = "<scenario>", check_
             raise ScenarioError(path, [f"name: not given, and the file name cannot be used instead: {exc}"]) from None
         scenario = scenario.model_copy(update={"name": path.stem})
     scenario._base_dir = path.parent.resolve()
-    scenario._warnings = plausibility_warnings(data, scenario)
+    scenario._warnings = plausibility_warnings(written, scenario)  # as written: "400 deg" is meant
     problems = _check_buildable(scenario, checked) if check_buildable else []
     if problems:
         raise ScenarioError(path, problems)
@@ -703,8 +704,45 @@ def files_read(sc: Scenario) -> dict[str, Path]:
 #: Fields in rad (by path in the file) whose plain numbers are checked for plausibility.
 ANGLE_PATHS = ("initial.phi", "initial.theta", "initial.psi", "plant.alpha", "plant.alpha_min", "plant.alpha_max",
                 "controller.nominal.alpha", "bounds.max_abs_angle")
-#: Keys of a reference signal that hold an angle [rad].
-_REFERENCE_ANGLE_KEYS = ("amplitude", "value", "offset", "initial", "final", "level", "low", "high", "values")
+#: Keys of a reference signal that hold an angle [rad], and a rate [rad/s].
+_REFERENCE_ANGLE_KEYS = ("amplitude", "value", "offset", "initial", "final", "level", "low", "high", "values",
+                         "phase", "mean", "std")
+_REFERENCE_RATE_KEYS = ("slope",)
+
+
+def _angle_or_rate(text: str, units: dict[str, float]) -> float | None:
+    m = _UNIT_RE.match(text)
+    unit = re.sub(r"\s+", "", m.group(2)) if m else ""
+    if not m or unit not in units:
+        return None
+    value = float(m.group(1)) * units[unit]
+    return value if math.isfinite(value) else None
+
+
+def reference_units(data: dict[str, Any]) -> dict[str, Any]:
+    """``data`` with the reference signals' angle and rate values given as unit strings
+    (``final = "10 deg"``, ``slope = "5 deg/s"``) converted to rad and rad/s, once, at load; a
+    string that is not one stays as it is (validation then names the field)."""
+    refs = data.get("reference")
+    if not isinstance(refs, dict):
+        return data
+
+    def convert(node: Any) -> Any:
+        if isinstance(node, list):
+            return [convert(x) for x in node]
+        if not isinstance(node, dict):
+            return node
+        out = {}
+        for k, v in node.items():
+            units = _ANGLE_UNITS if k in _REFERENCE_ANGLE_KEYS else _RATE_UNITS if k in _REFERENCE_RATE_KEYS else None
+            if isinstance(v, str) and units is not None:
+                got = _angle_or_rate(v, units)
+                out[k] = v if got is None else got
+            else:
+                out[k] = convert(v)
+        return out
+
+    return {**data, "reference": {axis: convert(spec) for axis, spec in refs.items()}}
 
 
 def _numbers(node: Any) -> list[float]:
