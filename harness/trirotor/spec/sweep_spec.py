@@ -589,6 +589,11 @@ def _base_value(sweep: Sweep, dim: Dimension) -> float:
         except KeyError:
             raise PathError("is not set in the base scenario and has no default, so relative = true "
                             "has nothing to scale") from None
+    if isinstance(v, str) and sweep._defaults is not None:  # "45 deg": the value as loaded, in rad
+        try:
+            v = get_path(sweep._defaults, dim.path)
+        except KeyError:
+            pass
     if not _is_number(v):
         what = "unset (no default)" if v is None else f"{v!r}, not a number"
         raise PathError(f"the base value is {what}, so relative = true has nothing to scale")
