@@ -124,30 +124,58 @@ def _checked_get(impl: Any, name: str) -> Callable[[], tuple[float, float, float
     return get
 
 
-def _checked_telemetry(impl: Any, names: tuple[str, ...]) -> Callable[[], tuple[float, ...]]:
-    getters = [_checked_get(impl, n) if n in names else None for n in BUILTIN_TELEMETRY]
+def _checked_reader(impl: Any, names: tuple[str, ...]) -> Callable[[], tuple[float, ...]]:
+    """The telemetry ``names`` of ``impl`` as one flat tuple, each checked (:func:`_checked_get`);
+    the common case (tuples of three finite numbers) is checked at about attrgetter's cost."""
+    get, single = attrgetter(*names), len(names) == 1
+    slow = [_checked_get(impl, n) for n in names]
 
     def read() -> tuple[float, ...]:
-        out: tuple[float, ...] = ()
-        for g in getters:
-            out += g() if g is not None else _NAN3
+        try:
+            vals = get(impl)
+        except KeyboardInterrupt:
+            raise
+        except BaseException:  # noqa: BLE001 - said by the slow path, which reads them one by one
+            vals = None
+        if vals is not None:
+            flat: tuple | None = vals if single else None
+            if not single:
+                flat = ()
+                for v in vals:
+                    if type(v) is not tuple:
+                        flat = None
+                        break
+                    flat += v
+            if type(flat) is tuple and len(flat) == 3 * len(names):
+                try:
+                    total = sum(flat)
+                    if total - total == 0.0:  # every value a finite number
+                        return flat
+                except TypeError:
+                    pass
+        out: tuple = ()
+        for g in slow:
+            out += g()
         return out
 
     return read
 
 
+def _checked_telemetry(impl: Any, names: tuple[str, ...]) -> Callable[[], tuple[float, ...]]:
+    """(h_hat, S) as 6 checked floats; a quantity the controller does not declare is NaN (no data)."""
+    have = tuple(n for n in BUILTIN_TELEMETRY if n in names)
+    if not have:
+        return lambda: _NAN3 + _NAN3
+    read = _checked_reader(impl, have)
+    if len(have) == 2:
+        return read
+    if have == ("S",):
+        return lambda: _NAN3 + read()
+    return lambda: read() + _NAN3
+
+
 def _checked_extra(impl: Any, names: tuple[str, ...]) -> Callable[[], tuple[float, ...]] | None:
-    if not names:
-        return None
-    getters = [_checked_get(impl, n) for n in names]
-
-    def extra() -> tuple[float, ...]:
-        out: tuple[float, ...] = ()
-        for g in getters:
-            out += g()
-        return out
-
-    return extra
+    return _checked_reader(impl, names) if names else None
 
 
 class _ZeroController:
