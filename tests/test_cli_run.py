@@ -96,11 +96,12 @@ def test_build_fmu_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert "unknown FMU fmi4; known: fmi2, fmi3" in capsys.readouterr().err
 
 
-def test_output_that_is_a_file_is_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_output_that_is_a_file_cannot_be_written(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # exit 4 since the results-folder work of 923721f: the results cannot be written there
     scen = write(tmp_path, "short_ok", 100.0)
     blocker = tmp_path / "afile"
     blocker.write_text("")
-    assert main(["run", str(scen), "-o", str(blocker)]) == 2
+    assert main(["run", str(scen), "-o", str(blocker)]) == 4
     err = capsys.readouterr().err
     assert "cannot create the results folder" in err and "Traceback" not in err
 
@@ -132,8 +133,10 @@ def test_version_and_list(capsys) -> None:
     lines = capsys.readouterr().out.strip().splitlines()
     assert [ln.split()[0] for ln in lines] == list(METRIC_UNITS)
     assert main(["list", "signals"]) == 0
-    tags = [ln.split()[0] for ln in capsys.readouterr().out.strip().splitlines()]
+    lines = capsys.readouterr().out.splitlines()
+    tags = [ln.split()[0] for ln in lines[3:] if ln and not ln.startswith(" ")]
     assert {"sine", "table", "pulse", "1-cos"} <= set(tags) and len(tags) == len(set(tags))
     assert main(["list", "controllers"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("smc_tde") and "\npython " in out and "trirotor_control.baselines:SmcTde" in out
+

@@ -57,7 +57,7 @@ def src_copy(tmp_path, monkeypatch):
 def test_public_api():
     import inspect
 
-    from trirotor_control._build import default_build_dir
+    from trirotor_control.cbuild import default_build_dir
 
     assert fmu_build.FMU_SRC == H.REPO_ROOT / "fmu_src"  # a checkout: the sources themselves
     assert fmu_build.default_build_dir is default_build_dir
@@ -70,7 +70,7 @@ def test_public_api():
     assert issubclass(FmuBuildError, Exception)
 
 
-CORE = {"sources/model.c", "sources/trig.c", "sources/cosim.c", "sources/instance.c", "sources/model.h",
+CORE = {"sources/model.c", "sources/trig.c", "sources/cosim.c", "sources/plant.c", "sources/instance.c", "sources/model.h",
         "sources/config.h", "sources/trig.h", "sources/cosim.h", "sources/instance.h",
         "documentation/index.html", "documentation/externalDependencies.txt", "modelDescription.xml"}
 
@@ -212,7 +212,7 @@ def test_build_description_declares_libm_and_the_sources():
     config = root.find("BuildConfiguration")
     assert config.get("modelIdentifier") == "TriRotorAttitude"
     files = [f.get("name") for f in config.findall("SourceFileSet/SourceFile")]
-    assert files == ["model.c", "trig.c", "cosim.c", "instance.c", "fmi3_wrapper.c"]
+    assert files == ["model.c", "trig.c", "cosim.c", "plant.c", "instance.c", "fmi3_wrapper.c"]
     assert all(f"sources/{f}" in names for f in files)
     assert [(lib.get("name"), lib.get("external")) for lib in config.findall("Library")] == [("m", "true")]
 
@@ -475,7 +475,8 @@ def test_fallback_sin_cos_agree_with_libm(tmp_path, record_property):
     exe = tmp_path / "trig_check"
     cc = os.environ.get("CC", "").split() or ["cc"]
     subprocess.run([*cc, "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", f"-I{fmu_build.FMU_SRC}",
-                    str(Path(__file__).resolve().parent / "c" / "trig_check.c"), str(fmu_build.FMU_SRC / "trig.c"),
+                    f"-I{fmu_build.FMU_SRC / 'fmi'}", str(Path(__file__).resolve().parent / "c" / "trig_check.c"),
+                    str(fmu_build.FMU_SRC / "fmi" / "trig.c"),
                     "-lm", "-o", str(exe)], check=True, capture_output=True, text=True)
     out = subprocess.run([str(exe), "1000000"], capture_output=True, text=True, check=True, timeout=120).stdout
     rows = [line.split() for line in out.splitlines()]

@@ -530,19 +530,42 @@ def _previous_result(tmp_path: Path) -> tuple[Path, bytes]:
     return out, (out / "s" / "metrics.json").read_bytes()
 
 
-def test_a_controller_fmu_it_cannot_drive_is_refused_at_load_before_the_old_result_moves(tmp_path: Path,
-                                                                                        capsys) -> None:
+def _without_cosimulation(src: Path, dest: Path) -> Path:
+    """A copy of a controller FMU whose model description declares no Co-Simulation interface."""
+    import re
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "modelDescription.xml":
+                data = re.sub(rb"<CoSimulation\b[^>]*?/>|<CoSimulation\b.*?</CoSimulation>", b"", data, flags=re.S)
+            zout.writestr(item, data)
+    return dest
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_a_controller_fmu_it_cannot_drive_is_refused_at_load_before_the_old_result_moves(
+        tmp_path: Path, capsys, version: str) -> None:
+    from trirotor.fmi.controller_fmu import ensure_controller_fmu
+
+    out, old = _previous_result(tmp_path)
+    _without_cosimulation(ensure_controller_fmu(version), tmp_path / "ctl.fmu")
+    scenario(tmp_path, "s", '[controller]\ntype = "fmu"\npath = "ctl.fmu"')
+    for cmd in (["check", str(tmp_path / "s.toml")], ["run", str(tmp_path / "s.toml"), "-o", str(out)]):
+        assert main(cmd) == 2
+        assert "controller.path: the FMU has no Co-Simulation interface" in capsys.readouterr().err
+    assert (out / "s" / "metrics.json").read_bytes() == old and not (out / "s.previous").exists()
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_a_controller_fmu_it_can_drive_passes_check(tmp_path: Path, capsys, version: str) -> None:
     import shutil
 
     from trirotor.fmi.controller_fmu import ensure_controller_fmu
 
-    out, old = _previous_result(tmp_path)
-    shutil.copy(ensure_controller_fmu("3.0"), tmp_path / "ctl3.fmu")
-    scenario(tmp_path, "s", '[controller]\ntype = "fmu"\npath = "ctl3.fmu"')
-    for cmd in (["check", str(tmp_path / "s.toml")], ["run", str(tmp_path / "s.toml"), "-o", str(out)]):
-        assert main(cmd) == 2
-        assert "controller.path: an FMI 3.0 FMU" in capsys.readouterr().err
-    assert (out / "s" / "metrics.json").read_bytes() == old and not (out / "s.previous").exists()
+    shutil.copy(ensure_controller_fmu(version), tmp_path / "ctl.fmu")
+    scenario(tmp_path, "s", '[controller]\ntype = "fmu"\npath = "ctl.fmu"')
+    assert main(["check", "--strict", str(tmp_path / "s.toml")]) == 0, capsys.readouterr().err
 
 
 def test_check_refuses_a_plant_fmu_given_as_controller(tmp_path: Path, capsys) -> None:
@@ -704,7 +727,7 @@ def test_engine_auto_without_a_compiler_falls_back_with_a_note_and_the_same_resu
     import numpy as np
 
     from trirotor.analysis import evaluate as ev
-    from trirotor_control._build import CBuildError
+    from trirotor_control.cbuild import CBuildError
 
     def no_compiler(plant):
         raise CBuildError("cannot run the C compiler 'cc': No such file or directory")
@@ -851,12 +874,14 @@ def test_the_controller_fmu_gets_the_same_verdict_on_the_same_columns(tmp_path: 
 
     p = _short_tracking(tmp_path)
     data = read_toml(p)
-    fmu = dict(data, controller={"type": "fmu"})
     with Simulator() as sim:
-        own, via_fmu = evaluate(sim, parse_scenario(data, p)), evaluate(sim, parse_scenario(fmu, p))
-    assert own.passed and via_fmu.passed
-    assert [(v.metric, v.axis, v.value, v.passed) for v in own.verdicts] == \
-        [(v.metric, v.axis, v.value, v.passed) for v in via_fmu.verdicts]
+        own = evaluate(sim, parse_scenario(data, p))
+        for version in ("2.0", "3.0"):
+            fmu = dict(data, controller={"type": "fmu", "fmi_version": version})
+            via_fmu = evaluate(sim, parse_scenario(fmu, p))
+            assert own.passed and via_fmu.passed, version
+            assert [(v.metric, v.axis, v.value, v.passed) for v in own.verdicts] == \
+                [(v.metric, v.axis, v.value, v.passed) for v in via_fmu.verdicts], version
 
 
 def test_a_plugin_declaring_its_sliding_law_gets_bound_17(tmp_path: Path) -> None:

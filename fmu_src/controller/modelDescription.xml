@@ -22,9 +22,11 @@
     canSerializeFMUstate="false"
     providesDirectionalDerivative="false">
     <SourceFiles>
-      <File name="smc_tde.c"/>
-      <File name="ctl_instance.c"/>
-      <File name="ctl_fmi2.c"/>
+      <File name="law.c"/>
+      <File name="trig.c"/>
+      <File name="controller.c"/>
+      <File name="instance.c"/>
+      <File name="fmi2_wrapper.c"/>
     </SourceFiles>
   </CoSimulation>
 

@@ -1,17 +1,16 @@
-"""The controller as an FMU: build ``SmcTdeController.fmu``, run any controller FMU in the loop, and
-write the closed loop (plant FMU + controller FMU) as an SSP 1.0 file.
+"""The controller as an FMU: build ``SmcTdeController.fmu`` (FMI 2.0) and ``SmcTdeController-fmi3.fmu``
+(FMI 3.0), and run any controller FMU in the loop. (The closed loop as an SSP: :mod:`trirotor.fmi.ssp`
+writes the archive, :mod:`trirotor.app.export_ssp` a scenario as one.)
 
 =============================  ================================================================
 ``build_controller_fmu``       FMI 2.0 (``SmcTdeController.fmu``) or, with ``fmi_version="3.0"``,
                                FMI 3.0 (``SmcTdeController-fmi3.fmu``) Co-Simulation FMU of the
-                               SMC+TDE law, compiled from ``fmu_src/controller/`` (one core,
-                               ``ctl_instance.c``, a wrapper per version) and the controller's own C
+                               SMC+TDE law, compiled from ``fmu_src/controller/`` (the model,
+                               ``controller.c``, on the FMI layer of ``fmu_src/fmi/``) and the controller's own C
                                source ``controller/trirotor_control/c/smc_tde.c`` (the one the Python package ships),
                                stamped and written atomically like :mod:`trirotor.fmi.fmu_build` does
 ``FmuController``              the controller protocol (docs/controllers.md) on an instance of a
                                controller FMU, through a variable mapping (defaults: our names)
-``write_closed_loop_ssp``      ``TriRotorClosedLoop.ssp``: both FMUs, their connections and the
-                               paper's stabilization case as a parameter set
 =============================  ================================================================
 
 The FMU's sample semantics (docs/controller_fmu.md): after the inputs of t_k are set, the outputs
@@ -25,17 +24,15 @@ from __future__ import annotations
 
 import collections
 import ctypes
-import hashlib
 import math
 import os
 import shutil
-import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (
@@ -45,10 +42,12 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
+from fmpy.fmi3 import FMU3Slave
 
-from trirotor.fmi.fmu_build import COMPILE_FLAGS, FMU_SRC, FmuBuildError
+from trirotor.fmi.fmu_build import FMU_SRC, FmuBuildError, platform_folder
 from trirotor.fmi.plant import FmuFileMissing, FmuUnavailable, status_text
-from trirotor_control._build import default_build_dir
+from trirotor_control import cbuild
+from trirotor_control.cbuild import default_build_dir
 from trirotor_control.c_binding import C_SOURCE_DIR
 
 __all__ = [
@@ -61,9 +60,7 @@ __all__ = [
     "ControllerFmuMappingError",
     "FmuController",
     "build_controller_fmu",
-    "ensure_closed_loop_ssp",
     "ensure_controller_fmu",
-    "write_closed_loop_ssp",
 ]
 
 CONTROLLER_IDENTIFIER = "SmcTdeController"
@@ -72,7 +69,8 @@ CONTROLLER_FMU3 = f"{CONTROLLER_IDENTIFIER}-fmi3.fmu"
 #: The FMU's own C sources (wrapper, machinery, model description); the law is controller/trirotor_control/c/.
 CONTROLLER_SRC: Path = FMU_SRC / "controller"
 
-_WRAPPER_HEADERS = ("ctl_instance.h", "ctl_config.h")
+#: Relative to fmu_src/, shipped flat in sources/ (smc_tde.c too: law.c includes it).
+_WRAPPER_HEADERS = ("controller/config.h", "fmi/instance.h", "fmi/trig.h")
 _STAMP_PREFIX = b"trirotor-controller-fmu-build sha256="
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
@@ -87,8 +85,12 @@ class _Variant:
     fmi_version: str
     file_name: str
     model_description: str  # in fmu_src/controller/, shipped as modelDescription.xml
-    wrapper_sources: tuple[str, ...]
+    wrapper_sources: tuple[str, ...]  # relative to fmu_src/
     fmi_headers: tuple[str, ...]
+
+    @property
+    def source_names(self) -> tuple[str, ...]:
+        return tuple(Path(s).name for s in self.wrapper_sources)
 
     @property
     def token_attribute(self) -> str:
@@ -96,9 +98,11 @@ class _Variant:
 
 
 _VARIANTS: dict[str, _Variant] = {
-    "2.0": _Variant("2.0", CONTROLLER_FMU, "modelDescription.xml", ("ctl_instance.c", "ctl_fmi2.c"),
+    "2.0": _Variant("2.0", CONTROLLER_FMU, "modelDescription.xml", ("controller/law.c", "fmi/trig.c", "controller/controller.c", "fmi/instance.c",
+                     "fmi/fmi2_wrapper.c"),
                     ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")),
-    "3.0": _Variant("3.0", CONTROLLER_FMU3, "modelDescription-fmi3.xml", ("ctl_instance.c", "ctl_fmi3.c"),
+    "3.0": _Variant("3.0", CONTROLLER_FMU3, "modelDescription-fmi3.xml", ("controller/law.c", "fmi/trig.c", "controller/controller.c", "fmi/instance.c",
+                     "fmi/fmi3_wrapper.c"),
                     ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")),
 }
 
@@ -120,45 +124,44 @@ def _inputs(v: _Variant) -> list[Path]:
     law_c, law_h = _law_sources()
     own = sorted((p for p in CONTROLLER_SRC.rglob("*") if p.is_file() and "__pycache__" not in p.parts
                   and not p.name.startswith(".")), key=lambda p: p.relative_to(CONTROLLER_SRC).as_posix())
-    return [law_c, law_h, *own, *(FMU_SRC / "include" / h for h in v.fmi_headers)]
+    layer = sorted((FMU_SRC / "fmi").glob("*.[ch]"))
+    return [law_c, law_h, *own, *layer, *(FMU_SRC / "include" / h for h in v.fmi_headers)]
 
 
-def _compile_command(v: _Variant, output: Path, src: Path, law: Path, include: Path) -> list[str]:
-    cc = os.environ.get("CC", "").strip() or "cc"
-    return [*cc.split(), *COMPILE_FLAGS, "-shared", f"-I{include}", f"-I{src}", f"-I{law}", "-o", str(output),
-            str(law / "smc_tde.c"), *(str(src / s) for s in v.wrapper_sources),
-            "-Wl,--no-undefined", "-Wl,--no-as-needed", "-lm"]
+def _compile_args(v: _Variant, src: Path, law: Path, include: Path) -> tuple[list[Path], dict]:
+    """The sources and the arguments of :func:`trirotor_control.cbuild.compile_command` of the
+    controller FMU's library (the one C build of the project: $CC, its flag set for an FMU). The law's
+    smc_tde.c is not a source of its own: the model's law.c includes it."""
+    sources = [src / s for s in v.wrapper_sources]
+    return sources, {"include_dirs": (include, src / "controller", src / "fmi", law), "flags": cbuild.FMU_FLAGS}
 
 
 def _stamp(v: _Variant) -> bytes:
-    h = hashlib.sha256()
-    for path in _inputs(v):
-        h.update(path.name.encode() + b"\0")
-        h.update(hashlib.sha256(path.read_bytes()).digest())
-    h.update(Path(__file__).read_bytes())
-    h.update("\0".join(_compile_command(v, Path("OUT"), Path("SRC"), Path("LAW"), Path("INC"))).encode())
-    return _STAMP_PREFIX + h.hexdigest().encode()
+    sources, args = _compile_args(v, Path("SRC"), Path("LAW"), Path("INC"))
+    command = cbuild.compile_command(sources, "OUT", **args)
+    key = cbuild.digest(((p.name, p) for p in _inputs(v)), Path(__file__).read_bytes(), "\0".join(command))
+    return _STAMP_PREFIX + key.encode()
 
 
 def _check_description(v: _Variant) -> None:
-    """The model description and ctl_config.h must agree on the GUID (FMI 3.0: instantiation
+    """The model description and config.h must agree on the GUID (FMI 3.0: instantiation
     token), the identifier and (FMI 2.0) the sources."""
     md = CONTROLLER_SRC / v.model_description
     root = ET.parse(md).getroot()
-    config = (CONTROLLER_SRC / "ctl_config.h").read_text(encoding="utf-8")
+    config = (CONTROLLER_SRC / "config.h").read_text(encoding="utf-8")
     if root.get("fmiVersion") != v.fmi_version:
         raise FmuBuildError(f"{md}: fmiVersion is {root.get('fmiVersion')!r}, expected {v.fmi_version!r}")
     guid = root.get(v.token_attribute, "")
-    if f'#define CTL_GUID "{guid}"' not in config:
-        raise FmuBuildError(f"{md}: {v.token_attribute} {guid!r} is not CTL_GUID of ctl_config.h")
+    if f'#define MODEL_GUID "{guid}"' not in config:
+        raise FmuBuildError(f"{md}: {v.token_attribute} {guid!r} is not MODEL_GUID of config.h")
     cs = root.find("CoSimulation")
     if cs is None or cs.get("modelIdentifier") != CONTROLLER_IDENTIFIER:
         raise FmuBuildError(f"{md} must declare CoSimulation with modelIdentifier={CONTROLLER_IDENTIFIER!r}")
     if v.fmi_version == "2.0":
         listed = tuple(f.get("name") for f in cs.findall("SourceFiles/File"))
-        if listed != ("smc_tde.c", *v.wrapper_sources):
-            raise FmuBuildError(f"{md}: <SourceFiles> lists {listed}, the build compiles smc_tde.c, "
-                                f"{', '.join(v.wrapper_sources)}")
+        if listed != v.source_names:
+            raise FmuBuildError(f"{md}: <SourceFiles> lists {listed}, the build compiles "
+                                f"{', '.join(v.source_names)}")
 
 
 def _build_description(v: _Variant) -> bytes:
@@ -168,7 +171,7 @@ def _build_description(v: _Variant) -> bytes:
     config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=CONTROLLER_IDENTIFIER,
                            description=f"{CONTROLLER_IDENTIFIER}, FMI 3.0 Co-Simulation")
     files = ET.SubElement(config, "SourceFileSet", language="C99")
-    for name in ("smc_tde.c", *v.wrapper_sources):
+    for name in v.source_names:  # law.c includes smc_tde.c
         ET.SubElement(files, "SourceFile", name=name)
     ET.SubElement(config, "Library", name="m", external="true",
                   description="the C math library: link with -lm where it is separate from the C library")
@@ -177,11 +180,7 @@ def _build_description(v: _Variant) -> bytes:
 
 
 def _binary_folder(v: _Variant) -> str:
-    import platform
-
-    if v.fmi_version == "2.0":
-        return "linux64"
-    return f"{'aarch64' if platform.machine() == 'aarch64' else 'x86_64'}-linux"
+    return platform_folder(v.fmi_version)
 
 
 def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> None:
@@ -192,21 +191,15 @@ def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> N
 
 
 def _compile(v: _Variant, library: Path) -> None:
-    command = _compile_command(v, library, CONTROLLER_SRC, C_SOURCE_DIR, FMU_SRC / "include")
-    try:
-        result = subprocess.run(command, capture_output=True, text=True, check=False)
-    except OSError as e:
-        raise FmuBuildError(f"cannot run the C compiler {command[0]!r} (set CC?): {e}") from e
-    if result.returncode != 0:
-        raise FmuBuildError(f"compiling the controller FMU failed (exit code {result.returncode}): "
-                            f"{' '.join(command)}", (result.stdout + result.stderr).strip())
+    sources, args = _compile_args(v, FMU_SRC, C_SOURCE_DIR, FMU_SRC / "include")
+    cbuild.compile_shared_library(sources, library, what="the controller FMU", error=FmuBuildError, **args)
 
 
 def _write_zip(v: _Variant, partial: Path, library: Path, stamp: bytes) -> None:
     with zipfile.ZipFile(partial, "w") as zf:
         _add(zf, "modelDescription.xml", (CONTROLLER_SRC / v.model_description).read_bytes())
         _add(zf, f"binaries/{_binary_folder(v)}/{library.name}", library.read_bytes(), 0o755)
-        for path in (*_law_sources(), *(CONTROLLER_SRC / n for n in (*v.wrapper_sources, *_WRAPPER_HEADERS)),
+        for path in (*_law_sources(), *(FMU_SRC / n for n in (*v.wrapper_sources, *_WRAPPER_HEADERS)),
                      *(FMU_SRC / "include" / h for h in v.fmi_headers)):
             _add(zf, f"sources/{path.name}", path.read_bytes())
         if v.fmi_version == "3.0":
@@ -218,7 +211,7 @@ def _write_zip(v: _Variant, partial: Path, library: Path, stamp: bytes) -> None:
 
 def build_controller_fmu(build_dir: Path | str | None = None, force: bool = False, fmi_version: str = "2.0") -> Path:
     """Compile the controller FMU into ``build_dir`` (default
-    :func:`trirotor_control._build.default_build_dir`) and return its path: ``SmcTdeController.fmu``
+    :func:`trirotor_control.cbuild.default_build_dir`) and return its path: ``SmcTdeController.fmu``
     (FMI 2.0 Co-Simulation) or, with ``fmi_version="3.0"``, ``SmcTdeController-fmi3.fmu`` (FMI 3.0
     Co-Simulation, the same core and value references).
 
@@ -235,16 +228,12 @@ def build_controller_fmu(build_dir: Path | str | None = None, force: bool = Fals
     if not force and fmu.is_file() and _zip_comment(fmu) == stamp:
         return fmu
     _check_description(v)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise FmuBuildError(f"cannot create the build folder {out_dir}: {e}") from e
-    with tempfile.TemporaryDirectory(dir=out_dir, prefix=".controller-fmu-build-") as tmp:
-        library = Path(tmp) / f"{CONTROLLER_IDENTIFIER}.so"
+    with cbuild.staging(out_dir, "controller-fmu", error=FmuBuildError) as tmp:
+        library = tmp / f"{CONTROLLER_IDENTIFIER}.so"
         _compile(v, library)
-        partial = Path(tmp) / f"{v.file_name}.partial"
+        partial = tmp / f"{v.file_name}.partial"
         _write_zip(v, partial, library, stamp)
-        os.replace(partial, fmu)  # atomic: same folder
+        cbuild.publish(partial, fmu)
     return fmu
 
 
@@ -314,10 +303,11 @@ def _fresh(dll: ctypes.CDLL, name: str):
 
 class FmuController:
     """The controller protocol (``step``, ``report_applied``, ``reset``, ``output``, ``telemetry``)
-    on one instance of an FMI 2.0 Co-Simulation controller FMU.
+    on one instance of an FMI 2.0 or FMI 3.0 Co-Simulation controller FMU (the same calls in either
+    version: ``fmi2SetReal``/``fmi3SetFloat64``, ``fmi2DoStep``/``fmi3DoStep``, ...).
 
     ``path``: the FMU. ``Ts`` [s]: the sample time; set on the FMU's ``Ts`` parameter (mapping key
-    ``"Ts"``) when it has one, and the step of every ``fmi2DoStep``. ``params``: start values by FMU
+    ``"Ts"``) when it has one, and the step of every ``fmi2DoStep``/``fmi3DoStep``. ``params``: start values by FMU
     variable name (Real, Integer, Boolean, or an Enumeration's item name such as ``"sat"``), set
     before initialization. ``mapping``: protocol name -> FMU variable name (keys of
     :data:`DEFAULT_MAPPING`), merged over the defaults; ``None`` as a value says the FMU has no
@@ -343,9 +333,10 @@ class FmuController:
             md = read_model_description(str(self.path))
         except Exception as exc:  # noqa: BLE001 - zip, XML and schema errors alike
             raise FmuUnavailable(f"cannot read the controller FMU {self.path}: {type(exc).__name__}: {exc}") from None
-        if not md.fmiVersion.startswith("2") or md.coSimulation is None:
-            raise ControllerFmuMappingError(f"{self.path}: need an FMI 2.0 Co-Simulation FMU (this one is FMI "
-                                            f"{md.fmiVersion}{'' if md.coSimulation else ', no Co-Simulation'})")
+        if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
+            raise ControllerFmuMappingError(f"{self.path}: need an FMI 2.0 or 3.0 Co-Simulation FMU (this one is "
+                                            f"FMI {md.fmiVersion}{'' if md.coSimulation else ', no Co-Simulation'})")
+        self.fmi3 = md.fmiVersion == "3.0"
         self._vars = {v.name: v for v in md.modelVariables}
         self._resolve(dict(DEFAULT_MAPPING, **(mapping or {})), mapping or {})
         self._params = self._check_params(dict(params or {}))
@@ -415,31 +406,54 @@ class FmuController:
         return out
 
     def _typed(self, v, value: Any) -> tuple[str, str, Any]:
-        if v.type == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool):
+        vtype = {"Float64": "Real", "Int32": "Integer"}.get(v.type, v.type) if self.fmi3 else v.type
+        integer = "Int32" if self.fmi3 else "Integer"  # the setter: fmi3SetInt32 or fmi2SetInteger
+        if vtype == "Real" and isinstance(value, (int, float)) and not isinstance(value, bool):
             if not math.isfinite(value):
                 raise ControllerFmuMappingError(f"params: {v.name} = {value!r} is not a finite number")
             return ("Real", v.name, float(value))
-        if v.type == "Boolean" and isinstance(value, bool):
+        if vtype == "Boolean" and isinstance(value, bool):
             return ("Boolean", v.name, value)
-        if v.type == "Integer" and isinstance(value, int) and not isinstance(value, bool):
-            return ("Integer", v.name, value)
-        if v.type == "Enumeration":
+        if vtype == "Integer" and isinstance(value, int) and not isinstance(value, bool):
+            return (integer, v.name, value)
+        if vtype == "Enumeration":  # FMI 3.0: an Enumeration is set with fmi3SetInt64 only
             items = {item.name: int(item.value) for item in v.declaredType.items}
+            kind = "Int64" if self.fmi3 else "Integer"
             if isinstance(value, str) and value in items:
-                return ("Integer", v.name, items[value])
+                return (kind, v.name, items[value])
             if isinstance(value, int) and not isinstance(value, bool) and value in items.values():
-                return ("Integer", v.name, value)
+                return (kind, v.name, value)
             raise ControllerFmuMappingError(f"params: {v.name} = {value!r}: one of {list(items)}")
         raise ControllerFmuMappingError(f"params: {v.name} = {value!r}: the FMU's variable is {v.type}")
 
     def _on_log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         # FMI 2.0: the message is a printf format; our FMU escapes '%' as '%%' and '#' as '##'
-        text = message.decode("utf-8", "replace").replace("%%", "%").replace("##", "#") if message else ""
+        # (FMI 3.0: '#' only, a message is not a format)
+        text = message.decode("utf-8", "replace") if message else ""
+        text = (text if self.fmi3 else text.replace("%%", "%")).replace("##", "#")
         cat = category.decode("utf-8", "replace") if category else ""
         self.log.append(f"[{cat}] {text}" if cat else text)
 
     def _instantiate(self, md) -> None:
         unzipdir = extract(str(self.path), unzipdir=str(self._tmp))
+        if self.fmi3:
+            self._instantiate3(md, unzipdir)
+        else:
+            self._instantiate2(md, unzipdir)
+        vr = lambda n: self._vars[n].valueReference  # noqa: E731
+        in_idx = [i for i, n in enumerate(self._in_names) if n is not None]
+        self._in_pos = in_idx
+        self._in_vr = (ctypes.c_uint * len(in_idx))(*(vr(self._in_names[i]) for i in in_idx))
+        self._in_buf = (ctypes.c_double * len(in_idx))()
+        self._n_in = ctypes.c_size_t(len(in_idx))
+        self._out_vr = (ctypes.c_uint * len(self._out_names))(*(vr(n) for n in self._out_names))
+        self._out_buf = (ctypes.c_double * len(self._out_names))()
+        self._n_out = ctypes.c_size_t(len(self._out_names))
+        if self._applied is not None:
+            self._app_vr = (ctypes.c_uint * 3)(*(vr(n) for n in self._applied[:3]))
+            self._valid_vr = (ctypes.c_uint * 1)(vr(self._applied[3]))
+
+    def _instantiate2(self, md, unzipdir: str) -> None:
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, inst, st, cat, msg: self._on_log(st, cat, msg))
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -453,18 +467,27 @@ class FmuController:
         self._do_step, self._set_real = _fresh(dll, "fmi2DoStep"), _fresh(dll, "fmi2SetReal")
         self._get_real, self._set_bool = _fresh(dll, "fmi2GetReal"), _fresh(dll, "fmi2SetBoolean")
         self._fn = lambda name: _fresh(dll, name)
-        vr = lambda n: self._vars[n].valueReference  # noqa: E731
-        in_idx = [i for i, n in enumerate(self._in_names) if n is not None]
-        self._in_pos = in_idx
-        self._in_vr = (ctypes.c_uint * len(in_idx))(*(vr(self._in_names[i]) for i in in_idx))
-        self._in_buf = (ctypes.c_double * len(in_idx))()
-        self._n_in = ctypes.c_size_t(len(in_idx))
-        self._out_vr = (ctypes.c_uint * len(self._out_names))(*(vr(n) for n in self._out_names))
-        self._out_buf = (ctypes.c_double * len(self._out_names))()
-        self._n_out = ctypes.c_size_t(len(self._out_names))
-        if self._applied is not None:
-            self._app_vr = (ctypes.c_uint * 3)(*(vr(n) for n in self._applied[:3]))
-            self._valid_vr = (ctypes.c_uint * 1)(vr(self._applied[3]))
+        self._prefix = "fmi2"
+
+    def _instantiate3(self, md, unzipdir: str) -> None:
+        """FMI 3.0: the same call signatures as FMI 2.0's (below), so that step() is one code path."""
+        self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName="controller")
+        # FMI 3.0 logs only enabled categories: on, or a refused call would say nothing
+        self.fmu.instantiate(loggingOn=True, logMessage=lambda env, st, cat, msg: self._on_log(st, cat, msg))
+        dll = self.fmu.dll
+        self._c = ctypes.c_void_p(self.fmu.component)
+        step, set_f, get_f = _fresh(dll, "fmi3DoStep"), _fresh(dll, "fmi3SetFloat64"), _fresh(dll, "fmi3GetFloat64")
+        set_b = _fresh(dll, "fmi3SetBoolean")
+        out = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
+        refs, keep = [ctypes.byref(x) for x in out], ctypes.c_bool(True)
+        self._step_out = out
+        self._do_step = lambda c, t, h, _no_set_state: step(c, t, h, keep, *refs)
+        self._set_real = lambda c, vr, n, buf: set_f(c, vr, n, buf, n)
+        self._get_real = lambda c, vr, n, buf: get_f(c, vr, n, buf, n)
+        self._set_bool = lambda c, vr, n, ints: set_b(c, vr, n, (ctypes.c_bool * len(ints))(*map(bool, ints)), n)
+        self._fn = lambda name: _fresh(dll, name)
+        self._prefix = "fmi3"
 
     def _check(self, what: str, status: int) -> None:
         if status > 1:  # fmi2OK = 0, fmi2Warning = 1
@@ -480,6 +503,9 @@ class FmuController:
             st = self._set_real(self._c, vr, one, (ctypes.c_double * 1)(value))
         elif kind == "Boolean":
             st = self._set_bool(self._c, vr, one, (ctypes.c_int * 1)(int(value)))
+        elif kind in ("Int32", "Int64"):
+            ct = ctypes.c_int32 if kind == "Int32" else ctypes.c_int64
+            st = self._fn(f"fmi3Set{kind}")(self._c, vr, one, (ct * 1)(value), one)
         else:
             st = self._fn("fmi2SetInteger")(self._c, vr, one, (ctypes.c_int * 1)(value))
         if st > 1:
@@ -499,9 +525,14 @@ class FmuController:
 
     def _initialize(self, t0: float) -> None:
         d, no = ctypes.c_double, ctypes.c_int(0)
-        self._check("fmi2SetupExperiment", self._fn("fmi2SetupExperiment")(self._c, no, d(0.0), d(t0), no, d(0.0)))
-        self._check("fmi2EnterInitializationMode", self._fn("fmi2EnterInitializationMode")(self._c))
-        self._check("fmi2ExitInitializationMode", self._fn("fmi2ExitInitializationMode")(self._c))
+        if self.fmi3:
+            false = ctypes.c_bool(False)
+            self._check("fmi3EnterInitializationMode",
+                        self._fn("fmi3EnterInitializationMode")(self._c, false, d(0.0), d(t0), false, d(0.0)))
+        else:
+            self._check("fmi2SetupExperiment", self._fn("fmi2SetupExperiment")(self._c, no, d(0.0), d(t0), no, d(0.0)))
+            self._check("fmi2EnterInitializationMode", self._fn("fmi2EnterInitializationMode")(self._c))
+        self._check(f"{self._prefix}ExitInitializationMode", self._fn(f"{self._prefix}ExitInitializationMode")(self._c))
         self._initialized = True
 
     # -- the protocol ------------------------------------------------------------------------------
@@ -513,7 +544,7 @@ class FmuController:
         else:
             st = self._do_step(self._c, ctypes.c_double(self._t_prev), ctypes.c_double(t - self._t_prev), 0)
             if st > 1:
-                self._check(f"fmi2DoStep({self._t_prev!r}, {t - self._t_prev!r})", st)
+                self._check(f"{self._prefix}DoStep({self._t_prev!r}, {t - self._t_prev!r})", st)
             if self._reported:
                 self._set_bool(self._c, self._valid_vr, ctypes.c_size_t(1), (ctypes.c_int * 1)(0))
                 self._reported = False
@@ -523,10 +554,10 @@ class FmuController:
             buf[j] = values[i]
         st = self._set_real(self._c, self._in_vr, self._n_in, buf)
         if st > 1:
-            self._check("fmi2SetReal(inputs)", st)
+            self._check(f"{self._prefix}Set{'Float64' if self.fmi3 else 'Real'}(inputs)", st)
         st = self._get_real(self._c, self._out_vr, self._n_out, self._out_buf)
         if st > 1:
-            self._check("fmi2GetReal(outputs)", st)
+            self._check(f"{self._prefix}Get{'Float64' if self.fmi3 else 'Real'}(outputs)", st)
         self._t_prev = t
         out = self._out_buf
         return (out[0], out[1], out[2])
@@ -538,15 +569,15 @@ class FmuController:
             return
         st = self._set_real(self._c, self._app_vr, ctypes.c_size_t(3), (ctypes.c_double * 3)(*tau))
         if st > 1:
-            self._check("fmi2SetReal(tau_applied)", st)
+            self._check(f"{self._prefix}Set{'Float64' if self.fmi3 else 'Real'}(tau_applied)", st)
         st = self._set_bool(self._c, self._valid_vr, ctypes.c_size_t(1), (ctypes.c_int * 1)(1))
         if st > 1:
-            self._check("fmi2SetBoolean(tau_applied_valid)", st)
+            self._check(f"{self._prefix}SetBoolean(tau_applied_valid)", st)
         self._reported = True
 
     def reset(self) -> None:
-        """Back to the state after construction (fmi2Reset, the parameters set again)."""
-        self._check("fmi2Reset", self._fn("fmi2Reset")(self._c))
+        """Back to the state after construction (fmi2Reset/fmi3Reset, the parameters set again)."""
+        self._check(f"{self._prefix}Reset", self._fn(f"{self._prefix}Reset")(self._c))
         self.log.clear()
         self._start()
 
@@ -575,7 +606,7 @@ class FmuController:
         self._closed = True
         try:
             if self._initialized and not self._failed:
-                self._fn("fmi2Terminate")(self._c)
+                self._fn(f"{self._prefix}Terminate")(self._c)
             self.fmu.freeInstance()
         finally:
             shutil.rmtree(self._tmp, ignore_errors=True)
@@ -591,124 +622,3 @@ class FmuController:
             self.close()
         except Exception:  # noqa: BLE001 - interpreter shutdown
             pass
-
-
-# ---- the closed loop as SSP 1.0 --------------------------------------------------------------------
-
-_SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-_SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
-_SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-_STATES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
-_THRUSTS = ("f1", "f2", "f3")
-_UNITS = {"phi": "rad", "theta": "rad", "psi": "rad", "phi_dot": "rad/s", "theta_dot": "rad/s",
-          "psi_dot": "rad/s", "f1": "N", "f2": "N", "f3": "N"}
-
-#: The paper's stabilization case (scenarios/paper_stabilization.toml), as far as SSP 1.0 can hold
-#: it: the initial state, zero reference (the controller's reference inputs keep their start value
-#: 0), the gains, and the disturbance h frozen at its value at t = 0 (a parameter set holds
-#: constants, not functions of time): h = (3 sin 0, 1 + 2 sin 0, 2.5 sin(pi/2)) = (0, 1, 2.5) rad/s^2.
-PAPER_STABILIZATION: dict[str, dict[str, float | int]] = {
-    "plant": {"phi": -0.4363, "theta": 0.3142, "psi": 0.3491, "h_phi": 0.0, "h_theta": 1.0, "h_psi": 2.5},
-    "controller": {"Ts": 0.003, "lam_phi": 10.0, "lam_theta": 10.0, "lam_psi": 10.0, "K_phi": 2.0,
-                   "K_theta": 2.0, "K_psi": 2.0, "delay_samples": 1},
-}
-SSP_STOP_TIME = 10.0
-SSP_STEP = 0.003
-
-
-def _q(ns: str, tag: str) -> str:
-    return f"{{{ns}}}{tag}"
-
-
-def _component(parent: ET.Element, name: str, source: str, inputs: Sequence[str], outputs: Sequence[str]) -> None:
-    comp = ET.SubElement(parent, _q(_SSD, "Component"), name=name, type="application/x-fmu-sharedlibrary",
-                         source=source)
-    conns = ET.SubElement(comp, _q(_SSD, "Connectors"))
-    for kind, names in (("input", inputs), ("output", outputs)):
-        for n in names:
-            c = ET.SubElement(conns, _q(_SSD, "Connector"), name=n, kind=kind)
-            unit = _UNITS.get(n) or ("rad/s" if n.startswith("S_") else "rad/s2" if n.startswith("h_hat") else "N.m")
-            ET.SubElement(c, _q(_SSC, "Real"), unit=unit)
-
-
-def _parameter_set(values: Mapping[str, Mapping[str, float | int]]) -> bytes:
-    root = ET.Element(_q(_SSV, "ParameterSet"), version="1.0", name="paper_stabilization")
-    params = ET.SubElement(root, _q(_SSV, "Parameters"))
-    for element, entries in values.items():
-        for name, value in entries.items():
-            p = ET.SubElement(params, _q(_SSV, "Parameter"), name=f"{element}.{name}")
-            if isinstance(value, int) and not isinstance(value, bool):
-                ET.SubElement(p, _q(_SSV, "Integer"), value=str(value))
-            else:
-                ET.SubElement(p, _q(_SSV, "Real"), value=repr(float(value)))
-    ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
-
-
-def _system_structure(plant_name: str, controller_name: str) -> bytes:
-    ET.register_namespace("ssd", _SSD)
-    ET.register_namespace("ssc", _SSC)
-    ET.register_namespace("ssv", _SSV)
-    root = ET.Element(_q(_SSD, "SystemStructureDescription"), version="1.0", name="TriRotorClosedLoop",
-                      generationTool="trirotor.controller_fmu")
-    system = ET.SubElement(root, _q(_SSD, "System"), name="TriRotorClosedLoop",
-                           description="Tri-rotor attitude plant in closed loop with the SMC+TDE controller "
-                                       "(Kali et al.), the paper's stabilization case (section IV.A)")
-    binds = ET.SubElement(system, _q(_SSD, "ParameterBindings"))
-    ET.SubElement(binds, _q(_SSD, "ParameterBinding"), type="application/x-ssp-parameter-set",
-                  source="resources/paper_stabilization.ssv")
-    elements = ET.SubElement(system, _q(_SSD, "Elements"))
-    telemetry = (*(f"tau_{a}" for a in _AXES), *(f"S_{a}" for a in _AXES), *(f"h_hat_{a}" for a in _AXES))
-    _component(elements, "controller", f"resources/{controller_name}", _STATES, (*_THRUSTS, *telemetry))
-    _component(elements, "plant", f"resources/{plant_name}", _THRUSTS, _STATES)
-    connections = ET.SubElement(system, _q(_SSD, "Connections"))
-    for n in _STATES:
-        ET.SubElement(connections, _q(_SSD, "Connection"), startElement="plant", startConnector=n,
-                      endElement="controller", endConnector=n)
-    for n in _THRUSTS:
-        ET.SubElement(connections, _q(_SSD, "Connection"), startElement="controller", startConnector=n,
-                      endElement="plant", endConnector=n)
-    ET.SubElement(root, _q(_SSD, "DefaultExperiment"), startTime="0", stopTime=repr(SSP_STOP_TIME))
-    ET.indent(root)
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
-
-
-def write_closed_loop_ssp(path: Path | str, plant_fmu: Path | str, controller_fmu: Path | str) -> Path:
-    """Write the closed loop as an SSP 1.0 archive at ``path`` and return it.
-
-    Inside: ``SystemStructure.ssd`` (one system, components ``plant`` and ``controller``; plant
-    outputs phi..psi_dot -> controller inputs, controller thrusts f1..f3 -> plant inputs; the
-    controller's torques, S and h_hat as extra output connectors for recording),
-    ``resources/<plant>.fmu``, ``resources/<controller>.fmu`` and
-    ``resources/paper_stabilization.ssv`` (:data:`PAPER_STABILIZATION`, bound at system level).
-    The archive is written to a temporary file and renamed into place.
-    """
-    path, plant_fmu, controller_fmu = Path(path), Path(plant_fmu), Path(controller_fmu)
-    for fmu in (plant_fmu, controller_fmu):
-        if not fmu.is_file():
-            raise FmuFileMissing(f"{fmu}: no such FMU")
-    if plant_fmu.name == controller_fmu.name:
-        raise ValueError(f"plant and controller FMU have the same file name {plant_fmu.name!r}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=path.parent, prefix=".ssp-") as tmp:
-        partial = Path(tmp) / path.name
-        with zipfile.ZipFile(partial, "w") as zf:
-            _add(zf, "SystemStructure.ssd", _system_structure(plant_fmu.name, controller_fmu.name))
-            _add(zf, "resources/paper_stabilization.ssv", _parameter_set(PAPER_STABILIZATION))
-            for fmu in (plant_fmu, controller_fmu):
-                info = zipfile.ZipInfo(f"resources/{fmu.name}", date_time=_ZIP_DATE)
-                info.compress_type = zipfile.ZIP_STORED  # an FMU is a zip already
-                info.external_attr = 0o100644 << 16
-                zf.writestr(info, fmu.read_bytes())
-        os.replace(partial, path)
-    return path
-
-
-def ensure_closed_loop_ssp(build_dir: Path | str | None = None) -> Path:
-    """``TriRotorClosedLoop.ssp`` in ``build_dir`` (default :func:`default_build_dir`) from the
-    current plant FMU (FMI 2.0) and controller FMU, both rebuilt first when a source changed."""
-    from trirotor.fmi.fmu_build import build_fmu
-
-    out = Path(build_dir) if build_dir is not None else default_build_dir()
-    plant, controller = build_fmu(out, variant="fmi2"), build_controller_fmu(out)
-    return write_closed_loop_ssp(out / "TriRotorClosedLoop.ssp", plant, controller)

@@ -12,11 +12,14 @@ continuous-time signals the integrator evaluates at every stage. The parts, each
 
 from __future__ import annotations
 
+import collections
+import contextlib
+import gc
 import math
 import time as _time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -28,7 +31,7 @@ from trirotor.fmi.plant import (
 )
 from trirotor.spec.plugins import PluginError
 from trirotor.sim.schedule import InputError, InputSchedule, build_schedule
-from trirotor.spec.scenario import Scenario
+from trirotor.spec.scenario import DISTURBANCE_INPUTS, Scenario
 from trirotor.sim.sensors import MEASURED_COLUMNS, make_sensors
 
 COLUMNS = (
@@ -173,6 +176,88 @@ def _tail_servo(sc: Scenario, ctrl: LoopController, plant: PlantFMU) -> Actuate:
     return apply_servo
 
 
+def delayed_actuation(sc: Scenario, ctrl: LoopController, actuate: Actuate,
+                      restart: Callable[[tuple[float, ...]], None] | None = None) -> Actuate:
+    """``actuate`` with ``[actuation] delay_samples`` d: the command of t_k acts from t_(k+d), u_0
+    before that and from the plant's initialization on, as the SSP engines pass u_0 there
+    (``restart(f)`` initializes the plant again with the thrusts f, for a plant whose motor states
+    start at the command). With ``delay_compensation`` the controller is told, at each sample, the
+    command that acts (a limit's report, made after, wins)."""
+    d = sc.actuation.delay_samples
+    if not d:
+        return actuate
+    pending: collections.deque = collections.deque()
+    report = _reporter(ctrl) if sc.actuation.delay_compensation else None
+    nom = getattr(sc.controller, "nominal", None)
+    thrust_out = ctrl.output == "thrust" and nom is not None
+
+    def delayed(t: float, u):
+        nonlocal restart
+        pending.append(u)
+        acting = pending[0] if len(pending) <= d else pending.popleft()
+        if report is not None:
+            report(t, thrusts_to_torques(acting, nom.l1, nom.l2, nom.l3, nom.alpha) if thrust_out else acting)
+        tau, f = actuate(t, acting)
+        if restart is not None:  # k = 0: nothing integrated yet
+            restart(f)
+            restart = None
+        return tau, f
+
+    if hasattr(actuate, "recorded"):
+        delayed.recorded = actuate.recorded  # type: ignore[attr-defined]
+    return delayed
+
+
+def _restart(sc: Scenario, plant: PlantFMU, constant: dict[str, float]):
+    """With a delay and a motor lag: ``restart(f)`` initializes the plant again with the first
+    thrusts f, so that its motor states start at u_0 as in an engine that passes u_0 at
+    initialization (the states start at the command then: docs/fmu.md); else None."""
+    if not (sc.actuation.delay_samples and sc.plant.tau_motor and sc.actuation.mode == "thrust"):
+        return None
+
+    def restart(f: tuple[float, ...]) -> None:
+        configure_plant(plant, sc, {**constant, **dict(zip(THRUSTS, f))})
+
+    return restart
+
+
+class _FromPlantAtStart:
+    """An integrator whose first step starts from the plant's states (after a restart at k = 0)."""
+
+    def __init__(self, inner, plant: PlantFMU) -> None:
+        inner_advance, states = inner.advance, plant.states
+
+        def advance(k: int, t: float, x: list[float]) -> list[float]:
+            return inner_advance(k, t, states() if k == 0 else x)
+
+        self.advance = advance
+
+
+def _from_plant_at_start(inner, plant: PlantFMU, restart):
+    return inner if restart is None else _FromPlantAtStart(inner, plant)
+
+
+class _HeldInputs:
+    """An integrator whose disturbance inputs the loop sets at each sample t_k and the plant holds
+    over [t_k, t_k+1) (``[solver] hold_inputs``)."""
+
+    def __init__(self, names: tuple[str, ...], values: list[tuple[float, ...]], plant: PlantFMU, inner) -> None:
+        set_values, inner_advance = plant.real_setter(names), inner.advance
+
+        def advance(k: int, t: float, x: list[float]) -> list[float]:
+            set_values(t, values[k])
+            return inner_advance(k, t, x)
+
+        self.advance = advance
+
+
+def held_inputs(schedule: InputSchedule, plant: PlantFMU, inner):
+    """``inner`` with the schedule's varying disturbances held at their sample values."""
+    idx = [DISTURBANCE_INPUTS.index(n) for n in schedule.varying]
+    values = [tuple(row[i] for i in idx) for row in schedule.at_samples]
+    return _HeldInputs(schedule.varying, values, plant, inner)
+
+
 def configure_plant(plant: PlantFMU, sc: Scenario, constant_inputs: dict[str, float]) -> None:
     """Start the plant for a run: the scenario's parameters (Table I overrides, pitch limit, the
     real actuators' limits and lags), its initial state, the tail tilt and the constant inputs."""
@@ -189,6 +274,20 @@ def configure_plant(plant: PlantFMU, sc: Scenario, constant_inputs: dict[str, fl
     for name in THRUSTS + EXTERNAL_TORQUES:
         inputs.setdefault(name, 0.0)
     plant.configure(params, sc.initial.as_tuple(), inputs, start_time=0.0)
+
+
+@contextlib.contextmanager
+def _no_gc_pauses() -> Iterator[None]:
+    """The cyclic garbage collector off during a run's loop, back as it was after: the loop makes
+    thousands of tuples a run (rows, inputs), which trigger collections that find nothing (no
+    cycles are made), about 6 % of the loop. Reference counting still frees everything."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 class Simulator:
@@ -238,7 +337,8 @@ class Simulator:
             ctrl = make_controller(scenario)
             columns = (COLUMNS + ctrl.extra_columns + (() if scenario.sensors.ideal else MEASURED_COLUMNS)
                        + (() if scenario.plant.ideal_actuators else APPLIED_COLUMNS))
-            self._loop(scenario, plant, ctrl, rows, recorded, progress)
+            with _no_gc_pauses():
+                self._loop(scenario, plant, ctrl, rows, recorded, progress)
         except FmuError as exc:
             status, message = "fmu-error", str(exc)
         except (Diverged, NonFiniteState) as exc:
@@ -263,19 +363,29 @@ class Simulator:
     def _setup(sc: Scenario, plant: PlantFMU, ctrl: LoopController):
         """Schedule, plant configuration, integrator and actuation of one run."""
         m = sc.solver.substeps if sc.solver.method == "rk4" else 1
-        schedule = build_schedule(sc, m)
+        schedule = full = build_schedule(sc, m)
+        if sc.solver.hold_inputs:  # the integrator sees no varying input; the loop holds them (held_inputs)
+            schedule = replace(schedule, varying=(), stage_values=[])
         configure_plant(plant, sc, schedule.constant)
+        restart = _restart(sc, plant, schedule.constant)
+        actuate = delayed_actuation(sc, ctrl, make_actuation(sc, ctrl, plant), restart)
         if sc.solver.method == "fmu":
             step = plant.cs_step_function(schedule.varying)
-            return schedule, FmuStep(step, plant.states, sc.Ts, schedule), make_actuation(sc, ctrl, plant)
-        derivs = plant.derivative_function(schedule.varying)
+            integrator = _from_plant_at_start(FmuStep(step, plant.states, sc.Ts, schedule), plant, restart)
+            return full, held_inputs(full, plant, integrator) if schedule is not full else integrator, actuate
         # Our FMU declares completedIntegratorStepNotNeeded; another FMU may need the call.
         completed = plant.completed_step_function() if plant.needs_completed_integrator_step else None
         if sc.solver.method == "scipy":
+            derivs = plant.derivative_function(schedule.varying)
             integrator = Adaptive(derivs, sc.Ts, schedule, sc.solver.rtol, sc.solver.atol, completed)
         else:
-            integrator = Rk4(derivs, sc.Ts, m, schedule, completed, nx=plant.nx)
-        return schedule, integrator, make_actuation(sc, ctrl, plant)
+            # Inert actuator states (tau_motor = tau_servo = 0) stay out of RK4: their derivatives
+            # are 0, so RK4 would return them unchanged; leaving them out is the same numbers.
+            nx = plant.active_states() if completed is None else plant.nx
+            derivs = plant.derivative_function(schedule.varying, nx)
+            integrator = Rk4(derivs, sc.Ts, m, schedule, completed, nx=nx)
+        integrator = _from_plant_at_start(integrator, plant, restart)
+        return full, held_inputs(full, plant, integrator) if schedule is not full else integrator, actuate
 
     def _loop(self, sc: Scenario, plant: PlantFMU, ctrl: LoopController, rows: list, recorded: dict[str, list[float]],
               progress: Callable[[float], None] | None) -> None:
@@ -291,7 +401,7 @@ class Simulator:
         max_angle, max_rate = sc.bounds.max_abs_angle, sc.bounds.max_abs_rate
         N, Ts, append = sc.n_samples, sc.Ts, rows.append
         every = max(1, (N + 1) // 50)
-        x = plant.states()
+        x = plant.states()[: getattr(integrator, "nx", None)]  # the states the integrator advances
         for k in range(N + 1):
             t = k * Ts
             if not (abs(x[0]) <= max_angle and abs(x[1]) <= max_angle and abs(x[2]) <= max_angle

@@ -20,7 +20,7 @@ from trirotor_control import DEFAULT_MASS, ParameterError, SmcTdeParams
 from trirotor.errors import BadInput
 from trirotor.spec.plugins import PluginError, check_controller_class
 from trirotor.spec.schema import MAX_FILE_BYTES, FileProblem, StrictModel, check_folder_name, did_you_mean, read_text_file
-from trirotor.spec.signals import SignalSpec
+from trirotor.spec.signals import SignalSpec, for_axis
 
 SCENARIO_KIND = "trirotor.scenario"
 SWEEP_KIND = "trirotor.sweep"
@@ -248,8 +248,9 @@ class NoControlSpec(_Strict):
 
 class PythonControllerSpec(_Strict):
     """A controller class written by a user (docs/controllers.md): ``class = "package.module:Name"``,
-    imported from the scenario's folder or from installed packages, built with ``params`` as keyword
-    arguments (and ``Ts``). ``nominal`` is the geometry the harness allocates a torque command with."""
+    imported from the scenario's folder, the current folder or the installed packages, built with
+    ``params`` as keyword arguments (and ``Ts``). ``nominal`` is the geometry the harness allocates a
+    torque command with."""
 
     type: Literal["python"]
     class_: str = Field(alias="class", description="'package.module:ClassName'")
@@ -258,13 +259,15 @@ class PythonControllerSpec(_Strict):
 
 
 class FmuControllerSpec(_Strict):
-    """A controller FMU (FMI 2.0 Co-Simulation) in the loop: ``path`` (relative to the scenario's
+    """A controller FMU (FMI 2.0 or 3.0 Co-Simulation) in the loop: ``path`` (relative to the scenario's
     folder; default: ours, build/SmcTdeController.fmu, built from controller/c), its ``params`` by
     variable name, and ``mapping`` from our names (phi, phi_ref, tau_phi, ...) to the FMU's
     (docs/controller_fmu.md). ``nominal`` is the geometry for allocating its torque command."""
 
     type: Literal["fmu"]
     path: str | None = None
+    fmi_version: Literal["2.0", "3.0"] = Field(
+        "2.0", description="which of our controller FMUs when path is not given (a given FMU says its own)")
     params: dict[str, float | int | bool | str] = {}
     mapping: dict[str, str | None] = {}
     nominal: NominalModel = NominalModel()
@@ -292,6 +295,14 @@ class ActuationSpec(_Strict):
     alpha_max: Annotated[Angle, Field(ge=-math.pi / 2, le=math.pi / 2)] | None = None
     mass: PositiveFloat = Field(DEFAULT_MASS, description="vehicle mass [kg] for the hover thrust m g")
     thrust: PositiveFloat | None = Field(None, description="total thrust demand [N]; default mass * g")
+    # What an SSP engine that exchanges values after each step does (docs/ssp.md): the command computed
+    # at t_k acts on [t_(k+d), t_(k+d+1)); the first command u_0 also acts on the first d intervals
+    # (the engines pass u_0 to the plant at initialization).
+    delay_samples: Annotated[int, Field(ge=0, le=1000)] = Field(
+        0, description="actuation delay d [samples]: u_k acts on [t_(k+d), t_(k+d+1)); u_0 before that")
+    delay_compensation: bool = Field(
+        False, description="tell the controller at each sample which command acts (report_applied), so "
+                           "its TDE subtracts that one; needs delay_samples > 0")
 
     @model_validator(mode="after")
     def _limits_ordered(self) -> "ActuationSpec":
@@ -301,6 +312,8 @@ class ActuationSpec(_Strict):
             raise ValueError("thrust limits f_min/f_max apply only with mode = 'thrust'")
         if self.allocation == "tail_servo" and self.mode != "thrust":
             raise ValueError("allocation = 'tail_servo' needs mode = 'thrust'")
+        if self.delay_compensation and not self.delay_samples:
+            raise ValueError("delay_compensation needs delay_samples > 0 (without a delay the command acts)")
         servo_only = [n for n in ("alpha_min", "alpha_max", "thrust") if getattr(self, n) is not None]
         if servo_only and self.allocation != "tail_servo":
             raise ValueError(f"{', '.join(servo_only)} apply only with allocation = 'tail_servo'")
@@ -319,6 +332,10 @@ class SolverSpec(_Strict):
         "python", description="python: the master's loop; native: the compiled closed loop (docs/native.md), "
                               "refused where it lacks a feature; auto: native where it can, else python")
     substeps: Annotated[int, Field(ge=1, le=1000)] = 1
+    hold_inputs: bool = Field(
+        False, description="hold each disturbance at its value at t_k over [t_k, t_k+1) (zero-order hold, "
+                           "as an SSP engine holds a signal-source FMU's output) instead of evaluating it "
+                           "at every integrator stage")
     rtol: PositiveFloat = 1e-10
     atol: PositiveFloat = 1e-12
 
@@ -450,6 +467,12 @@ class Scenario(_Strict):
         if not MIN_TS <= v <= MAX_TS:
             raise ValueError(f"Ts = {v!r} s is outside [{MIN_TS:g}, {MAX_TS:g}] s, the sample times a run may have")
         return v
+
+    @field_validator("reference")
+    @classmethod
+    def _reference_axes(cls, v: dict[str, Any]) -> dict[str, Any]:
+        # a ulog reference's quaternion angle defaults to its axis (signals.for_axis)
+        return {axis: for_axis(spec, axis) for axis, spec in v.items()}
 
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":
@@ -903,7 +926,7 @@ def _check_controller(sc: Scenario) -> list[str]:
 
 #: FMI versions a controller FMU may have (fmi/controller_fmu.FmuController drives these); the
 #: check below is a function of the model description alone, so that a new version is one entry.
-CONTROLLER_FMI_VERSIONS = ("2.",)
+CONTROLLER_FMI_VERSIONS = ("2.", "3.")
 _CTL_INPUTS = (*AXES, *(f"{a}_dot" for a in AXES), *(f"{a}_ref" for a in AXES),
                *(f"{a}_dot_ref" for a in AXES), *(f"{a}_ddot_ref" for a in AXES))
 _CTL_REQUIRED = _CTL_INPUTS[:9]  # the state and the reference angles
