@@ -264,7 +264,7 @@ def build_controller_fmus(names: list[str], build_dir: Path | str | None, force:
 
 def add_export_arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``trirotor export-ssp``."""
-    p.add_argument("scenario", type=Path, metavar="SCENARIO")
+    p.add_argument("scenario", type=Path, metavar="SCENARIO", help="the scenario file to export (.toml)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="FILE.ssp", help="the SSP file to write")
     p.add_argument("--fmi-version", choices=("2.0", "3.0"), default="2.0",
                    help="FMI version of the controller FMU (default 2.0; the plant is the scenario's plant.fmu)")
