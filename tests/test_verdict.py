@@ -369,11 +369,12 @@ def test_a_symlink_to_a_folder_is_refused_with_exit_4(tmp_path: Path, capsys) ->
     assert not any(elsewhere.iterdir())
 
 
-@pytest.mark.parametrize("command,in_the_way", [("run", "s"), ("compare", "s/compare"), ("compare", "s")])
+@pytest.mark.parametrize("command,in_the_way", [("run", "s"), ("compare", "s/compare"), ("compare", "s"),
+                                                ("run", "")])
 def test_a_file_where_a_folder_is_expected_is_exit_4_with_the_path(tmp_path: Path, capsys, command: str,
                                                                    in_the_way: str) -> None:
     out = tmp_path / "out"
-    blocker = out / in_the_way  # (-o naming a file is a bad argument, exit 2: tests/test_cli_run.py)
+    blocker = out / in_the_way if in_the_way else out  # (-o naming a file: exit 4 too)
     blocker.parent.mkdir(parents=True, exist_ok=True)
     blocker.write_text("not a folder")
     args = ["run", "--no-figures"] if command == "run" else ["compare", "--no-figures"]

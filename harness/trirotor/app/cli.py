@@ -340,7 +340,7 @@ def _wall(seconds: float) -> str:
 def _results_root(output: Path) -> None:
     """The folder given with -o exists (created) and is a folder: found before anything runs."""
     if output.exists() and not output.is_dir():
-        raise TrirotorError(f"-o {output}: cannot create the results folder: it is a file")
+        raise WriteError(f"-o {output}: cannot create the results folder: a file of that name is in the way")
     try:
         output.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
