@@ -939,3 +939,17 @@ def test_reference_angles_and_rates_take_units_too(tmp_path: Path, capsys) -> No
     p.write_text(p.read_text().replace('final = "10 deg"', 'final = "10 degs"'))
     assert main(["check", str(p)]) == 2
     assert "reference.theta.final" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("mode", ["exit", "init_exit", "none"])
+def test_a_sweep_run_of_a_plugin_that_exits_is_a_controller_error_row(tmp_path: Path, mode: str) -> None:
+    from fmpy.util import sha256_checksum
+
+    from trirotor.app.sweep_run import run_task
+    from trirotor.fmi.plant import resolve_fmu
+    from trirotor.spec.scenario import read_toml
+
+    p = plugin_scenario(tmp_path, "p", params=f'{{mode = "{mode}"}}')
+    fmu = resolve_fmu(None)
+    row = run_task(str(fmu), sha256_checksum(str(fmu)), read_toml(p), str(p), 0)  # as a worker runs it
+    assert row["status"] == "controller-error" and row["passed"] is False, row
