@@ -953,3 +953,13 @@ def test_a_sweep_run_of_a_plugin_that_exits_is_a_controller_error_row(tmp_path: 
     fmu = resolve_fmu(None)
     row = run_task(str(fmu), sha256_checksum(str(fmu)), read_toml(p), str(p), 0)  # as a worker runs it
     assert row["status"] == "controller-error" and row["passed"] is False, row
+
+
+def test_the_pytest_plugin_reports_a_results_folder_inside_another(pytester: pytest.Pytester) -> None:
+    (pytester.path / "a").mkdir()
+    (pytester.path / "a" / "x.toml").write_text(BASE.format(name="x", duration=0.03, controller=SMC))
+    pytester.makefile(".toml", top=BASE.format(name="a", duration=0.03, controller=SMC))
+    result = pytester.runpytest("-p", "trirotor", "--trirotor-results", "out")
+    result.assert_outcomes(failed=2)
+    result.stdout.fnmatch_lines(["*a folder inside that of*"])
+    result.stdout.fnmatch_lines(["*a folder that holds those of*"])

@@ -59,15 +59,24 @@ def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config
         return
     folders = [str(i.path.resolve().parent) for i in scenario_items]
     common = Path(os.path.commonpath(folders))
-    targets: dict[str, list[ScenarioItem]] = {}
+    targets: dict[tuple[str, ...], list[ScenarioItem]] = {}
     for item in scenario_items:
         item.results_subdir = item.path.resolve().parent.relative_to(common)
-        targets.setdefault(str(item.results_subdir / _declared_name(item.path)).casefold(), []).append(item)
-    for same in targets.values():
-        for item in same if len(same) > 1 else ():
-            others = ", ".join(str(o.path) for o in same if o is not item)
-            item.clash = (f"{item.path}: its results would go to the same folder as those of {others}; "
-                          "give the scenarios distinct names (one result would be lost)")
+        parts = tuple(p.casefold() for p in (item.results_subdir / _declared_name(item.path)).parts)
+        targets.setdefault(parts, []).append(item)
+    for parts, same in targets.items():
+        # One folder for two scenarios, or one scenario's folder inside another's (a rerun of the
+        # outer one replaces its whole folder): either way a result would be lost.
+        inner = [o for key, group in targets.items() if key[: len(parts)] == parts and key != parts for o in group]
+        outer = [o for key, group in targets.items() if parts[: len(key)] == key and key != parts for o in group]
+        for item in same:
+            others = [o for o in same if o is not item]
+            if others or inner or outer:
+                where = ("the same folder as those of " + ", ".join(str(o.path) for o in others) if others else
+                         "a folder that holds those of " + ", ".join(str(o.path) for o in inner) if inner else
+                         "a folder inside that of " + ", ".join(str(o.path) for o in outer))
+                item.clash = (f"{item.path}: its results would go to {where}; give the scenarios distinct "
+                              "names (one result would be lost)")
 
 
 def _declared_name(path: Path) -> str:
