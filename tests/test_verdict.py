@@ -963,3 +963,28 @@ def test_the_pytest_plugin_reports_a_results_folder_inside_another(pytester: pyt
     result.assert_outcomes(failed=2)
     result.stdout.fnmatch_lines(["*a folder inside that of*"])
     result.stdout.fnmatch_lines(["*a folder that holds those of*"])
+
+
+def test_a_rerun_keeps_the_scenarios_comparison(tmp_path: Path) -> None:
+    sc, out = scenario(tmp_path, "s"), tmp_path / "out"
+    assert main(["compare", str(sc), "-o", str(out), "--no-figures"]) == 0
+    table = (out / "s" / "compare" / "comparison.md").read_text()
+    assert run(sc, "-o", out) == 0
+    assert (out / "s" / "metrics.json").is_file()
+    assert (out / "s" / "compare" / "comparison.md").read_text() == table
+    assert sorted(p.name for p in out.iterdir()) == ["s"]
+
+
+def test_a_run_and_a_sweep_of_one_name_never_replace_each_other(tmp_path: Path, capsys) -> None:
+    scenario(tmp_path, "s")
+    (tmp_path / "sw.toml").write_text(SWEEP.replace('name = "sw"', 'name = "s"'))
+    out = tmp_path / "out"
+    assert run(tmp_path / "s.toml", "-o", out) == 0
+    assert main(["sweep", str(tmp_path / "sw.toml"), "-o", str(out), "--workers", "1"]) == 4
+    assert "holds the results of a run" in capsys.readouterr().err
+    other = tmp_path / "out2"
+    assert main(["sweep", str(tmp_path / "sw.toml"), "-o", str(other), "--workers", "1", "--no-figures"]) == 0
+    before = sorted(p.name for p in (other / "s").iterdir())
+    assert run(tmp_path / "s.toml", "-o", other) == 4
+    assert "holds the results of a sweep" in capsys.readouterr().err
+    assert sorted(p.name for p in (other / "s").iterdir()) == before

@@ -354,7 +354,7 @@ def run_comparison(path: Path, specs: list[str], output: Path, fmu: Path | None 
     outdir = output / base.name / "compare"
     fmu_path = resolve_fmu(fmu)
     # One writer: the scenario's folder (a run of it replaces the whole tree) and the comparison's.
-    with FolderLock(output / base.name), ResultsFolder(outdir) as folder, Simulator(fmu_path) as sim:
+    with FolderLock(output / base.name), ResultsFolder(outdir, keep=()) as folder, Simulator(fmu_path) as sim:
         for _, sc in scenarios:  # engines built (or refused, exit 2/3) before anything moves
             prepare(sim, sc)
         folder.retire()  # the old comparison is not current while this one runs (compare.previous)

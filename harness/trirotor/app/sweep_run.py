@@ -38,7 +38,7 @@ from typing import Any, Callable, Iterator
 
 from fmpy.util import sha256_checksum
 
-from trirotor.errors import EXIT_BUILD, EXIT_FAIL, EXIT_PASS, EXIT_WRITE, BadInput, TrirotorError
+from trirotor.errors import EXIT_BUILD, EXIT_FAIL, EXIT_PASS, EXIT_WRITE, BadInput, TrirotorError, WriteError
 from trirotor.analysis.evaluate import evaluate
 from trirotor.sim.master import Simulator
 from trirotor.fmi.plant import resolve_fmu
@@ -714,6 +714,9 @@ def run_sweep(sweep: Sweep, outdir: Path, fmu: Path, **kwargs: Any) -> SweepOutc
         check_folder_slot(outdir, "sweep folder")
         if outdir.is_symlink():  # dangling (check_folder_slot refuses any other): holds no result
             outdir.unlink()
+        if (outdir / "metrics.json").is_file() and not (outdir / "sweep.json").is_file():
+            raise WriteError(f"{outdir}: holds the results of a run (metrics.json); the sweep would mix its files "
+                             "with them: give the sweep another name or choose another -o")
         return run_unlocked(sweep, outdir, fmu, **kwargs)
 
 

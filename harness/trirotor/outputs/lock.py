@@ -162,8 +162,13 @@ class ResultsFolder:
     refused with its path (exit 4).
     """
 
-    def __init__(self, outdir: Path) -> None:
+    #: Subfolders of a run's folder written by other commands (``trirotor compare``'s): a new run
+    #: result takes them over from the one it replaces, so that a rerun does not delete them.
+    KEEP = ("compare",)
+
+    def __init__(self, outdir: Path, keep: tuple[str, ...] = KEEP) -> None:
         self.outdir = Path(outdir)
+        self.keep = keep
         self._lock = FolderLock(self.outdir)
         self.lock = self._lock.path
         self.partial = self.outdir.with_name(self.outdir.name + ".partial")
@@ -177,9 +182,13 @@ class ResultsFolder:
         self.release()
 
     def check(self) -> None:
-        """WriteError when the folder (or its .partial / .previous) cannot be written as a folder."""
+        """WriteError when the folder (or its .partial / .previous) cannot be written as a folder,
+        or when it holds a sweep's results (a run would replace them: names must not collide)."""
         for p in (self.outdir, self.partial, self.previous):
             check_folder_slot(p)
+        if (self.outdir / "sweep.json").is_file() and not self.outdir.is_symlink():
+            raise WriteError(f"{self.outdir}: holds the results of a sweep (sweep.json); a run's results would "
+                             "replace them: give the scenario another name or choose another -o")
 
     def acquire(self) -> None:
         """Take the lock (idempotent for this object) and check the names it will write."""
@@ -216,9 +225,14 @@ class ResultsFolder:
         return self.partial
 
     def commit(self) -> None:
-        """``<name>.partial`` becomes ``<name>``; the previous result is removed."""
+        """``<name>.partial`` becomes ``<name>`` (with the previous result's ``keep`` subfolders,
+        default :attr:`KEEP`); the previous result is removed."""
         self.retire()
         try:
+            for name in self.keep:
+                kept = self.previous / name
+                if kept.is_dir() and not kept.is_symlink() and not (self.partial / name).exists():
+                    os.replace(kept, self.partial / name)
             os.replace(self.partial, self.outdir)
             remove(self.previous)
         except OSError as exc:
