@@ -322,7 +322,10 @@ def test_compare_label_folders_avoid_the_comparison_files(tmp_path: Path) -> Non
     assert len(set(got)) == 5 and all(len(g) <= 100 for g in got)
 
 
-def test_the_pytest_plugin_keeps_both_results_of_a_x_and_b_x(pytester: pytest.Pytester) -> None:
+def test_the_pytest_plugin_keeps_both_results_of_a_x_and_b_x(pytester: pytest.Pytester, monkeypatch) -> None:
+    from trirotor.outputs import report
+
+    monkeypatch.setattr(report, "write_figures", lambda result, outdir: [])  # (in-process: no figures, faster)
     for sub in ("a", "b"):
         (pytester.path / sub).mkdir()
         (pytester.path / sub / "x.toml").write_text(BASE.replace('name = "{name}"\n', "").format(
@@ -371,7 +374,7 @@ def test_a_symlink_to_a_folder_is_refused_with_exit_4(tmp_path: Path, capsys) ->
 def test_a_file_where_a_folder_is_expected_is_exit_4_with_the_path(tmp_path: Path, capsys, command: str,
                                                                    in_the_way: str) -> None:
     out = tmp_path / "out"
-    blocker = out / in_the_way if in_the_way else out
+    blocker = out / in_the_way if in_the_way else out  # (-o naming a file: exit 4 too)
     blocker.parent.mkdir(parents=True, exist_ok=True)
     blocker.write_text("not a folder")
     args = ["run", "--no-figures"] if command == "run" else ["compare", "--no-figures"]
@@ -528,19 +531,42 @@ def _previous_result(tmp_path: Path) -> tuple[Path, bytes]:
     return out, (out / "s" / "metrics.json").read_bytes()
 
 
-def test_a_controller_fmu_it_cannot_drive_is_refused_at_load_before_the_old_result_moves(tmp_path: Path,
-                                                                                        capsys) -> None:
+def _without_cosimulation(src: Path, dest: Path) -> Path:
+    """A copy of a controller FMU whose model description declares no Co-Simulation interface."""
+    import re
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "modelDescription.xml":
+                data = re.sub(rb"<CoSimulation\b[^>]*?/>|<CoSimulation\b.*?</CoSimulation>", b"", data, flags=re.S)
+            zout.writestr(item, data)
+    return dest
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_a_controller_fmu_it_cannot_drive_is_refused_at_load_before_the_old_result_moves(
+        tmp_path: Path, capsys, version: str) -> None:
+    from trirotor.fmi.controller_fmu import ensure_controller_fmu
+
+    out, old = _previous_result(tmp_path)
+    _without_cosimulation(ensure_controller_fmu(version), tmp_path / "ctl.fmu")
+    scenario(tmp_path, "s", '[controller]\ntype = "fmu"\npath = "ctl.fmu"')
+    for cmd in (["check", str(tmp_path / "s.toml")], ["run", str(tmp_path / "s.toml"), "-o", str(out)]):
+        assert main(cmd) == 2
+        assert "controller.path: the FMU has no Co-Simulation interface" in capsys.readouterr().err
+    assert (out / "s" / "metrics.json").read_bytes() == old and not (out / "s.previous").exists()
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_a_controller_fmu_it_can_drive_passes_check(tmp_path: Path, capsys, version: str) -> None:
     import shutil
 
     from trirotor.fmi.controller_fmu import ensure_controller_fmu
 
-    out, old = _previous_result(tmp_path)
-    shutil.copy(ensure_controller_fmu("3.0"), tmp_path / "ctl3.fmu")
-    scenario(tmp_path, "s", '[controller]\ntype = "fmu"\npath = "ctl3.fmu"')
-    for cmd in (["check", str(tmp_path / "s.toml")], ["run", str(tmp_path / "s.toml"), "-o", str(out)]):
-        assert main(cmd) == 2
-        assert "controller.path: an FMI 3.0 FMU" in capsys.readouterr().err
-    assert (out / "s" / "metrics.json").read_bytes() == old and not (out / "s.previous").exists()
+    shutil.copy(ensure_controller_fmu(version), tmp_path / "ctl.fmu")
+    scenario(tmp_path, "s", '[controller]\ntype = "fmu"\npath = "ctl.fmu"')
+    assert main(["check", "--strict", str(tmp_path / "s.toml")]) == 0, capsys.readouterr().err
 
 
 def test_check_refuses_a_plant_fmu_given_as_controller(tmp_path: Path, capsys) -> None:
@@ -849,12 +875,14 @@ def test_the_controller_fmu_gets_the_same_verdict_on_the_same_columns(tmp_path: 
 
     p = _short_tracking(tmp_path)
     data = read_toml(p)
-    fmu = dict(data, controller={"type": "fmu"})
     with Simulator() as sim:
-        own, via_fmu = evaluate(sim, parse_scenario(data, p)), evaluate(sim, parse_scenario(fmu, p))
-    assert own.passed and via_fmu.passed
-    assert [(v.metric, v.axis, v.value, v.passed) for v in own.verdicts] == \
-        [(v.metric, v.axis, v.value, v.passed) for v in via_fmu.verdicts]
+        own = evaluate(sim, parse_scenario(data, p))
+        for version in ("2.0", "3.0"):
+            fmu = dict(data, controller={"type": "fmu", "fmi_version": version})
+            via_fmu = evaluate(sim, parse_scenario(fmu, p))
+            assert own.passed and via_fmu.passed, version
+            assert [(v.metric, v.axis, v.value, v.passed) for v in own.verdicts] == \
+                [(v.metric, v.axis, v.value, v.passed) for v in via_fmu.verdicts], version
 
 
 def test_a_plugin_declaring_its_sliding_law_gets_bound_17(tmp_path: Path) -> None:
@@ -890,3 +918,73 @@ def test_run_refuses_names_whose_folders_collide(tmp_path: Path, capsys, second:
     assert run(a, b, "-o", tmp_path / "out") == 2
     assert "distinct 'name'" in capsys.readouterr().err
     assert not (tmp_path / "out" / "s").exists()
+
+
+def test_check_warns_on_a_sweep_dimension_in_degrees(tmp_path: Path, capsys) -> None:
+    scenario(tmp_path, "s")
+    (tmp_path / "sw.toml").write_text(SWEEP.replace("values = [0.1, 0.2]", "values = [0.1, 45]"))
+    assert main(["check", str(tmp_path / "sw.toml")]) == 0
+    assert "dimension[0] (initial.phi) = 45: beyond 2 pi rad" in capsys.readouterr().err
+    assert main(["check", "--strict", str(tmp_path / "sw.toml")]) == 2
+
+
+def test_reference_angles_and_rates_take_units_too(tmp_path: Path, capsys) -> None:
+    import math
+
+    from trirotor.spec.scenario import load_scenario
+
+    p = _plausible(tmp_path, ref='"10 deg"')
+    assert load_scenario(p).reference["theta"].final == math.radians(10)
+    assert main(["check", "--strict", str(p)]) == 0
+    p.write_text(p.read_text().replace('final = "10 deg"', 'final = "10 degs"'))
+    assert main(["check", str(p)]) == 2
+    assert "reference.theta.final" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("mode", ["exit", "init_exit", "none"])
+def test_a_sweep_run_of_a_plugin_that_exits_is_a_controller_error_row(tmp_path: Path, mode: str) -> None:
+    from fmpy.util import sha256_checksum
+
+    from trirotor.app.sweep_run import run_task
+    from trirotor.fmi.plant import resolve_fmu
+    from trirotor.spec.scenario import read_toml
+
+    p = plugin_scenario(tmp_path, "p", params=f'{{mode = "{mode}"}}')
+    fmu = resolve_fmu(None)
+    row = run_task(str(fmu), sha256_checksum(str(fmu)), read_toml(p), str(p), 0)  # as a worker runs it
+    assert row["status"] == "controller-error" and row["passed"] is False, row
+
+
+def test_the_pytest_plugin_reports_a_results_folder_inside_another(pytester: pytest.Pytester) -> None:
+    (pytester.path / "a").mkdir()
+    (pytester.path / "a" / "x.toml").write_text(BASE.format(name="x", duration=0.03, controller=SMC))
+    pytester.makefile(".toml", top=BASE.format(name="a", duration=0.03, controller=SMC))
+    result = pytester.runpytest("-p", "trirotor", "--trirotor-results", "out")
+    result.assert_outcomes(failed=2)
+    result.stdout.fnmatch_lines(["*a folder inside that of*"])
+    result.stdout.fnmatch_lines(["*a folder that holds those of*"])
+
+
+def test_a_rerun_keeps_the_scenarios_comparison(tmp_path: Path) -> None:
+    sc, out = scenario(tmp_path, "s"), tmp_path / "out"
+    assert main(["compare", str(sc), "-o", str(out), "--no-figures"]) == 0
+    table = (out / "s" / "compare" / "comparison.md").read_text()
+    assert run(sc, "-o", out) == 0
+    assert (out / "s" / "metrics.json").is_file()
+    assert (out / "s" / "compare" / "comparison.md").read_text() == table
+    assert sorted(p.name for p in out.iterdir()) == ["s"]
+
+
+def test_a_run_and_a_sweep_of_one_name_never_replace_each_other(tmp_path: Path, capsys) -> None:
+    scenario(tmp_path, "s")
+    (tmp_path / "sw.toml").write_text(SWEEP.replace('name = "sw"', 'name = "s"'))
+    out = tmp_path / "out"
+    assert run(tmp_path / "s.toml", "-o", out) == 0
+    assert main(["sweep", str(tmp_path / "sw.toml"), "-o", str(out), "--workers", "1"]) == 4
+    assert "holds the results of a run" in capsys.readouterr().err
+    other = tmp_path / "out2"
+    assert main(["sweep", str(tmp_path / "sw.toml"), "-o", str(other), "--workers", "1", "--no-figures"]) == 0
+    before = sorted(p.name for p in (other / "s").iterdir())
+    assert run(tmp_path / "s.toml", "-o", other) == 4
+    assert "holds the results of a sweep" in capsys.readouterr().err
+    assert sorted(p.name for p in (other / "s").iterdir()) == before

@@ -38,7 +38,7 @@ from typing import Any, Callable, Iterator
 
 from fmpy.util import sha256_checksum
 
-from trirotor.errors import EXIT_BUILD, EXIT_FAIL, EXIT_PASS, EXIT_WRITE, BadInput, TrirotorError
+from trirotor.errors import EXIT_BUILD, EXIT_FAIL, EXIT_PASS, EXIT_WRITE, BadInput, TrirotorError, WriteError
 from trirotor.analysis.evaluate import evaluate
 from trirotor.sim.master import Simulator
 from trirotor.fmi.plant import resolve_fmu
@@ -353,14 +353,32 @@ def _local_cluster(workers: int | None):
 
 
 def _check_workers(client, fmu: str, sha: str) -> None:
-    """Every worker must import the harness and load this FMU (a shared file system)."""
-    try:
-        client.wait_for_workers(1, timeout=60)
-        client.run(worker_probe, fmu, sha)
-    except Exception as exc:
-        raise RuntimeError(f"the Dask workers cannot run the FMU: {type(exc).__name__}: {exc} "
-                           "(each worker needs this project installed and the FMU file at the same "
-                           "path; see docs/sweeps.md)") from None
+    """Every worker must import the harness and load this FMU (a shared file system). A worker
+    that dies meanwhile (killed, its connection gone) is not a verdict on the others: the check
+    goes on with those that answer, and waits for a restarted one when none did (3 tries)."""
+    def refuse(exc: BaseException) -> RuntimeError:
+        return RuntimeError(f"the Dask workers cannot run the FMU: {type(exc).__name__}: {exc} "
+                            "(each worker needs this project installed and the FMU file at the same "
+                            "path; see docs/sweeps.md)")
+
+    last: BaseException | None = None
+    for _ in range(3):
+        try:
+            client.wait_for_workers(1, timeout=60)
+            answers = client.run(worker_probe, fmu, sha, on_error="return")
+        except OSError as exc:  # the scheduler lost a worker while broadcasting: ask again
+            last = exc
+            continue
+        except Exception as exc:
+            raise refuse(exc) from None
+        failed = [a for a in answers.values() if isinstance(a, BaseException) and not isinstance(a, OSError)]
+        if failed:  # the probe itself raised on a worker: that worker cannot run the sweep
+            raise refuse(failed[0])
+        if any(not isinstance(a, BaseException) for a in answers.values()):
+            return
+        last = next(iter(answers.values()), None) or last  # every worker gone: wait for a restarted one
+        time.sleep(0.5)
+    raise refuse(last if last is not None else RuntimeError("no worker answered"))
 
 
 _MANIFEST_KEYS = {"sweep": str, "hash": str, "runs": int}
@@ -696,6 +714,9 @@ def run_sweep(sweep: Sweep, outdir: Path, fmu: Path, **kwargs: Any) -> SweepOutc
         check_folder_slot(outdir, "sweep folder")
         if outdir.is_symlink():  # dangling (check_folder_slot refuses any other): holds no result
             outdir.unlink()
+        if (outdir / "metrics.json").is_file() and not (outdir / "sweep.json").is_file():
+            raise WriteError(f"{outdir}: holds the results of a run (metrics.json); the sweep would mix its files "
+                             "with them: give the sweep another name or choose another -o")
         return run_unlocked(sweep, outdir, fmu, **kwargs)
 
 
