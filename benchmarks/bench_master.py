@@ -1,7 +1,7 @@
 """Speed of the co-simulation master, side by side with fmpy.simulate_fmu, and of sweeps on Dask.
 
     .venv/bin/python benchmarks/bench_master.py [--repeats 5] [--sweep-runs 24] [--no-sweep]
-                                                [--baseline REV] [--fmu PATH] [--no-write]
+                                                [--baseline REV [--rounds 3]] [--fmu PATH] [--no-write]
 
 Measured in one run on one machine:
 
@@ -9,7 +9,8 @@ Measured in one run on one machine:
    Ts = 3 ms, recording on): best of ``repeats``; the real-time factor is simulated time over wall
    time (the run loop as Trajectory.wall_time reports it, and evaluate() end to end with the
    metrics). With ``--baseline REV`` the same measurement of the master at git revision REV, on
-   the same FMU file, in alternation with ours (each in a fresh process), for a before/after table;
+   the same FMU file, in alternation with ours (each in a fresh process), for a before/after table
+   with the wall times, the CPU time (steadier where other processes share the cores) and the ratio;
 2. the same FMU and the same controller (trirotor_control.SmcTdeController) driven through
    ``fmpy.simulate_fmu`` with a ``step_finished`` callback, as a user would first write it: read
    the states in the callback, step the controller, set the thrust inputs; disturbances as fmpy
@@ -58,14 +59,14 @@ import numpy as np  # noqa: E402
 from trirotor.sim.controllers import make_controller  # noqa: E402
 from trirotor.analysis.evaluate import evaluate, judge  # noqa: E402
 from trirotor.sim.integrators import Rk4  # noqa: E402
-from trirotor.sim.master import Simulator, configure_plant  # noqa: E402
+from trirotor.sim.master import Simulator, _table, configure_plant  # noqa: E402
 from trirotor.fmi.plant import STATES, THRUSTS, TORQUES, resolve_fmu  # noqa: E402
 from trirotor.spec.scenario import AXES, parse_scenario, read_toml  # noqa: E402
 from trirotor.sim.schedule import build_schedule  # noqa: E402
 from trirotor.spec.signals import BuildContext  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "paper_tracking.toml"
-TARGET_RTF = 100.0
+TARGET_RTF = 160.0  # issue 25: the Python master back to at least 160x real time on paper_tracking
 TARGET_VS_FMPY = 8.0
 TARGET_SCALING = 1.7
 
@@ -266,16 +267,17 @@ def breakdown(sim: Simulator, sc, res, repeats: int) -> dict[str, float]:
     out["input schedule: schedule.build_schedule (per run, per sample)"] = \
         _per_sample(lambda: build_schedule(sc, m), N + 1, repeats)
 
-    # (e) recording: the loop's row of 31 values, and the final array.
+    # (e) recording: the loop's row of 19 values (what only the run knows), and the final array with
+    # the schedule's references and disturbances beside them (master._table).
     row_src = [tuple(r) for r in res.data.tolist()]
 
     def recording():
         rows = []
         append = rows.append
         for k in range(N + 1):
-            x1d = tau = f3 = (0.1, 0.2, 0.3)
-            append((row_src[k][0], *X[k], *x1d, *tau, *f3, *schedule.at_samples[k], *row_src[k][22:28], *x1d))
-        np.array(rows, dtype=float)
+            tau = f3 = (0.1, 0.2, 0.3)
+            append((row_src[k][0], *X[k], *tau, *f3, *row_src[k][22:28]))
+        _table(rows, schedule.sampled, len(res.columns))
 
     out["recording (row tuples + final array)"] = _per_sample(recording, N + 1, repeats)
     out["metrics + criteria: evaluate.judge (after the loop; not in the RTF)"] = \
@@ -289,25 +291,34 @@ def breakdown(sim: Simulator, sc, res, repeats: int) -> dict[str, float]:
 
 _DRIVER = textwrap.dedent("""
     import gc, json, sys, time
-    from trirotor.sim.master import Simulator
-    from trirotor.spec.scenario import load_scenario
+    try:
+        from trirotor.sim.master import Simulator
+        from trirotor.spec.scenario import load_scenario
+    except ImportError:  # before the layout by layer (trirotor.master, trirotor.scenario)
+        from trirotor.master import Simulator
+        from trirotor.scenario import load_scenario
     try:
         from trirotor.analysis.evaluate import evaluate
-    except ImportError:  # before the restructure, Simulator.run computed the metrics itself
-        def evaluate(sim, sc):
-            return sim.run(sc)
+    except ImportError:
+        try:
+            from trirotor.evaluate import evaluate
+        except ImportError:  # before the restructure, Simulator.run computed the metrics itself
+            def evaluate(sim, sc):
+                return sim.run(sc)
     fmu, scenario, repeats = sys.argv[1], sys.argv[2], int(sys.argv[3])
     with Simulator(fmu) as sim:
         sc = load_scenario(scenario)
-        loops, totals = [], []
+        loops, totals, cpus = [], [], []
         for _ in range(repeats):
             gc.collect()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = evaluate(sim, sc)
             totals.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
             loops.append(res.wall_time)
         assert res.status == "ok", res.message
-    print(json.dumps({"loop": min(loops), "total": min(totals), "file": sys.modules["trirotor.master"].__file__}))
+    print(json.dumps({"loop": min(loops), "total": min(totals), "cpu": min(cpus),
+                      "file": Simulator.__module__ and sys.modules[Simulator.__module__].__file__}))
 """)
 
 
@@ -320,9 +331,14 @@ def _tree_at(rev: str, dest: Path) -> Path:
         tf.extractall(dest / "src", filter="data")
     shim = dest / "path"
     shim.mkdir()
-    for name, folder in (("trirotor", "harness"), ("trirotor_control", "controller"),
-                         ("harness", "harness"), ("controller", "controller")):
-        (shim / name).symlink_to(dest / "src" / folder)
+    src = dest / "src"
+    if (src / "harness" / "trirotor").is_dir():  # the layout where each import name is its folder
+        links = (("trirotor", "harness/trirotor"), ("trirotor_control", "controller/trirotor_control"))
+    else:
+        links = (("trirotor", "harness"), ("trirotor_control", "controller"), ("harness", "harness"),
+                 ("controller", "controller"))
+    for name, folder in links:
+        (shim / name).symlink_to(src / folder)
     return shim
 
 
@@ -339,10 +355,13 @@ def bench_revisions(fmu: Path, rev: str, repeats: int, rounds: int = 3) -> dict[
                 r = subprocess.run([sys.executable, "-c", _DRIVER, str(fmu), str(SCENARIO), str(repeats)],
                                    env=env, capture_output=True, text=True, check=True)
                 got = json.loads(r.stdout.strip().splitlines()[-1])
+                got.setdefault("cpu", got["total"])
                 if shim is not None and not got["file"].startswith(tmp):
                     raise RuntimeError(f"the baseline imported {got['file']}, not revision {rev}")
-                if label not in best or got["loop"] < best[label]["loop"]:
+                if label not in best:
                     best[label] = got
+                for key in ("loop", "total", "cpu"):  # the best of each measure over the rounds
+                    best[label][key] = min(best[label][key], got[key])
     return best
 
 
@@ -431,6 +450,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-write", action="store_true")
     ap.add_argument("--baseline", default=None, metavar="REV",
                     help="also measure the master at this git revision (before/after table)")
+    ap.add_argument("--rounds", type=int, default=3, help="before/after: alternations of the two revisions")
     ap.add_argument("--fmu", type=Path, default=None, help="plant FMU (default: build ours)")
     args = ap.parse_args(argv)
 
@@ -510,13 +530,17 @@ def main(argv=None) -> int:
     emit()
 
     if args.baseline:
-        revs = bench_revisions(fmu, args.baseline, args.repeats)
+        revs = bench_revisions(fmu, args.baseline, args.repeats, args.rounds)
         emit(f"before/after: the master of this tree and of revision {args.baseline}, same FMU, each in "
-             "fresh processes, alternated 3 times, best of %d runs each" % args.repeats)
-        emit(f"  {'revision':<24} {'loop [s]':>9} {'x real time':>11} {'end to end [s]':>15} {'x real time':>11}")
+             f"fresh processes, alternated {args.rounds} times, best of {args.repeats} runs each")
+        emit(f"  {'revision':<24} {'loop [s]':>9} {'x real time':>11} {'end to end [s]':>15} {'x real time':>11} "
+             f"{'CPU [s]':>8} {'x real time':>11}")
         for label, v in revs.items():
             emit(f"  {label:<24} {v['loop']:9.3f} {t_sim / v['loop']:11.1f} {v['total']:15.3f} "
-                 f"{t_sim / v['total']:11.1f}")
+                 f"{t_sim / v['total']:11.1f} {v['cpu']:8.3f} {t_sim / v['cpu']:11.1f}")
+        (a, va), (b, vb) = revs.items()
+        emit(f"  {a} / {b}: {vb['loop'] / va['loop']:.2f}x the speed of the loop, {vb['cpu'] / va['cpu']:.2f}x in "
+             "CPU time (the end-to-end process time of evaluate(): on a loaded machine the steadier measure)")
         emit()
 
     sw = None

@@ -401,7 +401,9 @@ class ModelExchange(PlantFMU):
         ``same_time``: time and inputs are those of the previous call, so neither is set again.
 
         ``n_states`` (default all ``nx``): x and dx are the first n_states states only; the others
-        keep the values the FMU holds now (for inert states, :meth:`active_states`)."""
+        keep the values the FMU holds now (for inert states, :meth:`active_states`).
+        ``derivs.same_time(t, x)`` is ``derivs(t, x, None, True)`` for a caller that knows (RK4's
+        second and third stage share their time), one branch and one call layer less."""
         raw, c, fail, calls = self._raw, self._c_ptr, self.fail, self.CALLS
         set_time, set_real, set_states, get_derivs = raw.SetTime, raw.SetReal, raw.SetContinuousStates, raw.GetDerivatives
         nx = ctypes.c_size_t(self.nx)
@@ -417,6 +419,18 @@ class ModelExchange(PlantFMU):
         set_time_name, set_real_name = calls["SetTime"], f"{calls['SetReal']}(disturbance)"
         set_states_name, get_derivs_name = calls["SetContinuousStates"], calls["GetDerivatives"]
 
+        def derivs_same_time(t: float, state) -> list[float]:
+            xs[:n] = state
+            st = set_states(c, xs, nx)
+            if st > 1:
+                if not all(map(math.isfinite, state)):
+                    raise NonFiniteState(f"the state became non-finite at t={t:.6g} s")
+                raise fail(f"{set_states_name} at t={t:.6g}", st)
+            st = get_derivs(c, dx, nx)
+            if st > 1:
+                raise fail(f"{get_derivs_name} at t={t:.6g}", st)
+            return dx[:n]
+
         def derivs(t: float, state, values, same_time: bool = False) -> list[float]:
             if not same_time:
                 t_arg.value = t
@@ -429,7 +443,7 @@ class ModelExchange(PlantFMU):
                     st = set_real(c, vr, nd_arg, buf)
                     if st > 1:
                         raise fail(set_real_name, st)
-            xs[:n] = state
+            xs[:n] = state  # as derivs_same_time, written out: one call layer less on the hot path
             st = set_states(c, xs, nx)
             if st > 1:
                 if not all(map(math.isfinite, state)):
@@ -440,6 +454,7 @@ class ModelExchange(PlantFMU):
                 raise fail(f"{get_derivs_name} at t={t:.6g}", st)
             return dx[:n]
 
+        derivs.same_time = derivs_same_time  # type: ignore[attr-defined]  # (t, x): time and inputs kept
         return derivs
 
     def completed_step_function(self) -> Callable[[float, Sequence[float]], None]:

@@ -13,6 +13,7 @@ stage. Implementations:
 from __future__ import annotations
 
 import math
+import textwrap
 from typing import Callable, Protocol, Sequence
 
 from trirotor.fmi.plant import NonFiniteState
@@ -45,15 +46,19 @@ class Rk4:
     def _make(derivs: Derivs, Ts: float, m: int, stages, completed: Completed | None, nx: int):
         """``advance`` with the nx state components written out: the hot path, called once a sample,
         where a list comprehension over zip costs a quarter of the loop's time. The source is made
-        once per nx (the same operations, in the same order, as the textbook per-component RK4)."""
-        code = _rk4_source(nx)
-        scope = {"derivs": derivs, "h": Ts / m, "h2": 0.5 * (Ts / m), "h6": (Ts / m) / 6.0, "m": m,
-                 "stages": stages, "completed": completed, "no_stages": [None] * 3}
+        per (nx, m == 1, completed given) (the same operations, in the same order, as the textbook
+        per-component RK4): with one substep there is no loop over substeps, without a completed
+        call no test for it, and the stages that keep the time and inputs of the previous call use
+        ``derivs.same_time`` where the derivative function has it."""
+        same = getattr(derivs, "same_time", None) or (lambda t, x: derivs(t, x, None, True))
+        code = _rk4_source(nx, m == 1, completed is not None)
+        scope = {"derivs": derivs, "same": same, "h": Ts / m, "h2": 0.5 * (Ts / m), "h6": (Ts / m) / 6.0,
+                 "m": m, "stages": stages, "completed": completed, "no_stages": [None] * 3}
         exec(code, scope)  # noqa: S102 - our own generated source, see _rk4_source
         return scope["make"]()
 
 
-def _rk4_source(nx: int) -> str:
+def _rk4_source(nx: int, one_substep: bool = False, with_completed: bool = True) -> str:
     """Source of ``make() -> advance(k, t, x)`` for nx states (cached by the caller's exec)."""
     xs = ", ".join(f"x{i}" for i in range(nx))
 
@@ -65,25 +70,31 @@ def _rk4_source(nx: int) -> str:
     c = ", ".join(f"c{i}" for i in range(nx))
     d = ", ".join(f"d{i}" for i in range(nx))
     new = "[" + ", ".join(f"x{i} + h6 * (a{i} + 2.0 * (b{i} + c{i}) + d{i})" for i in range(nx)) + "]"
+    body = f"""\
+t0 = t + j * h
+i0 = 2 * (m * k + j)
+s0, s1, s2 = stages[i0:i0 + 3] if stages else no_stages
+{xs} = x
+if fresh:
+    {a} = same(t0, x)
+else:
+    {a} = derivs(t0, x, s0)
+    fresh = True
+t2 = t0 + h2
+{b} = derivs(t2, {state("a", "h2")}, s1)
+{c} = same(t2, {state("b", "h2")})
+{d} = derivs(t0 + h, {state("c", "h")}, s2)
+x = {new}
+""" + ("completed(t0 + h, x)\n" if with_completed else "")
+    loop = "j = 0\n" + textwrap.indent(body, "        ") if one_substep else \
+        "for j in range(m):\n" + textwrap.indent(body, "            ")
     return f"""
 def make():
     fresh = False
 
     def advance(k, t, x):
         nonlocal fresh
-        for j in range(m):
-            t0 = t + j * h
-            i0 = 2 * (m * k + j)
-            s0, s1, s2 = stages[i0:i0 + 3] if stages else no_stages
-            {xs} = x
-            {a} = derivs(t0, x, s0, fresh)
-            fresh = True
-            {b} = derivs(t0 + h2, {state("a", "h2")}, s1)
-            {c} = derivs(t0 + h2, {state("b", "h2")}, s1, True)
-            {d} = derivs(t0 + h, {state("c", "h")}, s2)
-            x = {new}
-            if completed is not None:
-                completed(t0 + h, x)
+        {loop}
         return x
 
     return advance

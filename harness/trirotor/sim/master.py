@@ -30,7 +30,7 @@ from trirotor.fmi.plant import (
     EXTERNAL_TORQUES, THRUSTS, TORQUES, FmuError, NonFiniteState, PlantFMU, open_plant, resolve_fmu,
 )
 from trirotor.spec.plugins import PluginError
-from trirotor.sim.schedule import InputError, InputSchedule, build_schedule
+from trirotor.sim.schedule import InputError, InputSchedule, SampledInputs, build_schedule
 from trirotor.spec.scenario import DISTURBANCE_INPUTS, Scenario
 from trirotor.sim.sensors import MEASURED_COLUMNS, make_sensors
 
@@ -278,6 +278,19 @@ def configure_plant(plant: PlantFMU, sc: Scenario, constant_inputs: dict[str, fl
     plant.configure(params, sc.initial.as_tuple(), inputs, start_time=0.0)
 
 
+def _table(rows: list[tuple], sampled: SampledInputs | None, width: int) -> np.ndarray:
+    """The run's array in the order of COLUMNS (then the extra columns): a row of the loop holds
+    (t, the state, tau, f, the telemetry, then the extras); the references, their rates and the
+    disturbances at t_k were known before the run and come from the schedule's arrays, the very
+    doubles the loop handed the controller and the FMU."""
+    if not rows:
+        return np.empty((0, width))
+    r = np.array(rows, dtype=float)
+    n = len(r)
+    return np.concatenate((r[:, :7], sampled.x1d[:n], r[:, 7:13], sampled.at_samples[:n], r[:, 13:19],
+                           sampled.x2d[:n], r[:, 19:]), axis=1)
+
+
 @contextlib.contextmanager
 def _no_gc_pauses() -> Iterator[None]:
     """The cyclic garbage collector off during a run's loop, back as it was after: the loop makes
@@ -331,6 +344,7 @@ class Simulator:
         wall0 = _time.perf_counter()
         rows: list[tuple] = []
         recorded: dict[str, list[float]] = {}
+        inputs: dict[str, SampledInputs] = {}
         columns = COLUMNS
         status, message = "ok", ""
         plant = self.plant_for(scenario)
@@ -340,7 +354,7 @@ class Simulator:
             columns = (COLUMNS + ctrl.extra_columns + (() if scenario.sensors.ideal else MEASURED_COLUMNS)
                        + (() if scenario.plant.ideal_actuators else APPLIED_COLUMNS))
             with _no_gc_pauses():
-                self._loop(scenario, plant, ctrl, rows, recorded, progress)
+                self._loop(scenario, plant, ctrl, rows, recorded, progress, inputs)
         except FmuError as exc:
             status, message = "fmu-error", str(exc)
         except (Diverged, NonFiniteState) as exc:
@@ -353,7 +367,7 @@ class Simulator:
             close = getattr(ctrl.impl, "close", None) if ctrl is not None else None
             if close is not None:  # a controller that holds an FMU instance
                 close()
-        data = np.array(rows, dtype=float) if rows else np.empty((0, len(columns)))
+        data = _table(rows, inputs.get("sampled"), len(columns))
         if recorded:  # columns the actuation records (the commanded tail tilt)
             columns += tuple(recorded)
             data = np.column_stack([data] + [np.array(v[: len(data)]) for v in recorded.values()])
@@ -390,13 +404,16 @@ class Simulator:
         return full, held_inputs(full, plant, integrator) if schedule is not full else integrator, actuate
 
     def _loop(self, sc: Scenario, plant: PlantFMU, ctrl: LoopController, rows: list, recorded: dict[str, list[float]],
-              progress: Callable[[float], None] | None) -> None:
+              progress: Callable[[float], None] | None, inputs: dict[str, SampledInputs]) -> None:
         """The sample loop (the algorithm of the module docstring); the hot path of every run.
-        ``recorded`` gets the columns the actuation records besides the rows (filled as it runs)."""
+        ``recorded`` gets the columns the actuation records besides the rows (filled as it runs);
+        ``inputs["sampled"]`` the schedule's arrays, whose references and disturbances
+        :func:`_table` puts beside the rows (a row holds what only the run knows)."""
         sched: InputSchedule
         sched, integrator, actuate = self._setup(sc, plant, ctrl)
+        inputs["sampled"] = sched.sampled
         recorded.update(getattr(actuate, "recorded", {}))
-        x1d_k, x2d_k, x2dd_k, dist_k = sched.x1d, sched.x2d, sched.x2d_dot, sched.at_samples
+        x1d_k, x2d_k, x2dd_k = sched.x1d, sched.x2d, sched.x2d_dot
         step, telemetry, extra, advance = ctrl.step, ctrl.telemetry, ctrl.extra, integrator.advance
         measure = make_sensors(sc)
         applied = None if sc.plant.ideal_actuators else plant.real_getter(APPLIED_COLUMNS)
@@ -406,8 +423,10 @@ class Simulator:
         x = plant.states()[: getattr(integrator, "nx", None)]  # the states the integrator advances
         for k in range(N + 1):
             t = k * Ts
-            if not (abs(x[0]) <= max_angle and abs(x[1]) <= max_angle and abs(x[2]) <= max_angle
-                    and abs(x[3]) <= max_rate and abs(x[4]) <= max_rate and abs(x[5]) <= max_rate):
+            # -b <= v <= b is abs(v) <= b for every double (NaN and infinities included), without the calls
+            if not (-max_angle <= x[0] <= max_angle and -max_angle <= x[1] <= max_angle
+                    and -max_angle <= x[2] <= max_angle and -max_rate <= x[3] <= max_rate
+                    and -max_rate <= x[4] <= max_rate and -max_rate <= x[5] <= max_rate):
                 raise Diverged(f"state left the bounds at t={t:.6g} s: " + ", ".join(f"{v:.4g}" for v in x[:6]))
             x1d = x1d_k[k]
             try:
@@ -424,7 +443,7 @@ class Simulator:
             if chk - chk != 0.0:  # NaN or inf: caught here, where it enters the loop
                 raise ControllerFailed(f"step returned a non-finite command {tuple(u)!r} (t = {t:.6g} s)")
             tau, f = actuate(t, u)
-            row = (t, x[0], x[1], x[2], x[3], x[4], x[5], *x1d, *tau, *f, *dist_k[k], *telemetry(), *x2d_k[k])
+            row = (t, x[0], x[1], x[2], x[3], x[4], x[5], *tau, *f, *telemetry())  # see _table
             if extra is not None:
                 row += extra()
             if measure is not None:

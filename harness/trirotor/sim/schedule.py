@@ -9,6 +9,7 @@ loop as lists of tuples (:func:`build_schedule`: a Python loop indexes those fas
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,11 +44,17 @@ class InputSchedule:
     x1d: list[tuple[float, float, float]]  # reference angles [rad]
     x2d: list[tuple[float, float, float]]  # reference rates [rad/s]
     x2d_dot: list[tuple[float, float, float]]  # reference accelerations [rad/s^2]
-    at_samples: list[tuple[float, ...]]  # every disturbance input at t_k, in DISTURBANCE_INPUTS order
     constant: dict[str, float]  # disturbance inputs that never change, set once
     varying: tuple[str, ...]  # the other disturbance inputs, set at every stage
     stage_values: list[tuple[float, ...]]  # the varying inputs at t_i = i h / 2
     signals: dict[str, Signal]  # every disturbance signal, for solvers with their own stages
+    sampled: SampledInputs | None = None  # the arrays these lists were made from (the same doubles)
+
+    @functools.cached_property
+    def at_samples(self) -> list[tuple[float, ...]]:
+        """Every disturbance input at t_k, in DISTURBANCE_INPUTS order (made when first asked for:
+        the sample loop records the disturbances from :attr:`sampled` instead)."""
+        return _tuples(self.sampled.at_samples)
 
 
 def _references(sc: Scenario, ctx: BuildContext, t_grid: np.ndarray) -> np.ndarray:
@@ -88,9 +95,8 @@ def build_schedule(sc: Scenario, substeps: int) -> InputSchedule:
     """:func:`sample_inputs` as the lists of tuples the Python sample loop indexes."""
     s = sample_inputs(sc, substeps)
     return InputSchedule(
-        x1d=_tuples(s.x1d), x2d=_tuples(s.x2d), x2d_dot=_tuples(s.x2d_dot), at_samples=_tuples(s.at_samples),
-        constant=s.constant, varying=s.varying,
-        stage_values=_tuples(s.stage_values) if s.varying else [], signals=s.signals,
+        x1d=_tuples(s.x1d), x2d=_tuples(s.x2d), x2d_dot=_tuples(s.x2d_dot), constant=s.constant, varying=s.varying,
+        stage_values=_tuples(s.stage_values) if s.varying else [], signals=s.signals, sampled=s,
     )
 
 
