@@ -243,3 +243,23 @@ def test_completed_integrator_step_path_gives_the_same_result(sim: Simulator) ->
         sim.plant.needs_completed_integrator_step = False
     assert with_calls.status == "ok", with_calls.message
     assert np.array_equal(plain.data, with_calls.data)
+
+
+def test_inert_actuator_states_left_out_of_rk4_change_nothing(sim, monkeypatch) -> None:
+    """With tau_motor = tau_servo = 0 (the default) the 4 actuator states of our plant are inert and
+    RK4 advances the 6 attitude states only; advancing all 10 (as before) gives the same columns bit
+    for bit, and a real motor lag keeps all 10 states in the integration."""
+    import gc
+
+    sc = load_scenario(ROOT / "scenarios" / "paper_tracking.toml")
+    plant = sim.plant_for(sc)
+    fast = sim.run(sc)
+    assert plant.active_states() == 6 and plant.nx == 10
+    assert gc.isenabled()  # the loop's pause of the collector is undone
+    monkeypatch.setattr(type(plant), "active_states", lambda self: self.nx)
+    full = sim.run(sc)
+    monkeypatch.undo()
+    assert fast.status == full.status == "ok"
+    assert np.array_equal(fast.data, full.data, equal_nan=True)
+    lag = load_scenario(ROOT / "scenarios" / "motor_lag_20ms.toml")
+    assert sim.run(lag).status == "ok" and sim.plant_for(lag).active_states() == 10

@@ -31,7 +31,7 @@ from trirotor.fmi.plant import (
 )
 from trirotor.spec.plugins import PluginError
 from trirotor.sim.schedule import InputError, InputSchedule, SampledInputs, build_schedule
-from trirotor.spec.scenario import DISTURBANCE_INPUTS, Scenario
+from trirotor.spec.scenario import DISTURBANCE_INPUTS, NoControlSpec, Scenario, SmcTdeSpec
 from trirotor.sim.sensors import MEASURED_COLUMNS, make_sensors
 
 COLUMNS = (
@@ -292,10 +292,15 @@ def _table(rows: list[tuple], sampled: SampledInputs | None, width: int) -> np.n
 
 
 @contextlib.contextmanager
-def _no_gc_pauses() -> Iterator[None]:
-    """The cyclic garbage collector off during a run's loop, back as it was after: the loop makes
-    thousands of tuples a run (rows, inputs), which trigger collections that find nothing (no
-    cycles are made), about 6 % of the loop. Reference counting still frees everything."""
+def _no_gc_pauses(ours: bool) -> Iterator[None]:
+    """The cyclic garbage collector off during a run's loop when every piece of it is ours
+    (``ours``: the smc_tde or none controller), back as it was after: the loop makes thousands of
+    tuples a run (rows, inputs), which trigger collections that find nothing (our code makes no
+    cycles), about 6 % of the loop; reference counting still frees everything. A plugin or an FMU
+    controller may make cycles every step: with it the collector stays on."""
+    if not ours:
+        yield
+        return
     was_enabled = gc.isenabled()
     gc.disable()
     try:
@@ -353,7 +358,7 @@ class Simulator:
             ctrl = make_controller(scenario)
             columns = (COLUMNS + ctrl.extra_columns + (() if scenario.sensors.ideal else MEASURED_COLUMNS)
                        + (() if scenario.plant.ideal_actuators else APPLIED_COLUMNS))
-            with _no_gc_pauses():
+            with _no_gc_pauses(isinstance(scenario.controller, (SmcTdeSpec, NoControlSpec))):
                 self._loop(scenario, plant, ctrl, rows, recorded, progress, inputs)
         except FmuError as exc:
             status, message = "fmu-error", str(exc)
