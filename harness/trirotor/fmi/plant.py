@@ -22,6 +22,7 @@ import ctypes
 import math
 import os
 import shutil
+import struct
 import tempfile
 from pathlib import Path
 from types import SimpleNamespace
@@ -312,12 +313,13 @@ class PlantFMU:
         n = len(names)
         vr, n_arg, buf = self._vrs(names), ctypes.c_size_t(n), (ctypes.c_double * n)()
         label = f"{self.CALLS['GetReal']}({', '.join(names)})"
+        read = struct.Struct(f"{n}d").unpack_from
 
         def get_values() -> tuple[float, ...]:
             st = raw_get(c, vr, n_arg, buf)
             if st > 1:
                 raise fail(label, st)
-            return tuple(buf[:])  # a slice is a list made in C: 4x faster than iterating buf
+            return read(buf)  # struct reads the doubles in one C call: 4x faster than iterating buf
 
         return get_values
 
@@ -395,7 +397,7 @@ class ModelExchange(PlantFMU):
             return self.nx
         return NX if self.get_reals(("tau_motor", "tau_servo")) == [0.0, 0.0] else self.nx
 
-    def derivative_function(self, varying: Sequence[str], n_states: int | None = None) -> Callable[..., list[float]]:
+    def derivative_function(self, varying: Sequence[str], n_states: int | None = None) -> Callable[..., tuple[float, ...]]:
         """``derivs(t, x, values, same_time=False) -> dx``: the derivatives at (t, x) with the
         time-varying inputs ``varying`` set to ``values`` (a tuple; None: keep those last set).
         ``same_time``: time and inputs are those of the previous call, so neither is set again.
@@ -413,6 +415,7 @@ class ModelExchange(PlantFMU):
         vr = self._vrs(varying)
         buf = (ctypes.c_double * max(nd, 1))()
         xs, dx = (ctypes.c_double * self.nx)(), (ctypes.c_double * self.nx)()
+        read = struct.Struct(f"{self.nx if n_states is None else n_states}d").unpack_from  # dx[:n], faster
         n = self.nx if n_states is None else n_states
         if n < self.nx:  # set-up only: the inert states' current values stay in xs
             xs[:] = self.states()
@@ -429,7 +432,7 @@ class ModelExchange(PlantFMU):
             st = get_derivs(c, dx, nx)
             if st > 1:
                 raise fail(f"{get_derivs_name} at t={t:.6g}", st)
-            return dx[:n]
+            return read(dx)
 
         def derivs(t: float, state, values, same_time: bool = False) -> list[float]:
             if not same_time:
@@ -452,7 +455,7 @@ class ModelExchange(PlantFMU):
             st = get_derivs(c, dx, nx)
             if st > 1:
                 raise fail(f"{get_derivs_name} at t={t:.6g}", st)
-            return dx[:n]
+            return read(dx)
 
         derivs.same_time = derivs_same_time  # type: ignore[attr-defined]  # (t, x): time and inputs kept
         return derivs
