@@ -120,7 +120,7 @@ def test_replayed_sample_by_sample_it_equals_the_python_controller(fmu_path: Pat
     second derivative from the schedule); torques, S and h_hat agree to 1e-12 relative."""
     sc = load_scenario(SCENARIOS / f"{name}.toml")
     sched = build_schedule(sc, 1)
-    ref = np.load(REFERENCES / f"{name}.npz")
+    ref = dict(np.load(REFERENCES / f"{name}.npz"))  # decompressed once, not at every ref[...]
     py = SmcTdeController(smc_tde_params(sc))
     worst = 0.0
     with FmuController(fmu_path, Ts=sc.Ts) as fmu:
@@ -163,7 +163,7 @@ def test_in_the_closed_loop_it_gives_the_pinned_columns(fmu_path: Path, tmp_path
     column equals the Python controller's pinned trace to 1e-12 relative (fast_reference saturates the
     thrusts, so report_applied reaches the FMU's TDE through tau_*_applied)."""
     sc = _plugin_scenario(name, fmu_path, tmp_path)
-    ref = np.load(REFERENCES / f"{name}.npz")
+    ref = dict(np.load(REFERENCES / f"{name}.npz"))  # decompressed once, not at every ref[...]
     with Simulator() as sim:
         res = sim.run(sc)
     assert res.status == str(ref["status"]), res.message

@@ -167,7 +167,7 @@ def test_paper_tracking_replayed_through_fmu3slave_equals_the_python_controller(
     both controllers, sample by sample: torques, S and h_hat agree (0 expected, 1e-12 asserted)."""
     sc = load_scenario(SCENARIOS / "paper_tracking.toml")
     sched = build_schedule(sc, 1)
-    ref = np.load(REFERENCES / "paper_tracking.npz")
+    ref = dict(np.load(REFERENCES / "paper_tracking.npz"))  # decompressed once, not at every ref[...]
     py = SmcTdeController(smc_tde_params(sc))
     fmu = slave.fmu
     slave.set(Ts=sc.Ts)
