@@ -19,21 +19,25 @@ from trirotor.sim.master import Simulator, Trajectory
 from trirotor.sim.native_engine import NativeEngine, unsupported
 from trirotor.fmi.plant import PlantFMU
 from trirotor.analysis.metrics import Verdict, compute_metrics, evaluate_criteria
+from trirotor.analysis.requirements import RequirementVerdict, evaluate_requirements
 from trirotor.spec.scenario import Scenario
 
 
 @dataclass
 class RunResult(Trajectory):
-    """A trajectory with its metrics (per axis, None = undefined) and the criteria's verdicts."""
+    """A trajectory with its metrics (per axis, None = undefined), the criteria's verdicts and the
+    STL requirements' robustness and verdicts."""
 
     metrics: dict[str, Any] = field(default_factory=dict)
     verdicts: list[Verdict] = field(default_factory=list)
+    requirements: list[RequirementVerdict] = field(default_factory=list)
 
     @property
     def passed(self) -> bool:
         """True when the run ended with the scenario's expected status (``ok`` unless the scenario is
-        a negative control) and every criterion passed."""
-        return self.status == self.scenario.expect_status and all(v.passed for v in self.verdicts)
+        a negative control) and every criterion and requirement passed."""
+        return (self.status == self.scenario.expect_status and all(v.passed for v in self.verdicts)
+                and all(r.passed for r in self.requirements))
 
 
 def judge(trajectory: Trajectory) -> RunResult:
@@ -42,7 +46,8 @@ def judge(trajectory: Trajectory) -> RunResult:
         metrics = compute_metrics(trajectory)
     verdicts = evaluate_criteria(trajectory.scenario, metrics, trajectory.status)
     base = {f.name: getattr(trajectory, f.name) for f in fields(Trajectory)}
-    return RunResult(**base, metrics=metrics, verdicts=verdicts)
+    requirements = evaluate_requirements(trajectory) if trajectory.scenario.requirement else []
+    return RunResult(**base, metrics=metrics, verdicts=verdicts, requirements=requirements)
 
 
 _ENGINES: "weakref.WeakKeyDictionary[PlantFMU, NativeEngine]" = weakref.WeakKeyDictionary()

@@ -201,6 +201,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                     _error(str(exc))
                     outdir, code = Path("(not written)"), EXIT_WRITE
                 print(verdict_table(result.verdicts, result.status, result.message))
+                if result.requirements:
+                    from trirotor.analysis.requirements import requirement_table
+
+                    print(requirement_table(result.requirements))
                 if sc.expect_status != "ok":
                     print(f"expected status: {sc.expect_status} (a negative control); got {result.status}")
                 rtf = result.t_end / result.wall_time if result.wall_time > 0 else float("inf")

@@ -8,7 +8,8 @@ report) to DIR/<scenario>/; ``--trirotor-fmu PATH`` uses a given FMU instead of 
 With ``pytest --junitxml=report.xml``, each scenario is one test case whose ``<properties>`` hold
 the run and its criteria (docs/reports.md): ``status``, ``verdict``, ``summary``, ``fmu_sha256``,
 then per criterion ``<metric>[<axis>]`` = its value (``undefined`` when not defined) and
-``<metric>[<axis>].bound``, ``.margin``, ``.pass`` (``true``/``false``), in the scenario's order.
+``<metric>[<axis>].bound``, ``.margin``, ``.pass`` (``true``/``false``), in the scenario's order;
+then per STL requirement ``requirement[<name>]`` = its robustness, ``.stl`` and ``.pass``.
 """
 
 from __future__ import annotations
@@ -108,6 +109,10 @@ def run_properties(result) -> list[tuple[str, str]]:
                   (f"{name}.bound", f"{v.bound_text()} {unit}".rstrip()),
                   (f"{name}.margin", "undefined" if v.margin is None else repr(v.margin)),
                   (f"{name}.pass", "true" if v.passed else "false")]
+    for r in getattr(result, "requirements", []):  # STL requirements: requirement[<name>].*
+        name = f"requirement[{r.name}]"
+        props += [(name, "undefined" if r.robustness is None else repr(r.robustness)),
+                  (f"{name}.stl", r.stl), (f"{name}.pass", "true" if r.passed else "false")]
     return props
 
 
@@ -131,7 +136,10 @@ class ScenarioItem(pytest.Item):
 
             write_outputs(result, Path(outdir) / scenario.name, fmu_path=sim.plant.fmu_path)
         if not result.passed:
-            raise ScenarioFailed(verdict_table(result.verdicts, result.status, result.message))
+            from trirotor.analysis.requirements import requirement_table
+
+            raise ScenarioFailed("\n".join(filter(None, [verdict_table(result.verdicts, result.status, result.message),
+                                                         requirement_table(result.requirements)])))
 
     def repr_failure(self, excinfo, style=None):
         if isinstance(excinfo.value, ScenarioFailed):

@@ -76,7 +76,14 @@ def versions() -> dict[str, str]:
 def criterion_summary(v: Verdict) -> dict[str, Any]:
     """One criterion as metrics.json holds it: the verdict plus its unit and margins."""
     return {**asdict(v), "unit": METRIC_UNITS.get(v.metric, ""), "margin": v.margin,
-            "relative_margin": v.relative_margin}
+            "relative_margin": v.relative_margin, "robustness": v.margin}
+
+
+def requirement_summaries(result: RunResult) -> dict[str, dict[str, Any]]:
+    """The STL requirements as metrics.json holds them: NAME -> robustness (None = undefined), passed,
+    the STL text and why the robustness is undefined or the verdict a fail ("" otherwise)."""
+    return {r.name: {"robustness": r.robustness, "passed": r.passed, "stl": r.stl, "message": r.message}
+            for r in getattr(result, "requirements", [])}
 
 
 def result_summary(result: RunResult, fmu_path: Path | str | None = None) -> dict[str, Any]:
@@ -97,6 +104,7 @@ def result_summary(result: RunResult, fmu_path: Path | str | None = None) -> dic
         "settling_from": {a: settling_start(result, a) for a in AXES} if result.data.shape[0] else None,
         "reaching_bound_note": bound_17_applicability(sc) or "bound (17) applies",
         "criteria": [criterion_summary(v) for v in result.verdicts],
+        "requirements": requirement_summaries(result),
         "scenario_spec": sc.model_dump(mode="json"),
         "fmu": None if fmu_path is None else str(fmu_path),
         "fmu_sha256": result.fmu_sha256,
@@ -438,6 +446,9 @@ def summary_line(result: RunResult) -> str:
     n, met = len(result.verdicts), sum(v.passed for v in result.verdicts)
     head = "PASS" if result.passed else "FAIL"
     parts = [f"{head}: {met} of {n} criteria met" if n else f"{head}: no criteria"]
+    reqs = getattr(result, "requirements", [])
+    if reqs:
+        parts[0] += f", {sum(r.passed for r in reqs)} of {len(reqs)} requirements met"
     expected = getattr(result.scenario, "expect_status", "ok")  # a negative control expects an ending
     if result.status != expected and expected == "ok":
         parts.append(f"the run ended early ({result.status}: {result.message})")
@@ -460,6 +471,11 @@ def _criteria_rows(result: RunResult) -> list[list[str]]:
                      "undefined" if v.margin is None else f"{v.margin:+.4g} {unit}",
                      "-" if v.relative_margin is None else f"{100 * v.relative_margin:+.3g} %",
                      "pass" if v.passed else "FAIL"])
+    for r in getattr(result, "requirements", []):  # STL: the robustness is the margin to 0
+        rob = "undefined" if r.robustness is None else f"{r.robustness:+.4g}"
+        what = f"{r.description} ({r.stl})" if r.description else r.stl
+        rows.append([f"requirement {r.name}", "-", what + (f"; {r.message}" if r.message else ""),
+                     f"robustness {rob}", "robustness >= 0", rob, "-", "pass" if r.passed else "FAIL"])
     return rows
 
 

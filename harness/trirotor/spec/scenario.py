@@ -350,6 +350,27 @@ class Criterion(_Strict):
         return self
 
 
+_REQUIREMENT_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
+
+
+class Requirement(_Strict):
+    """A requirement in Signal Temporal Logic (docs/falsification.md): ``stl`` in rtamt's
+    discrete-time syntax over the recorded columns and e_phi, e_theta, e_psi (reference - angle),
+    time bounds in seconds; its robustness at t = 0 must be >= 0."""
+
+    name: str = Field(description="letters, digits, '_', '.', '-'; unique in the scenario")
+    stl: str = Field(description="e.g. always[2:10](abs(e_psi) <= 0.001)")
+    description: str = ""
+
+    @field_validator("name")
+    @classmethod
+    def _name_ok(cls, v: str) -> str:
+        if not _REQUIREMENT_NAME.match(v):
+            raise ValueError(f"{v!r}: a requirement name starts with a letter or '_' and holds letters, "
+                             "digits, '_', '.', '-'")
+        return v
+
+
 class Scenario(_Strict):
     """One co-simulation scenario."""
 
@@ -375,6 +396,7 @@ class Scenario(_Strict):
         "ok", description="the status the run must end with; anything but ok makes the scenario a "
                           "negative control (no criteria: a run that ended early has no metrics to judge)")
     criteria: list[Criterion] = []
+    requirement: list[Requirement] = []
 
     # Folder of the scenario file: relative table paths resolve against it.
     _base_dir: Path = PrivateAttr(default_factory=Path.cwd)
@@ -428,6 +450,13 @@ class Scenario(_Strict):
                              "early has no metrics to judge")
         if self.metrics.start_time >= self.duration:
             raise ValueError("metrics.start_time must be before the end of the run")
+        names = [r.name for r in self.requirement]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"several requirements are named {', '.join(dup)}")
+        if self.expect_status != "ok" and self.requirement:
+            raise ValueError(f"expect_status = '{self.expect_status}' takes no requirements: a run that "
+                             "ends early has no complete trace to judge")
         return self
 
     @property
@@ -641,6 +670,7 @@ def _check_buildable(sc: Scenario, checked: dict | None = None) -> list[str]:
                     checked[key] = found
             problems += found
     problems += _check_controller(sc)
+    problems += _check_requirements(sc)
     fmu = sc.plant.fmu
     if fmu not in ("fmi2", "fmi3") and not (sc.base_dir / fmu).is_file():
         problems.append(f"plant.fmu: file not found: {sc.base_dir / fmu}")
@@ -648,6 +678,34 @@ def _check_buildable(sc: Scenario, checked: dict | None = None) -> list[str]:
     if isinstance(ctrl, FmuControllerSpec) and ctrl.path is not None and not (sc.base_dir / ctrl.path).is_file():
         problems.append(f"controller.path: file not found: {sc.base_dir / ctrl.path}")
     return problems
+
+
+def _check_requirements(sc: Scenario) -> list[str]:
+    """Every requirement is STL that reads known signals, with bounds that hold a sample of the run."""
+    from trirotor.spec.stl import StlProblem, compile_stl
+
+    problems = []
+    plugin = getattr(sc.controller, "type", "") not in ("smc_tde", "none")  # may record its own columns
+    for i, req in enumerate(sc.requirement):
+        try:
+            compiled = compile_stl(req.stl, sc.Ts, known=None if not plugin else _ANY_NAME)
+        except StlProblem as exc:
+            problems.append(f"requirement[{i}].stl: {exc}")
+            continue
+        if compiled.horizon > sc.n_samples * sc.Ts + 1e-9:
+            problems.append(f"requirement[{i}].stl: a time bound reaches {compiled.horizon:g} s, past the end "
+                            f"of the run ({sc.duration:g} s)")
+    return problems
+
+
+class _AnyName(frozenset):
+    """Every identifier (a plugin controller's telemetry columns are known only when it runs)."""
+
+    def __contains__(self, item: object) -> bool:
+        return True
+
+
+_ANY_NAME = _AnyName()
 
 
 def _check_signal(sc: Scenario, group: str, name: str, spec: Any) -> list[str]:
