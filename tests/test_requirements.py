@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from trirotor.analysis.evaluate import judge
-from trirotor.analysis.requirements import evaluate_requirements, objective_names
+from trirotor.analysis.requirements import evaluate_requirements
+from trirotor.spec.falsification import objective_names
 from trirotor.app.cli import main
 from trirotor.app.pytest_plugin import run_properties
 from trirotor.sim.master import COLUMNS, OPTIONAL_COLUMN_INFO, Trajectory

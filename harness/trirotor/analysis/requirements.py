@@ -7,7 +7,7 @@ robustness is satisfied (by that much, in the unit of the compared signal), a ne
 A requirement passes when the run finished (status ok) and its robustness is >= 0; a robustness that
 is undefined (a window past the end of the run, a column the run did not record, NaN in a column the
 requirement reads) fails. Criteria have a robustness too: the margin of their value to their bound
-(:func:`criterion_name` names them for a falsification objective).
+(trirotor.spec.falsification.criterion_name names them for a falsification objective).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from trirotor.spec.scenario import AXES, Scenario
 from trirotor.spec.stl import CompiledStl, StlProblem, compile_stl
 
 __all__ = ["RequirementVerdict", "evaluate_requirements", "requirement_robustness", "signal_arrays",
-           "criterion_name", "objective_names", "requirement_table"]
+           "requirement_table"]
 
 
 @dataclass(frozen=True)
@@ -99,25 +99,6 @@ def _errors() -> frozenset[str]:
 def _fixed_columns(sc: Scenario) -> bool:
     """True when the run's columns are known before it runs (no plugin telemetry)."""
     return getattr(sc.controller, "type", "") in ("smc_tde", "none")
-
-
-def criterion_name(scenario: Scenario, index: int) -> str:
-    """The name of criterion ``index`` as an objective: ``<metric>[<axis>]`` (as in the JUnit
-    properties), or ``criteria[<index>]`` when several criteria share that metric and axis."""
-    c = scenario.criteria[index]
-    name = f"{c.metric}[{c.axis}]"
-    same = [k for k, o in enumerate(scenario.criteria) if (o.metric, o.axis) == (c.metric, c.axis)]
-    return name if len(same) == 1 else f"criteria[{index}]"
-
-
-def objective_names(scenario: Scenario) -> dict[str, tuple[str, int]]:
-    """Every name an objective may give: requirement names -> ("requirement", i), criterion names
-    (and ``criteria[i]`` always) -> ("criterion", i)."""
-    names: dict[str, tuple[str, int]] = {r.name: ("requirement", i) for i, r in enumerate(scenario.requirement)}
-    for i in range(len(scenario.criteria)):
-        names[criterion_name(scenario, i)] = ("criterion", i)
-        names[f"criteria[{i}]"] = ("criterion", i)
-    return names
 
 
 def requirement_table(verdicts: list[RequirementVerdict]) -> str:

@@ -56,6 +56,9 @@ def _parser() -> argparse.ArgumentParser:
     add_compare_arguments(sub.add_parser("compare", help="several controllers on the identical scenario"))
 
     add_sweep_arguments(sub.add_parser("sweep", help="run a Monte Carlo / parameter sweep on Dask"))
+    from trirotor.app.falsify import add_falsify_arguments
+
+    add_falsify_arguments(sub.add_parser("falsify", help="search a box of scenario fields for a requirement's violation"))
     return p
 
 
@@ -118,13 +121,16 @@ def _error(message: str) -> None:
 
 
 def cmd_check(files: Sequence[Path]) -> int:
-    from trirotor.spec.scenario import ScenarioError
+    from trirotor.spec.scenario import ScenarioError, declares_kind
     from trirotor.spec.sweep_spec import load_any
+
+    from trirotor.spec.falsification import FALSIFICATION_KIND, load_falsification
 
     bad = 0
     for f in files:
         try:
-            kind, obj = load_any(f)
+            kind, obj = (("falsification", load_falsification(f)) if declares_kind(f, FALSIFICATION_KIND)
+                         else load_any(f))
             print(f"{f}: ok ({kind} '{obj.name}')")
         except ScenarioError as exc:
             print(str(exc), file=sys.stderr)
@@ -139,6 +145,10 @@ def _load_scenarios(paths: Sequence[Path]) -> list:
     for f in paths:
         if declares_kind(f, SWEEP_KIND):  # `trirotor run scenarios/*.toml` runs the scenarios
             print(f"note: {f} is a sweep file, skipped (run it with `trirotor sweep {f}`)", file=sys.stderr)
+            continue
+        if declares_kind(f, "trirotor.falsification"):
+            print(f"note: {f} is a falsification file, skipped (run it with `trirotor falsify {f}`)",
+                  file=sys.stderr)
             continue
         try:
             scenarios.append(load_scenario(f))
@@ -249,10 +259,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``trirotor`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
     from trirotor.app.compare import cmd_compare
+    from trirotor.app.falsify import cmd_falsify
     from trirotor.app.sweep_run import cmd_sweep
 
     commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files), "build-fmu": cmd_build,
-                "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what), "compare": cmd_compare}
+                "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what), "compare": cmd_compare,
+                "falsify": cmd_falsify}
     try:
         return commands[args.command](args)
     except TrirotorError as exc:  # every error that carries its exit code; the message says it all

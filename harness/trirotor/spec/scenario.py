@@ -582,6 +582,7 @@ def read_toml(path: Path) -> dict[str, Any]:
 _KIND_HINTS = {
     SCENARIO_KIND: "a scenario file; run it with `trirotor run`",
     SWEEP_KIND: "a sweep file; run it with `trirotor sweep`",
+    "trirotor.falsification": "a falsification file; run it with `trirotor falsify`",
 }
 
 
