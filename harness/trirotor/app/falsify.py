@@ -18,12 +18,12 @@ and the optimiser is told a robustness above any real one.
 from __future__ import annotations
 
 import argparse
-import math
+import contextlib
 import os
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, Iterator, Protocol
 
 import numpy as np
 
@@ -33,7 +33,7 @@ from trirotor.fmi.plant import resolve_fmu
 from trirotor.outputs.falsify_report import UNDEFINED_ROBUSTNESS, Evaluation, Search, verdict_text, write_falsification
 from trirotor.spec.falsification import Falsification, load_falsification
 from trirotor.spec.scenario import ScenarioError, parse_scenario
-from trirotor.app.sweep_run import _check_workers, _Connection, _dask_logs_off, check_scheduler_address, \
+from trirotor.app.sweep_run import DASK_LOG_LENGTH, _check_workers, _Connection, check_scheduler_address, \
     worker_simulator
 
 # --------------------------------------------------------------------------------------------
@@ -173,12 +173,12 @@ Runner = Callable[[list[dict]], list[dict]]
 
 def search(fal: Falsification, run_batch: Runner, *, seed: int | None = None, optimizer: str | None = None,
            budget: int | None = None, stop_at_violation: bool | None = None,
-           progress: Callable[[Search], None] | None = None) -> Search:
+           progress: Callable[[Search], None] | None = None, searcher: Searcher | None = None) -> Search:
     """Minimise the objective's robustness over the box: ``run_batch(scenario dicts)`` returns
     :func:`evaluate_point`'s dicts in order. ``seed``, ``optimizer``, ``budget`` and
-    ``stop_at_violation`` override the file's."""
+    ``stop_at_violation`` override the file's; ``searcher``, another optimiser (on [0, 1]^d)."""
     t0 = time.perf_counter()
-    searcher = make_searcher(fal, seed, optimizer)
+    searcher = searcher or make_searcher(fal, seed, optimizer)
     budget = fal.budget if budget is None else budget
     stop = fal.stop_at_violation if stop_at_violation is None else stop_at_violation
     out = Search(fal, searcher.name, fal.seed if seed is None else seed)
@@ -249,23 +249,34 @@ def _progress_line(stream) -> Callable[[Search], None]:
     return show
 
 
-@_dask_logs_off
+@contextlib.contextmanager
+def dask_runners(fmu: Path, *, scheduler: str | None = None, workers: int | None = None,
+                 client=None) -> Iterator[Callable[[Falsification], Runner]]:
+    """A Dask client (``client``, one to ``scheduler``, or a LocalCluster of ``workers`` processes,
+    as ``trirotor sweep`` makes it) whose workers have loaded ``fmu``; yields ``runner_for(fal)``,
+    the batch runner of one falsification on it. Dask's low-level logs are off meanwhile."""
+    import dask
+    import distributed  # noqa: F401 - its defaults first, or set() would undo them on exit
+    from fmpy.util import sha256_checksum
+
+    sha = sha256_checksum(str(fmu))
+    with dask.config.set({"distributed.admin.low-level-log-length": DASK_LOG_LENGTH}):
+        with _Connection(client, scheduler, workers) as c:
+            _check_workers(c, str(fmu), sha)
+            yield lambda fal: dask_runner(c, str(fmu), sha, str(fal.base_path), fal.objective_kind)
+
+
 def run_falsification(fal: Falsification, outdir: Path, fmu: Path, *, scheduler: str | None = None,
                       workers: int | None = None, seed: int | None = None, budget: int | None = None,
                       client=None, stream=None) -> Search:
-    """Run the search on Dask and write its outputs to ``outdir``."""
-    from fmpy.util import sha256_checksum
-
+    """Run the search on Dask and write its outputs to ``outdir`` (created)."""
     stream = stream or sys.stderr
-    sha = sha256_checksum(str(fmu))
     try:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise WriteError(f"cannot create {outdir}: {exc}") from None
-    with _Connection(client, scheduler, workers) as c:
-        _check_workers(c, str(fmu), sha)
-        runner = dask_runner(c, str(fmu), sha, str(fal.base_path), fal.objective_kind)
-        result = search(fal, runner, seed=seed, budget=budget, progress=_progress_line(stream))
+    with dask_runners(fmu, scheduler=scheduler, workers=workers, client=client) as runner_for:
+        result = search(fal, runner_for(fal), seed=seed, budget=budget, progress=_progress_line(stream))
     write_falsification(result, outdir)
     return result
 
