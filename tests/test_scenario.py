@@ -37,6 +37,12 @@ def problems(path: Path) -> list[str]:
 
 @pytest.mark.parametrize("name", sorted(p.name for p in (ROOT / "scenarios").glob("*.toml")))
 def test_shipped_files_are_valid(name: str) -> None:
+    from trirotor.spec.falsification import FALSIFICATION_KIND, load_falsification
+    from trirotor.spec.scenario import declares_kind
+
+    if declares_kind(ROOT / "scenarios" / name, FALSIFICATION_KIND):  # trirotor falsify's files
+        assert load_falsification(ROOT / "scenarios" / name).name
+        return
     kind, obj = load_any(ROOT / "scenarios" / name)
     assert kind in ("scenario", "sweep")
     assert obj.name

@@ -284,6 +284,12 @@ def run_falsification(fal: Falsification, outdir: Path, fmu: Path, *, scheduler:
 def cmd_falsify(args: argparse.Namespace) -> int:
     """``trirotor falsify``: 0 not falsified, 1 falsified (a counterexample written), 2 bad input."""
     fal = load_falsification(args.file)
+    if fal.engine == "native":  # found before anything runs, as `trirotor run` finds it
+        from trirotor.sim.native_engine import unsupported
+
+        why = unsupported(fal.base_scenario)
+        if why is not None:
+            raise TrirotorError(f"{fal.path}: engine: 'native' cannot run the base scenario: {why}")
     if args.scheduler:
         check_scheduler_address(args.scheduler)
     for name in ("seed", "budget"):

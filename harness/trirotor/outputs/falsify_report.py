@@ -222,27 +222,61 @@ def _report_md(search: Search, summ: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def write_falsification(search: Search, outdir: Path) -> list[Path]:
-    """Write every output of a search into ``outdir`` (which exists). Raises WriteError."""
+def _report_html(md: str, figure: Path, title: str) -> str:
+    """report.md as one self-contained page: its tables as HTML tables, the figure embedded."""
+    import base64
     import html
 
+    e = html.escape
+    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">', f"<title>{e(title)}</title>",
+             "<style>body{font-family:sans-serif;margin:2em;max-width:80em}table{border-collapse:collapse}"
+             "td,th{border:1px solid #bbb;padding:3px 8px;font-size:90%;text-align:left}th{background:#eee}"
+             "img{max-width:100%}</style></head><body>"]
+    table: list[list[str]] = []
+
+    def flush() -> None:
+        if table:
+            head, *body = table
+            parts.append("<table><tr>" + "".join(f"<th>{e(c)}</th>" for c in head) + "</tr>"
+                         + "".join("<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in body)
+                         + "</table>")
+            table.clear()
+
+    for line in md.splitlines():
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if not all(set(c) <= {"-"} for c in cells):
+                table.append(cells)
+            continue
+        flush()
+        if line.startswith("!["):
+            data = base64.b64encode(figure.read_bytes()).decode("ascii")
+            parts.append(f'<img alt="convergence" src="data:image/png;base64,{data}">')
+        elif line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            parts.append(f"<h{level}>{e(line.lstrip('#').strip())}</h{level}>")
+        elif line.strip():
+            parts.append(f"<p>{e(line.strip('*'))}</p>")
+    flush()
+    return "\n".join(parts + ["</body></html>"]) + "\n"
+
+
+def write_falsification(search: Search, outdir: Path) -> list[Path]:
+    """Write every output of a search into ``outdir`` (which exists). Raises WriteError."""
     summ = summary(search)
     files = {"evaluations.csv": evaluations_csv(search), "summary.json": json.dumps(summ, indent=2, default=str) + "\n"}
     data = counterexample_data(search)
     if data is not None:
         files["counterexample.toml"] = scenario_toml(data, f"Written by `trirotor falsify {search.falsification.path}`.")
-    md = _report_md(search, summ)
-    files["report.md"] = md
-    files["report.html"] = ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
-                            f"<title>{html.escape(search.falsification.name)}</title></head><body><pre>"
-                            f"{html.escape(md)}</pre><img alt=\"convergence\" src=\"convergence.png\"></body></html>\n")
+    files["report.md"] = _report_md(search, summ)
     written = []
     try:
+        _convergence_figure(search, outdir / "convergence.png")
+        written.append(outdir / "convergence.png")
+        files["report.html"] = _report_html(files["report.md"], outdir / "convergence.png", search.falsification.name)
         for name, text in files.items():
             (outdir / name).write_text(text, encoding="utf-8")
             written.append(outdir / name)
-        _convergence_figure(search, outdir / "convergence.png")
-        written.append(outdir / "convergence.png")
     except OSError as exc:
         raise WriteError(f"cannot write the results in {outdir}: {exc}") from None
     return written
