@@ -99,6 +99,9 @@ def test_bad_dimensions_name_the_dimension(tmp_path: Path, capsys) -> None:
     with pytest.raises(ScenarioError, match=r"dimension\[1\] \(disturbance.h_psi.frequency\): a falsification "
                                             "dimension is a continuous range"):
         load_falsification(path)
+    path.write_text(text.replace('name = "A"', 'name = "robustness"'))
+    with pytest.raises(ScenarioError, match="dimension column name 'robustness' is taken"):
+        load_falsification(path)
     path.write_text(text.replace("uniform = { low = 0.0, high = 5.0 }", "uniform = { low = -1.0, high = 5.0 }")
                     .replace("disturbance.h_psi.frequency", "plant.Ix"))
     with pytest.raises(ScenarioError, match=r"small.toml: dimension\[1\] \(plant.Ix = -1\): .*plant.Ix"):

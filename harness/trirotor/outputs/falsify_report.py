@@ -19,7 +19,7 @@ from typing import Any
 from trirotor.errors import WriteError
 from trirotor.outputs.report import versions
 from trirotor.outputs.sweep_report import scenario_toml
-from trirotor.spec.falsification import Falsification
+from trirotor.spec.falsification import EVALUATION_COLUMNS, Falsification
 from trirotor.spec.sweep_spec import table_dicts
 
 #: What the optimiser is told for an evaluation whose robustness is undefined: below any real
@@ -142,8 +142,8 @@ def evaluations_csv(search: Search) -> str:
     """evaluations.csv: one row per simulation in order (robustness in round-trip form)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["index", "batch", *search.falsification.columns, "robustness", "violated", "status", "engine",
-                "wall_time", "message"])
+    cols = list(EVALUATION_COLUMNS)
+    w.writerow(cols[:2] + search.falsification.columns + cols[2:])
     for e in search.evaluations:
         w.writerow([e.index, e.batch, *map(repr, e.point), "" if e.robustness is None else repr(e.robustness),
                     str(e.violated).lower(), e.status, e.engine, f"{e.wall_time:.4f}", e.message])

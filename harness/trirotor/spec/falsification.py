@@ -38,6 +38,8 @@ FALSIFICATION_KIND = "trirotor.falsification"
 #: uniform random sampling (the baseline ARCH-COMP compares against).
 OPTIMIZERS = ("cma", "random")
 MAX_BUDGET = 100_000
+#: The columns of evaluations.csv besides one per dimension.
+EVALUATION_COLUMNS = ("index", "batch", "robustness", "violated", "status", "engine", "wall_time", "message")
 
 __all__ = ["FALSIFICATION_KIND", "OPTIMIZERS", "Falsification", "load_falsification", "parse_falsification",
            "criterion_name", "objective_names"]
@@ -81,6 +83,11 @@ class Falsification(StrictModel):
         dup = sorted({p for p in paths if paths.count(p) > 1})
         if dup:
             raise ValueError(f"several dimensions vary the same path: {', '.join(dup)}")
+        cols = [d.column for d in self.dimension]
+        taken = sorted({c for c in cols if cols.count(c) > 1 or c in EVALUATION_COLUMNS})
+        if taken:
+            raise ValueError(f"dimension column name {taken[0]!r} is taken (evaluations.csv has one column per "
+                             "dimension besides " + ", ".join(EVALUATION_COLUMNS) + ")")
         return self
 
     @property
