@@ -111,6 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--candidates", action="store_true", help="also nevergrad (CMA, TwoPointsDE, PSO) and scipy DE")
+    ap.add_argument("--methods", default=None, help="comma-separated methods instead (e.g. cma,scipy-de)")
     args = ap.parse_args(argv)
 
     from trirotor.app.falsify import dask_runners
@@ -120,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     methods = ["cma", "random"]
     if args.candidates:
         methods += ["nevergrad-CMA", "nevergrad-TwoPointsDE", "nevergrad-PSO", "scipy-de"]
+    if args.methods:
+        methods = args.methods.split(",")
     seeds = list(range(1, args.seeds + 1))
     t_start = time.perf_counter()
     rows, sims = [], 0
@@ -129,17 +132,18 @@ def main(argv: list[str] | None = None) -> int:
             runner = runner_for(fal)
             for method in methods:
                 t0 = time.perf_counter()
-                firsts, n_sims = [], 0
+                firsts, n_sims, by_seed = [], 0, []
                 for seed in seeds:
                     res = run_method(method, fal, runner, seed)
                     n_sims += len(res.evaluations)
+                    by_seed.append("-" if res.first_violation is None else str(res.first_violation))
                     if res.first_violation is not None:
                         firsts.append(res.first_violation)
                 sims += n_sims
                 med = f"{statistics.median(firsts):g}" if firsts else "-"
                 span = f"{min(firsts)}-{max(firsts)}" if firsts else "-"
                 rows.append((name, method, fal.budget, f"{len(firsts)}/{len(seeds)}", med, span, n_sims,
-                             time.perf_counter() - t0))
+                             time.perf_counter() - t0, " ".join(by_seed)))
                 print(f"  {name} {method}: {len(firsts)}/{len(seeds)} falsified, median {med}", file=sys.stderr)
         fal = load_falsification(ROOT / "scenarios" / f"{NO_VIOLATION}.toml")
         runner = runner_for(fal)
@@ -153,10 +157,13 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"\nFalsification over {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), stop at the first violation, "
           f"{args.workers} Dask workers, native engine")
-    print(f"| problem | optimiser | budget | falsified | median sims to 1st violation | range | sims run | wall [s] |")
+    print("| problem | optimiser | budget | falsified | median sims to 1st violation | range | sims run | wall [s] |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} | {r[6]} | {r[7]:.1f} |")
+    print("\nSimulations to the first violation, seed by seed ('-': none within the budget):")
+    for r in rows:
+        print(f"  {r[0]} {r[1]}: {r[8]}")
     print(f"\n{NO_VIOLATION} (no violation expected), seed {seeds[0]}:")
     print("| optimiser | falsified | sims | best robustness |")
     print("|---|---|---|---|")

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import math
 import os
 import sys
 import time
@@ -113,11 +114,20 @@ class RandomSearch:
         return {"sampler": "numpy.random.default_rng(seed).random", "seed": self.seed}
 
 
+#: CMA-ES stops (and restarts) when its steps are below this fraction of every range: finer than
+#: that, a search has settled in its basin, and the budget is better spent elsewhere.
+TOLX = 1e-3
+#: ... and when its best has not improved (by 0.1 % of its magnitude) for this many generations: the
+#: robustness of a chattering loop is rugged at small scales, where CMA-ES's step need not shrink.
+STALL_GENERATIONS = 5
+
+
 class CmaSearch:
     """CMA-ES (Hansen's ``cma`` package) on [0, 1]^d, started at the box's centre with step
     ``sigma0`` (a fraction of every range), the population the batch size; bounds by cma's
     BoundTransform, so that every point asked for lies in the box. A converged or stalled CMA-ES
-    restarts with a doubled population (IPOP) from a fresh random point, so the budget is spent."""
+    restarts with a doubled population (IPOP) from a fresh random point, so the budget is spent
+    (:data:`TOLX`, :data:`STALL_GENERATIONS`)."""
 
     name = "cma"
 
@@ -132,12 +142,13 @@ class CmaSearch:
 
         opts = {"bounds": [[0.0] * self.dim, [1.0] * self.dim], "popsize": popsize,
                 "seed": int(self.rng.integers(1, 2**31 - 1)), "verbose": -9, "verb_log": 0, "verb_disp": 0,
-                "tolfun": 1e-12, "tolx": 1e-6}
+                "tolfun": 1e-12, "tolx": TOLX}
         self.es = cma.CMAEvolutionStrategy(x0, self.sigma0, opts)
         self.current_popsize = popsize
+        self.best, self.stalled = math.inf, 0
 
     def ask(self, n: int) -> list[list[float]]:
-        if self.es.stop():
+        if self.es.stop() or self.stalled >= STALL_GENERATIONS:
             self.restarts += 1
             self._start(self.rng.random(self.dim).tolist(), self.current_popsize * 2)
         self._asked = self.es.ask()
@@ -146,12 +157,18 @@ class CmaSearch:
     def tell(self, points: list[list[float]], values: list[float]) -> None:
         if len(values) == len(self._asked):  # the budget's last, cut batch ends the search anyway
             self.es.tell(self._asked, values)
+        best = min(values)
+        if best < self.best - 1e-3 * abs(self.best):
+            self.best, self.stalled = best, 0
+        else:
+            self.stalled += 1
 
     def settings(self) -> dict[str, Any]:
         import cma
 
         return {"library": f"cma {cma.__version__}", "popsize": self.popsize, "sigma0": self.sigma0,
                 "x0": "centre of the box", "bounds": "BoundTransform on [0, 1]^d", "restarts": "IPOP",
+                "tolx": TOLX, "stall_generations": STALL_GENERATIONS,
                 "restarts_done": self.restarts, "seed": self.seed}
 
 
