@@ -20,18 +20,20 @@ from trirotor.sim.master import Simulator, Trajectory
 from trirotor.sim.native_engine import NativeEngine, unsupported
 from trirotor.fmi.plant import PlantFMU
 from trirotor.analysis.metrics import Verdict, compute_metrics, evaluate_criteria, undefined_reasons
+from trirotor.analysis.requirements import RequirementVerdict, evaluate_requirements
 from trirotor.spec.scenario import Scenario
 
 
 @dataclass
 class RunResult(Trajectory):
     """A trajectory with its metrics (per axis, None = undefined), why each undefined one is
-    (``undefined``: axis -> metric -> reason), the criteria's verdicts and what made the result
-    (``provenance``: :func:`trirotor.sim.controllers.run_provenance`)."""
+    (``undefined``: axis -> metric -> reason), the criteria's verdicts, the STL requirements' robustness
+    and verdicts, and what made the result (``provenance``: :func:`trirotor.sim.controllers.run_provenance`)."""
 
     metrics: dict[str, Any] = field(default_factory=dict)
     verdicts: list[Verdict] = field(default_factory=list)
     undefined: dict[str, dict[str, str]] = field(default_factory=dict)
+    requirements: list[RequirementVerdict] = field(default_factory=list)
 
     @property
     def provenance(self) -> dict[str, Any]:
@@ -41,8 +43,9 @@ class RunResult(Trajectory):
     @property
     def passed(self) -> bool:
         """True when the run ended with the scenario's expected status (``ok`` unless the scenario is
-        a negative control) and every criterion passed."""
-        return self.status == self.scenario.expect_status and all(v.passed for v in self.verdicts)
+        a negative control) and every criterion and requirement passed."""
+        return (self.status == self.scenario.expect_status and all(v.passed for v in self.verdicts)
+                and all(r.passed for r in self.requirements))
 
 
 def judge(trajectory: Trajectory) -> RunResult:
@@ -53,7 +56,8 @@ def judge(trajectory: Trajectory) -> RunResult:
         reasons = undefined_reasons(trajectory, metrics, law)
     verdicts = evaluate_criteria(trajectory.scenario, metrics, trajectory.status, reasons)
     base = {f.name: getattr(trajectory, f.name) for f in fields(Trajectory)}
-    return RunResult(**base, metrics=metrics, verdicts=verdicts, undefined=reasons)
+    requirements = evaluate_requirements(trajectory) if trajectory.scenario.requirement else []
+    return RunResult(**base, metrics=metrics, verdicts=verdicts, undefined=reasons, requirements=requirements)
 
 
 _ENGINES: "weakref.WeakKeyDictionary[PlantFMU, NativeEngine]" = weakref.WeakKeyDictionary()

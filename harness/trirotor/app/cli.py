@@ -59,6 +59,9 @@ _COMMANDS = {
     "build-fmu": ("build the plant FMUs (FMI 2.0 and 3.0) or the controller FMUs from their C sources",
                   ["trirotor build-fmu", "trirotor build-fmu fmi3 -o build/ --cross-check xc/",
                    "trirotor build-fmu controller"]),
+    "falsify": ("search a box of scenario fields for the point that breaks a requirement (STL robustness)",
+                ["trirotor falsify scenarios/falsify_tde_rate.toml",
+                 "trirotor falsify FILE --scheduler tcp://10.0.0.5:8786 -o out"]),
     "export-ssp": ("write a scenario as one SSP 1.0 file: plant, controller and signal-source FMUs, every "
                    "value bound",
                    ["trirotor export-ssp scenarios/paper_tracking.toml -o paper_tracking.ssp",
@@ -138,6 +141,9 @@ def _parser() -> argparse.ArgumentParser:
     from trirotor.app.export_ssp import add_export_arguments
 
     add_export_arguments(_sub(sub, "export-ssp"))
+    from trirotor.app.falsify import add_falsify_arguments
+
+    add_falsify_arguments(_sub(sub, "falsify"))
     return p
 
 def _progress(name: str):
@@ -243,13 +249,15 @@ def _error(message: str) -> None:
 def cmd_check(files: Sequence[Path], strict: bool = False) -> int:
     """Each file checked, whatever the one before did: 0 all valid, 2 some invalid (or, with
     ``strict``, warned about), 70 when checking one hit a bug of ours (the others are still checked)."""
-    from trirotor.spec.scenario import ScenarioError
+    from trirotor.spec.falsification import FALSIFICATION_KIND, load_falsification
+    from trirotor.spec.scenario import ScenarioError, declares_kind
     from trirotor.spec.sweep_spec import load_any
 
     bad = internal = 0
     for f in files:
         try:
-            kind, obj = load_any(f)
+            kind, obj = (("falsification", load_falsification(f)) if declares_kind(f, FALSIFICATION_KIND)
+                         else load_any(f))
         except ScenarioError as exc:
             print(str(exc), file=sys.stderr)
             bad += 1
@@ -289,6 +297,10 @@ def _load_scenarios(paths: Sequence[Path], keyword: str | None = None) -> list:
     for f in files:
         if declares_kind(f, SWEEP_KIND):  # `trirotor run scenarios/*.toml` runs the scenarios
             print(f"note: {f} is a sweep file, skipped (run it with `trirotor sweep {f}`)", file=sys.stderr)
+            continue
+        if declares_kind(f, "trirotor.falsification"):
+            print(f"note: {f} is a falsification file, skipped (run it with `trirotor falsify {f}`)",
+                  file=sys.stderr)
             continue
         try:
             scenarios.append((f, load_scenario(f)))
@@ -386,6 +398,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                     outdir, code = None, EXIT_WRITE
                 table = verdict_table(result.verdicts, result.status, result.message)
                 print(table)
+                if result.requirements:
+                    from trirotor.analysis.requirements import requirement_table
+
+                    print(requirement_table(result.requirements))
                 if sc.expect_status != "ok":
                     print(f"expected status: {sc.expect_status} (a negative control); got {result.status}")
                 rtf = result.t_end / result.wall_time if result.wall_time > 0 else float("inf")
@@ -475,11 +491,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     _absolute_paths(args)
     from trirotor.app.compare import cmd_compare
     from trirotor.app.export_ssp import cmd_export_ssp
+    from trirotor.app.falsify import cmd_falsify
     from trirotor.app.sweep_run import cmd_sweep
 
     commands = {"run": cmd_run, "check": lambda a: cmd_check(a.files, a.strict), "build-fmu": cmd_build,
                 "new": cmd_new, "sweep": cmd_sweep, "list": lambda a: cmd_list(a.what), "compare": cmd_compare,
-                "export-ssp": cmd_export_ssp}
+                "export-ssp": cmd_export_ssp, "falsify": cmd_falsify}
     try:
         return commands[args.command](args)
     except TrirotorError as exc:  # every error that carries its exit code; the message says it all

@@ -11,7 +11,8 @@ folder both fail, naming each other. ``--trirotor-fmu PATH`` uses a given FMU in
 With ``pytest --junitxml=report.xml``, each scenario is one test case whose ``<properties>`` hold
 the run and its criteria (docs/reports.md): ``status``, ``verdict``, ``summary``, ``fmu_sha256``,
 then per criterion ``<metric>[<axis>]`` = its value (``undefined`` when not defined) and
-``<metric>[<axis>].bound``, ``.margin``, ``.pass`` (``true``/``false``), in the scenario's order.
+``<metric>[<axis>].bound``, ``.margin``, ``.pass`` (``true``/``false``), in the scenario's order;
+then per STL requirement ``requirement[<name>]`` = its robustness, ``.stl`` and ``.pass``.
 """
 
 from __future__ import annotations
@@ -174,6 +175,10 @@ def run_properties(result) -> list[tuple[str, str]]:
                   (f"{name}.pass", "true" if v.passed else "false")]
         if v.skipped:
             props.append((f"{name}.skipped", "true"))
+    for r in getattr(result, "requirements", []):  # STL requirements: requirement[<name>].*
+        name = f"requirement[{r.name}]"
+        props += [(name, "undefined" if r.robustness is None else repr(r.robustness)),
+                  (f"{name}.stl", r.stl), (f"{name}.pass", "true" if r.passed else "false")]
     return props
 
 
@@ -209,7 +214,10 @@ class ScenarioItem(pytest.Item):
             except TrirotorError as exc:  # a lock held, a file in the way, a full disk: one line
                 raise ScenarioFailed(f"results not written: {exc}") from None
         if not result.passed:
-            raise ScenarioFailed(verdict_table(result.verdicts, result.status, result.message))
+            from trirotor.analysis.requirements import requirement_table
+
+            raise ScenarioFailed("\n".join(filter(None, [verdict_table(result.verdicts, result.status, result.message),
+                                                         requirement_table(result.requirements)])))
 
     def repr_failure(self, excinfo, style=None):
         if isinstance(excinfo.value, ScenarioFailed):
