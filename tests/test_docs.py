@@ -25,7 +25,7 @@ _BLOCK = re.compile(r"^```toml[ \t]*\n(.*?)^```", flags=re.S | re.M)
 
 #: What a scenario fragment is completed with (each key only where the fragment has none).
 MINIMAL_SCENARIO = {"kind": 'kind = "trirotor.scenario"', "name": 'name = "doc_example"',
-                    "duration": "duration = 1.0", "Ts": "Ts = 0.003"}
+                    "duration": "duration = 10.0", "Ts": "Ts = 0.003"}  # checked only: long enough for any documented time bound
 MINIMAL_CONTROLLER = '[controller]\ntype = "smc_tde"\n'
 #: The base of a sweep fragment: every field a documented dimension may name has a table here.
 SWEEP_BASE = """kind = "trirotor.scenario"
