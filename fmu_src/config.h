@@ -89,7 +89,16 @@ typedef enum {
     VR_DER_F2_MOTOR = 53,
     VR_DER_F3_MOTOR = 54,
     VR_DER_ALPHA_SERVO = 55,
-    VR_COUNT = 56
+    /* initial-state parameters phi_0 .. psi_dot_0 (appended in version 4 of the FMU): the start values
+     * of the states phi .. psi_dot under a parameter's name, for importers that set parameters and
+     * inputs only (libcosim); a state's start value and its parameter are one number (model.h) */
+    VR_PHI_0 = 56,
+    VR_THETA_0 = 57,
+    VR_PSI_0 = 58,
+    VR_PHI_DOT_0 = 59,
+    VR_THETA_DOT_0 = 60,
+    VR_PSI_DOT_0 = 61,
+    VR_COUNT = 62
 } ValueReference;
 
 /* Inputs in value-reference order (f1 .. h_psi): the ones fmi2SetRealInputDerivatives accepts. */

@@ -42,6 +42,9 @@ void model_set_start_values(TriRotorModel *m)
     for (i = 0; i < MODEL_NX; i++) {
         m->x[i] = 0.0;
     }
+    for (i = 0; i < MODEL_NX_ATTITUDE; i++) {
+        m->x0[i] = 0.0;
+    }
     for (i = 0; i < 3; i++) {
         m->f[i] = 0.0;
         m->tau_d[i] = 0.0;
@@ -221,17 +224,21 @@ ModelStatus model_derivatives(const TriRotorModel *m, double dx[MODEL_NX])
 int model_is_known(unsigned int vr)
 {
     return vr <= VR_PSI_DOT || (vr >= VR_F1 && vr <= VR_H_PSI) || (vr >= VR_IX && vr <= VR_CS_MAX_STEP)
-           || (vr >= VR_F_MIN && vr <= VR_TAU_SERVO) || (vr >= VR_F1_MOTOR && vr <= VR_ALPHA_SERVO);
+           || (vr >= VR_F_MIN && vr <= VR_TAU_SERVO) || (vr >= VR_F1_MOTOR && vr <= VR_ALPHA_SERVO)
+           || (vr >= VR_PHI_0 && vr <= VR_PSI_DOT_0);
 }
 
 int model_is_unknown(unsigned int vr)
 {
-    return vr <= VR_DER_PSI_DOT || (vr >= VR_TAU_PHI && vr <= VR_R) || (vr >= VR_F1_APPLIED && vr < VR_COUNT);
+    return vr <= VR_DER_PSI_DOT || (vr >= VR_TAU_PHI && vr <= VR_R) || (vr >= VR_F1_APPLIED && vr <= VR_DER_ALPHA_SERVO);
 }
 
 void model_initial_seed(const TriRotorModel *m, double seed[VR_COUNT])
 {
     int i;
+    for (i = 0; i < MODEL_NX_ATTITUDE; i++) {
+        seed[i] += seed[VR_PHI_0 + i]; /* phi_0 .. psi_dot_0 are the states' start values */
+    }
     for (i = 0; i < 3; i++) {
         seed[VR_F1_MOTOR + i] = clamp_tangent(m->f[i], m->f_min, m->f_max, seed[VR_F1 + i], seed[VR_F_MIN],
                                               seed[VR_F_MAX]);

@@ -59,6 +59,10 @@ typedef struct TriRotorModel {
     double alpha_min, alpha_max; /* tail-servo range [rad]; -inf / +inf: no limit */
     double alpha_rate_max;     /* tail-servo rate limit [rad/s] (> 0); +inf: none; needs tau_servo > 0 */
     double tau_servo;          /* first-order servo lag [s]; 0: none */
+    /* initial attitude state (parameters phi_0 .. psi_dot_0) [rad, rad/s]. Before initialization,
+     * setting the start value of a state or its parameter sets both x[i] and x0[i] (the later Set
+     * wins), so the initial state is x0 whichever way an importer gives it; afterwards x0 stays fixed. */
+    double x0[MODEL_NX_ATTITUDE];
     /* FMI 2.0 Co-Simulation: first time derivatives of the inputs f1 .. h_psi (0: held) */
     double du[MODEL_NU];
 } TriRotorModel;
@@ -90,7 +94,8 @@ TRIROTOR_INTERNAL void model_init_actuators(TriRotorModel *m);
 TRIROTOR_INTERNAL void model_applied(const TriRotorModel *m, double fa[3], double *alpha_applied);
 
 /* In Initialization Mode the actuator states are functions of the commands: fill their seeds in
- * seed[] (VR_F1_MOTOR..VR_ALPHA_SERVO) from those of the commands and the limits. */
+ * seed[] (VR_F1_MOTOR..VR_ALPHA_SERVO) from those of the commands and the limits; the attitude
+ * states are their parameters phi_0 .. psi_dot_0: add those seeds to the states'. */
 TRIROTOR_INTERNAL void model_initial_seed(const TriRotorModel *m, double seed[VR_COUNT]);
 
 TRIROTOR_INTERNAL void model_get_states(const TriRotorModel *m, double x[MODEL_NX]);
@@ -111,7 +116,8 @@ TRIROTOR_INTERNAL ModelStatus model_derivatives(const TriRotorModel *m, double d
 /* Exact first-order sensitivities (forward mode, derived by hand from the equations above).
  *
  * seed[vr] is the direction in the knowns: states (VR 0-5, 48-51), inputs (12-21) and parameters
- * Ix..l3 (28-33), f_min..tau_servo (37-43); every other entry is ignored (pitch_limit and
+ * Ix..l3 (28-33), f_min..tau_servo (37-43); every other entry is ignored (phi_0 .. psi_dot_0 (56-61)
+ * enter through the states, model_initial_seed) (pitch_limit and
  * cs_max_step enter no value). On return sens[vr] holds the directional derivative of each unknown:
  * the states (0-5, 48-51: identity), tau_* (22-24), p, q, r (25-27), f*_applied, alpha_applied
  * (44-47) and, when with_derivatives is nonzero, der(...) (6-11, 52-55). Where a clamp (a limit)

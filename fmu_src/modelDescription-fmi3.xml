@@ -152,6 +152,12 @@
     <Float64 name="der(f2_motor)" valueReference="53" causality="local" variability="continuous" description="Derivative of f2_motor" unit="N/s" derivative="49"/>
     <Float64 name="der(f3_motor)" valueReference="54" causality="local" variability="continuous" description="Derivative of f3_motor" unit="N/s" derivative="50"/>
     <Float64 name="der(alpha_servo)" valueReference="55" causality="local" variability="continuous" description="Derivative of alpha_servo" unit="rad/s" derivative="51"/>
+    <Float64 name="phi_0" valueReference="56" causality="parameter" variability="fixed" initial="exact" description="Initial roll angle [the start value of phi under a parameter's name, for importers that set parameters only]: phi starts at this value; setting phi's start value or phi_0 before initialization sets both (the later wins)" unit="rad" displayUnit="deg" start="0"/>
+    <Float64 name="theta_0" valueReference="57" causality="parameter" variability="fixed" initial="exact" description="Initial pitch angle [the start value of theta under a parameter's name, for importers that set parameters only]: theta starts at this value; setting theta's start value or theta_0 before initialization sets both (the later wins)" unit="rad" displayUnit="deg" start="0"/>
+    <Float64 name="psi_0" valueReference="58" causality="parameter" variability="fixed" initial="exact" description="Initial yaw angle [the start value of psi under a parameter's name, for importers that set parameters only]: psi starts at this value; setting psi's start value or psi_0 before initialization sets both (the later wins)" unit="rad" displayUnit="deg" start="0"/>
+    <Float64 name="phi_dot_0" valueReference="59" causality="parameter" variability="fixed" initial="exact" description="Initial roll rate [the start value of phi_dot under a parameter's name, for importers that set parameters only]: phi_dot starts at this value; setting phi_dot's start value or phi_dot_0 before initialization sets both (the later wins)" unit="rad/s" displayUnit="deg/s" start="0"/>
+    <Float64 name="theta_dot_0" valueReference="60" causality="parameter" variability="fixed" initial="exact" description="Initial pitch rate [the start value of theta_dot under a parameter's name, for importers that set parameters only]: theta_dot starts at this value; setting theta_dot's start value or theta_dot_0 before initialization sets both (the later wins)" unit="rad/s" displayUnit="deg/s" start="0"/>
+    <Float64 name="psi_dot_0" valueReference="61" causality="parameter" variability="fixed" initial="exact" description="Initial yaw rate [the start value of psi_dot under a parameter's name, for importers that set parameters only]: psi_dot starts at this value; setting psi_dot's start value or psi_dot_0 before initialization sets both (the later wins)" unit="rad/s" displayUnit="deg/s" start="0"/>
   </ModelVariables>
 
   <ModelStructure>
@@ -181,18 +187,18 @@
     <ContinuousStateDerivative valueReference="53" dependencies="13 49"/>
     <ContinuousStateDerivative valueReference="54" dependencies="14 50"/>
     <ContinuousStateDerivative valueReference="55" dependencies="15 51"/>
-    <InitialUnknown valueReference="6" dependencies="3"/>
-    <InitialUnknown valueReference="7" dependencies="4"/>
-    <InitialUnknown valueReference="8" dependencies="5"/>
-    <InitialUnknown valueReference="9" dependencies="0 1 3 4 5 12 13 14 15 16 17 18 19 28 29 30 31 32 33 34 37 38 40 41"/>
-    <InitialUnknown valueReference="10" dependencies="0 1 3 4 5 12 13 14 15 17 18 20 28 29 30 31 33 34 37 38 40 41"/>
-    <InitialUnknown valueReference="11" dependencies="0 1 3 4 5 12 13 14 15 17 18 21 28 29 30 31 33 34 37 38 40 41"/>
+    <InitialUnknown valueReference="6" dependencies="3 59"/>
+    <InitialUnknown valueReference="7" dependencies="4 60"/>
+    <InitialUnknown valueReference="8" dependencies="5 61"/>
+    <InitialUnknown valueReference="9" dependencies="0 1 3 4 5 12 13 14 15 16 17 18 19 28 29 30 31 32 33 34 37 38 40 41 56 57 59 60 61"/>
+    <InitialUnknown valueReference="10" dependencies="0 1 3 4 5 12 13 14 15 17 18 20 28 29 30 31 33 34 37 38 40 41 56 57 59 60 61"/>
+    <InitialUnknown valueReference="11" dependencies="0 1 3 4 5 12 13 14 15 17 18 21 28 29 30 31 33 34 37 38 40 41 56 57 59 60 61"/>
     <InitialUnknown valueReference="22" dependencies="12 13 32 37 38"/>
     <InitialUnknown valueReference="23" dependencies="12 13 14 15 31 33 37 38 40 41"/>
     <InitialUnknown valueReference="24" dependencies="14 15 33 37 38 40 41"/>
-    <InitialUnknown valueReference="25" dependencies="1 3 5"/>
-    <InitialUnknown valueReference="26" dependencies="0 1 4 5"/>
-    <InitialUnknown valueReference="27" dependencies="0 1 4 5"/>
+    <InitialUnknown valueReference="25" dependencies="1 3 5 57 59 61"/>
+    <InitialUnknown valueReference="26" dependencies="0 1 4 5 56 57 60 61"/>
+    <InitialUnknown valueReference="27" dependencies="0 1 4 5 56 57 60 61"/>
     <InitialUnknown valueReference="44" dependencies="12 37 38"/>
     <InitialUnknown valueReference="45" dependencies="13 37 38"/>
     <InitialUnknown valueReference="46" dependencies="14 37 38"/>

@@ -283,6 +283,26 @@
     <ScalarVariable name="der(alpha_servo)" valueReference="55" causality="local" variability="continuous" description="Derivative of alpha_servo">
       <Real unit="rad/s" derivative="52"/>
     </ScalarVariable>
+
+    <!-- index 57..62: initial-state parameters (the start values of states 1..6) -->
+    <ScalarVariable name="phi_0" valueReference="56" causality="parameter" variability="fixed" initial="exact" description="Initial roll angle [the start value of phi under a parameter's name, for importers that set parameters only]: phi starts at this value; setting phi's start value or phi_0 before initialization sets both (the later wins)">
+      <Real unit="rad" displayUnit="deg" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="theta_0" valueReference="57" causality="parameter" variability="fixed" initial="exact" description="Initial pitch angle [the start value of theta under a parameter's name, for importers that set parameters only]: theta starts at this value; setting theta's start value or theta_0 before initialization sets both (the later wins)">
+      <Real unit="rad" displayUnit="deg" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="psi_0" valueReference="58" causality="parameter" variability="fixed" initial="exact" description="Initial yaw angle [the start value of psi under a parameter's name, for importers that set parameters only]: psi starts at this value; setting psi's start value or psi_0 before initialization sets both (the later wins)">
+      <Real unit="rad" displayUnit="deg" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="phi_dot_0" valueReference="59" causality="parameter" variability="fixed" initial="exact" description="Initial roll rate [the start value of phi_dot under a parameter's name, for importers that set parameters only]: phi_dot starts at this value; setting phi_dot's start value or phi_dot_0 before initialization sets both (the later wins)">
+      <Real unit="rad/s" displayUnit="deg/s" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="theta_dot_0" valueReference="60" causality="parameter" variability="fixed" initial="exact" description="Initial pitch rate [the start value of theta_dot under a parameter's name, for importers that set parameters only]: theta_dot starts at this value; setting theta_dot's start value or theta_dot_0 before initialization sets both (the later wins)">
+      <Real unit="rad/s" displayUnit="deg/s" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="psi_dot_0" valueReference="61" causality="parameter" variability="fixed" initial="exact" description="Initial yaw rate [the start value of psi_dot under a parameter's name, for importers that set parameters only]: psi_dot starts at this value; setting psi_dot's start value or psi_dot_0 before initialization sets both (the later wins)">
+      <Real unit="rad/s" displayUnit="deg/s" start="0"/>
+    </ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
@@ -317,18 +337,18 @@
       <Unknown index="56" dependencies="16 52"/>
     </Derivatives>
     <InitialUnknowns>
-      <Unknown index="7" dependencies="4"/>
-      <Unknown index="8" dependencies="5"/>
-      <Unknown index="9" dependencies="6"/>
-      <Unknown index="10" dependencies="1 2 4 5 6 13 14 15 16 17 18 19 20 29 30 31 32 33 34 35 38 39 41 42"/>
-      <Unknown index="11" dependencies="1 2 4 5 6 13 14 15 16 18 19 21 29 30 31 32 34 35 38 39 41 42"/>
-      <Unknown index="12" dependencies="1 2 4 5 6 13 14 15 16 18 19 22 29 30 31 32 34 35 38 39 41 42"/>
+      <Unknown index="7" dependencies="4 60"/>
+      <Unknown index="8" dependencies="5 61"/>
+      <Unknown index="9" dependencies="6 62"/>
+      <Unknown index="10" dependencies="1 2 4 5 6 13 14 15 16 17 18 19 20 29 30 31 32 33 34 35 38 39 41 42 57 58 60 61 62"/>
+      <Unknown index="11" dependencies="1 2 4 5 6 13 14 15 16 18 19 21 29 30 31 32 34 35 38 39 41 42 57 58 60 61 62"/>
+      <Unknown index="12" dependencies="1 2 4 5 6 13 14 15 16 18 19 22 29 30 31 32 34 35 38 39 41 42 57 58 60 61 62"/>
       <Unknown index="23" dependencies="13 14 33 38 39"/>
       <Unknown index="24" dependencies="13 14 15 16 32 34 38 39 41 42"/>
       <Unknown index="25" dependencies="15 16 34 38 39 41 42"/>
-      <Unknown index="26" dependencies="2 4 6"/>
-      <Unknown index="27" dependencies="1 2 5 6"/>
-      <Unknown index="28" dependencies="1 2 5 6"/>
+      <Unknown index="26" dependencies="2 4 6 58 60 62"/>
+      <Unknown index="27" dependencies="1 2 5 6 57 58 61 62"/>
+      <Unknown index="28" dependencies="1 2 5 6 57 58 61 62"/>
       <Unknown index="45" dependencies="13 38 39"/>
       <Unknown index="46" dependencies="14 38 39"/>
       <Unknown index="47" dependencies="15 38 39"/>

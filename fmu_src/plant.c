@@ -37,7 +37,9 @@ static const Variable variables[VR_COUNT] = {
     ACTUATOR_STATE("f1_motor"), ACTUATOR_STATE("f2_motor"), ACTUATOR_STATE("f3_motor"),
     ACTUATOR_STATE("alpha_servo"),
     DERIVATIVE("der(f1_motor)"), DERIVATIVE("der(f2_motor)"), DERIVATIVE("der(f3_motor)"),
-    DERIVATIVE("der(alpha_servo)")
+    DERIVATIVE("der(alpha_servo)"),
+    PARAMETER("phi_0"), PARAMETER("theta_0"), PARAMETER("psi_0"), PARAMETER("phi_dot_0"),
+    PARAMETER("theta_dot_0"), PARAMETER("psi_dot_0")
 };
 
 const Variable *model_variable(unsigned int vr)
@@ -144,6 +146,7 @@ const char *model_check(const ModelData *m, unsigned int vr, double value)
 #define F_AT(i) (offsetof(TriRotorModel, f) + (i) * sizeof(double))
 #define TAU_D_AT(i) (offsetof(TriRotorModel, tau_d) + (i) * sizeof(double))
 #define H_AT(i) (offsetof(TriRotorModel, h) + (i) * sizeof(double))
+#define X0_AT(i) (offsetof(TriRotorModel, x0) + (i) * sizeof(double))
 
 static const size_t stored_offsets[VR_COUNT] = {
     STATE_AT(0), STATE_AT(1), STATE_AT(2), STATE_AT(3), STATE_AT(4), STATE_AT(5),
@@ -162,7 +165,8 @@ static const size_t stored_offsets[VR_COUNT] = {
     offsetof(TriRotorModel, alpha_rate_max), offsetof(TriRotorModel, tau_servo),
     NOT_STORED, NOT_STORED, NOT_STORED, NOT_STORED,
     STATE_AT(6), STATE_AT(7), STATE_AT(8), STATE_AT(9),
-    NOT_STORED, NOT_STORED, NOT_STORED, NOT_STORED
+    NOT_STORED, NOT_STORED, NOT_STORED, NOT_STORED,
+    X0_AT(0), X0_AT(1), X0_AT(2), X0_AT(3), X0_AT(4), X0_AT(5)
 };
 
 static double *slot(TriRotorModel *m, unsigned int vr)
@@ -178,6 +182,13 @@ static double stored(const TriRotorModel *m, unsigned int vr)
 void model_set(Instance *inst, unsigned int vr, double value)
 {
     *slot(&inst->d.model, vr) = value;
+    /* a state's start value and its parameter phi_0 .. psi_dot_0 are one number (model.h); both are
+     * settable before ExitInitializationMode only (the layer checks) */
+    if (vr <= VR_PSI_DOT) {
+        inst->d.model.x0[vr] = value;
+    } else if (vr >= VR_PHI_0 && vr <= VR_PSI_DOT_0) {
+        inst->d.model.x[vr - VR_PHI_0] = value;
+    }
     if (inst->d.mode & MODES_BEFORE_INIT) {
         model_init_actuators(&inst->d.model); /* initial = "calculated": they follow the commands */
     }

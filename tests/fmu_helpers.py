@@ -53,10 +53,12 @@ NAMES = ["phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot",
          "f_min", "f_max", "tau_motor", "alpha_min", "alpha_max", "alpha_rate_max", "tau_servo",
          "f1_applied", "f2_applied", "f3_applied", "alpha_applied",
          "f1_motor", "f2_motor", "f3_motor", "alpha_servo",
-         "der(f1_motor)", "der(f2_motor)", "der(f3_motor)", "der(alpha_servo)"]
+         "der(f1_motor)", "der(f2_motor)", "der(f3_motor)", "der(alpha_servo)",
+         "phi_0", "theta_0", "psi_0", "phi_dot_0", "theta_dot_0", "psi_dot_0"]
 VR = {name: i for i, name in enumerate(NAMES)}
 NX = 10  # 6 attitude states, then the 4 actuator states
 STATES = [0, 1, 2, 3, 4, 5]  # the attitude states (settable start values)
+INITIAL_STATE_PARAM_VRS = [VR[f"{NAMES[i]}_0"] for i in range(6)]  # phi_0 .. psi_dot_0
 ACTUATOR_STATES = [48, 49, 50, 51]  # f1_motor, f2_motor, f3_motor, alpha_servo (initial = calculated)
 ALL_STATES = STATES + ACTUATOR_STATES  # the state vector's order
 DERIVATIVES = [6, 7, 8, 9, 10, 11]

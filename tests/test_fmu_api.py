@@ -220,7 +220,7 @@ def test_nominals(inst):
     assert list(buf) == [1.0] * H.NX
 
 
-@pytest.mark.parametrize("vr", [56, 99, 2**32 - 1])
+@pytest.mark.parametrize("vr", [62, 99, 2**32 - 1])
 def test_unknown_value_reference(ct, vr):
     assert ct.get_real([0, vr])[0] == ERROR
     assert f"unknown value reference {vr}" in last_error(ct)

@@ -130,7 +130,7 @@ def test_model_description_capabilities():
     cs = md.coSimulation
     assert cs.canHandleVariableCommunicationStepSize is True and cs.canInterpolateInputs is True
     assert cs.maxOutputDerivativeOrder == 0
-    assert [v.valueReference for v in md.modelVariables] == list(range(56))
+    assert [v.valueReference for v in md.modelVariables] == list(range(62))
     assert [v.name for v in md.modelVariables] == H.NAMES
     assert {u.name for u in md.unitDefinitions} >= {"rad", "rad/s", "rad/s2", "N", "N/s", "N.m", "kg.m2", "m"}
     assert {c.name for c in md.logCategories} >= {"logEvents", "logStatusWarning", "logStatusError", "logAll"}

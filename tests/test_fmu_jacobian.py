@@ -203,7 +203,7 @@ def test_model_structure_is_the_jacobians_sparsity(version):
     declared = {u.variable.valueReference: {d.valueReference for d in u.dependencies}
                 for u in [*md.outputs, *md.derivatives]}
     initial = {u.variable.valueReference: {d.valueReference for d in u.dependencies} for u in md.initialUnknowns}
-    initial_knowns = H.STATES + H.INPUTS + H.PARAM_VRS + H.ACTUATOR_PARAM_VRS
+    initial_knowns = H.STATES + H.INPUTS + H.PARAM_VRS + H.ACTUATOR_PARAM_VRS + H.INITIAL_STATE_PARAM_VRS
     rng = np.random.default_rng(11)
     seen: dict[int, set[int]] = {vr: set() for vr in declared}
     seen_initial: dict[int, set[int]] = {vr: set() for vr in initial}

@@ -106,6 +106,12 @@ def test_initial_unknowns_depend_on_exactly_the_declared_knowns(structure) -> No
                 continue  # a finite rate limit needs a servo lag
             for u in _moved(unknowns, base, _evaluate(unknowns, changed, {})):
                 actual[u].add(known)
+        # phi_0 .. psi_dot_0 are the states' start values under a parameter's name: set after the
+        # states (the later Set wins), each moves what its state moves
+        for state in STATE_NAMES:
+            changed = dict(start, **{f"{state}_0": start[state] * 1.01 + 0.001})
+            for u in _moved(unknowns, base, _evaluate(unknowns, changed, {})):
+                actual[u].add(f"{state}_0")
     for u in unknowns:
         # pitch_limit is declared where it decides whether a value can be computed at all.
         assert actual[u] == initial[u] - {"pitch_limit"}, u
