@@ -49,6 +49,7 @@ VR = {n: i for i, n in enumerate(
      "f1", "f2", "f3", "S_phi", "S_theta", "S_psi", "h_hat_phi", "h_hat_theta", "h_hat_psi",
      "lam_phi", "lam_theta", "lam_psi", "K_phi", "K_theta", "K_psi", "Ts", "Ix", "Iy", "Iz", "l1", "l2", "l3",
      "alpha", "phi_b", "cos_theta_min", "delay_samples", "switching", "use_tde", "tau_applied_valid"])}
+VR["switching_code"] = 51  # after FMI 3.0's time (vr 50)
 
 
 @pytest.fixture(scope="module")
@@ -102,7 +103,7 @@ def test_the_model_description_lists_the_interface_of_the_issue(fmu_path: Path) 
     by_name = {v.name: v for v in md.modelVariables}
     assert {n: v.valueReference for n, v in by_name.items()} == VR
     assert [v.name for v in md.modelVariables if v.causality == "output"] == list(VR)[18:30]
-    assert {n for n, v in by_name.items() if v.causality == "parameter"} == set(list(VR)[30:49])
+    assert {n for n, v in by_name.items() if v.causality == "parameter"} == set(list(VR)[30:49]) | {"switching_code"}
     assert not md.coSimulation.canHandleVariableCommunicationStepSize
     # direct feedthrough declared: every torque depends on every state and reference input
     deps = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
@@ -229,6 +230,24 @@ def test_fmu_controller_params_mapping_and_thrust_output(fmu_path: Path) -> None
             args = (k * 0.003, (0.1 * k, 0.02, 0.0), (0.3, 0.0, -0.1 * k), z, z, z)
             u = py.step(*args)
             assert fmu.step(*args) == py.thrusts and fmu.S == py.S and fmu.h_hat == py.h_hat, u
+
+
+def test_switching_code_is_switching_as_an_integer(fmu_path: Path) -> None:
+    """switching_code (Integer, for engines that set no Enumeration: libcosim, ecos) and switching
+    are one value: the Integer runs the law the Enumeration names, and either reads what was set last."""
+    from trirotor_control import SmcTdeParams
+
+    z = (0.0, 0.0, 0.0)
+    for code, name in ((2, "sat"), (3, "tanh")):
+        py = SmcTdeController(SmcTdeParams(switching=name, phi_b=0.1))
+        with FmuController(fmu_path, Ts=0.003, params={"switching_code": code, "phi_b": 0.1}) as fmu:
+            for k in range(5):
+                args = (k * 0.003, (0.01 * k, 0.002, 0.0), (0.03, 0.0, -0.01 * k), z, z, z)
+                assert fmu.step(*args) == py.step(*args), (name, k)
+    with FmuController(fmu_path, Ts=0.003, params={"switching": "sat", "switching_code": 1, "phi_b": 0.1}) as fmu:
+        py = SmcTdeController(SmcTdeParams(switching="sign", phi_b=0.1))
+        args = (0.0, (0.01, 0.002, 0.0), (0.03, 0.0, -0.01), z, z, z)
+        assert fmu.step(*args) == py.step(*args)
 
 
 def test_a_wrong_sample_time_in_the_loop_is_an_error_with_the_fmus_words(fmu_path: Path) -> None:
@@ -396,6 +415,8 @@ def test_parameters_and_outputs_cannot_be_set_where_they_must_not(raw: Raw) -> N
     assert raw.set_int(c, "fmi2SetInteger", "delay_samples", 17) == 3 and "n in [1, 16]" in raw.last()
     raw.lib.fmi2Reset(c)
     assert raw.set_int(c, "fmi2SetInteger", "switching", 0) == 3 and "1 (sign), 2 (sat) or 3 (tanh)" in raw.last()
+    raw.lib.fmi2Reset(c)
+    assert raw.set_int(c, "fmi2SetInteger", "switching_code", 4) == 3 and "1 (sign), 2 (sat) or 3 (tanh)" in raw.last()
     raw.lib.fmi2Reset(c)
     assert raw.set_int(c, "fmi2SetBoolean", "use_tde", 2) == 3 and "a Boolean is 0 or 1" in raw.last()
     raw.free(c)

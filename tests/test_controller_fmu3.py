@@ -204,6 +204,7 @@ def test_integer_enumeration_and_boolean_parameters_reach_the_law(slave: Slave) 
     slave.set(phi_b=0.1)
     slave.ready()
     assert fmu.getInt32([slave.vr["delay_samples"]]) == [2] and fmu.getInt64([slave.vr["switching"]]) == [2]
+    assert fmu.getInt32([slave.vr["switching_code"]]) == [2]  # one value under two names
     assert fmu.getBoolean([slave.vr["use_tde"], slave.vr["tau_applied_valid"]]) == [False, False]
     for k in range(4):
         if k:

@@ -83,7 +83,11 @@ typedef enum {
     CVR_TAU_APPLIED_VALID = 49,
     /* FMI 3.0's independent variable (FMI 2.0 declares none) */
     CVR_TIME = 50,
-    VR_COUNT = 51
+    /* fixed Integer parameter: the switching function as an Integer (1 sign, 2 sat, 3 tanh), for
+     * importers that set no Enumeration (libcosim, ecos); one number with `switching` (the later
+     * Set wins) */
+    CVR_SWITCHING_CODE = 51,
+    VR_COUNT = 52
 } CtlValueReference;
 
 #define CTL_N_INPUTS 15  /* the inputs the torque depends on: CVR_PHI .. CVR_PSI_DDOT_REF */
@@ -104,7 +108,7 @@ typedef struct {
     double real[CTL_N_REAL];      /* Real inputs and parameters by value reference (outputs unused) */
     double out[CTL_N_OUTPUTS];    /* the outputs shown: tau, f, S, h_hat of the last evaluation */
     int delay_samples;            /* n = L / Ts */
-    int switching;                /* 1 sign, 2 sat, 3 tanh */
+    int switching;                /* 1 sign, 2 sat, 3 tanh (the variables switching and switching_code) */
     int use_tde;                  /* 0 / 1 */
     int tau_applied_valid;        /* 0 / 1 */
     int params_dirty;             /* a parameter was set since the controller was initialised */

@@ -37,6 +37,7 @@ static const Variable variables[VR_COUNT] = {
     {"use_tde", TYPE_BOOLEAN, VAR_PARAMETER, 0},
     {"tau_applied_valid", TYPE_BOOLEAN, VAR_INPUT, 0},
     {"time", TYPE_REAL, VAR_INDEPENDENT, 0},
+    {"switching_code", TYPE_INTEGER, VAR_PARAMETER, 0},
 };
 
 const Variable *model_variable(unsigned int vr)
@@ -258,7 +259,8 @@ const char *model_check(const ModelData *m, unsigned int vr, double value)
     case CVR_DELAY_SAMPLES:
         return value >= 1.0 && value <= SMC_TDE_MAX_DELAY ? NULL
                                                           : "the TDE delay L = n Ts needs n in [1, " TEXT(SMC_TDE_MAX_DELAY) "]";
-    case CVR_SWITCHING: return value >= 1.0 && value <= 3.0 ? NULL : "1 (sign), 2 (sat) or 3 (tanh)";
+    case CVR_SWITCHING:
+    case CVR_SWITCHING_CODE: return value >= 1.0 && value <= 3.0 ? NULL : "1 (sign), 2 (sat) or 3 (tanh)";
     default: return vr < CTL_N_REAL && variables[vr].kind == VAR_PARAMETER ? real_constraint(vr, value) : NULL;
     }
 }
@@ -267,7 +269,8 @@ static int *int_slot(ModelData *d, unsigned int r)
 {
     switch (r) {
     case CVR_DELAY_SAMPLES: return &d->delay_samples;
-    case CVR_SWITCHING: return &d->switching;
+    case CVR_SWITCHING:
+    case CVR_SWITCHING_CODE: return &d->switching; /* one number under two names */
     case CVR_USE_TDE: return &d->use_tde;
     default: return &d->tau_applied_valid;
     }

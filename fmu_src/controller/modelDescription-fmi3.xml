@@ -128,6 +128,7 @@
     <Enumeration name="switching" valueReference="47" declaredType="SwitchingFunction" description="switching function sw of eqs. (13)-(14): 1 sign, 2 sat(S/phi_b), 3 tanh(S/phi_b)" causality="parameter" variability="fixed" start="1"/>
     <Boolean name="use_tde" valueReference="48" description="time-delay estimation on (false: plain SMC, h_hat = 0)" causality="parameter" variability="fixed" start="true"/>
     <Boolean name="tau_applied_valid" valueReference="49" description="true: tau_*_applied hold the torque that acted after this sample, and DoStep reports it to the TDE" causality="input" variability="discrete" start="false"/>
+    <Int32 name="switching_code" valueReference="51" description="switching as an Integer, for importers that set no Enumeration: 1 sign, 2 sat(S/phi_b), 3 tanh(S/phi_b); one value with switching (setting either sets both, the later wins)" causality="parameter" variability="fixed" min="1" max="3" start="1"/>
   </ModelVariables>
 
   <ModelStructure>

@@ -282,6 +282,10 @@
     <ScalarVariable name="tau_applied_valid" valueReference="49" description="true: tau_*_applied hold the torque that acted after this sample, and DoStep reports it to the TDE" causality="input" variability="discrete">
       <Boolean start="false"/>
     </ScalarVariable>
+    <!-- 51 -->
+    <ScalarVariable name="switching_code" valueReference="51" description="switching as an Integer, for importers that set no Enumeration: 1 sign, 2 sat(S/phi_b), 3 tanh(S/phi_b); one value with switching (setting either sets both, the later wins)" causality="parameter" variability="fixed">
+      <Integer min="1" max="3" start="1"/>
+    </ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
