@@ -153,9 +153,9 @@ def test_export_of_paper_tracking_holds_the_harness_samples(tmp_path: Path) -> N
         assert np.array_equal(data[:, head.index(f"{a}_ddot_ref")], s.x2d_dot[:, i])
         assert np.array_equal(data[:, head.index(f"h_{a}")], s.at_samples[:, i])
     plant = {p.name: float(p.value) for p in read_ssv(str(path), resource="resources/plant.ssv").parameters}
-    assert plant["cs_max_step"] == sc.Ts and plant["Ix"] == sc.plant.Ix and plant["phi"] == 0.0
+    assert plant["cs_max_step"] == sc.Ts and plant["Ix"] == sc.plant.Ix and plant["phi_0"] == 0.0 and "phi" not in plant
     ctl = {p.name: p.value for p in read_ssv(str(path), resource="resources/controller.ssv").parameters}
-    assert ctl["delay_samples"] == "1" and ctl["switching"] == "1" and "tau_applied_valid" not in ctl
+    assert ctl["delay_samples"] == "1" and ctl["switching_code"] == "1" and "switching" not in ctl and "tau_applied_valid" not in ctl
 
 
 def test_constant_signals_are_start_values_and_compensation_feeds_the_command_back(tmp_path: Path) -> None:
@@ -170,8 +170,8 @@ def test_constant_signals_are_start_values_and_compensation_feeds_the_command_ba
     ctl = {p.name: p.value for p in read_ssv(str(path), resource="resources/controller.ssv").parameters}
     assert ctl["tau_applied_valid"] == "true"
     plant = {p.name: float(p.value) for p in read_ssv(str(path), resource="resources/plant.ssv").parameters}
-    assert {n: plant[n] for n in ("h_theta", "tau_d_psi", "phi", "theta")} == {
-        "h_theta": 1.0, "tau_d_psi": 0.2, "phi": -0.4363, "theta": 0.3142}
+    assert {n: plant[n] for n in ("h_theta", "tau_d_psi", "phi_0", "theta_0")} == {
+        "h_theta": 1.0, "tau_d_psi": 0.2, "phi_0": -0.4363, "theta_0": 0.3142}
     assert (float(ctl["phi_ref"]), float(ctl["phi_dot_ref"])) == (0.1, 0.0)
 
 

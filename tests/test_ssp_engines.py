@@ -104,7 +104,7 @@ def test_fmpy_runs_it_to_the_end_from_zeros(tracking) -> None:
 
 def test_fmpy_applies_booleans_and_the_switching_enumeration(tmp_path: Path) -> None:
     """With fmpy_parameter_set's Booleans as numbers, fmpy sets use_tde = false (smc_without_tde
-    tracks as badly as in the harness: 0.15 rad over 10 s) and switching = tanh (fmi2SetInteger):
+    tracks as badly as in the harness: 0.15 rad over 10 s) and switching_code = 3 (tanh, fmi2SetInteger):
     the torque's total variation drops from ~524 to ~6.5 N m over 10 s (2 s runs here)."""
     short = {"duration": 2.0, "metrics": {"start_time": 0.0}}
     sc = compensated("smc_without_tde", **short)
@@ -124,36 +124,33 @@ def ref_as_engine(ref) -> dict:
     return {f"plant.{a}": ref.column(a)[1:] for a in AXES}
 
 
-def test_ecos_applies_the_initial_state_libcosim_does_not(tmp_path: Path) -> None:
-    """paper_stabilization starts at (-0.4363, 0.3142, 0.3491) rad: a start value of outputs with
-    initial = "exact". ecos sets it; libcosim refuses every non-input ('SSP parameter set
-    scenario: Non-input causality for variable plant:phi', its log) and starts at 0."""
+@pytest.mark.parametrize("run", [run_libcosim, run_ecos], ids=["libcosim", "ecos"])
+def test_both_engines_apply_the_initial_state(tmp_path: Path, run) -> None:
+    """paper_stabilization starts at (-0.4363, 0.3142, 0.3491) rad. The export binds it as the plant
+    FMU's parameters phi_0 .. psi_dot_0: libcosim sets parameters and inputs only (it refused the
+    states' start values: 'SSP parameter set scenario: Non-input causality for variable plant:phi',
+    and ran from rest, 0.44 rad away), ecos sets both. Both now run the harness's loop to 1e-9."""
     sc = compensated("paper_stabilization")
     ssp, ref = export_ssp(sc, tmp_path / "s.ssp"), harness(sc)
-    ecos = run_ecos(ssp, sc.n_samples, sc.Ts, RECORD)
-    assert max_diff(ecos, ref) <= TOL and tracking_error(ecos, ref) < 5e-4
-    cosim = run_libcosim(ssp, sc.n_samples, sc.Ts, RECORD)
-    assert len(cosim["plant.phi"]) == sc.n_samples
-    assert abs(cosim["plant.phi"][0]) < 1e-3 and abs(ref.column("phi")[1] + 0.4363) < 1e-3
-    zero_start = compensated("paper_stabilization", initial={"phi": 0.0, "theta": 0.0, "psi": 0.0})
-    assert max_diff(cosim, harness(zero_start)) <= TOL  # the rest applied: the loop from rest
-    assert any("initial state" in note for note in export_notes(sc))
+    r = run(ssp, sc.n_samples, sc.Ts, RECORD)
+    assert len(r["plant.phi"]) == sc.n_samples and abs(ref.column("phi")[1] + 0.4363) < 1e-3
+    assert max_diff(r, ref) <= TOL and tracking_error(r, ref) < 5e-4
+    assert not any("initial state" in note for note in export_notes(sc))
 
 
 @pytest.mark.parametrize("run", [run_libcosim, run_ecos], ids=["libcosim", "ecos"])
-def test_neither_engine_applies_the_switching_enumeration(tmp_path: Path, run) -> None:
-    """tanh_boundary_layer: switching = tanh, the controller FMU's Enumeration (bound as its item's
-    value, ssv:Integer 3). libcosim drops Enumeration variables ('FMI 2.0 Enumeration variable type
-    not supported, variable with name switching will be ignored'); ecos does not set an Integer on
-    one and refuses ssv:Enumeration ('Unknown XML node in ssv:Parameter encountered!'). Both run
-    exactly the harness's loop with sign switching; phi_b, applied, changes nothing there.
-    export-ssp says so (export_notes)."""
+def test_both_engines_apply_the_switching_function(tmp_path: Path, run) -> None:
+    """tanh_boundary_layer: switching = tanh. The controller FMU's Enumeration `switching` reached
+    neither engine (libcosim: 'FMI 2.0 Enumeration variable type not supported, variable with name
+    switching will be ignored'; ecos sets no Integer on an Enumeration and refuses ssv:Enumeration),
+    so both ran sign switching (5.9e-4 rad away). The export binds the Integer twin switching_code
+    = 3: both now run the harness's tanh loop to 1e-9, and not the sign one."""
     sc = compensated("tanh_boundary_layer")
     ssp = export_ssp(sc, tmp_path / "t.ssp")
     r = run(ssp, sc.n_samples, sc.Ts, RECORD)
-    assert max_diff(r, harness(sc)) > 1e-4  # measured 5.9e-4 rad
-    assert max_diff(r, harness(compensated("tanh_boundary_layer", controller={"switching": "sign"}))) <= TOL
-    assert any("switching" in note for note in export_notes(sc))
+    assert max_diff(r, harness(sc)) <= TOL
+    assert max_diff(r, harness(compensated("tanh_boundary_layer", controller={"switching": "sign"}))) > 1e-4
+    assert not any("switching" in note for note in export_notes(sc))
 
 
 @pytest.mark.parametrize("run", [run_libcosim, run_ecos], ids=["libcosim", "ecos"])

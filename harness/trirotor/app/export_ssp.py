@@ -4,8 +4,10 @@ Components: ``plant`` (the scenario's plant FMU, Co-Simulation), ``controller`` 
 FMU, FMI 2.0 or 3.0) and, when a reference or disturbance varies in time, ``signals`` (the
 signal-source FMU, playing the values the harness samples at t_k). Every value of the scenario is
 bound at component level (:mod:`trirotor.fmi.ssp`): the plant's parameters, tail tilt, initial
-state, constant disturbances and RK4 substep; the controller's Ts, gains, TDE delay, switching,
-nominal model, constant references.
+state (as the parameters ``phi_0 .. psi_dot_0``), constant disturbances and RK4 substep; the
+controller's Ts, gains, TDE delay, switching (as the Integer ``switching_code``), nominal model,
+constant references: parameters, which libcosim and ecos set (they set no state start value and
+no Enumeration).
 
 What an engine running the archive computes: a master that exchanges values after each step
 (libcosim, ecos, fmpy.ssp) hands the plant, on [t_k, t_k+1), the command computed at t_(k-1), and
@@ -29,6 +31,8 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from fmpy import read_model_description
+
 from trirotor.errors import EXIT_BUILD, EXIT_PASS, BadInput, TrirotorError, WriteError
 from trirotor.fmi.controller_fmu import build_controller_fmu
 from trirotor.fmi.fmu_build import build_fmu
@@ -40,14 +44,16 @@ from trirotor.spec.scenario import (
 )
 from trirotor_control.cbuild import default_build_dir
 
-__all__ = ["CONTROLLER_FMU_NAMES", "ExportRefused", "add_export_arguments", "build_controller_fmus",
+__all__ = ["CONTROLLER_FMU_NAMES", "INITIAL_STATE_PARAMETERS", "ExportRefused", "add_export_arguments", "build_controller_fmus",
            "cmd_export_ssp", "engine_equivalent", "export_notes", "export_ssp", "unexportable",
            "with_delay_compensation"]
 
 #: ``trirotor build-fmu`` names of the controller FMUs -> FMI versions.
 CONTROLLER_FMU_NAMES: dict[str, tuple[str, ...]] = {
     "controller": ("2.0", "3.0"), "controller-fmi2": ("2.0",), "controller-fmi3": ("3.0",)}
-_SWITCHING = {"sign": 1, "sat": 2, "tanh": 3}
+_SWITCHING = {"sign": 1, "sat": 2, "tanh": 3}  # the controller FMU's switching_code
+#: the plant FMU's initial-state parameters (the states' start values under a parameter's name)
+INITIAL_STATE_PARAMETERS = tuple(f"{n}_0" for n in STATE_NAMES)
 _TELEMETRY = tuple(f"{g}_{a}" for g in ("tau", "S", "h_hat") for a in AXES)
 _THRUSTS = ("f1", "f2", "f3")
 _REFERENCE_INPUTS = tuple(f"{a}{s}" for s in ("_ref", "_dot_ref", "_ddot_ref") for a in AXES)
@@ -98,13 +104,9 @@ def unexportable(sc: Scenario) -> list[str]:
 def export_notes(sc: Scenario) -> list[str]:
     """What the measured engines do not apply of an exported ``sc`` (docs/ssp.md), one line each."""
     notes = []
-    if any(sc.initial.as_tuple()):
-        notes.append("the initial state is a start value of the plant's outputs (initial = 'exact'): ecos and "
-                     "fmpy.ssp apply it, libcosim does not (it sets parameters and inputs only) and starts at rest")
-    if isinstance(sc.controller, SmcTdeSpec) and sc.controller.switching != "sign" or (
-            isinstance(sc.controller, FmuControllerSpec) and "switching" in sc.controller.params):
-        notes.append("switching is an Enumeration of the controller FMU: neither libcosim nor ecos sets it "
-                     "(fmpy.ssp does); they run sign switching")
+    if any(sc.initial.as_tuple()) and sc.plant.fmu not in ("fmi2", "fmi3"):
+        notes.append("the initial state is bound as phi_0 .. psi_dot_0 where the plant FMU has them, else as the "
+                     "start values of its state outputs, which libcosim does not set (it starts at rest)")
     notes.append("fmpy.ssp starts every connection at 0: on its first step the controller sees zeros and the "
                  "plant gets zero thrust and signals; later steps are the loop above")
     return notes
@@ -134,21 +136,27 @@ def _controller_values(sc: Scenario) -> dict[str, float | int | bool | str]:
     if isinstance(ctrl, FmuControllerSpec):
         # the harness allocates the FMU's torque with controller.nominal; in the SSP the FMU's own f outputs do
         geometry = {n: getattr(ctrl.nominal, n) for n in ("l1", "l2", "l3", "alpha")}
-        return {"Ts": sc.Ts, **geometry, **ctrl.params}
+        params = dict(ctrl.params)
+        sw = params.get("switching")
+        if isinstance(sw, int) or sw in _SWITCHING:  # bound as its Integer twin, which every engine sets
+            del params["switching"]
+            params["switching_code"] = _SWITCHING.get(sw, sw)  # an unknown item stays, refused by name
+        return {"Ts": sc.Ts, **geometry, **params}
     nom = ctrl.nominal
     values: dict[str, float | int | bool | str] = {"Ts": sc.Ts}
     for i, a in enumerate(AXES):
         values[f"lam_{a}"], values[f"K_{a}"] = ctrl.lam[i], ctrl.K[i]
     values.update(Ix=nom.Ix, Iy=nom.Iy, Iz=nom.Iz, l1=nom.l1, l2=nom.l2, l3=nom.l3, alpha=nom.alpha)
     values["delay_samples"] = int(round(tde_delay(sc) / sc.Ts))
-    values["switching"] = ctrl.switching
+    # the Integer twin of the Enumeration `switching`: libcosim and ecos set no Enumeration
+    values["switching_code"] = _SWITCHING[ctrl.switching]
     values["use_tde"] = ctrl.use_tde
     if ctrl.phi_b is not None:
         values["phi_b"] = ctrl.phi_b
     return values
 
 
-def _plant_values(sc: Scenario, substeps: int) -> dict[str, float]:
+def _plant_values(sc: Scenario, substeps: int, plant_fmu: Path) -> dict[str, float]:
     p = sc.plant
     values: dict[str, float] = {"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3,
                                 "alpha": p.alpha, "cs_max_step": sc.Ts / substeps}
@@ -157,7 +165,11 @@ def _plant_values(sc: Scenario, substeps: int) -> dict[str, float]:
     for name in p.ACTUATOR_FIELDS:
         if getattr(p, name) is not None:
             values[name] = getattr(p, name)
-    values.update(zip(STATE_NAMES, sc.initial.as_tuple()))
+    # the initial state as parameters (phi_0 ..), which libcosim sets, where the plant FMU has them;
+    # a plant FMU of the user's without them gets the states' start values (libcosim ignores those)
+    names = {v.name for v in read_model_description(str(plant_fmu)).modelVariables}
+    initial = INITIAL_STATE_PARAMETERS if set(INITIAL_STATE_PARAMETERS) <= names else STATE_NAMES
+    values.update(zip(initial, sc.initial.as_tuple()))
     return values
 
 
@@ -245,7 +257,7 @@ def export_ssp(sc: Scenario, path: Path | str, *, fmi_version: str = "2.0",
         SspComponent("controller", controller_fmu, STATE_NAMES + applied + varying_in["controller"],
                      tuple(dict.fromkeys(command + _THRUSTS + _TELEMETRY)), ctrl_values),
         SspComponent("plant", plant_fmu, plant_in + varying_in["plant"], STATE_NAMES + tuple(f"tau_{a}" for a in AXES),
-                     {**_plant_values(sc, substeps), **sig.plant_constants}),
+                     {**_plant_values(sc, substeps, plant_fmu), **sig.plant_constants}),
     ]
     wires = [SspConnection("plant", n, "controller", n) for n in STATE_NAMES]
     wires += [SspConnection("controller", c, "plant", p) for c, p in zip(command, plant_in)]
