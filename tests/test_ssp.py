@@ -18,7 +18,7 @@ import pytest
 from fmpy.ssp.ssd import read_ssd, read_ssv
 
 from trirotor.app.cli import main
-from trirotor.app.export_ssp import ExportRefused, engine_equivalent, export_ssp
+from trirotor.app.export_ssp import ExportRefused, engine_equivalent, export_notes, export_ssp
 from trirotor.fmi.controller_fmu import ensure_controller_fmu
 from trirotor.fmi.fmu_build import ensure_fmu
 from trirotor.fmi.plant import FmuFileMissing
@@ -155,7 +155,8 @@ def test_export_of_paper_tracking_holds_the_harness_samples(tmp_path: Path) -> N
     plant = {p.name: float(p.value) for p in read_ssv(str(path), resource="resources/plant.ssv").parameters}
     assert plant["cs_max_step"] == sc.Ts and plant["Ix"] == sc.plant.Ix and plant["phi_0"] == 0.0 and "phi" not in plant
     ctl = {p.name: p.value for p in read_ssv(str(path), resource="resources/controller.ssv").parameters}
-    assert ctl["delay_samples"] == "1" and ctl["switching_code"] == "1" and "switching" not in ctl and "tau_applied_valid" not in ctl
+    assert ctl["delay_samples"] == "1" and ctl["switching_code"] == "1" and "switching" not in ctl
+    assert "tau_applied_valid" not in ctl
 
 
 def test_constant_signals_are_start_values_and_compensation_feeds_the_command_back(tmp_path: Path) -> None:
@@ -173,6 +174,37 @@ def test_constant_signals_are_start_values_and_compensation_feeds_the_command_ba
     assert {n: plant[n] for n in ("h_theta", "tau_d_psi", "phi_0", "theta_0")} == {
         "h_theta": 1.0, "tau_d_psi": 0.2, "phi_0": -0.4363, "theta_0": 0.3142}
     assert (float(ctl["phi_ref"]), float(ctl["phi_dot_ref"])) == (0.1, 0.0)
+
+
+def _plant_without_initial_state_parameters(folder: Path) -> Path:
+    """The plant FMU as it was before phi_0 .. psi_dot_0 (its model description without them)."""
+    import re
+
+    out = folder / "OldPlant.fmu"
+    with zipfile.ZipFile(ensure_fmu("fmi2")) as src, zipfile.ZipFile(out, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                text = re.sub(r'\s*<ScalarVariable name="\w+_0" .*?</ScalarVariable>', "", data.decode(), flags=re.S)
+                text = re.sub(r'dependencies="([^"]*)"', lambda m: 'dependencies="{}"'.format(
+                    " ".join(d for d in m.group(1).split() if int(d) <= 56)), text)
+                data = text.encode()
+            dst.writestr(item, data)
+    return out
+
+
+def test_the_initial_state_is_bound_as_parameters_or_for_an_older_plant_as_start_values(tmp_path: Path) -> None:
+    """phi_0 .. psi_dot_0 where the plant FMU has them (libcosim sets only parameters); a plant FMU of
+    the user's without them gets the states' start values, and export-ssp says libcosim ignores those."""
+    sc = scenario("paper_stabilization")
+    plant = {p.name: float(p.value) for p in read_ssv(str(export_ssp(sc, tmp_path / "new.ssp")),
+                                                        resource="resources/plant.ssv").parameters}
+    assert [plant[f"{s}_0"] for s in STATES] == list(sc.initial.as_tuple()) and not set(STATES) & set(plant)
+    old = scenario("paper_stabilization", plant={"fmu": str(_plant_without_initial_state_parameters(tmp_path))})
+    plant = {p.name: float(p.value) for p in read_ssv(str(export_ssp(old, tmp_path / "old.ssp")),
+                                                        resource="resources/plant.ssv").parameters}
+    assert [plant[s] for s in STATES] == list(sc.initial.as_tuple()) and "phi_0" not in plant
+    assert any("libcosim" in n and "initial state" in n for n in export_notes(old))
 
 
 @pytest.mark.parametrize("name, sections, reason", [

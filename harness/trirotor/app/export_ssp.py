@@ -44,8 +44,8 @@ from trirotor.spec.scenario import (
 )
 from trirotor_control.cbuild import default_build_dir
 
-__all__ = ["CONTROLLER_FMU_NAMES", "INITIAL_STATE_PARAMETERS", "ExportRefused", "add_export_arguments", "build_controller_fmus",
-           "cmd_export_ssp", "engine_equivalent", "export_notes", "export_ssp", "unexportable",
+__all__ = ["CONTROLLER_FMU_NAMES", "INITIAL_STATE_PARAMETERS", "ExportRefused", "add_export_arguments",
+           "build_controller_fmus", "cmd_export_ssp", "engine_equivalent", "export_notes", "export_ssp", "unexportable",
            "with_delay_compensation"]
 
 #: ``trirotor build-fmu`` names of the controller FMUs -> FMI versions.
@@ -104,9 +104,11 @@ def unexportable(sc: Scenario) -> list[str]:
 def export_notes(sc: Scenario) -> list[str]:
     """What the measured engines do not apply of an exported ``sc`` (docs/ssp.md), one line each."""
     notes = []
-    if any(sc.initial.as_tuple()) and sc.plant.fmu not in ("fmi2", "fmi3"):
-        notes.append("the initial state is bound as phi_0 .. psi_dot_0 where the plant FMU has them, else as the "
-                     "start values of its state outputs, which libcosim does not set (it starts at rest)")
+    if any(sc.initial.as_tuple()) and sc.plant.fmu not in ("fmi2", "fmi3") and not _has_initial_state_parameters(
+            sc.base_dir / sc.plant.fmu):
+        notes.append("the plant FMU has no phi_0 .. psi_dot_0: the initial state is bound as the start values of its "
+                     "state outputs, which libcosim does not set (it sets parameters and inputs only; it starts at "
+                     "rest); ecos and fmpy.ssp apply them")
     notes.append("fmpy.ssp starts every connection at 0: on its first step the controller sees zeros and the "
                  "plant gets zero thrust and signals; later steps are the loop above")
     return notes
@@ -156,6 +158,15 @@ def _controller_values(sc: Scenario) -> dict[str, float | int | bool | str]:
     return values
 
 
+def _has_initial_state_parameters(plant_fmu: Path) -> bool:
+    """True when the plant FMU has phi_0 .. psi_dot_0 (ours since version 4; False for a missing file)."""
+    try:
+        names = {v.name for v in read_model_description(str(plant_fmu)).modelVariables}
+    except Exception:  # noqa: BLE001 - not an FMU: the export refuses it later, naming the file
+        return False
+    return set(INITIAL_STATE_PARAMETERS) <= names
+
+
 def _plant_values(sc: Scenario, substeps: int, plant_fmu: Path) -> dict[str, float]:
     p = sc.plant
     values: dict[str, float] = {"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3,
@@ -167,8 +178,7 @@ def _plant_values(sc: Scenario, substeps: int, plant_fmu: Path) -> dict[str, flo
             values[name] = getattr(p, name)
     # the initial state as parameters (phi_0 ..), which libcosim sets, where the plant FMU has them;
     # a plant FMU of the user's without them gets the states' start values (libcosim ignores those)
-    names = {v.name for v in read_model_description(str(plant_fmu)).modelVariables}
-    initial = INITIAL_STATE_PARAMETERS if set(INITIAL_STATE_PARAMETERS) <= names else STATE_NAMES
+    initial = INITIAL_STATE_PARAMETERS if _has_initial_state_parameters(plant_fmu) else STATE_NAMES
     values.update(zip(initial, sc.initial.as_tuple()))
     return values
 
