@@ -174,6 +174,13 @@ def _tail_servo(sc: Scenario, ctrl: LoopController, plant: PlantFMU) -> Actuate:
 def configure_plant(plant: PlantFMU, sc: Scenario, constant_inputs: dict[str, float]) -> None:
     """Start the plant for a run: the scenario's parameters (Table I overrides, pitch limit, the
     real actuators' limits and lags), its initial state, the tail tilt and the constant inputs."""
+    plant.configure(*plant_start_values(plant, sc, constant_inputs), start_time=0.0)
+
+
+def plant_start_values(plant: PlantFMU, sc: Scenario,
+                       constant_inputs: dict[str, float]) -> tuple[dict[str, float], tuple[float, ...], dict[str, float]]:
+    """What :func:`configure_plant` sets before the plant's initialization: (parameters by name,
+    the initial state, inputs by name), in that order (the native engine's batches set the same)."""
     p = sc.plant
     params = {"Ix": p.Ix, "Iy": p.Iy, "Iz": p.Iz, "l1": p.l1, "l2": p.l2, "l3": p.l3}
     if p.pitch_limit is not None:
@@ -186,7 +193,7 @@ def configure_plant(plant: PlantFMU, sc: Scenario, constant_inputs: dict[str, fl
     inputs = {"alpha": p.alpha, **constant_inputs}
     for name in THRUSTS + EXTERNAL_TORQUES:
         inputs.setdefault(name, 0.0)
-    plant.configure(params, sc.initial.as_tuple(), inputs, start_time=0.0)
+    return params, sc.initial.as_tuple(), inputs
 
 
 class Simulator:

@@ -34,7 +34,7 @@ import ctypes
 import math
 import sys
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -43,8 +43,8 @@ from trirotor_control._build import C_FLAGS, build_shared_library
 from trirotor_control.thrust_allocation import STANDARD_GRAVITY
 from trirotor_control.c_binding import _AllocParams, allocation_sources, c_params, c_sources
 from trirotor.sim.controllers import ControllerFailed, make_controller
-from trirotor.sim.master import APPLIED_COLUMNS, COLUMNS, configure_plant, make_actuation
-from trirotor.fmi.plant import EXTERNAL_TORQUES, NX, THRUSTS, TORQUES, FmuError, PlantFMU
+from trirotor.sim.master import APPLIED_COLUMNS, COLUMNS, configure_plant, make_actuation, plant_start_values
+from trirotor.fmi.plant import EXTERNAL_TORQUES, NX, STATES, THRUSTS, TORQUES, FmuError, PlantFMU
 from trirotor.sim.schedule import InputError, sample_inputs
 from trirotor.spec.scenario import NoControlSpec, Scenario, SmcTdeSpec, smc_tde_params
 from trirotor.sim.sensors import MEASURED_COLUMNS, sensor_noise
@@ -58,6 +58,7 @@ _TIME_TOLERANCE = 1e-3  # SmcTdeController's default, which controllers.make_con
 
 # enum trn_result, enum trn_call, enum trn_actuation and enum trn_sensor_error of loop.h
 _OK, _DIVERGED, _NONFINITE_STATE, _FMU_ERROR, _CONTROLLER_ERROR = 0, 1, 2, 3, 4
+_RESTART_ERROR = 9  # TRN_RESTART_ERROR of trn_run_batch
 _SENSOR_ERROR = 8
 _CALL_SET_TIME, _CALL_SET_DISTURBANCE, _CALL_SET_STATES, _CALL_GET_DERIVATIVES = 1, 2, 3, 4
 _CALL_SET_ACTUATORS, _CALL_GET_TORQUES, _CALL_GET_APPLIED = 5, 6, 7
@@ -162,6 +163,26 @@ class _Run(ctypes.Structure):
     ]
 
 
+class _Restart(ctypes.Structure):
+    """struct trn_restart of loop.h: the fmi2 functions that restart the instance between runs."""
+
+    _fields_ = [(name, _P) for name in ("reset", "setup_experiment", "enter_initialization_mode",
+                                        "exit_initialization_mode", "new_discrete_states",
+                                        "enter_continuous_time_mode", "get_continuous_states")]
+
+
+_RESTART_FUNCTIONS = ("fmi2Reset", "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode",
+                      "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode", "fmi2GetContinuousStates")
+
+
+class _BatchRun(ctypes.Structure):
+    """struct trn_batch_run of loop.h."""
+
+    _fields_ = [("run", _P), ("start_vr", _P), ("start_values", _P), ("n_start", ctypes.c_longlong),
+                ("controller_params", _P), ("time_tolerance", _D), ("start_time", _D), ("restart", ctypes.c_int),
+                ("result", ctypes.c_int), ("restart_status", ctypes.c_int), ("reserved", ctypes.c_int)]
+
+
 def _max_delay(n: int) -> int:
     """SMC_TDE_MAX_DELAY to compile with for a TDE delay of n samples (as CSmcTdeController)."""
     return _DEFAULT_MAX_DELAY if n <= _DEFAULT_MAX_DELAY else -(-n // 16) * 16
@@ -178,6 +199,8 @@ def load_native_library(build_dir: Path | str | None = None, max_delay: int = _D
     lib = ctypes.CDLL(str(path))
     lib.trn_run_samples.argtypes = (_P, ctypes.c_longlong)
     lib.trn_run_samples.restype = ctypes.c_int
+    lib.trn_run_batch.argtypes = (_P, ctypes.c_longlong, _P)
+    lib.trn_run_batch.restype = ctypes.c_longlong
     lib.trn_sizeof_run.restype = ctypes.c_ulong
     lib.trn_max_nx.restype = ctypes.c_int
     lib.smc_tde_sizeof.restype = ctypes.c_ulong
@@ -233,10 +256,13 @@ class NativeEngine:
         self._vr_thrusts = [vr(n) for n in THRUSTS]
         self._vr_external = [vr(n) for n in EXTERNAL_TORQUES]
         self._vr = vr
-        self._alloc = (ctypes.c_double * (_ALLOC_BYTES // 8))()  # struct thrust_alloc, 8-byte aligned
-        self._alloc_key: tuple | None = None  # the parameters self._alloc holds
-        self._noise_key: tuple | None = None  # the sensor noise self._noise holds (a sweep reuses it)
-        self._noise: tuple[np.ndarray, np.ndarray] | None = None
+        # struct thrust_alloc (8-byte aligned) and the sensor noise, by their parameters: a sweep's runs
+        # share them (a few kept; a batch holds its own until its call returns)
+        self._allocs: dict[tuple, ctypes.Array] = {}
+        self._noises: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self._restart = _Restart(*(ctypes.cast(getattr(plant.fmu.dll, n), _P).value for n in _RESTART_FUNCTIONS))
+        self._start_vr = {n: vr(n) for n in STATES}
+        self._keep: list = []  # what the struct(s) of the current call point into
         #: The columns of the rows the last :meth:`run` returned (:func:`native_columns`, less the
         #: tail tilt when the run failed before its actuation was made, as the Python master's).
         self.columns: tuple[str, ...] = COLUMNS
@@ -264,6 +290,7 @@ class NativeEngine:
             raise NativeUnsupported(why)
         self.columns = columns = native_columns(sc)
         rows = np.empty((sc.n_samples + 1, len(columns)))
+        self._keep = []
         try:
             result = self._simulate(sc, rows, progress)
         except (FmuError, InputError) as exc:  # before the loop: the master has made no actuation yet
@@ -276,6 +303,119 @@ class NativeEngine:
             return data, "ok", ""
         status, message = self._outcome(sc, result, data)
         return data, status, message
+
+    def run_batch(self, scenarios: Sequence[Scenario]) -> list[tuple[np.ndarray, str, str, tuple[str, ...]]]:
+        """Co-simulate every scenario of ``scenarios`` in one call into the C loop: per run (rows,
+        status, message, columns), each exactly what :meth:`run` gives for it alone (rows, status,
+        message and :attr:`columns`). The loop over the runs is C's (trn_run_batch): the FMU
+        instance is restarted between runs as PlantFMU.configure does (reset, start values,
+        initialization) and the controller initialised there; the input schedules are sampled
+        once for the batch (runs whose references and disturbances are the same share one); the
+        rows of the runs of the same length and columns are one block (``rows[i]`` of a finished
+        run is ``block[i]``, a view). A run whose outcome needs the FMU's log or the Python
+        controller's words (an FMU or controller error), or whose set-up fails, is run again alone
+        with :meth:`run`. Raises NativeUnsupported when a scenario is not supported."""
+        out: list = [None] * len(scenarios)
+        for sc in scenarios:
+            why = self.unsupported(sc)
+            if why is not None:
+                raise NativeUnsupported(why)
+        groups: dict[tuple, list[int]] = {}
+        for i, sc in enumerate(scenarios):
+            cols = native_columns(sc)
+            groups.setdefault((sc.n_samples, cols), []).append(i)
+        schedules: dict[tuple, object] = {}
+        for (n_samples, cols), idx in groups.items():
+            block = np.empty((len(idx), n_samples + 1, len(cols)))
+            self._batch(scenarios, idx, block, cols, schedules, out)
+        for i, sc in enumerate(scenarios):
+            if out[i] is None:  # redo alone: the single run's words (and its set-up's failure)
+                data, status, message = self.run(sc)
+                out[i] = (data, status, message, self.columns)
+        self.columns = out[-1][3] if out else self.columns
+        return out
+
+    def _schedule(self, sc: Scenario, schedules: dict):
+        """sample_inputs(sc) shared by the runs of a batch with the same references and inputs."""
+        key = (repr(sc.reference), repr(sc.disturbance), sc.n_samples, sc.Ts, sc.duration, str(sc.base_dir),
+               sc.solver.substeps)
+        got = schedules.get(key)
+        if got is None:
+            got = schedules[key] = sample_inputs(sc, sc.solver.substeps)
+        return got
+
+    def _batch(self, scenarios: Sequence[Scenario], idx: list[int], block: np.ndarray, cols: tuple[str, ...],
+               schedules: dict, out: list) -> None:
+        """The runs ``idx`` (one length, one set of columns) in trn_run_batch calls, one per library
+        (a longer TDE delay is another build); their outcomes into ``out`` (None: run alone)."""
+        n = len(idx)
+        runs, batch = (_Run * n)(), (_BatchRun * n)()
+        self._keep = keep = []
+        template = bytes(self._run)  # the plant and the value references, set once
+        libs: list[ctypes.CDLL | None] = [None] * n
+        first = True
+        for j, i in enumerate(idx):
+            sc = scenarios[i]
+            r, b = runs[j], batch[j]
+            ctypes.memmove(ctypes.addressof(r), template, len(template))
+            try:
+                sched = self._schedule(sc, schedules)
+                params, x0, inputs = plant_start_values(self.plant, sc, sched.constant)
+                values = (*params.values(), *x0, *inputs.values())
+                if not all(map(math.isfinite, values)):
+                    continue  # set_reals' ValueError: the single run says it
+                vr = self._vr
+                vrs = (*(vr(k) for k in params), *(self._start_vr[k] for k in STATES), *(vr(k) for k in inputs))
+                lib, mem, cparams = self._controller(sc, r)
+                self._fill(sc, r, sched, block[j], lib)
+            except (FmuError, InputError, KeyError):
+                continue
+            start_vr, start_values = (ctypes.c_uint * len(vrs))(*vrs), (_D * len(values))(*values)
+            keep.append((sched, start_vr, start_values, cparams))
+            b.run, b.start_vr, b.start_values, b.n_start = ctypes.addressof(r), ctypes.addressof(start_vr), \
+                ctypes.addressof(start_values), len(values)
+            b.controller_params = None if cparams is None else ctypes.addressof(cparams)
+            b.time_tolerance, b.start_time, b.restart = _TIME_TOLERANCE, 0.0, 1
+            if first:  # the first run's configuration in Python: PlantFMU's own state follows the instance
+                try:
+                    configure_plant(self.plant, sc, sched.constant)
+                except FmuError:
+                    continue
+                b.restart, first = 0, False
+            libs[j] = lib
+        self.plant.log.clear()
+        k = 0
+        while k < n:  # consecutive runs of the same library in one call
+            if libs[k] is None:
+                k += 1
+                continue
+            e = k
+            while e + 1 < n and libs[e + 1] is libs[k]:
+                e += 1
+            done = libs[k].trn_run_batch(ctypes.byref(batch, k * ctypes.sizeof(_BatchRun)), e - k + 1,
+                                         ctypes.byref(self._restart))
+            if done != e - k + 1:
+                raise RuntimeError(f"trn_run_batch refused run {k + done} of the batch")
+            k = e + 1
+        self.plant.log.clear()  # what the FMU logged in runs that ended well (a failed one is redone)
+        for j, i in enumerate(idx):
+            if libs[j] is None:
+                continue
+            result, r = batch[j].result, runs[j]
+            if result == _OK:
+                out[i] = (block[j], "ok", "", cols)
+            elif result in (_DIVERGED, _NONFINITE_STATE):
+                status, message = self._diverged(result, r)
+                out[i] = (block[j, :r.k], status, message, cols)
+        self._keep = []
+
+    @staticmethod
+    def _diverged(result: int, r: _Run) -> tuple[str, str]:
+        """The master's status and message of a run that left its bounds or became non-finite."""
+        t = r.error_t
+        if result == _DIVERGED:
+            return "diverged", f"state left the bounds at t={t:.6g} s: " + ", ".join(f"{v:.4g}" for v in r.x[:NX])
+        return "diverged", f"the state became non-finite at t={t:.6g} s"
 
     def _simulate(self, sc: Scenario, rows: np.ndarray, progress: Callable[[float], None] | None) -> int:
         """Prepare the run and call the C loop (in ~50 segments when progress is reported)."""
@@ -305,7 +445,18 @@ class NativeEngine:
             raise RuntimeError(f"{plant.fmu_path.name}: {len(x0)} states read, {self.nx} expected")
         r.x[:self.nx] = x0
         r.k, r.fresh = 0, 0
-        lib = self._setup_controller(sc, r)
+        lib, mem, params = self._controller(sc, r)
+        if params is not None:
+            st = lib.smc_tde_init(mem, ctypes.byref(params), _TIME_TOLERANCE)
+            if st:  # SmcTdeParams validated them: only a disagreement of the two rule sets
+                raise RuntimeError(f"the C controller refused the parameters: {lib.smc_tde_status_string(st).decode()}")
+        self._fill(sc, r, sched, rows, lib)
+        self._sched = sched  # keeps the arrays alive for the call (and for a message afterwards)
+        return lib
+
+    def _fill(self, sc: Scenario, r: _Run, sched, rows: np.ndarray, lib: ctypes.CDLL) -> None:
+        """The run struct's configuration: schedule, actuation, limits, sensors, recording."""
+        m = sc.solver.substeps
         r.x1d, r.x2d, r.x2d_dot = _address(sched.x1d), _address(sched.x2d), _address(sched.x2d_dot)
         r.at_samples, r.rows = _address(sched.at_samples), _address(rows)
         r.stage_values = _address(sched.stage_values if sched.varying else _NO_VARYING)
@@ -331,28 +482,30 @@ class NativeEngine:
         if r.record_applied:  # the master's plant.real_getter(APPLIED_COLUMNS)
             r.vr_applied[:] = [self._vr(n) for n in APPLIED_COLUMNS]
         r.row_width = rows.shape[1]
-        self._sched = sched  # keeps the arrays alive for the call (and for a message afterwards)
-        return lib
 
     def _setup_servo(self, sc: Scenario, lib: ctypes.CDLL, r: _Run) -> None:
         """The C ThrustAllocator of master._tail_servo (initialised again only when its parameters
         change) and the total thrust demand T."""
         a, nom = sc.actuation, sc.controller.nominal
         key = (nom.l1, nom.l2, nom.l3, a.mass, a.f_min, a.f_max, a.alpha_min, a.alpha_max)
-        if key != self._alloc_key:
-            self._alloc_key = None
+        alloc = self._allocs.get(key)
+        if alloc is None:
+            if len(self._allocs) >= 16:
+                self._allocs.clear()
+            alloc = (ctypes.c_double * (_ALLOC_BYTES // 8))()
             inf = math.inf
             params = _AllocParams(nom.l1, nom.l2, nom.l3, a.mass, STANDARD_GRAVITY,
                                   -inf if a.f_min is None else a.f_min, inf if a.f_max is None else a.f_max,
                                   -inf if a.alpha_min is None else a.alpha_min,
                                   inf if a.alpha_max is None else a.alpha_max, 0.0)
-            st = lib.thrust_alloc_init(self._alloc, ctypes.byref(params))
+            st = lib.thrust_alloc_init(alloc, ctypes.byref(params))
             if st:  # the master's ThrustAllocator raises its ParameterError for the same parameters
                 ThrustAllocator(l1=nom.l1, l2=nom.l2, l3=nom.l3, mass=a.mass, f_min=a.f_min, f_max=a.f_max,
                                 alpha_min=a.alpha_min, alpha_max=a.alpha_max)
                 raise RuntimeError(f"the C allocator refused parameters ThrustAllocator accepts (status {st})")
-            self._alloc_key = key
-        r.servo = ctypes.addressof(self._alloc)
+            self._allocs[key] = alloc
+        self._keep.append(alloc)
+        r.servo = ctypes.addressof(alloc)
         r.servo_thrust = a.mass * STANDARD_GRAVITY if a.thrust is None else a.thrust  # hover_thrust: m g
 
     def _setup_sensors(self, sc: Scenario, m: _Sensors) -> None:
@@ -360,31 +513,34 @@ class NativeEngine:
         seed, length and standard deviations: a sweep's runs share it), the rest set for C."""
         spec = sc.sensors
         key = (spec.seed, sc.n_samples + 1, tuple(spec.angle_noise), tuple(spec.rate_noise))
-        if key != self._noise_key:
-            self._noise, self._noise_key = sensor_noise(spec, sc.n_samples + 1), key
-        n_a, n_r = self._noise
+        noise = self._noises.get(key)
+        if noise is None:
+            if len(self._noises) >= 4:
+                self._noises.clear()
+            noise = self._noises[key] = sensor_noise(spec, sc.n_samples + 1)
+        self._keep.append(noise)
+        n_a, n_r = noise
         m.angle_noise, m.rate_noise = _address(n_a), _address(n_r)
         m.angle_bias[:], m.rate_bias[:] = spec.angle_bias, spec.rate_bias
         m.angle_step[:], m.rate_step[:] = spec.angle_quantization, spec.rate_quantization
         m.delay, m.gyro = spec.delay, 1 if spec.gyro else 0
 
-    def _setup_controller(self, sc: Scenario, r: _Run) -> ctypes.CDLL:
-        """Initialise the C controller of ``sc`` in the engine's buffer; the library for its delay."""
+    def _controller(self, sc: Scenario, r: _Run) -> tuple[ctypes.CDLL, ctypes.Array, ctypes.Structure | None]:
+        """The C controller of ``sc`` in the run struct (its kind, buffer and geometry): the library
+        for its delay, the buffer, and the struct smc_tde_params to initialise it with (None: no
+        controller)."""
         spec = sc.controller
         if isinstance(spec, NoControlSpec):
-            lib, _ = self._lib(_DEFAULT_MAX_DELAY)
+            lib, mem = self._lib(_DEFAULT_MAX_DELAY)
             r.controller_kind, r.controller = 1, None
             r.geometry[:] = [math.nan] * 4
-            return lib
+            return lib, mem, None
         p: SmcTdeParams = smc_tde_params(sc)
         lib, mem = self._lib(_max_delay(p.n))
-        st = lib.smc_tde_init(mem, ctypes.byref(c_params(p)), _TIME_TOLERANCE)
-        if st:  # SmcTdeParams validated them: only a disagreement of the two rule sets
-            raise RuntimeError(f"the C controller refused the parameters: {lib.smc_tde_status_string(st).decode()}")
         nom = spec.nominal
         r.controller_kind, r.controller = 0, ctypes.addressof(mem)
         r.geometry[:] = [nom.l1, nom.l2, nom.l3, nom.alpha]
-        return lib
+        return lib, mem, c_params(p)
 
     # -- the outcome of a failed run --------------------------------------------------------------
 
@@ -392,10 +548,8 @@ class NativeEngine:
         """(status, message) of a run the C loop ended with ``result``, in the Python master's words."""
         r = self._run
         t = r.error_t
-        if result == _DIVERGED:
-            return "diverged", f"state left the bounds at t={t:.6g} s: " + ", ".join(f"{v:.4g}" for v in r.x[:NX])
-        if result == _NONFINITE_STATE:
-            return "diverged", f"the state became non-finite at t={t:.6g} s"
+        if result in (_DIVERGED, _NONFINITE_STATE):
+            return self._diverged(result, r)
         if result == _FMU_ERROR:
             return "fmu-error", str(self.plant.fail(self._call_label(sc, r.error_call, t), r.fmi_status))
         if result == _SENSOR_ERROR:  # what measure() raised inside the master's try

@@ -396,6 +396,69 @@ int trn_run_samples(trn_run *r, long long k_end)
     return TRN_OK;
 }
 
+/* PlantFMU.configure (Model Exchange, FMI 2.0) after the first run: reset, the start values,
+ * initialization, event iteration, continuous-time mode; then the first state and the controller. */
+static int restart(trn_batch_run *b, const trn_restart *fmu)
+{
+    trn_run *r = b->run;
+    void *c = r->plant.component;
+    trn_event_info info;
+    int st;
+    if (b->restart) {
+        if ((st = fmu->reset(c)) > 1) return st;
+        if (b->n_start && (st = r->plant.set_real(c, b->start_vr, (size_t)b->n_start, b->start_values)) > 1) return st;
+        if ((st = fmu->setup_experiment(c, 0, 0.0, b->start_time, 0, 0.0)) > 1) return st;
+        if ((st = fmu->enter_initialization_mode(c)) > 1) return st;
+        if ((st = fmu->exit_initialization_mode(c)) > 1) return st;
+        info.new_discrete_states_needed = 1;
+        info.terminate_simulation = 0;
+        while (info.new_discrete_states_needed) {
+            if ((st = fmu->new_discrete_states(c, &info)) > 1) return st;
+            if (info.terminate_simulation) return 3;
+        }
+        if ((st = fmu->enter_continuous_time_mode(c)) > 1) return st;
+    }
+    if ((st = fmu->get_continuous_states(c, r->x, (size_t)r->nx)) > 1) return st;
+    if (r->controller_kind == TRN_CONTROLLER_SMC_TDE) {
+        if (b->controller_params == 0) return 3;
+        st = smc_tde_init(r->controller, b->controller_params, b->time_tolerance);
+        if (st) return 100 + (st < 0 ? -st : st);
+    }
+    r->k = 0;
+    r->fresh = 0;
+    return 0;
+}
+
+long long trn_run_batch(trn_batch_run *runs, long long n, const trn_restart *fmu)
+{
+    long long i;
+    if (runs == 0 || fmu == 0 || fmu->reset == 0 || fmu->setup_experiment == 0 || fmu->enter_initialization_mode == 0
+        || fmu->exit_initialization_mode == 0 || fmu->new_discrete_states == 0
+        || fmu->enter_continuous_time_mode == 0 || fmu->get_continuous_states == 0) {
+        return 0;
+    }
+    for (i = 0; i < n; i++) {
+        trn_batch_run *b = runs + i;
+        int st;
+        if (b->run == 0 || b->run->controller_kind < 0) {
+            b->result = TRN_BAD_RUN;
+            return i;
+        }
+        st = restart(b, fmu);
+        if (st) {
+            b->result = TRN_RESTART_ERROR;
+            b->restart_status = st;
+            continue;
+        }
+        b->restart_status = 0;
+        b->result = trn_run_samples(b->run, b->run->n_samples + 1);
+        if (b->result == TRN_BAD_RUN) {
+            return i;
+        }
+    }
+    return n;
+}
+
 unsigned long trn_sizeof_run(void) { return (unsigned long)sizeof(trn_run); }
 
 int trn_max_delay(void) { return SMC_TDE_MAX_DELAY; }

@@ -163,6 +163,52 @@ typedef struct trn_run {
 /* Run samples r->k .. k_end - 1 (k_end <= n_samples + 1). Returns TRN_OK or a trn_result. */
 int trn_run_samples(trn_run *r, long long k_end);
 
+/* -- batches: many runs on one FMU instance in one call ------------------------------------------ */
+
+/* fmi2EventInfo of FMI 2.0 (fmi2Boolean is int). */
+typedef struct trn_event_info {
+    int new_discrete_states_needed, terminate_simulation, nominals_changed, values_changed, next_event_time_defined;
+    double next_event_time;
+} trn_event_info;
+
+/* The fmi2 functions that restart the instance between runs, as PlantFMU.configure calls them:
+ * fmi2Reset, fmi2SetReal of the start values, fmi2SetupExperiment(no tolerance, t0, no stop),
+ * fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2NewDiscreteStates until none is
+ * needed, fmi2EnterContinuousTimeMode, then fmi2GetContinuousStates for the run's first state. */
+typedef struct trn_restart {
+    int (*reset)(void *c);
+    int (*setup_experiment)(void *c, int tolerance_defined, double tolerance, double start, int stop_defined,
+                            double stop);
+    int (*enter_initialization_mode)(void *c);
+    int (*exit_initialization_mode)(void *c);
+    int (*new_discrete_states)(void *c, trn_event_info *info);
+    int (*enter_continuous_time_mode)(void *c);
+    int (*get_continuous_states)(void *c, double x[], size_t nx);
+} trn_restart;
+
+/* One run of a batch: its trn_run (configured, but for its state: x, k and fresh are set here),
+ * the start values set on the FMU after the reset (parameters, start states, inputs, in the order
+ * of PlantFMU.configure), and the controller's parameters (smc_tde_init into run->controller). */
+typedef struct trn_batch_run {
+    trn_run *run;
+    const unsigned int *start_vr;
+    const double *start_values;
+    long long n_start;
+    const smc_tde_params *controller_params; /* TRN_CONTROLLER_SMC_TDE only */
+    double time_tolerance;                    /* smc_tde_init's */
+    double start_time;                        /* t0 [s] of fmi2SetupExperiment */
+    int restart;                              /* 0: the caller has configured the FMU for this run */
+    int result;                               /* out: TRN_OK, a trn_result or TRN_RESTART_ERROR */
+    int restart_status;                       /* out: the failing restart call's status (or smc_tde's) */
+    int reserved;
+} trn_batch_run;
+
+#define TRN_RESTART_ERROR 9 /* result: the restart or the controller's init failed (caller redoes the run) */
+
+/* Run the n runs one after the other on the same FMU instance (restarted between runs): each to its
+ * end or its first failure (result). Returns the number of runs done (n, or fewer on TRN_BAD_RUN). */
+long long trn_run_batch(trn_batch_run *runs, long long n, const trn_restart *fmu);
+
 /* sizeof(trn_run), SMC_TDE_MAX_DELAY and TRN_MAX_NX as compiled (for bindings to check their layout). */
 unsigned long trn_sizeof_run(void);
 int trn_max_delay(void);
