@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -34,7 +34,7 @@ from trirotor_control import reaching_time_bound
 from trirotor.sim.master import Trajectory
 from trirotor.spec.scenario import AXES, METRIC_UNITS, Scenario, SmcTdeSpec, tde_delay
 
-__all__ = ["METRIC_UNITS", "Verdict", "compute_metrics", "evaluate_criteria", "verdict_table",
+__all__ = ["METRIC_UNITS", "Verdict", "compute_metrics", "compute_metrics_batch", "evaluate_criteria", "verdict_table",
            "bound_17_applicability", "reaching_time", "settling_time", "settling_start", "reference_jumps",
            "lumped_disturbance", "model_acceleration", "worst_verdict"]
 
@@ -45,20 +45,41 @@ def _finite_or_none(v: float | None) -> float | None:
     return float(v)
 
 
+# Every metric is defined once, on arrays with a leading runs axis (R runs of the same samples and
+# columns, computed at once along that axis: a sweep's batch); a single run is a batch of one. The
+# per-axis quantities are the contiguous rows of (R, 3, n) arrays, so that a row reduces exactly as
+# a 1-D column would, and every elementwise expression is the one a single run evaluates: a run's
+# metrics are the same doubles alone and in a batch (tests/test_metrics.py).
+
+def _settling(t: np.ndarray, E: np.ndarray, band: Any, t0: np.ndarray) -> list:
+    """settling_time of each row of ``E`` (..., n) on the samples ``t`` (n,), from ``t0`` (...,) on
+    (None where undefined); ``band`` a scalar or broadcasting to t0's shape."""
+    keep = t >= t0[..., None] - 1e-12
+    outside = (np.abs(E) > np.asarray(band)[..., None]) & keep
+    n = E.shape[-1]
+    has_out = outside.any(axis=-1)
+    last = n - 1 - np.argmax(outside[..., ::-1], axis=-1)
+    first_kept = np.argmax(keep, axis=-1)
+    at = np.where(has_out, np.minimum(last + 1, n - 1), first_kept)
+    value = t[at] - t0
+    undefined = ~keep.any(axis=-1) | (has_out & (last == n - 1))
+    return [None if u else float(v) for u, v in zip(undefined.ravel().tolist(), value.ravel().tolist())]
+
+
 def settling_time(t: np.ndarray, e: np.ndarray, band: float, t0: float = 0.0) -> float | None:
     """Time [s] from ``t0`` to the earliest t_k >= t0 from which |e| <= band until the end; None if
     the last sample is outside the band (or no sample lies at or after t0)."""
-    keep = t >= t0 - 1e-12
-    t, e = t[keep], e[keep]
+    t, e = np.asarray(t, dtype=float), np.asarray(e, dtype=float)
     if len(e) == 0:
         return None
-    outside = np.nonzero(np.abs(e) > band)[0]
-    if len(outside) == 0:
-        return float(t[0] - t0)
-    last = outside[-1]
-    if last == len(e) - 1:
-        return None
-    return float(t[last + 1] - t0)
+    return _settling(t, e[None], band, np.array([float(t0)]))[0]
+
+
+def _jumps(t: np.ndarray, ref: np.ndarray, ref_dot: np.ndarray, threshold: Any) -> np.ndarray:
+    """(..., n - 1): whether sample k + 1 carries a jump of the reference rows ``ref`` (see
+    :func:`reference_jumps`); ``threshold`` a scalar or (..., 1)."""
+    explained = 0.5 * np.diff(t) * (ref_dot[..., 1:] + ref_dot[..., :-1])
+    return np.abs(np.diff(ref, axis=-1) - explained) > threshold
 
 
 def reference_jumps(t: np.ndarray, ref: np.ndarray, ref_dot: np.ndarray, threshold: float) -> np.ndarray:
@@ -69,9 +90,17 @@ def reference_jumps(t: np.ndarray, ref: np.ndarray, ref_dot: np.ndarray, thresho
     carries the new value, the first instant the controller sees it."""
     if len(t) < 2:
         return t[:0]
-    explained = 0.5 * np.diff(t) * (ref_dot[1:] + ref_dot[:-1])
-    jump = np.abs(np.diff(ref) - explained) > threshold
-    return t[1:][jump]
+    return t[1:][_jumps(t, ref, ref_dot, threshold)]
+
+
+def _settling_starts(t: np.ndarray, ref: np.ndarray, ref_dot: np.ndarray, band: np.ndarray) -> np.ndarray:
+    """(..., ): the last reference jump of each row (threshold ``band``, broadcasting), else 0."""
+    if len(t) < 2:
+        return np.zeros(ref.shape[:-1])
+    jump = _jumps(t, ref, ref_dot, band[..., None])
+    n1 = jump.shape[-1]
+    last = n1 - 1 - np.argmax(jump[..., ::-1], axis=-1)
+    return np.where(jump.any(axis=-1), t[1:][last], 0.0)
 
 
 def settling_start(result: Trajectory, axis: str) -> float:
@@ -81,19 +110,27 @@ def settling_start(result: Trajectory, axis: str) -> float:
     is deliberately not used: it excludes the transient from the error metrics, and the settling
     time is the measure of that transient."""
     t = result.column("time")
-    jumps = reference_jumps(t, result.column(f"{axis}_ref"), result.column(f"{axis}_dot_ref"),
-                            result.scenario.metrics.settling_band)
-    return float(jumps[-1]) if len(jumps) else 0.0
+    ref, ref_dot = result.column(f"{axis}_ref"), result.column(f"{axis}_dot_ref")
+    return float(_settling_starts(t, ref[None], ref_dot[None], np.array([result.scenario.metrics.settling_band]))[0])
+
+
+def _reaching_times(t: np.ndarray, S: np.ndarray, band: np.ndarray) -> list:
+    """reaching_time of each row of ``S`` (..., n), with ``band`` = K Ts (...,): the first t_k where
+    S has changed sign from S(0) or |S| <= band; None when it never does or S(0) is not finite."""
+    if S.shape[-1] == 0:
+        return [None] * int(np.prod(S.shape[:-1]))
+    s0 = S[..., :1]
+    reached = ((np.abs(S) <= band[..., None]) | (np.sign(S) != np.sign(s0))) & np.isfinite(S)
+    idx = np.argmax(reached, axis=-1)
+    ok = reached.any(axis=-1) & np.isfinite(s0[..., 0])
+    times = t[idx]
+    return [float(v) if o else None for o, v in zip(ok.ravel().tolist(), times.ravel().tolist())]
 
 
 def reaching_time(t: np.ndarray, S: np.ndarray, K: float, Ts: float) -> float | None:
     """First t_k where S has changed sign from S(0) or |S| <= K Ts; None when it never does."""
-    if len(S) == 0 or not np.isfinite(S[0]):
-        return None
-    s0 = S[0]
-    reached = (np.abs(S) <= K * Ts) | (np.sign(S) != np.sign(s0))
-    idx = np.nonzero(reached & np.isfinite(S))[0]
-    return float(t[idx[0]]) if len(idx) else None
+    S = np.asarray(S, dtype=float)
+    return _reaching_times(np.asarray(t, dtype=float), S[None], np.array([K * Ts]))[0]
 
 
 def bound_17_applicability(sc: Scenario) -> str | None:
@@ -135,9 +172,10 @@ def _bound_17(S0: float, K: float, delta: float) -> float | None:
         return None
 
 
-def model_acceleration(x: np.ndarray, v: np.ndarray, Ix: float, Iy: float, Iz: float) -> np.ndarray:
+def model_acceleration(x: np.ndarray, v: np.ndarray, Ix: Any, Iy: Any, Iz: Any) -> np.ndarray:
     """f(x) + g(x) v of eq. (8) [rad/s^2] for J = diag(Ix, Iy, Iz), vectorised over samples: ``x`` is
-    (n, 6) (angles [rad], rates [rad/s]), ``v`` (n, 3) torques [N m]. The same closed forms as
+    (..., n, 6) (angles [rad], rates [rad/s]), ``v`` (..., n, 3) torques [N m]; the inertias scalars
+    or (..., 1) per run. The same closed forms as
     trirotor_control.model.f_and_g (f + g v = W^-1 J^-1 (v - N(x))), on arrays, because a
     per-sample Python call would cost a mismatch sweep ~30 ms a run (tests compare the two)."""
     return _acceleration(_kinematics(x), v, Ix, Iy, Iz)
@@ -146,7 +184,7 @@ def model_acceleration(x: np.ndarray, v: np.ndarray, Ix: float, Iy: float, Iz: f
 def _kinematics(x: np.ndarray) -> tuple[np.ndarray, ...]:
     """The parts of :func:`model_acceleration` that depend on the state alone (computed once when
     the plant's and the nominal model's accelerations are both needed)."""
-    phi, th, dphi, dth, dpsi = x[:, 0], x[:, 1], x[:, 3], x[:, 4], x[:, 5]
+    phi, th, dphi, dth, dpsi = x[..., 0], x[..., 1], x[..., 3], x[..., 4], x[..., 5]
     sf, cf, st, ct = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
     p, q, r = dphi - st * dpsi, cf * dth + ct * sf * dpsi, -sf * dth + ct * cf * dpsi  # omega = W x2
     wd1 = -ct * dth * dpsi  # W' x2
@@ -158,15 +196,10 @@ def _kinematics(x: np.ndarray) -> tuple[np.ndarray, ...]:
 
 def _acceleration(kin: tuple[np.ndarray, ...], v: np.ndarray, Ix: float, Iy: float, Iz: float) -> np.ndarray:
     sf, cf, p, q, r, wd1, wd2, wd3, tt, sec = kin
-    a1 = (v[:, 0] - Ix * wd1 - (Iz - Iy) * q * r) / Ix  # J^-1 (v - N)
-    a2 = (v[:, 1] - Iy * wd2 - (Ix - Iz) * r * p) / Iy
-    a3 = (v[:, 2] - Iz * wd3 - (Iy - Ix) * p * q) / Iz
-    return np.column_stack((a1 + sf * tt * a2 + cf * tt * a3, cf * a2 - sf * a3, (sf * a2 + cf * a3) * sec))
-
-
-def _columns(result: Trajectory, names: list[str]) -> np.ndarray:
-    """(n, len(names)): the named columns, copied side by side."""
-    return result.data[:, [result.columns.index(n) for n in names]]
+    a1 = (v[..., 0] - Ix * wd1 - (Iz - Iy) * q * r) / Ix  # J^-1 (v - N)
+    a2 = (v[..., 1] - Iy * wd2 - (Ix - Iz) * r * p) / Iy
+    a3 = (v[..., 2] - Iz * wd3 - (Iy - Ix) * p * q) / Iz
+    return np.stack((a1 + sf * tt * a2 + cf * tt * a3, cf * a2 - sf * a3, (sf * a2 + cf * a3) * sec), axis=-1)
 
 
 def _tail_tilt_commanded(sc: Scenario) -> bool:
@@ -185,20 +218,77 @@ def _model_differs(sc: Scenario) -> list[str]:
     return [k for k in names if getattr(p, k) != getattr(nom, k)]
 
 
-def _believed_torque(result: Trajectory) -> np.ndarray:
-    """u [N m], (n, 3): the torque the controller's TDE takes as applied. Torque actuation: the
+class _Runs:
+    """R runs of the same samples and columns: ``data`` (R, n, w), their scenarios, and the
+    per-run parameters as (R, 1) columns that broadcast along the samples."""
+
+    def __init__(self, scenarios: Sequence[Scenario], data: np.ndarray, columns: Sequence[str]):
+        self.scenarios, self.data, self.columns = list(scenarios), data, tuple(columns)
+        self.t = data[0, :, self.columns.index("time")]
+
+    def _where(self, names: list[str]) -> slice | list[int]:
+        """The columns' indexes: a slice where they are side by side (a view, not a copy)."""
+        idx = [self.columns.index(n) for n in names]
+        return slice(idx[0], idx[-1] + 1) if idx == list(range(idx[0], idx[0] + len(idx))) else idx
+
+    def cols(self, names: list[str], first: int = 0) -> np.ndarray:
+        """(R, n - first, len(names)): the named columns side by side, from sample ``first`` on."""
+        return self.data[:, first:, self._where(names)]
+
+    def rows(self, names: list[str]) -> np.ndarray:
+        """(R, len(names), n): the named columns as contiguous rows."""
+        return np.ascontiguousarray(np.swapaxes(self.cols(names), 1, 2))
+
+    def param(self, get: Callable[[Scenario], float]) -> np.ndarray:
+        """(R, 1): one number per run."""
+        return np.array([[get(sc)] for sc in self.scenarios], dtype=float)
+
+    def subset(self, idx: list[int]) -> "_Runs":
+        return self if len(idx) == len(self.scenarios) else _Runs([self.scenarios[i] for i in idx], self.data[idx],
+                                                                   self.columns)
+
+
+def _believed_torques(runs: _Runs, first: int = 0) -> np.ndarray:
+    """u [N m], (R, n, 3): the torque the controller's TDE takes as applied. Torque actuation: the
     command. Thrust actuation: eq. (6) of the recorded thrusts with the nominal geometry (and the
     commanded tilt where the tail servo sets it), which is the command unless the thrusts were
     limited, and then exactly the torque reported back to the controller."""
-    sc = result.scenario
+    sc = runs.scenarios[0]
     if sc.actuation.mode != "thrust":
-        return _columns(result, [f"tau_{a}" for a in AXES])
-    nom = sc.controller.nominal
-    f = _columns(result, ["f1", "f2", "f3"])
-    alpha = result.column("alpha") if "alpha" in result.columns else np.full(len(f), nom.alpha)
-    return np.column_stack((nom.l2 * (f[:, 0] - f[:, 1]),
-                            -nom.l1 * (f[:, 0] + f[:, 1]) + nom.l3 * np.cos(alpha) * f[:, 2],
-                            -nom.l3 * np.sin(alpha) * f[:, 2]))
+        return runs.cols([f"tau_{a}" for a in AXES], first)
+    l1, l2, l3 = (runs.param(lambda s, k=k: getattr(s.controller.nominal, k)) for k in ("l1", "l2", "l3"))
+    f = runs.cols(["f1", "f2", "f3"], first)
+    if "alpha" in runs.columns:
+        alpha = runs.data[:, first:, runs.columns.index("alpha")]
+    else:
+        alpha = np.full(f.shape[:2], np.nan)
+        alpha[:] = runs.param(lambda s: s.controller.nominal.alpha)
+    return np.stack((l2 * (f[..., 0] - f[..., 1]),
+                     -l1 * (f[..., 0] + f[..., 1]) + l3 * np.cos(alpha) * f[..., 2],
+                     -l3 * np.sin(alpha) * f[..., 2]), axis=-1)
+
+
+def _lumped(runs: _Runs, first: int = 0) -> np.ndarray:
+    """h_total (R, n - first, 3) of :func:`lumped_disturbance` for every run, from sample ``first``
+    on (an elementwise quantity: the samples before are not needed for h_error_rms)."""
+    h = runs.cols([f"h_{a}" for a in AXES], first)
+    tau_d = runs.cols([f"tau_d_{a}" for a in AXES], first)
+    need = [i for i, sc in enumerate(runs.scenarios)
+            if getattr(sc.controller, "nominal", None) is not None and (_model_differs(sc) or np.any(tau_d[i]))]
+    if not need:
+        return h
+    sub = runs.subset(need)
+    kin = _kinematics(sub.cols(list(AXES) + [f"{a}_dot" for a in AXES], first))
+    tau = sub.cols([f"tau_{a}" for a in AXES], first)
+    plant = [sub.param(lambda s, k=k: getattr(s.plant, k)) for k in ("Ix", "Iy", "Iz")]
+    nom = [sub.param(lambda s, k=k: getattr(s.controller.nominal, k)) for k in ("Ix", "Iy", "Iz")]
+    plant_side = _acceleration(kin, tau + tau_d[need], *plant)
+    h_need = h[need] + plant_side - _acceleration(kin, _believed_torques(sub, first), *nom)
+    if len(need) == len(runs.scenarios):
+        return h_need
+    h = h.copy()
+    h[need] = h_need
+    return h
 
 
 def lumped_disturbance(result: Trajectory) -> np.ndarray:
@@ -206,94 +296,149 @@ def lumped_disturbance(result: Trajectory) -> np.ndarray:
 
     The plant is x2' = f_p(x) + g_p(x) (tau + tau_d) + h (the FMU, with the plant's J and geometry;
     tau the applied torque); the estimator models it as x2' = f_n(x) + g_n(x) u + h_total (eq. (8)
-    with the nominal model; u the torque it takes as applied, :func:`_believed_torque`). Hence
+    with the nominal model; u the torque it takes as applied, the recorded command or, with thrusts,
+    eq. (6) of the recorded thrusts with the nominal geometry). Hence
 
         h_total = h + [f_p(x) + g_p(x) (tau + tau_d)] - [f_n(x) + g_n(x) u],
 
     which is h + g(x) tau_d = h + W^-1 J^-1 tau_d when the models agree. x is the true state (sensor
     errors are not part of h_total). With a nominal model equal to the plant and no tau_d the two
     brackets cancel (to rounding: tau and u are the same torque) and h itself is returned."""
-    sc = result.scenario
-    h = _columns(result, [f"h_{a}" for a in AXES])
-    tau_d = _columns(result, [f"tau_d_{a}" for a in AXES])
-    nom, p = getattr(sc.controller, "nominal", None), sc.plant
-    if nom is None or (not _model_differs(sc) and not np.any(tau_d)):
-        return h
-    kin = _kinematics(_columns(result, list(AXES) + [f"{a}_dot" for a in AXES]))
-    tau = _columns(result, [f"tau_{a}" for a in AXES])
-    plant_side = _acceleration(kin, tau + tau_d, p.Ix, p.Iy, p.Iz)
-    return h + plant_side - _acceleration(kin, _believed_torque(result), nom.Ix, nom.Iy, nom.Iz)
+    return _lumped(_Runs([result.scenario], result.data[None], result.columns))[0]
 
 
-def _delta(L: float, H: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """delta_i of eq. (17) per axis: L max |dh_i/dt| [rad/s^2] from the recorded h (rows of ``H``;
-    central differences)."""
-    if H.shape[1] < 2:
-        return np.zeros(len(H))
-    return L * np.max(np.abs(np.gradient(H, t, axis=1)), axis=1)
-
-
-def _rows(result: Trajectory, names: list[str]) -> np.ndarray:
-    """The named columns as the contiguous rows of a (len(names), n) array: the per-axis metrics
-    are computed for the three axes at once, and a row reduces exactly as a 1-D column would."""
-    return np.ascontiguousarray(_columns(result, names).T)
+def _delta(L: np.ndarray, H: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """delta_i of eq. (17) per run and axis, (R, 3): L max |dh_i/dt| [rad/s^2] from the recorded h
+    (rows of ``H``, (R, 3, n); central differences); ``L`` (R, 1)."""
+    if H.shape[-1] < 2:
+        return np.zeros(H.shape[:-1])
+    return L * np.max(np.abs(np.gradient(H, t, axis=-1)), axis=-1)
 
 
 def _error_metrics(t: np.ndarray, sel: np.ndarray, E: np.ndarray) -> dict[str, Any]:
-    """rms_error, iae, itae, max_error and final_error of the errors ``E`` (3, n) [rad] per axis,
-    on the samples ``sel`` (None where no sample is selected)."""
-    Es, ts = np.ascontiguousarray(E[:, sel]), t[sel]
-    n = Es.shape[1]
+    """rms_error, iae, itae, max_error and final_error of the errors ``E`` (R, 3, n) [rad] per run
+    and axis, on the samples ``sel`` (None where no sample is selected)."""
+    Es, ts = np.ascontiguousarray(E[..., sel]), t[sel]
+    n = Es.shape[-1]
     AE = np.abs(Es)
-    none = [None] * len(E)
-    m: dict[str, Any] = {"rms_error": np.sqrt(np.mean(Es**2, axis=1)) if n else none}
+    none = np.full(E.shape[:-1], None)
+    m: dict[str, Any] = {"rms_error": np.sqrt(np.mean(Es**2, axis=-1)) if n else none}
     if n >= 2:
         dt = np.diff(ts)
         TAE = ts * AE
-        m["iae"] = np.sum(0.5 * (AE[:, 1:] + AE[:, :-1]) * dt, axis=1)
-        m["itae"] = np.sum(0.5 * (TAE[:, 1:] + TAE[:, :-1]) * dt, axis=1)
+        m["iae"] = np.sum(0.5 * (AE[..., 1:] + AE[..., :-1]) * dt, axis=-1)
+        m["itae"] = np.sum(0.5 * (TAE[..., 1:] + TAE[..., :-1]) * dt, axis=-1)
     else:
-        m["iae"] = m["itae"] = [0.0] * len(E)
-    m["max_error"] = np.max(AE, axis=1) if n else none
-    m["final_error"] = np.abs(E[:, -1])
+        m["iae"] = m["itae"] = np.zeros(E.shape[:-1])
+    m["max_error"] = np.max(AE, axis=-1) if n else none
+    m["final_error"] = np.abs(E[..., -1])
     return m
 
 
-def _reaching(result: Trajectory, ctrl: SmcTdeSpec | None) -> dict[str, list]:
-    """reaching_time, reaching_bound (eq. (17), where it applies) and reaching_margin per axis."""
-    sc = result.scenario
-    if ctrl is None:
-        return {"reaching_time": [None] * 3, "reaching_bound": [None] * 3, "reaching_margin": [None] * 3}
-    t, S = result.column("time"), _rows(result, [f"S_{a}" for a in AXES])
-    K = list(ctrl.K)
-    times = [reaching_time(t, S[i], K[i], sc.Ts) for i in range(3)]
-    bounds: list = [None] * 3
-    if bound_17_applicability(sc) is None:
-        delta = _delta(tde_delay(sc), _rows(result, [f"h_{a}" for a in AXES]), t)
-        bounds = [_bound_17(float(S[i, 0]), K[i], float(delta[i])) for i in range(3)]
-    margins = [b + sc.Ts - r if r is not None and b is not None else None for r, b in zip(times, bounds)]
+def _reaching(runs: _Runs) -> dict[str, list]:
+    """reaching_time, reaching_bound (eq. (17), where it applies) and reaching_margin per run and
+    axis (lists of R x 3); all None without an SMC+TDE controller."""
+    R, scs, t = len(runs.scenarios), runs.scenarios, runs.t
+    if not isinstance(scs[0].controller, SmcTdeSpec):
+        return {k: [[None] * 3 for _ in range(R)] for k in ("reaching_time", "reaching_bound", "reaching_margin")}
+    S = runs.rows([f"S_{a}" for a in AXES])
+    K = np.array([list(sc.controller.K) for sc in scs], dtype=float)
+    Ts = runs.param(lambda sc: sc.Ts)
+    flat = _reaching_times(t, S, K * Ts)
+    times = [flat[3 * i:3 * i + 3] for i in range(R)]
+    bounds = [[None] * 3 for _ in range(R)]
+    applies = [i for i, sc in enumerate(scs) if bound_17_applicability(sc) is None]
+    if applies:
+        sub = runs.subset(applies)
+        delta = _delta(sub.param(tde_delay), sub.rows([f"h_{a}" for a in AXES]), t)
+        for j, i in enumerate(applies):
+            bounds[i] = [_bound_17(float(S[i, a, 0]), float(K[i, a]), float(delta[j, a])) for a in range(3)]
+    margins = [[b + sc.Ts - r if r is not None and b is not None else None for r, b in zip(tr, br)]
+               for sc, tr, br in zip(scs, times, bounds)]
     return {"reaching_time": times, "reaching_bound": bounds, "reaching_margin": margins}
+
+
+def _metrics_of(runs: _Runs) -> list[dict[str, Any]]:
+    """compute_metrics of R runs of one kind (the same samples, columns, Ts, metrics start time,
+    controller type and actuation mode), at once along the runs axis."""
+    scs, t = runs.scenarios, runs.t
+    R = len(scs)
+    sel = t >= scs[0].metrics.start_time - 1e-12
+    ref = runs.rows([f"{a}_ref" for a in AXES])
+    E = runs.rows(list(AXES)) - ref
+    m: dict[str, Any] = dict(_error_metrics(t, sel, E))
+    band = runs.param(lambda sc: sc.metrics.settling_band)
+    t0 = _settling_starts(t, ref, runs.rows([f"{a}_dot_ref" for a in AXES]), band)
+    m["settling_time"] = np.asarray(_settling(t, E, band, t0), dtype=object).reshape(R, 3)
+    m.update({k: np.asarray(v, dtype=object).reshape(R, 3) for k, v in _reaching(runs).items()})
+    U = runs.rows([f"tau_{a}" for a in AXES])
+    m["control_tv"] = np.sum(np.abs(np.diff(U, axis=-1)), axis=-1) if U.shape[-1] > 1 else np.zeros((R, 3))
+    m["peak_torque"] = np.max(np.abs(U), axis=-1)
+    k0 = int(np.argmax(sel)) if sel.any() else len(sel)
+    if sel[k0:].all():  # the metrics' samples are the run's last ones (t grows): h_total of those only
+        herr = np.ascontiguousarray(np.swapaxes(_lumped(runs, k0), 1, 2) - runs.rows([f"h_hat_{a}" for a in AXES])[..., k0:])
+    else:
+        herr = np.ascontiguousarray((np.swapaxes(_lumped(runs), 1, 2) - runs.rows([f"h_hat_{a}" for a in AXES]))[..., sel])
+    m["h_error_rms"] = np.sqrt(np.mean(herr**2, axis=-1)) if herr.shape[-1] else np.full((R, 3), None)
+    values = {k: np.asarray(v).tolist() for k, v in m.items()}
+    return [{axis: {k: _finite_or_none(v[i][a]) for k, v in values.items()} for a, axis in enumerate(AXES)}
+            for i in range(R)]
+
+
+def _kind(sc: Scenario, data: np.ndarray, columns: Sequence[str]) -> tuple:
+    """What runs computed together share: samples, columns and the metrics' branches."""
+    return (tuple(columns), data.shape, sc.Ts, sc.metrics.start_time, isinstance(sc.controller, SmcTdeSpec),
+            sc.actuation.mode)
+
+
+def _stacked(datas: list[np.ndarray]) -> np.ndarray:
+    """(R, n, w): the runs' rows side by side; no copy when they are consecutive rows of one block
+    (the native engine's batch)."""
+    if len(datas) == 1:
+        return datas[0][None]
+    base = datas[0].base
+    if isinstance(base, np.ndarray) and base.ndim == 3 and base.shape[0] >= len(datas) and base.flags.c_contiguous:
+        start = (datas[0].ctypes.data - base.ctypes.data) // (base.strides[0] or 1)
+        if all(d.base is base and d.shape == base.shape[1:] for d in datas) and \
+                all(d.ctypes.data == base.ctypes.data + (start + i) * base.strides[0] for i, d in enumerate(datas)):
+            return base[start:start + len(datas)]
+    return np.stack(datas)
+
+
+#: Samples (runs x samples a run) computed at once: the arrays stay in the cache. Measured on
+#: paper_tracking (3,334 samples a run), 16 runs at once cost more per run than one at a time (the
+#: arithmetic is the work there, and 16 runs' arrays no longer fit in the cache); short runs gain from
+#: sharing the Python work of a call.
+BATCH_SAMPLES = 4096
+
+
+def compute_metrics_batch(results: Sequence[Trajectory]) -> list[dict[str, Any]]:
+    """:func:`compute_metrics` of every run of ``results``, runs of the same kind (samples, columns,
+    Ts, metrics start time, controller type, actuation mode) computed at once along a runs axis;
+    each run's metrics are the same doubles as computed alone."""
+    out: list[dict[str, Any] | None] = [None] * len(results)
+    kinds: dict[tuple, list[int]] = {}
+    for i, r in enumerate(results):
+        if r.data.shape[0] == 0:
+            out[i] = {axis: {name: None for name in METRIC_UNITS} for axis in AXES}
+        else:
+            kinds.setdefault(_kind(r.scenario, r.data, r.columns), []).append(i)
+    for idx in kinds.values():
+        t = results[idx[0]].column("time")
+        same = [i for i in idx if np.array_equal(results[i].column("time"), t)]
+        others = [[i] for i in idx if i not in set(same)]  # the same length, other sample times
+        step = max(1, BATCH_SAMPLES // len(t))
+        for part in [*(same[j:j + step] for j in range(0, len(same), step)), *others]:
+            runs = _Runs([results[i].scenario for i in part], _stacked([results[i].data for i in part]),
+                         results[part[0]].columns)
+            for i, m in zip(part, _metrics_of(runs)):
+                out[i] = m
+    return out  # type: ignore[return-value]
 
 
 def compute_metrics(result: Trajectory) -> dict[str, Any]:
     """All metrics of a run, per axis: ``{"phi": {"rms_error": ..., ...}, ...}`` (None = undefined)."""
-    sc: Scenario = result.scenario
-    if result.data.shape[0] == 0:
-        return {axis: {name: None for name in METRIC_UNITS} for axis in AXES}
-    t = result.column("time")
-    sel = t >= sc.metrics.start_time - 1e-12
-    E = _rows(result, list(AXES)) - _rows(result, [f"{a}_ref" for a in AXES])
-    m = _error_metrics(t, sel, E)
-    band = sc.metrics.settling_band
-    m["settling_time"] = [settling_time(t, E[i], band, settling_start(result, a)) for i, a in enumerate(AXES)]
-    m.update(_reaching(result, sc.controller if isinstance(sc.controller, SmcTdeSpec) else None))
-    U = _rows(result, [f"tau_{a}" for a in AXES])
-    m["control_tv"] = np.sum(np.abs(np.diff(U, axis=1)), axis=1) if U.shape[1] > 1 else [0.0] * 3
-    m["peak_torque"] = np.max(np.abs(U), axis=1)
-    herr = np.ascontiguousarray((lumped_disturbance(result).T - _rows(result, [f"h_hat_{a}" for a in AXES]))[:, sel])
-    m["h_error_rms"] = np.sqrt(np.mean(herr**2, axis=1)) if herr.shape[1] else [None] * 3
-    return {axis: {k: _finite_or_none(None if v[i] is None else float(v[i])) for k, v in m.items()}
-            for i, axis in enumerate(AXES)}
+    return compute_metrics_batch([result])[0]
 
 
 @dataclass(frozen=True)
