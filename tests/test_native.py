@@ -258,6 +258,53 @@ def test_a_thousand_random_draws_equal_the_python_engine(engines) -> None:
     print(f"{n} sweep runs, {1000 - n} perturbations: {statuses}")
 
 
+# -- batches: many runs in one call into C, each equal to the same run alone and to the master -----
+
+def assert_batch_equals_alone_and_python(engines, draws) -> dict[str, int]:
+    """NativeEngine.run_batch of ``draws``: every run's rows, status, message and columns equal the
+    same run alone (NativeEngine.run) and the Python master's, bit for bit. Returns the statuses."""
+    sim, native = engines
+    draws = [sc for sc in draws if native.unsupported(sc) is None]
+    batch = native.run_batch(draws)
+    statuses: dict[str, int] = {}
+    for sc, (data, status, message, columns) in zip(draws, batch):
+        alone, st_alone, msg_alone = native.run(sc)
+        assert (status, message, columns) == (st_alone, msg_alone, native.columns), sc.name
+        assert data.shape == alone.shape and np.array_equal(data, alone, equal_nan=True), sc.name
+        ref = sim.run(sc)
+        assert (status, message, columns) == (ref.status, ref.message, ref.columns), sc.name
+        assert max_relative_difference(data, ref.data) <= REL_TOL, sc.name
+        if BIT_IDENTICAL:
+            assert np.array_equal(data, ref.data, equal_nan=True), sc.name
+        statuses[status] = statuses.get(status, 0) + 1
+    return statuses
+
+
+def test_a_batch_equals_each_run_alone_and_the_python_engine(engines) -> None:
+    """Sweep draws and random perturbations in one batch (the FMU restarted in C between runs),
+    failures among them (a run the master words, redone alone), each as run alone."""
+    failing = [_variant(**{"plant.pitch_limit": 0.05, "reference.theta.amplitude": 0.2}),  # fmu-error mid-run
+               _variant(**{"reference.theta": {"type": "ramp", "slope": 2.0}, "bounds.max_abs_rate": 1e3}),
+               _variant(**{"plant.pitch_limit": 0.01, "initial.theta": 0.3}),  # refused at initialisation
+               _variant(**{"bounds.max_abs_angle": 0.01, "initial.phi": 0.02})]  # diverged
+    draws = (failing[:1] + list(sweep_draws(limit=3))[:4] + failing[1:3] + list(perturbed_draws(30, seed=5))
+             + failing[3:])
+    statuses = assert_batch_equals_alone_and_python(engines, draws)
+    assert statuses.get("ok", 0) > 10 and statuses.get("diverged", 0) >= 1 and statuses.get("fmu-error", 0) >= 2, statuses
+
+
+@pytest.mark.slow
+def test_a_thousand_draws_in_batches_equal_each_run_alone_and_the_python_engine(engines) -> None:
+    """The slow sibling: every run of the shipped sweeps plus perturbations, 1,000 in batches of 50."""
+    draws = list(sweep_draws()) + list(perturbed_draws(400, seed=2))
+    draws = draws[:1000]
+    total: dict[str, int] = {}
+    for i in range(0, len(draws), 50):
+        for k, v in assert_batch_equals_alone_and_python(engines, draws[i:i + 50]).items():
+            total[k] = total.get(k, 0) + v
+    assert total.get("ok", 0) > 500, total
+
+
 # -- failures: the same status, message and rows as the Python engine ---------------------------------
 
 def _variant(**changes) -> object:

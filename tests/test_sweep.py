@@ -382,3 +382,39 @@ def test_sweep_on_an_existing_scheduler(tmp_path, fmu, client2, capsys):
     assert rc == 1
     assert f"on {address}" in out
     assert len(read_runs(tmp_path / "res" / "tiny_sweep" / "runs.csv")) == 6
+
+
+def _rows_of(text: str, columns: list[str]) -> list[dict[str, str]]:
+    return list(csv.DictReader(text.splitlines(), fieldnames=columns))
+
+
+@pytest.mark.parametrize("runs", [24])
+def test_a_workers_batch_gives_the_rows_of_each_run_alone(tmp_path, fmu, runs):
+    """sweep_run.run_batch without a task runs the native draws in batches into C with their
+    metrics computed together: every row equals the row of the same run alone (run_task: evaluate
+    on the engine the scenario names), the wall time aside: the shipped inertia sweep and the tiny
+    sweep, whose grid point max_abs_angle = 1e-3 diverges at t = 0."""
+    import pickle
+
+    from trirotor.app import sweep_run
+
+    tiny = write_sweep(tmp_path)
+    for path in (ROOT / "scenarios" / "sweep_inertia_mismatch.toml", tiny):
+        sweep = load_sweep(path)
+        plan_runs(sweep)
+        blob = pickle.dumps(sweep)
+        ids = list(range(min(runs, sweep.n_runs)))
+        got = sweep_run.run_batch(str(fmu), sha256_of(fmu), blob, ids, str(sweep.base_path))
+        alone = sweep_run.run_batch(str(fmu), sha256_of(fmu), blob, ids, str(sweep.base_path), task=run_task)
+        a, b = _rows_of(got["csv"], sweep.columns), _rows_of(alone["csv"], sweep.columns)
+        assert len(a) == len(ids) and got["passed"] == alone["passed"]
+        for x, y in zip(a, b):
+            x.pop("wall_time"), y.pop("wall_time")
+            assert x == y
+        assert any(r["status"] == "ok" for r in a)
+
+
+@pytest.mark.slow
+def test_a_workers_batch_gives_the_rows_of_each_run_alone_for_the_whole_sweep(tmp_path, fmu):
+    """The slow sibling: all 200 runs of the shipped inertia sweep."""
+    test_a_workers_batch_gives_the_rows_of_each_run_alone(tmp_path, fmu, 200)

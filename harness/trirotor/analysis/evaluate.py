@@ -18,7 +18,7 @@ from trirotor.errors import BadInput
 from trirotor.sim.master import Simulator, Trajectory
 from trirotor.sim.native_engine import NativeEngine, unsupported
 from trirotor.fmi.plant import PlantFMU
-from trirotor.analysis.metrics import Verdict, compute_metrics, evaluate_criteria
+from trirotor.analysis.metrics import Verdict, compute_metrics, compute_metrics_batch, evaluate_criteria
 from trirotor.spec.scenario import Scenario
 
 
@@ -43,6 +43,18 @@ def judge(trajectory: Trajectory) -> RunResult:
     verdicts = evaluate_criteria(trajectory.scenario, metrics, trajectory.status)
     base = {f.name: getattr(trajectory, f.name) for f in fields(Trajectory)}
     return RunResult(**base, metrics=metrics, verdicts=verdicts)
+
+
+def judge_batch(trajectories: list[Trajectory]) -> list[RunResult]:
+    """:func:`judge` of every trajectory, the metrics computed together (metrics.compute_metrics_batch:
+    the same values as one at a time)."""
+    with np.errstate(all="ignore"):
+        metrics = compute_metrics_batch(trajectories)
+    out = []
+    for tr, m in zip(trajectories, metrics):
+        base = {f.name: getattr(tr, f.name) for f in fields(Trajectory)}
+        out.append(RunResult(**base, metrics=m, verdicts=evaluate_criteria(tr.scenario, m, tr.status)))
+    return out
 
 
 _ENGINES: "weakref.WeakKeyDictionary[PlantFMU, NativeEngine]" = weakref.WeakKeyDictionary()

@@ -23,13 +23,16 @@ from __future__ import annotations
 import argparse
 import asyncio
 import atexit
+import csv
 import functools
+import io
 import json
 import os
 import pickle
 import shutil
 import sys
 import time
+import weakref
 from dataclasses import dataclass
 from itertools import islice
 from pathlib import Path
@@ -38,8 +41,9 @@ from typing import Any, Callable, Iterator
 from fmpy.util import sha256_checksum
 
 from trirotor.errors import EXIT_BUILD, EXIT_FAIL, EXIT_PASS, EXIT_WRITE, BadInput, TrirotorError
-from trirotor.analysis.evaluate import evaluate
-from trirotor.sim.master import Simulator
+from trirotor.analysis.evaluate import RunResult, evaluate, judge_batch
+from trirotor.sim.master import Simulator, Trajectory
+from trirotor.sim.native_engine import NativeEngine, unsupported
 from trirotor.fmi.plant import resolve_fmu
 from trirotor.spec.scenario import parse_scenario
 from trirotor.outputs.sweep_report import (
@@ -107,6 +111,79 @@ def worker_probe(fmu_path: str, fmu_sha: str) -> dict[str, Any]:
     return {"pid": os.getpid()}
 
 
+#: Runs of a worker's batch that go into C in one call (their rows are one block: 16 runs of
+#: paper_tracking are 13 MB); the metrics follow on the same block.
+NATIVE_BATCH = 16
+
+_NATIVE: "weakref.WeakKeyDictionary[Any, NativeEngine]" = weakref.WeakKeyDictionary()
+
+
+def _outcome(run_id: int, res: RunResult, wall_time: float) -> dict:
+    """What a run gives runs.csv: plain numbers and strings."""
+    failed = [f"{v.metric}.{v.axis}" for v in res.verdicts if not v.passed]
+    return {"run_id": run_id, "status": res.status, "message": res.message, "passed": bool(res.passed),
+            "failed": failed, "wall_time": wall_time, "t_end": res.t_end, "metrics": res.metrics, "pid": os.getpid()}
+
+
+def _error(run_id: int, exc: BaseException, wall_time: float) -> dict:
+    return {"run_id": run_id, "status": "error", "message": f"{type(exc).__name__}: {exc}", "passed": False,
+            "failed": [], "wall_time": wall_time, "t_end": 0.0, "metrics": {}, "pid": os.getpid()}
+
+
+def native_batch(sim: Simulator, scenarios: list, run_ids: list[int], schedules: dict | None = None) -> list[dict]:
+    """Runs of the native engine on one plant, in batches of :data:`NATIVE_BATCH`: each batch one
+    call into C (NativeEngine.run_batch) and its metrics computed together (evaluate.judge_batch);
+    every run's outcome as :func:`run_task` makes it alone. A run's wall_time is its batch's time
+    shared equally. ``schedules``: NativeEngine.run_batch's, shared by the batches of one sweep."""
+    plant = sim.plant_for(scenarios[0])
+    engine = _NATIVE.get(plant)
+    if engine is None:
+        engine = _NATIVE[plant] = NativeEngine(plant)
+    out = []
+    for j in range(0, len(scenarios), NATIVE_BATCH):
+        t0 = time.perf_counter()
+        part, ids = scenarios[j:j + NATIVE_BATCH], run_ids[j:j + NATIVE_BATCH]
+        runs = engine.run_batch(part, schedules)
+        wall = (time.perf_counter() - t0) / len(part)
+        trajectories = [Trajectory(sc, status, message, float(data[-1, 0]) if len(data) else 0.0, data, plant.sha256,
+                                   wall, columns, engine="native") for sc, (data, status, message, columns) in zip(part, runs)]
+        results = judge_batch(trajectories)
+        wall = (time.perf_counter() - t0) / len(part)
+        out += [_outcome(rid, res, wall) for rid, res in zip(ids, results)]
+    return out
+
+
+def _batched_results(fmu_path: str, fmu_sha: str, datas: list[dict], scenario_path: str,
+                     run_ids: list[int], schedules: dict | None = None) -> list[dict]:
+    """The outcomes of the runs ``run_ids`` (scenario dicts ``datas``): those the native engine runs
+    on the default plant in batches (:func:`native_batch`), any other (the Python master, another
+    plant, a scenario that fails to parse) alone with :func:`run_task`. Never raises."""
+    out: dict[int, dict] = {}
+    native: list[tuple[int, Any]] = []
+    try:
+        sim = worker_simulator(fmu_path, fmu_sha)
+    except Exception:  # noqa: BLE001 - run_task records it for every run
+        sim = None
+    for data, rid in zip(datas, run_ids):
+        if sim is None:
+            break
+        t0 = time.perf_counter()
+        try:
+            sc = parse_scenario(data, scenario_path, check_buildable=False)
+            if sc.solver.engine != "python" and sim.plant_for(sc) is sim.plant and unsupported(sc, sim.plant) is None:
+                native.append((rid, sc))
+        except Exception as exc:  # noqa: BLE001 - recorded, never lost
+            out[rid] = _error(rid, exc, time.perf_counter() - t0)
+    if native:
+        try:
+            for res in native_batch(sim, [sc for _, sc in native], [rid for rid, _ in native], schedules):
+                out[res["run_id"]] = res
+        except Exception:  # noqa: BLE001 - the batch failed as a whole (a build error): one by one says why
+            for rid, _ in native:
+                out.pop(rid, None)
+    return [out.get(rid) or run_task(fmu_path, fmu_sha, data, scenario_path, rid) for data, rid in zip(datas, run_ids)]
+
+
 def run_task(fmu_path: str, fmu_sha: str, scenario_data: dict, scenario_path: str, run_id: int) -> dict:
     """One run on a worker: parse the scenario dict, simulate, return plain numbers and strings.
     Never raises: an unexpected exception becomes status 'error' with its message."""
@@ -139,15 +216,29 @@ def run_batch(fmu_path: str, fmu_sha: str, sweep_blob: bytes, run_ids: list[int]
     client only writes rows. Returns the rows, whether each run passed, and the seconds the batch
     took."""
     t0 = time.perf_counter()
-    task = task or run_task
-    sweep: Sweep = pickle.loads(sweep_blob)
-    rows, passed = [], []
-    for rid in run_ids:
-        plan = planned_run(sweep, rid)
-        res = task(fmu_path, fmu_sha, plan.data, scenario_path, rid)
-        rows.append(run_row(plan, res))
-        passed.append(bool(res["passed"]))
-    return {"rows": rows, "passed": passed, "busy_s": time.perf_counter() - t0}
+    sweep: Sweep = _sweep(sweep_blob)
+    plans = [planned_run(sweep, rid) for rid in run_ids]
+    if task is None:
+        results = _batched_results(fmu_path, fmu_sha, [p.data for p in plans], scenario_path, run_ids,
+                                   _LAST_SWEEP[2])
+    else:
+        results = [task(fmu_path, fmu_sha, p.data, scenario_path, p.run_id) for p in plans]
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=sweep.columns)
+    for plan, res in zip(plans, results):
+        writer.writerow(run_row(plan, res))
+    return {"csv": text.getvalue(), "passed": [bool(r["passed"]) for r in results], "busy_s": time.perf_counter() - t0}
+
+
+# (blob, Sweep, input schedules): a worker's tasks of one sweep carry the same blob; its native
+# batches share the input schedules of runs with the same inputs (NativeEngine.run_batch)
+_LAST_SWEEP: list = [None, None, {}]
+
+
+def _sweep(blob: bytes) -> Sweep:
+    if _LAST_SWEEP[0] != blob:
+        _LAST_SWEEP[:] = [blob, pickle.loads(blob), {}]
+    return _LAST_SWEEP[1]
 
 
 # --------------------------------------------------------------------------------------------
@@ -178,8 +269,12 @@ class Progress:
         self._last = self.t0
 
     def update(self, ok: bool = True, n: int = 1) -> None:
+        self.record(n, 0 if ok else n)
+
+    def record(self, n: int, failed: int) -> None:
+        """``n`` more runs done, ``failed`` of them failed."""
         self.done += n
-        self.failed += 0 if ok else n
+        self.failed += failed
         self.tick()
 
     def tick(self, force: bool = False) -> None:
@@ -533,16 +628,20 @@ def _execute(client, sweep: Sweep, sweep_blob: bytes, todo: Iterator[int], n_tod
             futures.pop(fut.key, None)
             try:
                 out = fut.result()
-                rows, passed = out["rows"], out["passed"]
+                text, passed = out["csv"], out["passed"]
                 batcher.observe(len(ids), out["busy_s"])
                 stats.busy_s += out["busy_s"]
             except Exception as exc:  # KilledWorker after Dask's allowed failures, a lost client...
-                rows, passed = _lost_rows(sweep, ids, f"{type(exc).__name__}: {exc}"), [False] * len(ids)
+                text, passed = None, [False] * len(ids)
+                rows = _lost_rows(sweep, ids, f"{type(exc).__name__}: {exc}")
             fut.release()
             submit()  # keep the window full before writing
-            for row, ok in zip(rows, passed):
-                writer.write(row)
-                progress.update(ok)
+            if text is None:
+                for row in rows:
+                    writer.write(row)
+            else:
+                writer.write_text(text)
+            progress.record(len(passed), passed.count(False))
             writer.flush()
             stats.tasks += 1
             stats.last_result = time.perf_counter()

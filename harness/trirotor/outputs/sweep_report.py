@@ -129,6 +129,11 @@ class RunsWriter:
     def write(self, row: dict[str, str]) -> None:
         self._w.writerow(row)
 
+    def write_text(self, text: str) -> None:
+        """Rows already formatted as this file's CSV lines (a worker's batch: csv.DictWriter with
+        these columns)."""
+        self._fh.write(text)
+
     def flush(self) -> None:
         """Flush after each batch of rows: a crash loses at most the batches in flight."""
         self._fh.flush()

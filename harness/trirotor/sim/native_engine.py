@@ -304,13 +304,16 @@ class NativeEngine:
         status, message = self._outcome(sc, result, data)
         return data, status, message
 
-    def run_batch(self, scenarios: Sequence[Scenario]) -> list[tuple[np.ndarray, str, str, tuple[str, ...]]]:
+    def run_batch(self, scenarios: Sequence[Scenario],
+                  schedules: dict | None = None) -> list[tuple[np.ndarray, str, str, tuple[str, ...]]]:
         """Co-simulate every scenario of ``scenarios`` in one call into the C loop: per run (rows,
         status, message, columns), each exactly what :meth:`run` gives for it alone (rows, status,
         message and :attr:`columns`). The loop over the runs is C's (trn_run_batch): the FMU
         instance is restarted between runs as PlantFMU.configure does (reset, start values,
         initialization) and the controller initialised there; the input schedules are sampled
-        once for the batch (runs whose references and disturbances are the same share one); the
+        once for the batch (runs whose references and disturbances are the same share one; pass
+        the same dict ``schedules`` to the calls of one sweep and its batches share them too, a
+        few kept: the inputs' files must not change meanwhile); the
         rows of the runs of the same length and columns are one block (``rows[i]`` of a finished
         run is ``block[i]``, a view). A run whose outcome needs the FMU's log or the Python
         controller's words (an FMU or controller error), or whose set-up fails, is run again alone
@@ -324,7 +327,10 @@ class NativeEngine:
         for i, sc in enumerate(scenarios):
             cols = native_columns(sc)
             groups.setdefault((sc.n_samples, cols), []).append(i)
-        schedules: dict[tuple, object] = {}
+        if schedules is None:
+            schedules = {}
+        elif len(schedules) > 8:  # a sweep's batches share a few (Ix drawn: one); drawn signals, many
+            schedules.clear()
         for (n_samples, cols), idx in groups.items():
             block = np.empty((len(idx), n_samples + 1, len(cols)))
             self._batch(scenarios, idx, block, cols, schedules, out)
