@@ -497,9 +497,12 @@ def _histograms(sweep: Sweep, table: RunsTable, ok: np.ndarray, metric: str, plt
     axes = _axes_with_data(table, ok, metric)
     if not axes:
         return None
-    fig, axs = plt.subplots(1, len(axes), figsize=(3.8 * len(axes), 3.3), squeeze=False,
-                            constrained_layout=True)
+    # A fixed layout, one patch per bar series (stairs) and few ticks: constrained layout, a
+    # rectangle per bar and dense ticks were most of a figure's time.
+    fig, axs = plt.subplots(1, len(axes), figsize=(3.8 * len(axes), 3.3), squeeze=False)
+    fig.subplots_adjust(left=0.35 / len(axes), right=0.98, bottom=0.15, top=0.84, wspace=0.3)
     for ax, a in zip(axs[0], axes):
+        ax.locator_params(nbins=5)
         col = table.num[f"{metric}.{a}"]
         finite = ok & np.isfinite(col)
         vals = col[finite]
@@ -514,11 +517,16 @@ def _histograms(sweep: Sweep, table: RunsTable, ok: np.ndarray, metric: str, plt
             edges = np.linspace(lo, hi, min(30, max(5, len(vals) // 3)) + 1)
         masks = _pass_masks(sweep, table, metric, a)
         if masks is None:
-            ax.hist(vals, bins=edges, color=NEUTRAL_COLOUR, alpha=0.85, label="runs (no criterion)")
+            counts, _ = np.histogram(vals, bins=edges)
+            ax.stairs(counts, edges, fill=True, color=NEUTRAL_COLOUR, alpha=0.85, label="runs (no criterion)")
         else:
             good, bad = col[finite & masks[0]], col[finite & masks[1]]
-            ax.hist([good, bad], bins=edges, stacked=True, color=[PASS_COLOUR, FAIL_COLOUR],
-                    alpha=0.85, label=[f"passed {metric}.{a} ({len(good)})", f"failed ({len(bad)})"])
+            n_good, _ = np.histogram(good, bins=edges)
+            n_bad, _ = np.histogram(bad, bins=edges)
+            ax.stairs(n_good, edges, fill=True, color=PASS_COLOUR, alpha=0.85,
+                      label=f"passed {metric}.{a} ({len(good)})")
+            ax.stairs(n_good + n_bad, edges, baseline=n_good, fill=True, color=FAIL_COLOUR, alpha=0.85,
+                      label=f"failed ({len(bad)})")
         _bound_lines(ax, bounds, vertical=True)
         if ax.get_xscale() != "log":
             _tidy_axis(ax.xaxis, vals, [b for _, b in bounds], ax.set_xlim)
@@ -533,53 +541,127 @@ def _histograms(sweep: Sweep, table: RunsTable, ok: np.ndarray, metric: str, plt
     return name
 
 
+def _dimension_values(table: RunsTable, dim: Dimension) -> np.ndarray:
+    return np.array([_num(v) if _num(v) is not None else math.nan for v in table.text[dim.column]])
+
+
 def _scatter(sweep: Sweep, table: RunsTable, ok: np.ndarray, dim: Dimension, metrics: list[str], plt,
              outdir: Path) -> str | None:
-    xs = np.array([_num(v) if _num(v) is not None else math.nan for v in table.text[dim.column]])
-    if not np.isfinite(xs[ok]).all():
-        return None  # non-numeric grid values
+    """The figure of the metrics against one drawn value (see :func:`_scatters`)."""
+    names = _scatters(sweep, table, ok, [dim], metrics, plt, outdir)
+    return names[0] if names else None
+
+
+def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimension], metrics: list[str], plt,
+              outdir: Path) -> list[str]:
+    """For each dimension of ``dims`` with numeric values, a figure of each metric (rows) on each
+    axis (columns) against that value, points coloured by the panel's criterion. The panels' y
+    data, bounds and legends are the same in every such figure: one figure is made and only its x
+    data, x axes and title change from one dimension to the next (most of a figure's time was
+    making its axes and ticks)."""
+    dims = [d for d in dims if np.isfinite(_dimension_values(table, d)[ok]).all()]  # else non-numeric
     rows = [(m, _axes_with_data(table, ok, m)) for m in metrics]
     rows = [(m, axes) for m, axes in rows if axes]
-    if not rows:
-        return None
-    # A fixed layout and legend place: constrained layout and legend "best" cost seconds per figure.
-    fig, axs = plt.subplots(len(rows), 3, figsize=(11, 2.7 * len(rows)), squeeze=False)
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.3 / len(rows), top=1 - 0.35 / len(rows),
-                        wspace=0.32, hspace=0.55)
-    logx = dim.is_grid and log_spaced(dim.values)
+    if not rows or not dims:
+        return []
+    # A fixed layout and legend place (constrained layout and legend "best" cost seconds a figure);
+    # the panels of a column share the x axis, labelled under the lowest one.
+    fig, axs = plt.subplots(len(rows), 3, figsize=(11, 2.5 * len(rows) + 0.4), squeeze=False, sharex="col")
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.45 / len(rows), top=1 - 0.3 / len(rows),
+                        wspace=0.32, hspace=0.32)
+    points: list[tuple[Any, np.ndarray]] = []  # (line, the runs it shows)
+    lowest: dict[int, Any] = {}
+    x0 = _dimension_values(table, dims[0])
     for i, (m, axes) in enumerate(rows):
         for j, a in enumerate(AXES):
             ax = axs[i][j]
             if a not in axes:
-                ax.remove()
+                ax.set_visible(False)
                 continue
+            lowest[j] = ax
+            ax.locator_params(axis="y", nbins=5)
             ys = table.num[f"{m}.{a}"]
             finite = ok & np.isfinite(ys)
             masks = _pass_masks(sweep, table, m, a)
-            if masks is None:
-                ax.scatter(xs[finite], ys[finite], s=12, c=NEUTRAL_COLOUR, marker="o", label="no criterion")
-            else:
-                for mask, colour, mk, lab in ((masks[0], PASS_COLOUR, "o", f"passed {m}.{a}"),
-                                              (masks[1], FAIL_COLOUR, "x", f"failed {m}.{a}")):
-                    sel = finite & mask
-                    if sel.any():
-                        ax.scatter(xs[sel], ys[sel], s=12, c=colour, marker=mk, label=lab)
+            # markers of a line without a line: one path drawn many times (a scatter's collection
+            # sizes and colours each point, several times slower at the same look)
+            series = ([(finite, NEUTRAL_COLOUR, "o", "no criterion")] if masks is None else
+                      [(finite & mask, colour, mk, lab) for mask, colour, mk, lab in
+                       ((masks[0], PASS_COLOUR, "o", f"passed {m}.{a}"), (masks[1], FAIL_COLOUR, "x", f"failed {m}.{a}"))
+                       if (finite & mask).any()])
+            for sel, colour, mk, lab in series:
+                line, = ax.plot(x0[sel], ys[sel], linestyle="none", marker=mk, markersize=3.5, color=colour, label=lab)
+                points.append((line, sel))
             bounds = _bounds_of(sweep, m, a)
             _bound_lines(ax, bounds, vertical=False)
-            if logx:
-                _log_grid_axis(ax, dim.values)
             _tidy_axis(ax.yaxis, ys[finite], [b for _, b in bounds], ax.set_ylim)
             ax.set_title(f"{m} ({a})", fontsize=9)
             ax.set_ylabel(_metric_label(m), fontsize=8)
-            ax.set_xlabel(_axis_label(sweep, dim), fontsize=8)
             ax.legend(fontsize=6, loc="upper right")
+    for row in axs:
+        for j, ax in enumerate(row):
+            if ax.get_visible() and ax is not lowest.get(j):
+                ax.tick_params(labelbottom=False)
     skipped = table.n - int(ok.sum())
-    fig.suptitle(f"{sweep.name}: metrics against {dim.column}" +
-                 (f" ({skipped} runs without metrics not shown)" if skipped else ""), fontsize=10)
-    name = f"vs_{re.sub(r'[^A-Za-z0-9_.-]+', '_', dim.column)}.png"
-    fig.savefig(outdir / name, dpi=80)
+    names = []
+    # What changes from one dimension to the next: the points, the x axes, the title. The rest is
+    # drawn once (Agg), and each figure is that image with the changing parts drawn on it (the
+    # legends again, over the points, as in a full draw).
+    panels = [ax for row in axs for ax in row if ax.get_visible()]
+    title = fig.suptitle("", fontsize=10)
+    fig.set_dpi(80)
+    for ax in panels:
+        ax.xaxis.set_visible(False)
+    for line, _ in points:
+        line.set_visible(False)
+    for ax in lowest.values():
+        ax.xaxis.label.set_visible(False)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    for ax in panels:
+        ax.xaxis.set_visible(True)
+    for line, _ in points:
+        line.set_visible(True)
+    for ax in lowest.values():
+        ax.xaxis.label.set_visible(True)
+    for dim in dims:
+        xs = _dimension_values(table, dim)
+        for line, sel in points:
+            line.set_xdata(xs[sel])
+        logx = dim.is_grid and log_spaced(dim.values)
+        for j, ax in lowest.items():
+            if logx:
+                _log_grid_axis(ax, dim.values)
+            else:
+                ax.set_xscale("linear")
+                ax.xaxis.set_major_locator(plt.MaxNLocator(6))
+                ax.xaxis.set_major_formatter(plt.ScalarFormatter())
+            ax.relim()
+            ax.autoscale_view(scalex=True, scaley=False)
+            ax.set_xlabel(_axis_label(sweep, dim), fontsize=8)
+        title.set_text(f"{sweep.name}: metrics against {dim.column}" +
+                       (f" ({skipped} runs without metrics not shown)" if skipped else ""))
+        canvas.restore_region(background)
+        for ax in panels:
+            ax.draw_artist(ax.xaxis)
+        for line, _ in points:
+            line.axes.draw_artist(line)
+        for ax in panels:
+            ax.draw_artist(ax.get_legend())
+        fig.draw_artist(title)
+        name = f"vs_{re.sub(r'[^A-Za-z0-9_.-]+', '_', dim.column)}.png"
+        _save_canvas(canvas, outdir / name, 80)
+        names.append(name)
     plt.close(fig)
-    return name
+    return names
+
+
+def _save_canvas(canvas, path: Path, dpi: int) -> None:
+    """The Agg canvas as drawn, to a PNG file (what savefig writes, without drawing it again)."""
+    from PIL import Image
+
+    Image.fromarray(np.asarray(canvas.buffer_rgba())).save(path, format="png", dpi=(dpi, dpi))
 
 
 def _grid_cells(sweep: Sweep, table: RunsTable) -> tuple[list[Dimension], np.ndarray, np.ndarray] | None:
@@ -687,11 +769,7 @@ def write_figures(sweep: Sweep, table: RunsTable, outdir: Path) -> list[str]:
         return []
     metrics = _plot_metrics(sweep)
     written = [n for n in (_histograms(sweep, table, ok, m, plt, outdir) for m in metrics) if n]
-    for d in sweep.dimension:
-        if not d.seeds:
-            name = _scatter(sweep, table, ok, d, metrics, plt, outdir)
-            if name:
-                written.append(name)
+    written += _scatters(sweep, table, ok, [d for d in sweep.dimension if not d.seeds], metrics, plt, outdir)
     written += _heat_maps(sweep, table, ok, metrics, plt, outdir)
     return written
 
