@@ -302,3 +302,38 @@ def test_bound_17_applies_only_where_its_premise_is_known() -> None:
     assert "use_tde = false" in reasons["smc_without_tde"]
     assert "boundary layer" in reasons["tanh_boundary_layer"]
     assert "thrust limits" in reasons["fast_reference"]
+
+
+@pytest.mark.parametrize("chunk", [None, 10**7])
+def test_a_batch_of_runs_gives_each_runs_metrics_bit_for_bit(monkeypatch, chunk) -> None:
+    """compute_metrics_batch computes runs of one kind together along a runs axis (chunks of
+    BATCH_SAMPLES samples); every run's metrics are the same doubles as compute_metrics alone:
+    runs of two kinds interleaved, a model mismatch (the lumped disturbance), a reference step, a
+    truncated and an empty run."""
+    from trirotor.analysis import metrics
+    from trirotor.analysis.metrics import compute_metrics_batch
+
+    if chunk is not None:  # every run of a kind in one chunk
+        monkeypatch.setattr(metrics, "BATCH_SAMPLES", chunk)
+    rng = np.random.default_rng(3)
+
+    def noisy(scale: float):
+        return lambda t: scale * rng.standard_normal(len(t))
+
+    runs = []
+    for i in range(12):
+        cols = {"phi": noisy(1e-3), "theta": noisy(1e-3), "psi_ref": np.where(T >= 1.0, 0.1, 0.0),
+                "psi": lambda t: np.where(t >= 1.0, 0.1 * (1 - np.exp(-(t - 1) / 0.05)), 0.0),
+                "S_phi": lambda t: 0.5 - t, "h_phi": lambda t: np.sin(3 * t), "h_hat_phi": noisy(0.1),
+                "tau_phi": noisy(0.01), "f1": noisy(1.0), "f2": noisy(1.0), "f3": noisy(1.0),
+                "phi_dot": noisy(0.1), "theta_dot": noisy(0.1)}
+        extra = {"plant": {"Ix": 0.03 * (1 + 0.1 * i)}} if i % 3 else {"actuation": {"mode": "torque"}}
+        runs.append(make(cols, metrics={"start_time": 0.2 * (i % 2)}, **extra))
+    short = runs[4]
+    runs.append(Trajectory(short.scenario, "diverged", "", 1.0, short.data[:1001].copy(), "0" * 64, 0.0, COLUMNS))
+    runs.append(Trajectory(short.scenario, "fmu-error", "", 0.0, short.data[:0].copy(), "0" * 64, 0.0, COLUMNS))
+    alone = [compute_metrics(r) for r in runs]
+    together = compute_metrics_batch(runs)
+    assert together == alone
+    assert any(m["phi"]["h_error_rms"] is not None for m in alone)
+    assert all(v is None for v in alone[-1]["phi"].values())
