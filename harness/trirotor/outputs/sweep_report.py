@@ -605,8 +605,8 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
     skipped = table.n - int(ok.sum())
     names = []
     # What changes from one dimension to the next: the points, the x axes, the title. The rest is
-    # drawn once (Agg), and each figure is that image with the changing parts drawn on it (the
-    # legends again, over the points, as in a full draw).
+    # drawn once (Agg), and each figure is that image with the changing parts drawn on it, the
+    # legends' pixels pasted back over the points (a full draw puts the legend above the data).
     panels = [ax for row in axs for ax in row if ax.get_visible()]
     title = fig.suptitle("", fontsize=10)
     fig.set_dpi(80)
@@ -619,6 +619,8 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
     canvas = fig.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
+    # the legends' pixels, pasted back over the points (a legend is drawn above the data)
+    legends = [canvas.copy_from_bbox(ax.get_legend().get_window_extent().padded(1)) for ax in panels]
     for ax in panels:
         ax.xaxis.set_visible(True)
     for line, _ in points:
@@ -647,8 +649,8 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
             ax.draw_artist(ax.xaxis)
         for line, _ in points:
             line.axes.draw_artist(line)
-        for ax in panels:
-            ax.draw_artist(ax.get_legend())
+        for region in legends:
+            canvas.restore_region(region)
         fig.draw_artist(title)
         name = f"vs_{re.sub(r'[^A-Za-z0-9_.-]+', '_', dim.column)}.png"
         _save_canvas(canvas, outdir / name, 80)
