@@ -128,8 +128,8 @@ def instrumented(sampler: Sampler) -> Iterator[None]:
             sampler.tasks += 1
 
     class Progress(saved[0]):  # type: ignore[misc, valid-type]
-        def update(self, ok: bool = True, n: int = 1) -> None:
-            super().update(ok, n)
+        def record(self, n: int, failed: int) -> None:  # once per batch of rows written
+            super().record(n, failed)
             while sampler.marks and self.done >= sampler.marks[0]:
                 sampler.marks.pop(0)
                 sampler.sample(self.done)
