@@ -558,7 +558,8 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
     axis (columns) against that value, points coloured by the panel's criterion. The panels' y
     data, bounds and legends are the same in every such figure: one figure is made and only its x
     data, x axes and title change from one dimension to the next (most of a figure's time was
-    making its axes and ticks)."""
+    making its axes and ticks); the panels of a column share x, ticked and labelled under the
+    lowest."""
     dims = [d for d in dims if np.isfinite(_dimension_values(table, d)[ok]).all()]  # else non-numeric
     rows = [(m, _axes_with_data(table, ok, m)) for m in metrics]
     rows = [(m, axes) for m, axes in rows if axes]
@@ -601,7 +602,7 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
     for row in axs:
         for j, ax in enumerate(row):
             if ax.get_visible() and ax is not lowest.get(j):
-                ax.tick_params(labelbottom=False)
+                ax.tick_params(axis="x", bottom=False, labelbottom=False)  # the lowest panel's x axis says it
     skipped = table.n - int(ok.sum())
     names = []
     # What changes from one dimension to the next: the points, the x axes, the title. The rest is
@@ -621,7 +622,7 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
     background = canvas.copy_from_bbox(fig.bbox)
     # the legends' pixels, pasted back over the points (a legend is drawn above the data)
     legends = [canvas.copy_from_bbox(ax.get_legend().get_window_extent().padded(1)) for ax in panels]
-    for ax in panels:
+    for ax in lowest.values():
         ax.xaxis.set_visible(True)
     for line, _ in points:
         line.set_visible(True)
@@ -645,7 +646,7 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
         title.set_text(f"{sweep.name}: metrics against {dim.column}" +
                        (f" ({skipped} runs without metrics not shown)" if skipped else ""))
         canvas.restore_region(background)
-        for ax in panels:
+        for ax in lowest.values():
             ax.draw_artist(ax.xaxis)
         for line, _ in points:
             line.axes.draw_artist(line)
