@@ -19,7 +19,7 @@ from trirotor.errors import BadInput
 from trirotor.sim.master import Simulator, Trajectory
 from trirotor.sim.native_engine import NativeEngine, unsupported
 from trirotor.fmi.plant import PlantFMU
-from trirotor.analysis.metrics import Verdict, compute_metrics, evaluate_criteria, undefined_reasons
+from trirotor.analysis.metrics import Verdict, compute_metrics_batch, evaluate_criteria, undefined_reasons
 from trirotor.analysis.requirements import RequirementVerdict, evaluate_requirements
 from trirotor.spec.scenario import Scenario
 
@@ -50,14 +50,24 @@ class RunResult(Trajectory):
 
 def judge(trajectory: Trajectory) -> RunResult:
     """The metrics and verdicts of a finished (or ended) run."""
-    law = sliding_law(trajectory.scenario)  # the same law, the same bound (17): smc_tde, plugin or FMU
+    return judge_batch([trajectory])[0]
+
+
+def judge_batch(trajectories: list[Trajectory]) -> list[RunResult]:
+    """:func:`judge` of every trajectory, the metrics computed together (metrics.compute_metrics_batch:
+    the same values as one at a time); each run's bound (17) from its controller's own law."""
+    laws = [sliding_law(tr.scenario) for tr in trajectories]  # smc_tde, a plugin's or an FMU's
     with np.errstate(all="ignore"):  # undefined metrics are None, not RuntimeWarnings
-        metrics = compute_metrics(trajectory, law)
-        reasons = undefined_reasons(trajectory, metrics, law)
-    verdicts = evaluate_criteria(trajectory.scenario, metrics, trajectory.status, reasons)
-    base = {f.name: getattr(trajectory, f.name) for f in fields(Trajectory)}
-    requirements = evaluate_requirements(trajectory) if trajectory.scenario.requirement else []
-    return RunResult(**base, metrics=metrics, verdicts=verdicts, undefined=reasons, requirements=requirements)
+        metrics = compute_metrics_batch(trajectories, laws)
+    out = []
+    for tr, m, law in zip(trajectories, metrics, laws):
+        with np.errstate(all="ignore"):
+            reasons = undefined_reasons(tr, m, law)
+        verdicts = evaluate_criteria(tr.scenario, m, tr.status, reasons)
+        requirements = evaluate_requirements(tr) if tr.scenario.requirement else []
+        base = {f.name: getattr(tr, f.name) for f in fields(Trajectory)}
+        out.append(RunResult(**base, metrics=m, verdicts=verdicts, undefined=reasons, requirements=requirements))
+    return out
 
 
 _ENGINES: "weakref.WeakKeyDictionary[PlantFMU, NativeEngine]" = weakref.WeakKeyDictionary()
