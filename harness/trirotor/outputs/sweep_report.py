@@ -276,6 +276,16 @@ def _bound_text(lo: float | None, hi: float | None) -> str:
     return " and ".join(parts)
 
 
+def _percentiles(values: np.ndarray) -> dict[str, Any]:
+    """Count, mean and percentiles (0, 5, 25, 50, 75, 95, 100) of the finite values."""
+    vals = values[np.isfinite(values)]
+    if len(vals) == 0:
+        return {"n": 0}
+    q = np.percentile(vals, [0, 5, 25, 50, 75, 95, 100])
+    return {"n": int(len(vals)), "mean": float(vals.mean()),
+            **dict(zip(("min", "p5", "p25", "p50", "p75", "p95", "max"), map(float, q)))}
+
+
 def summarize(sweep: Sweep, table: RunsTable, wall_time: float = 0.0, ran: int = 0,
               n_worst: int = 3, timing: dict[str, Any] | None = None) -> dict[str, Any]:
     """Pass rate, percentiles of each metric (runs that finished), the worst runs per criterion."""
@@ -287,18 +297,7 @@ def summarize(sweep: Sweep, table: RunsTable, wall_time: float = 0.0, ran: int =
     ok = table.status_ok()
     dims = [d.column for d in sweep.dimension]
 
-    metrics: dict[str, Any] = {}
-    for m in METRICS:
-        for a in AXES:
-            col = f"{m}.{a}"
-            vals = table.num[col][ok]
-            vals = vals[np.isfinite(vals)]
-            if len(vals) == 0:
-                metrics[col] = {"n": 0}
-                continue
-            q = np.percentile(vals, [0, 5, 25, 50, 75, 95, 100])
-            metrics[col] = {"n": int(len(vals)), "mean": float(vals.mean()),
-                            **dict(zip(("min", "p5", "p25", "p50", "p75", "p95", "max"), map(float, q)))}
+    metrics = {f"{m}.{a}": _percentiles(table.num[f"{m}.{a}"][ok]) for m in METRICS for a in AXES}
 
     def brief(i: int, col: str | None = None) -> dict[str, Any]:
         out: dict[str, Any] = {"run_id": int(table.num["run_id"][i]), "status": table.text["status"][i]}
@@ -555,27 +554,11 @@ def _scatter(sweep: Sweep, table: RunsTable, ok: np.ndarray, dim: Dimension, met
     return names[0] if names else None
 
 
-def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimension], metrics: list[str], plt,
-              outdir: Path) -> list[str]:
-    """For each dimension of ``dims`` with numeric values, a figure of each metric (rows) on each
-    axis (columns) against that value, points coloured by the panel's criterion. The panels' y
-    data, bounds and legends are the same in every such figure: one figure is made and only its x
-    data, x axes and title change from one dimension to the next (most of a figure's time was
-    making its axes and ticks); the panels of a column share x, ticked and labelled under the
-    lowest."""
-    dims = [d for d in dims if np.isfinite(_dimension_values(table, d)[ok]).all()]  # else non-numeric
-    rows = [(m, _axes_with_data(table, ok, m)) for m in metrics]
-    rows = [(m, axes) for m, axes in rows if axes]
-    if not rows or not dims:
-        return []
-    # A fixed layout and legend place (constrained layout and legend "best" cost seconds a figure);
-    # the panels of a column share the x axis, labelled under the lowest one.
-    fig, axs = plt.subplots(len(rows), 3, figsize=(11, 2.5 * len(rows) + 0.4), squeeze=False, sharex="col")
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.45 / len(rows), top=1 - 0.3 / len(rows),
-                        wspace=0.32, hspace=0.32)
+def _scatter_panels(sweep: Sweep, table: RunsTable, ok: np.ndarray, rows: list, axs, x0: np.ndarray):
+    """The panels of the metric-vs-value figure (one metric a row, one axis a column) with the first
+    dimension's points: (the lines and the runs each shows, the lowest visible panel of each column)."""
     points: list[tuple[Any, np.ndarray]] = []  # (line, the runs it shows)
     lowest: dict[int, Any] = {}
-    x0 = _dimension_values(table, dims[0])
     for i, (m, axes) in enumerate(rows):
         for j, a in enumerate(AXES):
             ax = axs[i][j]
@@ -602,6 +585,43 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
             ax.set_title(f"{m} ({a})", fontsize=9)
             ax.set_ylabel(_metric_label(m), fontsize=8)
             ax.legend(fontsize=6, loc="upper right")
+    return points, lowest
+
+
+def _dimension_x_axes(sweep: Sweep, dim: Dimension, axes, plt) -> None:
+    """The x axes of the lowest panels for ``dim``'s values (a log grid where the grid is log-spaced)."""
+    logx = dim.is_grid and log_spaced(dim.values)
+    for ax in axes:
+        if logx:
+            _log_grid_axis(ax, dim.values)
+        else:
+            ax.set_xscale("linear")
+            ax.xaxis.set_major_locator(plt.MaxNLocator(6))
+            ax.xaxis.set_major_formatter(plt.ScalarFormatter())
+        ax.relim()
+        ax.autoscale_view(scalex=True, scaley=False)
+        ax.set_xlabel(_axis_label(sweep, dim), fontsize=8)
+
+
+def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimension], metrics: list[str], plt,
+              outdir: Path) -> list[str]:
+    """For each dimension of ``dims`` with numeric values, a figure of each metric (rows) on each
+    axis (columns) against that value, points coloured by the panel's criterion. The panels' y
+    data, bounds and legends are the same in every such figure: one figure is made and only its x
+    data, x axes and title change from one dimension to the next (most of a figure's time was
+    making its axes and ticks); the panels of a column share x, ticked and labelled under the
+    lowest."""
+    dims = [d for d in dims if np.isfinite(_dimension_values(table, d)[ok]).all()]  # else non-numeric
+    rows = [(m, _axes_with_data(table, ok, m)) for m in metrics]
+    rows = [(m, axes) for m, axes in rows if axes]
+    if not rows or not dims:
+        return []
+    # A fixed layout and legend place (constrained layout and legend "best" cost seconds a figure);
+    # the panels of a column share the x axis, labelled under the lowest one.
+    fig, axs = plt.subplots(len(rows), 3, figsize=(11, 2.5 * len(rows) + 0.4), squeeze=False, sharex="col")
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.45 / len(rows), top=1 - 0.3 / len(rows),
+                        wspace=0.32, hspace=0.32)
+    points, lowest = _scatter_panels(sweep, table, ok, rows, axs, _dimension_values(table, dims[0]))
     for row in axs:
         for j, ax in enumerate(row):
             if ax.get_visible() and ax is not lowest.get(j):
@@ -635,17 +655,7 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
         xs = _dimension_values(table, dim)
         for line, sel in points:
             line.set_xdata(xs[sel])
-        logx = dim.is_grid and log_spaced(dim.values)
-        for j, ax in lowest.items():
-            if logx:
-                _log_grid_axis(ax, dim.values)
-            else:
-                ax.set_xscale("linear")
-                ax.xaxis.set_major_locator(plt.MaxNLocator(6))
-                ax.xaxis.set_major_formatter(plt.ScalarFormatter())
-            ax.relim()
-            ax.autoscale_view(scalex=True, scaley=False)
-            ax.set_xlabel(_axis_label(sweep, dim), fontsize=8)
+        _dimension_x_axes(sweep, dim, lowest.values(), plt)
         title.set_text(f"{sweep.name}: metrics against {dim.column}" +
                        (f" ({skipped} runs without metrics not shown)" if skipped else ""))
         canvas.restore_region(background)
