@@ -198,6 +198,7 @@ def run_task(fmu_path: str, fmu_sha: str, scenario_data: dict, scenario_path: st
         sc = parse_scenario(scenario_data, scenario_path, check_buildable=False)
         res = evaluate(sim, sc)
         failed = [f"{v.metric}.{v.axis}" for v in res.verdicts if not v.passed]
+        failed += [f"requirement.{r.name}" for r in res.requirements if not r.passed]  # STL requirements
         return {"run_id": run_id, "status": res.status, "message": res.message,
                 "passed": bool(res.passed), "failed": failed, "wall_time": res.wall_time,
                 "t_end": res.t_end, "metrics": res.metrics, "pid": os.getpid()}
