@@ -165,3 +165,22 @@ def test_no_violation_says_so_plainly(tmp_path: Path, sim, capsys) -> None:
                                                  "the best robustness found is +")
     s = summary(res)
     assert s["falsified"] is False and s["best_robustness"] > 0 and s["first_violation"] is None
+
+
+def test_a_run_that_ends_early_is_a_violation_of_undefined_robustness(tmp_path: Path, sim) -> None:
+    from trirotor.app.falsify import evaluate_on
+
+    fal = load_falsification(problem(tmp_path))
+    data = fal.scenario_data([1.0, 1.0])
+    data["initial"], data["bounds"] = {"psi": 0.1}, {"max_abs_angle": 0.05}
+    r = evaluate_on(sim, data, str(fal.base_path), fal.objective_kind)
+    assert r["status"] == "diverged" and r["violated"] and r["robustness"] is None
+    data["bounds"] = {"max_abs_angle": -1.0}  # a point the schema refuses is never a violation
+    r = evaluate_on(sim, data, str(fal.base_path), fal.objective_kind)
+    assert r["status"] == "invalid" and not r["violated"] and "bounds.max_abs_angle" in r["message"]
+
+
+def test_run_skips_falsification_files_with_a_note(capsys) -> None:
+    assert main(["run", str(SHIPPED[0])]) == 2
+    err = capsys.readouterr().err
+    assert "is a falsification file, skipped (run it with `trirotor falsify" in err

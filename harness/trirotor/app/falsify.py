@@ -75,6 +75,8 @@ def evaluate_on(sim, scenario_data: dict, scenario_path: str, objective: tuple[s
         else:
             v = res.verdicts[i]
             rob, ok, why = v.margin, v.passed, "" if v.margin is not None else "the metric is undefined"
+        if res.status != "ok":  # a robustness on the samples before the end would pass for a real one
+            rob, why = None, f"the run ended early ({res.status}): a violation"
         return {"robustness": rob, "violated": not ok, "status": res.status,
                 "message": res.message or why, "engine": res.engine, "wall_time": time.perf_counter() - t0}
     except Exception as exc:  # noqa: BLE001 - recorded, never lost

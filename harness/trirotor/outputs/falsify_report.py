@@ -95,16 +95,18 @@ class Search:
 # --------------------------------------------------------------------------------------------
 
 def best_robustness(search: Search) -> float | None:
-    """The lowest robustness found (None when no evaluation had one)."""
-    values = [e.robustness for e in search.evaluations if e.robustness is not None]
-    return min(values) if values else None
+    """The robustness of the worst point (None when it is undefined: a run that ended early, or
+    no evaluation ran)."""
+    worst = search.worst
+    return None if worst is None else worst.robustness
 
 
 def verdict_text(search: Search) -> str:
     """The plain verdict: falsified (where, after how many simulations) or not, with the best robustness."""
     fal = search.falsification
     best = best_robustness(search)
-    rob = "undefined" if best is None else f"{best:+.6g}"
+    rob = f"{best:+.6g}" if best is not None else (
+        f"undefined: {search.worst.message}" if search.worst is not None else "undefined: nothing ran")
     n = len(search.evaluations)
     worst = search.worst
     where = "" if worst is None else ", ".join(f"{c} = {v:.6g}" for c, v in zip(fal.columns, worst.point))
@@ -130,6 +132,7 @@ def summary(search: Search) -> dict[str, Any]:
         "stop_at_violation": fal.stop_at_violation, "engine": fal.engine,
         "engines_used": sorted({e.engine for e in search.evaluations if e.engine}),
         "worst_point": None if worst is None else dict(zip(fal.columns, worst.point)),
+        "worst_status": None if worst is None else worst.status,
         "worst_applied": None if worst is None else fal.applied(worst.point),
         "dimensions": [{"column": d.column, "path": d.path, "low": d.uniform.low, "high": d.uniform.high,
                         "relative": d.relative} for d in fal.dimension],
