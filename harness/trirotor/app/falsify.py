@@ -160,7 +160,7 @@ class CmaSearch:
         if len(values) == len(self._asked):  # the budget's last, cut batch ends the search anyway
             self.es.tell(self._asked, values)
         best = min(values)
-        if best < self.best - 1e-3 * abs(self.best):
+        if not math.isfinite(self.best) or best < self.best - 1e-3 * abs(self.best):
             self.best, self.stalled = best, 0
         else:
             self.stalled += 1
