@@ -144,3 +144,12 @@ def test_requirements_in_the_verdict_junit_and_metrics_json(tmp_path: Path, caps
     assert m["requirements"]["never_small"]["passed"] is False
     assert m["requirements"]["never_small"]["robustness"] == pytest.approx(0.001 - 0.1)
     assert m["criteria"][0]["robustness"] == m["criteria"][0]["margin"] == pytest.approx(0.2 - 0.1)
+
+
+def test_a_sweep_row_names_a_failed_requirement() -> None:
+    from trirotor.app.sweep_run import _outcome
+
+    traj = make({"psi": 0.0005}, [{"name": "tight", "stl": "always(abs(e_psi) <= 0.0001)"},
+                                  {"name": "loose", "stl": "always(abs(e_psi) <= 0.01)"}])
+    row = _outcome(0, judge(traj), 0.0)
+    assert row["passed"] is False and row["failed"] == ["requirement.tight"]

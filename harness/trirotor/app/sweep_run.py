@@ -125,6 +125,7 @@ _NATIVE: "weakref.WeakKeyDictionary[Any, NativeEngine]" = weakref.WeakKeyDiction
 def _outcome(run_id: int, res: RunResult, wall_time: float) -> dict:
     """What a run gives runs.csv: plain numbers and strings."""
     failed = [f"{v.metric}.{v.axis}" for v in res.verdicts if not v.passed]
+    failed += [f"requirement.{r.name}" for r in res.requirements if not r.passed]  # STL requirements
     return {"run_id": run_id, "status": res.status, "message": res.message, "passed": bool(res.passed),
             "failed": failed, "wall_time": wall_time, "t_end": res.t_end, "metrics": res.metrics, "pid": os.getpid()}
 
