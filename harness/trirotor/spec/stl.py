@@ -115,7 +115,11 @@ def compile_stl(text: str, Ts: float, known: frozenset[str] | None = None) -> Co
 
 
 def _parse(sample_text: str, signals: tuple[str, ...]):
-    import rtamt
+    try:
+        import rtamt
+    except ImportError as exc:  # rtamt 0.4 runs on Python < 3.13 (its parser needs typing.io)
+        raise StlProblem(f"[[requirement]] needs the package rtamt, which cannot be imported here ({exc}); "
+                         f"it installs with trirotor on Python 3.11 and 3.12") from None
 
     spec = rtamt.StlDiscreteTimeSpecification()
     for name in signals:
