@@ -10,6 +10,7 @@ import re
 from pathlib import Path
 
 from trirotor.errors import BadInput, WriteError
+from trirotor.spec.schema import check_folder_name
 
 _HEAD = '''# {name}: a trirotor scenario (written by `trirotor new {name} --template {template}`).
 # Check it:  trirotor check {file}
@@ -177,6 +178,10 @@ def new_scenario(name: str, template: str = "tracking", directory: Path = Path("
     if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]*", stem):
         raise BadInput(f"{name!r}: a scenario name is letters, digits, '_', '-' and '.' (it names "
                        "the file and the results folder)")
+    try:
+        check_folder_name(stem)  # the results folder's rules, its length included
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
     path = directory / f"{stem}.toml"
     if path.exists() and not force:
         raise BadInput(f"{path} exists; choose another NAME or pass --force to overwrite it")

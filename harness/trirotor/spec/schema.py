@@ -15,6 +15,9 @@ from pydantic import BaseModel, ConfigDict
 # A name used as a folder under the results folder (scenario and sweep names): no separators, no
 # '.' or '..', nothing a file system treats specially.
 FOLDER_NAME_RE = re.compile(r"^[A-Za-z0-9_.-]+$")
+#: The longest such name: a file system takes 255 bytes a name, and the results folder adds
+#: ``.partial``, ``.previous`` and ``.lock`` beside it (and a sweep ``-<N>.toml``).
+MAX_FOLDER_NAME = 128
 
 
 class StrictModel(BaseModel):
@@ -37,6 +40,9 @@ def check_folder_name(name: str) -> str:
     if "\0" in name or not FOLDER_NAME_RE.match(name) or name in (".", ".."):
         raise ValueError(f"{name!r} is used as a folder name: letters, digits, '_', '-' and '.' only "
                          "(not '.' or '..')")
+    if len(name) > MAX_FOLDER_NAME:
+        raise ValueError(f"{name[:20]!r}... is used as a folder name: {len(name)} characters, more than the "
+                         f"{MAX_FOLDER_NAME} a folder name may have")
     return name
 
 
