@@ -823,9 +823,11 @@ def plausibility_warnings(data: dict[str, Any], sc: Scenario) -> list[str]:
     PLAUSIBLE_SAMPLES samples. A value written with its unit ("45 deg") is taken as meant."""
     out: list[str] = []
 
-    def angle(where: str, v: float) -> None:
+    def angle(where: str, v: float, units: bool = True) -> None:
         if abs(v) > PLAUSIBLE_ANGLE:
-            out.append(f"{where} = {v:g}: beyond 2 pi rad; degrees? write \"{v:g} deg\"")
+            # a signal's fields take plain numbers only: suggest the number in rad there
+            hint = f'"{v:g} deg"' if units else f"{math.radians(v):.6g} (rad; {v:g} deg)"
+            out.append(f"{where} = {v:g}: beyond 2 pi rad; degrees? write {hint}")
 
     for path in ANGLE_PATHS:
         for v in _numbers(_raw(data, path)):
@@ -841,7 +843,7 @@ def plausibility_warnings(data: dict[str, Any], sc: Scenario) -> list[str]:
                 stack.extend((f"{where}.{k}[{i}]", x) for i, x in enumerate(v))
             elif k in _REFERENCE_ANGLE_KEYS:
                 for x in _numbers(v)[:1] if k != "values" else [max(_numbers(v), key=abs, default=0.0)]:
-                    angle(f"{where}.{k}", x)
+                    angle(f"{where}.{k}", x, units=False)
     if sc.Ts > PLAUSIBLE_TS:
         out.append(f"Ts = {sc.Ts:g} s: beyond {PLAUSIBLE_TS:g} s, slow for an attitude loop (the paper's is "
                    "0.003 s); milliseconds? write 0.003 for 3 ms")
