@@ -374,6 +374,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     fmu = resolve_fmu(args.fmu)
     _results_root(args.output)
     folders = [ResultsFolder(args.output / sc.name) for _, sc in chosen]
+    _report_files_apart(args, [f.outdir for f in folders])
     outcomes: list[Outcome] = []
     codes: list[int] = []
     try:
@@ -416,6 +417,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     _run_files(args, outcomes, started, write_json, write_junit)
     print(_run_summary(outcomes, EXIT_WRITE in codes))
     return max(codes)
+
+
+def _report_files_apart(args: argparse.Namespace, outdirs: list[Path]) -> None:
+    """--json and --junitxml name two files, neither inside a scenario's results folder (where it
+    would replace a result file, or be moved away with the folder): found before anything runs."""
+    given = [(opt, Path(p)) for opt in ("json", "junitxml") if (p := getattr(args, opt, None)) is not None]
+    if len(given) == 2 and given[0][1].resolve() == given[1][1].resolve():
+        raise TrirotorError(f"--json and --junitxml name the same file ({given[0][1]}); give each its own")
+    for opt, p in given:
+        target = p.resolve()
+        for d in outdirs:
+            d = d.resolve()
+            for folder in (d, d.with_name(d.name + ".partial"), d.with_name(d.name + ".previous")):
+                if target == folder or folder in target.parents:
+                    raise TrirotorError(f"--{opt} {p}: inside the results folder {folder}, which the run "
+                                        "writes (and replaces); choose a file outside it")
 
 
 def _run_files(args: argparse.Namespace, outcomes: list, started: float, write_json, write_junit) -> None:
