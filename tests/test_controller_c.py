@@ -1,4 +1,4 @@
-"""The C controller (controller/c) against the Python one, its C unit tests, its build and binding.
+"""The C controller (controller/trirotor_control/c) against the Python one, its C unit tests, its build and binding.
 
 - every shipped scenario's recorded trajectory (tests/reference/*.npz) replayed sample by sample
   through SmcTdeController and CSmcTdeController, report_applied included where thrusts are clipped:

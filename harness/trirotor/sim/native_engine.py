@@ -567,7 +567,7 @@ class NativeEngine:
         return "controller-error", self._replayed_message(sc, data)
 
     def _call_label(self, sc: Scenario, call: int, t: float) -> str:
-        """The failing call as trirotor.plant's closures name it (derivs, real_setter, real_getter)."""
+        """The failing call as trirotor.fmi.plant's closures name it (derivs, real_setter, real_getter)."""
         if call == _CALL_SET_TIME:
             return f"fmi2SetTime({t})"
         if call == _CALL_SET_DISTURBANCE:

@@ -236,7 +236,8 @@ class SmcTdeSpec(_Strict):
     tde_filter_tau: Annotated[float, Field(ge=0)] | None = Field(
         None, description="time constant [s] of the optional low-pass on h_hat (docs/controller.md); none: off")
     implementation: Literal["python", "c"] = Field(
-        "python", description="python: trirotor_control.SmcTdeController; c: the C library (controller/c)")
+        "python",
+        description="python: trirotor_control.SmcTdeController; c: the C library (controller/trirotor_control/c)")
     nominal: NominalModel = NominalModel()
 
 
@@ -260,7 +261,7 @@ class PythonControllerSpec(_Strict):
 
 class FmuControllerSpec(_Strict):
     """A controller FMU (FMI 2.0 or 3.0 Co-Simulation) in the loop: ``path`` (relative to the scenario's
-    folder; default: ours, build/SmcTdeController.fmu, built from controller/c), its ``params`` by
+    folder; default: ours, build/SmcTdeController.fmu, built from controller/trirotor_control/c), its ``params`` by
     variable name, and ``mapping`` from our names (phi, phi_ref, tau_phi, ...) to the FMU's
     (docs/controller_fmu.md). ``nominal`` is the geometry for allocating its torque command."""
 
