@@ -103,3 +103,15 @@ def test_export_ssp_scenario_argument_has_help() -> None:
     sub = next(a for a in _parser()._actions if a.dest == "command")
     p = sub.choices["export-ssp"]
     assert all(a.help for a in p._actions if a.dest == "scenario")
+
+
+def test_compare_refuses_a_parameter_given_twice() -> None:
+    # was: --controller "scenario:K=4.0,K=5.0" ran K = 5.0 silently
+    from trirotor.app.compare import parse_contender
+    from trirotor.errors import BadInput
+
+    with pytest.raises(BadInput, match="K is given twice"):
+        parse_contender("scenario:K=4.0,K=5.0", {"type": "smc_tde", "K": 2.0})
+    with pytest.raises(BadInput, match="kp is given twice"):
+        parse_contender("pid:kp=1,kp=2", {"type": "smc_tde"})
+    assert parse_contender("scenario:K=4.0,lam=5.0", {"type": "smc_tde"}).controller["K"] == 4.0

@@ -126,6 +126,8 @@ def parse_contender(spec: str, own: dict[str, Any]) -> Contender:
         key, eq, text = item.partition("=")
         if not eq or not key.strip():
             raise BadInput(f"--controller {spec}: {item!r} is not param=value")
+        if key.strip() in overrides:  # the last one would win silently, under a label naming it
+            raise BadInput(f"--controller {spec}: {key.strip()} is given twice")
         overrides[key.strip()] = _value(text.strip(), f"--controller {spec}: {key.strip()}")
     if name == "scenario":
         return Contender("scenario" + _suffix(overrides), {**copy.deepcopy(own), **overrides})
