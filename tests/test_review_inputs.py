@@ -115,3 +115,15 @@ def test_compare_refuses_a_parameter_given_twice() -> None:
     with pytest.raises(BadInput, match="kp is given twice"):
         parse_contender("pid:kp=1,kp=2", {"type": "smc_tde"})
     assert parse_contender("scenario:K=4.0,lam=5.0", {"type": "smc_tde"}).controller["K"] == 4.0
+
+
+@pytest.mark.parametrize("args", [["run", "{f}", "-o", ""], ["run", "{f}", "--json", ""], ["new", "x", "-d", ""]])
+def test_an_empty_path_argument_is_bad_input(tmp_path: Path, monkeypatch, capsys, args: list[str]) -> None:
+    # was: `trirotor run f.toml -o ""` wrote the results into the current folder (Path("") is ".")
+    f = write(tmp_path, "case")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        main([a.format(f=f) for a in args])
+    assert exc.value.code == EXIT_BAD_INPUT
+    assert "an empty argument" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["case.toml"]

@@ -504,6 +504,10 @@ def _absolute_paths(args: argparse.Namespace) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``trirotor`` console script; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "" in argv:  # `-o ""` reads as Path("") == the current folder: results where nobody chose
+        i = argv.index("")
+        _parser().error(f"an empty argument{f' after {argv[i - 1]}' if i else ''}: give a name or a path")
     args = _parser().parse_args(argv)
     _absolute_paths(args)
     from trirotor.app.compare import cmd_compare
