@@ -36,9 +36,9 @@ def test_no_stale_module_path(pattern: str) -> None:
     for f in _files():
         text = f.read_text(encoding="utf-8")
         for i, line in enumerate(text.splitlines(), 1):
-            # the benchmark's fallback imports name the old modules on purpose (a baseline revision
+            # bench_master's fallback imports name the old modules on purpose (a baseline revision
             # from before the layout)
-            if rx.search(line) and "before the layout" not in line and "from trirotor.master" not in line \
-                    and "from trirotor.scenario" not in line:
+            baseline_import = f.name == "bench_master.py" and re.match(r"\s*from trirotor\.\w+ import", line)
+            if rx.search(line) and "before the layout" not in line and not baseline_import:
                 hits.append(f"{f.relative_to(ROOT)}:{i}: {line.strip()[:100]}")
     assert not hits, f"stale path (now {STALE[pattern]}):\n" + "\n".join(hits)
