@@ -20,6 +20,7 @@ import contextlib
 import hashlib
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from dataclasses import dataclass
@@ -56,6 +57,23 @@ class ControllerFailed(RuntimeError):
     """The controller raised inside ``step`` or ``report_applied``: the run ends (controller-error)."""
 
 
+#: How many forks this process descends from (counted in each child): a process that a plugin
+#: forked and that returns into the harness would run the rest of the scenario a second time, print
+#: a second verdict and write into the same results under the parent's lock.
+_FORKS = [0]
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=lambda: _FORKS.__setitem__(0, _FORKS[0] + 1))
+
+
+def _stop_forked_child(forks: int, what: str) -> None:
+    """In a child that plugin code forked (and that came back here), end the child at once."""
+    if _FORKS[0] != forks:
+        with contextlib.suppress(Exception):
+            print(f"trirotor: a process forked in the controller's {what} returned into the harness "
+                  f"(pid {os.getpid()}); it ends here, the run goes on in its parent", file=sys.stderr, flush=True)
+        os._exit(70)
+
+
 def _failure(what: str, exc: BaseException) -> ControllerFailed:
     if isinstance(exc, SystemExit):
         return ControllerFailed(f"{what} called sys.exit({exc.code!r}) (SystemExit): a controller must not "
@@ -67,6 +85,7 @@ def checked_step(raw: Callable[..., Any]) -> Callable[..., tuple[float, float, f
     """``raw`` (a controller's step) with its failures and its return value checked: three real
     numbers, finite and at most MAX_COMMAND in magnitude (:func:`trirotor.spec.plugins.check_command`)."""
     M = MAX_COMMAND
+    forks = _FORKS[0]
 
     def step(t, x1, x2, x1d, x2d, x2d_dot):
         try:
@@ -74,7 +93,10 @@ def checked_step(raw: Callable[..., Any]) -> Callable[..., tuple[float, float, f
         except KeyboardInterrupt:
             raise
         except BaseException as exc:  # noqa: BLE001 - code we do not own, SystemExit included
+            _stop_forked_child(forks, "step")
             raise _failure(f"step (t = {t:.6g} s)", exc) from None
+        if _FORKS[0] != forks:
+            _stop_forked_child(forks, "step")
         if type(u) is tuple and len(u) == 3:  # the common case, checked without a call
             a, b, c = u
             if type(a) is float and type(b) is float and type(c) is float and -M <= a <= M and \
@@ -93,13 +115,19 @@ def checked_step(raw: Callable[..., Any]) -> Callable[..., tuple[float, float, f
 
 
 def _checked_call(raw: Callable[..., Any], what: str) -> Callable[..., Any]:
+    forks = _FORKS[0]
+
     def call(*args):
         try:
-            return raw(*args)
+            out = raw(*args)
         except KeyboardInterrupt:
             raise
         except BaseException as exc:  # noqa: BLE001 - code we do not own, SystemExit included
+            _stop_forked_child(forks, what)
             raise _failure(what, exc) from None
+        if _FORKS[0] != forks:
+            _stop_forked_child(forks, what)
+        return out
 
     return call
 
