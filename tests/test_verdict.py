@@ -670,6 +670,10 @@ type = "smc_tde"
 type = "step"
 time = 0.1
 final = {ref}
+[[criteria]]
+metric = "max_error"
+axis = "theta"
+max = 1.0
 """
 
 
@@ -831,6 +835,26 @@ def test_a_criterion_may_skip_an_undefined_metric_and_says_so(tmp_path: Path, ca
     summary = json.loads((tmp_path / "out" / "u" / "metrics.json").read_text())
     assert summary["passed"] is True and summary["criteria"][0]["skipped"] is True
     assert "1 of 1 criteria met, 1 skipped" in summary["summary"]
+
+
+def test_a_run_whose_criteria_were_all_skipped_judged_nothing_and_fails(tmp_path: Path, capsys) -> None:
+    """undefined = "skip" on every criterion, all undefined: nothing was evaluated, so no PASS."""
+    only_skipped = UNDEFINED.format(extra='undefined = "skip"').split("[[criteria]]\nmetric = \"peak_torque\"")[0]
+    p = tmp_path / "u.toml"
+    p.write_text(only_skipped)
+    assert run(p, "-o", tmp_path / "out") == 1
+    summary = json.loads((tmp_path / "out" / "u" / "metrics.json").read_text())
+    assert summary["passed"] is False and [c["skipped"] for c in summary["criteria"]] == [True]
+
+
+def test_check_warns_when_a_scenario_judges_nothing(tmp_path: Path, capsys) -> None:
+    """No criterion and no requirement (and not a negative control): a warning, an error with --strict."""
+    p = tmp_path / "n.toml"
+    p.write_text('kind = "trirotor.scenario"\nname = "n"\nduration = 0.3\nTs = 0.003\n'
+                 '[initial]\npsi = 0.3\n[controller]\ntype = "none"\n')
+    assert main(["check", str(p)]) == 0
+    assert "nothing is judged" in capsys.readouterr().err
+    assert main(["check", "--strict", str(p)]) == 2
 
 
 def test_skip_never_passes_a_run_that_ended_early(tmp_path: Path) -> None:

@@ -43,9 +43,11 @@ class RunResult(Trajectory):
     @property
     def passed(self) -> bool:
         """True when the run ended with the scenario's expected status (``ok`` unless the scenario is
-        a negative control) and every criterion and requirement passed."""
-        return (self.status == self.scenario.expect_status and all(v.passed for v in self.verdicts)
-                and all(r.passed for r in self.requirements))
+        a negative control) and every criterion and requirement passed. Criteria that were all
+        skipped (undefined, ``undefined = "skip"``) with no requirement judged nothing: not a pass."""
+        judged_nothing = bool(self.verdicts) and all(v.skipped for v in self.verdicts) and not self.requirements
+        return (self.status == self.scenario.expect_status and not judged_nothing
+                and all(v.passed for v in self.verdicts) and all(r.passed for r in self.requirements))
 
 
 def judge(trajectory: Trajectory) -> RunResult:

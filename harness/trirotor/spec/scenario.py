@@ -821,7 +821,7 @@ def _raw(data: dict, path: str) -> Any:
 def plausibility_warnings(data: dict[str, Any], sc: Scenario) -> list[str]:
     """Valid but implausible values of a scenario file (``field: why`` lines): an angle beyond 2 pi
     rad written as a plain number (likely degrees), Ts beyond PLAUSIBLE_TS, a run of more than
-    PLAUSIBLE_SAMPLES samples. A value written with its unit ("45 deg") is taken as meant."""
+    PLAUSIBLE_SAMPLES samples, a scenario that judges nothing (no criterion, no requirement). A value written with its unit ("45 deg") is taken as meant."""
     out: list[str] = []
 
     def angle(where: str, v: float, units: bool = True) -> None:
@@ -848,6 +848,9 @@ def plausibility_warnings(data: dict[str, Any], sc: Scenario) -> list[str]:
     if sc.Ts > PLAUSIBLE_TS:
         out.append(f"Ts = {sc.Ts:g} s: beyond {PLAUSIBLE_TS:g} s, slow for an attitude loop (the paper's is "
                    "0.003 s); milliseconds? write 0.003 for 3 ms")
+    if not sc.criteria and not sc.requirement and sc.expect_status == "ok":
+        out.append("no [[criteria]] and no [[requirement]]: nothing is judged, the run passes whenever it "
+                   "finishes (add a criterion, or expect_status for a negative control)")
     if sc.n_samples > PLAUSIBLE_SAMPLES:
         out.append(f"duration/Ts = {sc.n_samples} samples: beyond {PLAUSIBLE_SAMPLES} (the bound is {MAX_SAMPLES}); "
                    "a long run in time and memory")
