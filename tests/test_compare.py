@@ -154,6 +154,7 @@ def test_contender_grammar() -> None:
         contenders({"controller": own}, ["pid", "pid"])
 
 
+@pytest.mark.slow  # a sweep per contender on Dask; fast sibling: test_the_table_equals_separate_runs
 def test_a_sweep_is_compared_on_the_same_draws(tmp_path: Path) -> None:
     (tmp_path / "cmp.toml").write_text(SHORT.split("[compare]")[0])
     sweep = tmp_path / "sw.toml"

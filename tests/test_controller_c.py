@@ -500,6 +500,7 @@ def test_c_unit_tests_strict_flags(tmp_path, program):
     assert int(_run(_compile(tmp_path, f"test_{program}", program=program)).split()[-4]) > 1000
 
 
+@pytest.mark.slow  # gcc -fanalyzer / ASan+UBSan builds; fast sibling: test_c_unit_tests_strict_flags
 @pytest.mark.parametrize("program", list(C_PROGRAMS))
 def test_c_library_is_clean_under_fanalyzer(tmp_path, program):
     if not _gcc_supports("-fanalyzer"):
@@ -507,6 +508,7 @@ def test_c_library_is_clean_under_fanalyzer(tmp_path, program):
     _compile(tmp_path, f"test_{program}_analyzed", "-fanalyzer", program=program)
 
 
+@pytest.mark.slow  # gcc -fanalyzer / ASan+UBSan builds; fast sibling: test_c_unit_tests_strict_flags
 @pytest.mark.parametrize("program", list(C_PROGRAMS))
 def test_c_unit_tests_under_sanitizers(tmp_path, program):
     flags = ("-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all")
@@ -588,6 +590,7 @@ def test_binding_builds_into_the_given_or_default_build_dir(tmp_path, monkeypatc
     assert CSmcTdeController().library_path.parent == cbuild.default_build_dir() == ROOT / "build"
 
 
+@pytest.mark.slow  # builds all four artefacts; fast sibling: tests/test_fmu_build.py::test_CC_is_honoured
 def test_one_compiler_lookup_and_one_flag_set_for_every_artefact(tmp_path, monkeypatch):
     """$CC is parsed once, with shlex (a quoted path with a space, an extra argument), and every C
     artefact (a ctypes library, the native engine, the plant FMU, the controller FMU) is compiled

@@ -67,6 +67,7 @@ def test_the_cli_refuses_before_anything_runs_and_records_the_engine(tmp_path: P
     assert summary["scenario_spec"]["solver"]["engine"] == "native"
 
 
+@pytest.mark.slow  # two sweeps on Dask; fast sibling: tests/test_native.py::test_sweep_draws_equal_the_python_engine
 def test_a_sweep_on_the_native_engine_writes_the_same_runs_csv(tmp_path: Path) -> None:
     """The same sweep through the Python master and through the native engine: runs.csv equal,
     less the wall times."""

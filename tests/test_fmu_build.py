@@ -299,6 +299,7 @@ def test_shipped_sources_honour_fmi3_function_prefix(tmp_path):
     assert defined == {f"TriRotorAttitude_{name}" for name in fmi3_api_names()}
 
 
+@pytest.mark.slow  # two full builds; fast sibling: tests/test_controller_fmu.py::test_a_second_build_is_skipped_and_force_rebuilds_the_same_bytes
 def test_second_build_is_skipped_and_force_rebuilds(tmp_path):
     first = build_fmu(tmp_path)
     stamp_time = first.stat().st_mtime_ns
@@ -403,6 +404,7 @@ def _rebuild_with_fmpy(variant: str, tmp_path: Path, monkeypatch) -> Path:
     return unzipdir
 
 
+@pytest.mark.slow  # fmpy.build runs cmake; fast sibling: test_shipped_sources_compile_alone_with_all_warnings
 def test_shipped_sources_compile_with_fmpy_build(tmp_path, monkeypatch):
     """Another tool (fmpy + cmake) compiles sources/ alone into a working binary."""
     unzipdir = _rebuild_with_fmpy("fmi2", tmp_path, monkeypatch)
@@ -451,6 +453,7 @@ def _importer_values(exe: Path, library: Path, version: str) -> list[float]:
     return [float(v) for v in result.stdout.split()]
 
 
+@pytest.mark.slow  # fmpy.build runs cmake; fast sibling: test_shipped_sources_compile_alone_with_all_warnings
 @pytest.mark.parametrize("variant", H.VERSIONS)
 def test_fmpy_rebuilt_binary_loads_in_a_process_without_libm(variant, tmp_path, monkeypatch,
                                                              no_libm_importer, record_property):

@@ -31,6 +31,10 @@ from trirotor.sim.master import Simulator
 from trirotor.outputs.report import write_outputs
 from trirotor.spec.scenario import load_scenario
 
+# Headless Chromium starts for each check: the slow tier (CI runs it, with TRIROTOR_REQUIRE_BROWSER=1);
+# the fast siblings are tests/test_report.py's checks of the same report.html as a file.
+pytestmark = pytest.mark.slow
+
 SCENARIO = """
 kind = "trirotor.scenario"
 name = "browser_check"
