@@ -57,10 +57,25 @@ ADAPTER_C = r"""
 #ifndef DIRECT_STUB
 #include "model.h"
 static int st(ModelStatus s) { return s == MODEL_OK ? 0 : 3; }
+/* SLOTS: the stored variables' places in the model struct by value reference (made from the FMU's
+ * model description by direct_slots(); a variable that is not stored is an error here) */
+static double *slot(TriRotorModel *m, unsigned int vr) { switch (vr) { SLOTS default: return NULL; } }
 int direct_set_real(void *c, const unsigned int vr[], size_t n, const double v[])
-{ size_t i; for (i = 0; i < n; i++) { if (model_set_real((TriRotorModel *)c, vr[i], v[i]) != MODEL_OK) return 3; } return 0; }
+{ size_t i; for (i = 0; i < n; i++) { double *s = slot((TriRotorModel *)c, vr[i]); if (!s) return 3; *s = v[i]; } return 0; }
+/* TORQUE(vr): the body torque output (0, 1, 2 for tau_phi, tau_theta, tau_psi) or -1 */
+static int torque(unsigned int vr) { switch (vr) { TORQUES default: return -1; } }
 int direct_get_real(void *c, const unsigned int vr[], size_t n, double v[])
-{ size_t i; for (i = 0; i < n; i++) { if (model_get_real((const TriRotorModel *)c, vr[i], &v[i]) != MODEL_OK) return 3; } return 0; }
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        double *s = slot((TriRotorModel *)c, vr[i]), tau[3];
+        int k = torque(vr[i]);
+        if (k >= 0) { model_torques((const TriRotorModel *)c, tau); v[i] = tau[k]; continue; }
+        if (!s) return 3;
+        v[i] = *s;
+    }
+    return 0;
+}
 int direct_set_states(void *c, const double x[], size_t n) { (void)n; model_set_states((TriRotorModel *)c, x); return 0; }
 int direct_get_derivatives(void *c, double dx[], size_t n) { (void)n; return st(model_derivatives((const TriRotorModel *)c, dx)); }
 unsigned long direct_sizeof(void) { return (unsigned long)sizeof(TriRotorModel); }
@@ -108,13 +123,37 @@ def max_rel(got: np.ndarray, want: np.ndarray) -> float:
     return float(rel.max()) if rel.size else 0.0
 
 
+def direct_slots(fmu: Path) -> tuple[str, str]:
+    """``case VR: return &m->field;`` for every stored variable of the plant FMU (model.h's struct:
+    states x[], inputs f[], alpha, tau_d[], h[], the parameters, the initial state x0[]), and
+    ``case VR: return k;`` for the torque outputs tau_phi, tau_theta, tau_psi (model_torques)."""
+    from fmpy import read_model_description
+
+    axes, states = ("phi", "theta", "psi"), ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot",
+                                             "f1_motor", "f2_motor", "f3_motor", "alpha_servo")
+    fields = {name: f"x[{i}]" for i, name in enumerate(states)}
+    fields.update({f"f{i + 1}": f"f[{i}]" for i in range(3)})
+    fields.update({f"tau_d_{a}": f"tau_d[{i}]" for i, a in enumerate(axes)})
+    fields.update({f"h_{a}": f"h[{i}]" for i, a in enumerate(axes)})
+    fields.update({f"{s}_0": f"x0[{i}]" for i, s in enumerate(states[:6])})
+    fields.update({n: n for n in ("alpha", "Ix", "Iy", "Iz", "l1", "l2", "l3", "pitch_limit", "cs_max_step", "f_min",
+                                  "f_max", "tau_motor", "alpha_min", "alpha_max", "alpha_rate_max", "tau_servo")})
+    md = read_model_description(str(fmu))
+    torques = {f"tau_{a}": i for i, a in enumerate(axes)}
+    return (" ".join(f"case {v.valueReference}u: return &m->{fields[v.name]};"
+                     for v in md.modelVariables if v.name in fields),
+            " ".join(f"case {v.valueReference}u: return {torques[v.name]};"
+                     for v in md.modelVariables if v.name in torques))
+
+
 def direct_library(fmu: Path, build_dir: Path, stub: bool) -> ctypes.CDLL:
     """loop.c, smc_tde.c, thrust_allocation.c + the adapters (+ the FMU's model.c unless ``stub``),
     built and loaded."""
     loop_h, loop_c, smc_h, smc_c, alloc_h, alloc_c = ne.native_sources()
     src = build_dir / ("direct-stub" if stub else "direct-model")
     src.mkdir(parents=True, exist_ok=True)
-    (src / "direct_plant.c").write_text(ADAPTER_C)
+    slots, torques = direct_slots(fmu)
+    (src / "direct_plant.c").write_text(ADAPTER_C.replace("SLOTS", slots).replace("TORQUES", torques))
     sources = [loop_c, smc_c, alloc_c, src / "direct_plant.c"]
     depends = [loop_h, smc_h, alloc_h]
     if not stub:
