@@ -50,6 +50,7 @@ from trirotor.spec.scenario import (
     parse_scenario,
     read_toml,
     require_kind,
+    resolve_data_path,
 )
 from trirotor.spec.schema import StrictModel, check_folder_name, did_you_mean
 from trirotor.spec.plugins import local_import_closure
@@ -386,7 +387,7 @@ class Sweep(_Strict):
         folder = self._base_path.parent
         names = [t["file"] for t in table_dicts(self._base_data)]
         names += [v for d in self.grid if d.path.endswith("file") for v in d.values if isinstance(v, str)]
-        out = {n: _resolve(folder, n) for n in names}
+        out = {n: resolve_data_path(folder, n) for n in names}
         plant = self._base_data.get("plant", {})
         if isinstance(plant, dict) and isinstance(plant.get("fmu"), str) and plant["fmu"] not in ("fmi2", "fmi3"):
             out[plant["fmu"]] = folder / plant["fmu"]
@@ -533,15 +534,6 @@ def table_dicts(data: Any) -> Iterator[dict]:
             stack.extend(node.values())
         elif isinstance(node, list):
             stack.extend(node)
-
-
-def _resolve(folder: Path, name: str) -> Path:
-    """A table path as the signals resolve it: ``~`` expanded, relative to the scenario's folder."""
-    try:
-        p = Path(name).expanduser()
-    except RuntimeError:
-        p = Path(name)
-    return p if p.is_absolute() else folder / p
 
 
 def _file_sha256(path: Path) -> str:
