@@ -44,7 +44,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.fmi3 import FMU3Slave
 
-from trirotor.fmi.fmu_build import FMU_SRC, FmuBuildError, platform_folder
+from trirotor.fmi.fmu_build import FMU_SRC, FmuBuildError, add_zip_member, platform_folder
 from trirotor.fmi.plant import FmuFileMissing, FmuUnavailable, status_text
 from trirotor_control import cbuild
 from trirotor_control.cbuild import default_build_dir
@@ -72,7 +72,6 @@ CONTROLLER_SRC: Path = FMU_SRC / "controller"
 #: Relative to fmu_src/, shipped flat in sources/ (smc_tde.c too: law.c includes it).
 _WRAPPER_HEADERS = ("controller/config.h", "fmi/instance.h", "fmi/trig.h")
 _STAMP_PREFIX = b"trirotor-controller-fmu-build sha256="
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 # ---- build -------------------------------------------------------------------------------------
@@ -183,12 +182,6 @@ def _binary_folder(v: _Variant) -> str:
     return platform_folder(v.fmi_version)
 
 
-def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> None:
-    info = zipfile.ZipInfo(arcname, date_time=_ZIP_DATE)
-    info.compress_type = zipfile.ZIP_DEFLATED
-    info.external_attr = (0o100000 | mode) << 16
-    zf.writestr(info, data)
-
 
 def _compile(v: _Variant, library: Path) -> None:
     sources, args = _compile_args(v, FMU_SRC, C_SOURCE_DIR, FMU_SRC / "include")
@@ -197,15 +190,15 @@ def _compile(v: _Variant, library: Path) -> None:
 
 def _write_zip(v: _Variant, partial: Path, library: Path, stamp: bytes) -> None:
     with zipfile.ZipFile(partial, "w") as zf:
-        _add(zf, "modelDescription.xml", (CONTROLLER_SRC / v.model_description).read_bytes())
-        _add(zf, f"binaries/{_binary_folder(v)}/{library.name}", library.read_bytes(), 0o755)
+        add_zip_member(zf, "modelDescription.xml", (CONTROLLER_SRC / v.model_description).read_bytes())
+        add_zip_member(zf, f"binaries/{_binary_folder(v)}/{library.name}", library.read_bytes(), 0o755)
         for path in (*_law_sources(), *(FMU_SRC / n for n in (*v.wrapper_sources, *_WRAPPER_HEADERS)),
                      *(FMU_SRC / "include" / h for h in v.fmi_headers)):
-            _add(zf, f"sources/{path.name}", path.read_bytes())
+            add_zip_member(zf, f"sources/{path.name}", path.read_bytes())
         if v.fmi_version == "3.0":
-            _add(zf, "sources/buildDescription.xml", _build_description(v))
+            add_zip_member(zf, "sources/buildDescription.xml", _build_description(v))
         for path in sorted((CONTROLLER_SRC / "documentation").glob("*")):
-            _add(zf, f"documentation/{path.name}", path.read_bytes())
+            add_zip_member(zf, f"documentation/{path.name}", path.read_bytes())
         zf.comment = stamp
 
 

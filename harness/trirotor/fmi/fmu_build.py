@@ -43,6 +43,7 @@ from trirotor_control import cbuild
 from trirotor_control.cbuild import default_build_dir
 
 __all__ = [
+    "add_zip_member",
     "COMPILE_FLAGS",
     "FMU_SRC",
     "FmuBuildError",
@@ -220,9 +221,12 @@ def _check_description(variant: FmuVariant, src: Path) -> None:
             raise FmuBuildError(f"buildDescription.xml lists {listed}, the build compiles {variant.shipped_sources}")
 
 
-def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> None:
+def add_zip_member(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644,
+                   stored: bool = False) -> None:
+    """One file into an FMU or SSP archive, reproducibly: a fixed timestamp, Unix permissions
+    ``mode``, deflated (``stored``: as is, for a member that is a zip already)."""
     info = zipfile.ZipInfo(arcname, date_time=_ZIP_DATE)
-    info.compress_type = zipfile.ZIP_DEFLATED
+    info.compress_type = zipfile.ZIP_STORED if stored else zipfile.ZIP_DEFLATED
     info.external_attr = (0o100000 | mode) << 16
     zf.writestr(info, data)
 
@@ -257,12 +261,12 @@ def build_fmu(build_dir: Path | str | None = None, force: bool = False, variant:
         _compile(spec, src, library)
         partial = tmp / f"{spec.file_name}.partial"
         with zipfile.ZipFile(partial, "w") as zf:
-            _add(zf, "modelDescription.xml", (src / spec.model_description).read_bytes())
-            _add(zf, f"binaries/{platform_dir}/{library.name}", library.read_bytes(), 0o755)
+            add_zip_member(zf, "modelDescription.xml", (src / spec.model_description).read_bytes())
+            add_zip_member(zf, f"binaries/{platform_dir}/{library.name}", library.read_bytes(), 0o755)
             for name in (*spec.c_sources, *CORE_HEADERS, *spec.fmi_headers, *spec.extra_sources):
-                _add(zf, f"sources/{Path(name).name}", (src / name).read_bytes())
+                add_zip_member(zf, f"sources/{Path(name).name}", (src / name).read_bytes())
             for name in DOCUMENTATION:
-                _add(zf, name, (src / name).read_bytes())
+                add_zip_member(zf, name, (src / name).read_bytes())
             zf.comment = stamp
         cbuild.publish(partial, fmu)
     return fmu

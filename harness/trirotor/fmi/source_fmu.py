@@ -34,7 +34,7 @@ from typing import Mapping, Sequence
 
 from trirotor_control import cbuild
 
-from trirotor.fmi.fmu_build import FMU_SRC, FmuBuildError, default_build_dir
+from trirotor.fmi.fmu_build import FMU_SRC, FmuBuildError, add_zip_member, default_build_dir
 
 __all__ = ["SOURCE_IDENTIFIER", "SOURCE_OUTPUTS", "SOURCE_SRC", "TABLE_FILE", "ensure_source_fmu",
            "write_signal_table"]
@@ -56,7 +56,6 @@ _VARIANTS = {
 }
 _HEADERS = ("source/config.h", "fmi/instance.h")
 _STAMP_PREFIX = b"trirotor-source-fmu-build sha256="
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 def _variant(fmi_version: str) -> tuple[str, str, str, str]:
@@ -93,12 +92,6 @@ def _stamp(fmi_version: str) -> bytes:
     return _STAMP_PREFIX + h.hexdigest().encode()
 
 
-def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, mode: int = 0o644) -> None:
-    info = zipfile.ZipInfo(arcname, date_time=_ZIP_DATE)
-    info.compress_type = zipfile.ZIP_DEFLATED
-    info.external_attr = (0o100000 | mode) << 16
-    zf.writestr(info, data)
-
 
 def _build_template(fmi_version: str, build_dir: Path) -> Path:
     """The FMU without its table in ``build_dir`` (compiled when a source changed)."""
@@ -119,11 +112,11 @@ def _build_template(fmi_version: str, build_dir: Path) -> Path:
                                       include_dirs=(FMU_SRC / "include", FMU_SRC / "source", FMU_SRC / "fmi"))
         partial = Path(tmp) / "template.partial"
         with zipfile.ZipFile(partial, "w") as zf:
-            _add(zf, "modelDescription.xml", (SOURCE_SRC / description).read_bytes())
-            _add(zf, f"binaries/{_binary_folder(fmi_version)}/{library.name}", library.read_bytes(), 0o755)
+            add_zip_member(zf, "modelDescription.xml", (SOURCE_SRC / description).read_bytes())
+            add_zip_member(zf, f"binaries/{_binary_folder(fmi_version)}/{library.name}", library.read_bytes(), 0o755)
             for name in (*_sources(fmi_version), *_HEADERS):
-                _add(zf, f"sources/{Path(name).name}", (FMU_SRC / name).read_bytes())
-            _add(zf, "documentation/index.html", (SOURCE_SRC / "documentation" / "index.html").read_bytes())
+                add_zip_member(zf, f"sources/{Path(name).name}", (FMU_SRC / name).read_bytes())
+            add_zip_member(zf, "documentation/index.html", (SOURCE_SRC / "documentation" / "index.html").read_bytes())
             zf.comment = stamp
         os.replace(partial, template)
     return template
@@ -182,6 +175,6 @@ def ensure_source_fmu(table: Path | str | tuple[Sequence[float], Mapping[str, Se
         with zipfile.ZipFile(template) as src, zipfile.ZipFile(partial, "w") as zf:
             for info in src.infolist():
                 zf.writestr(info, src.read(info))
-            _add(zf, f"resources/{TABLE_FILE}", csv.read_bytes())
+            add_zip_member(zf, f"resources/{TABLE_FILE}", csv.read_bytes())
         os.replace(partial, fmu)
     return fmu

@@ -39,6 +39,7 @@ from typing import Mapping, Sequence
 
 from fmpy import read_model_description
 
+from trirotor.fmi.fmu_build import add_zip_member
 from trirotor.fmi.plant import FmuFileMissing
 
 __all__ = ["PARAMETER_SET", "SspComponent", "SspConnection", "SspError", "fmpy_parameter_set", "write_ssp"]
@@ -49,7 +50,6 @@ SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 #: The name of every component's parameter set (ecos: ``sim.init(parameter_set=PARAMETER_SET)``).
 PARAMETER_SET = "scenario"
-_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 Value = float | int | bool
 
@@ -205,12 +205,6 @@ def _check_connections(components: Sequence[SspComponent], connections: Sequence
         fed.add((w.end_element, w.end_connector))
 
 
-def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, stored: bool = False) -> None:
-    info = zipfile.ZipInfo(arcname, date_time=_ZIP_DATE)
-    info.compress_type = zipfile.ZIP_STORED if stored else zipfile.ZIP_DEFLATED  # an FMU is a zip already
-    info.external_attr = 0o100644 << 16
-    zf.writestr(info, data)
-
 
 def write_ssp(path: Path | str, name: str, components: Sequence[SspComponent], connections: Sequence[SspConnection],
               *, stop_time: float, step_size: float, description: str = "") -> Path:
@@ -238,11 +232,11 @@ def write_ssp(path: Path | str, name: str, components: Sequence[SspComponent], c
     with tempfile.TemporaryDirectory(dir=path.parent, prefix=".ssp-") as tmp:
         partial = Path(tmp) / path.name
         with zipfile.ZipFile(partial, "w") as zf:
-            _add(zf, "SystemStructure.ssd", ssd)
+            add_zip_member(zf, "SystemStructure.ssd", ssd)
             for c in components:
-                _add(zf, f"resources/{c.fmu.name}", Path(c.fmu).read_bytes(), stored=True)
+                add_zip_member(zf, f"resources/{c.fmu.name}", Path(c.fmu).read_bytes(), stored=True)
                 if c.values:
-                    _add(zf, f"resources/{c.name}.ssv", _parameter_set(c, variables[c.name]))
+                    add_zip_member(zf, f"resources/{c.name}.ssv", _parameter_set(c, variables[c.name]))
         os.replace(partial, path)
     return path
 
