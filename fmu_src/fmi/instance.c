@@ -378,30 +378,40 @@ static int type_accepts(const Instance *inst, VarType asked, VarType type)
     return type == asked || (inst->fmi_version == 2 && asked == TYPE_INTEGER && type == TYPE_ENUMERATION);
 }
 
-/* Pointers, the type and every value reference of a Get or Set. */
+/* 1 when the model has a variable of the type asked for (an error message's case only). */
+static int has_type(const Instance *inst, VarType type)
+{
+    unsigned int r;
+    for (r = 0; r < VR_COUNT; r++) {
+        const Variable *v = inst_variable(inst, r);
+        if (v != NULL && type_accepts(inst, type, v->type)) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* Pointers, the type and every value reference of a Get or Set. The scan over all variables is
+ * made only when a reference is refused (it was a third of a Model Exchange step's time). */
 static Status check_access(Instance *inst, const char *function, VarType type, const char *type_name,
                            const unsigned int vr[], size_t nvr, const void *value)
 {
-    unsigned int r;
     size_t i;
-    int any = 0;
     REQUIRE_POINTER(vr)
     REQUIRE_POINTER(value)
-    for (r = 0; r < VR_COUNT; r++) {
-        any |= inst_variable(inst, r) != NULL && type_accepts(inst, type, inst_variable(inst, r)->type);
-    }
-    if (!any) {
-        return op_no_variables(inst, function, type_name, vr, nvr, value);
-    }
     for (i = 0; i < nvr; i++) {
         const Variable *v = inst_variable(inst, vr[i]);
+        if (v != NULL && type_accepts(inst, type, v->type)) {
+            continue;
+        }
+        if (!has_type(inst, type)) {
+            return op_no_variables(inst, function, type_name, vr, nvr, value);
+        }
         if (v == NULL) {
             return inst_fail(inst, "%s: unknown value reference %u (vr[%lu]).", function, vr[i], (unsigned long)i);
         }
-        if (!type_accepts(inst, type, v->type)) {
-            return inst_fail(inst, "%s: %s (vr %u) is %s variable, not %s.", function, v->name, vr[i],
-                             type_articles[v->type], type_name);
-        }
+        return inst_fail(inst, "%s: %s (vr %u) is %s variable, not %s.", function, v->name, vr[i],
+                         type_articles[v->type], type_name);
     }
     return STATUS_OK;
 }
