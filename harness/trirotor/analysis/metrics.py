@@ -478,47 +478,80 @@ def _nonfinite_or(values: np.ndarray, fallback: str) -> str:
 
 def undefined_reasons(result: Trajectory, metrics: dict[str, Any], law: SlidingLaw | None = None) -> dict[str, dict[str, str]]:
     """Why each undefined (None) metric of ``metrics`` is undefined, per axis: ``{"phi":
-    {"reaching_margin": "..."}}``; a defined metric has no entry. ``law`` as for compute_metrics."""
+    {"reaching_margin": "..."}}``; a defined metric has no entry. ``law`` as for compute_metrics.
+    Only the undefined metrics' reasons are worked out (each reads whole columns)."""
+    out: dict[str, dict[str, str]] = {a: {} for a in AXES}
+    missing = {a: [k for k, v in metrics.get(a, {}).items() if v is None] for a in AXES}
+    if not any(missing.values()):
+        return out  # nothing undefined: no reason to find (a sweep's usual run)
     sc = result.scenario
     law = law if law is not None else scenario_law(sc)
-    out: dict[str, dict[str, str]] = {a: {} for a in AXES}
     if result.data.shape[0] == 0:
         why = f"the run recorded no sample ({result.status}" + (f": {result.message})" if result.message else ")")
-        return {a: {k: why for k, v in metrics.get(a, {}).items() if v is None} for a in AXES}
-    t = result.column("time")
-    sel = t >= sc.metrics.start_time - 1e-12
+        return {a: {k: why for k in missing[a]} for a in AXES}
+    sel = result.column("time") >= sc.metrics.start_time - 1e-12
     for i, a in enumerate(AXES):
-        e = result.column(a) - result.column(f"{a}_ref")
-        S = result.column(f"S_{a}")
-        h_hat = result.column(f"h_hat_{a}")
-        reasons: dict[str, str] = {}
-        no_sample = "no sample at or after metrics.start_time"
-        for k in ("rms_error", "iae", "itae", "max_error", "final_error"):
-            reasons[k] = _nonfinite_or(e[sel] if k != "final_error" else e[-1:], no_sample)
-        band = sc.metrics.settling_band
-        reasons["settling_time"] = _nonfinite_or(
-            e, f"|e| is outside the settling band (+-{band:g} rad) at the last sample: the axis never settled")
-        if law is None:
-            reasons["reaching_time"] = bound_17_applicability(sc, None) or "no sliding-mode law"
-        elif np.all(np.isnan(S)):
-            reasons["reaching_time"] = "the controller records no S (declare it in telemetry)"
-        else:
-            reasons["reaching_time"] = (f"S never reached |S| <= K Ts = {law.K[i] * sc.Ts:g} rad/s nor changed "
-                                        "sign during the run")
-        why_bound = bound_17_applicability(sc, law) if law is not None else reasons["reaching_time"]
-        if why_bound is None and law is not None:
-            delta = float(_delta(law.L, _rows(result, [f"h_{x}" for x in AXES]), t)[i])
-            why_bound = (f"the gain condition (16) fails: K = {law.K[i]:g} <= delta = L max|dh/dt| = {delta:.4g} "
-                         "rad/s^2 (no finite-time guarantee)") if law.K[i] <= delta else "S(0) is not finite"
-        reasons["reaching_bound"] = why_bound
-        m = metrics.get(a, {})
-        reasons["reaching_margin"] = reasons["reaching_time"] if m.get("reaching_time") is None else why_bound
-        for k in ("control_tv", "peak_torque"):
-            reasons[k] = _nonfinite_or(result.column(f"tau_{a}"), "no applied torque recorded")
-        reasons["h_error_rms"] = ("the controller records no h_hat (declare it in telemetry)"
-                                  if np.all(np.isnan(h_hat)) else _nonfinite_or(h_hat[sel], no_sample))
-        out[a] = {k: reasons.get(k, "undefined") for k, v in m.items() if v is None}
+        reasons = _AxisReasons(result, sc, law, i, a, sel, metrics.get(a, {}))
+        out[a] = {k: reasons.why(k) for k in missing[a]}
     return out
+
+
+class _AxisReasons:
+    """The reasons of one axis's undefined metrics, each worked out when asked (and once)."""
+
+    NO_SAMPLE = "no sample at or after metrics.start_time"
+
+    def __init__(self, result: Trajectory, sc: Scenario, law: SlidingLaw | None, i: int, axis: str,
+                 sel: np.ndarray, m: dict[str, Any]):
+        self.result, self.sc, self.law, self.i, self.axis, self.sel, self.m = result, sc, law, i, axis, sel, m
+        self._known: dict[str, str] = {}
+
+    def why(self, key: str) -> str:
+        if key not in self._known:
+            self._known[key] = self._reason(key)
+        return self._known[key]
+
+    def _error(self) -> np.ndarray:
+        return self.result.column(self.axis) - self.result.column(f"{self.axis}_ref")
+
+    def _reason(self, key: str) -> str:
+        a, sc, law = self.axis, self.sc, self.law
+        if key in ("rms_error", "iae", "itae", "max_error"):
+            return _nonfinite_or(self._error()[self.sel], self.NO_SAMPLE)
+        if key == "final_error":
+            return _nonfinite_or(self._error()[-1:], self.NO_SAMPLE)
+        if key == "settling_time":
+            return _nonfinite_or(self._error(), f"|e| is outside the settling band (+-{sc.metrics.settling_band:g} "
+                                                "rad) at the last sample: the axis never settled")
+        if key == "reaching_time":
+            if law is None:
+                return bound_17_applicability(sc, None) or "no sliding-mode law"
+            if np.all(np.isnan(self.result.column(f"S_{a}"))):
+                return "the controller records no S (declare it in telemetry)"
+            return (f"S never reached |S| <= K Ts = {law.K[self.i] * sc.Ts:g} rad/s nor changed "
+                    "sign during the run")
+        if key == "reaching_bound":
+            return self._why_bound()
+        if key == "reaching_margin":
+            return self.why("reaching_time") if self.m.get("reaching_time") is None else self._why_bound()
+        if key in ("control_tv", "peak_torque"):
+            return _nonfinite_or(self.result.column(f"tau_{a}"), "no applied torque recorded")
+        if key == "h_error_rms":
+            h_hat = self.result.column(f"h_hat_{a}")
+            return ("the controller records no h_hat (declare it in telemetry)"
+                    if np.all(np.isnan(h_hat)) else _nonfinite_or(h_hat[self.sel], self.NO_SAMPLE))
+        return "undefined"
+
+    def _why_bound(self) -> str:
+        sc, law, i = self.sc, self.law, self.i
+        if law is None:
+            return self.why("reaching_time")
+        why = bound_17_applicability(sc, law)
+        if why is not None:
+            return why
+        delta = float(_delta(law.L, _rows(self.result, [f"h_{x}" for x in AXES]), self.result.column("time"))[i])
+        return (f"the gain condition (16) fails: K = {law.K[i]:g} <= delta = L max|dh/dt| = {delta:.4g} "
+                "rad/s^2 (no finite-time guarantee)") if law.K[i] <= delta else "S(0) is not finite"
 
 
 @dataclass(frozen=True)
