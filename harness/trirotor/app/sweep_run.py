@@ -28,6 +28,7 @@ import functools
 import hashlib
 import io
 import json
+import multiprocessing.util
 import os
 import pickle
 import shutil
@@ -100,6 +101,8 @@ def worker_simulator(fmu_path: str, fmu_sha: str):
             _SIMULATORS.pop(old).close()
         if not _SIMULATORS:
             atexit.register(_close_simulators)
+            # a forked worker ends in os._exit (no atexit): multiprocessing's finalizers still run
+            multiprocessing.util.Finalize(None, _close_simulators, exitpriority=10)
         sim = Simulator(Path(fmu_path))
         if sim.plant.sha256 != fmu_sha:
             sim.close()
@@ -428,17 +431,38 @@ def probe_scheduler(address: str, timeout: float | None = None) -> None:
 CLUSTER_START_TRIES = 3
 
 
+def worker_start_method() -> str:
+    """How the local cluster's worker processes start: ``fork`` where the platform has it (a
+    forked worker has the harness, numpy and the FMU's library already imported: the cluster is up
+    in ~0.2 s instead of ~1.7 s of fresh interpreters on a 2-core machine), else ``spawn``. The
+    environment variable TRIROTOR_WORKER_START (``fork``, ``spawn``, ``forkserver``) chooses."""
+    import multiprocessing
+
+    methods = multiprocessing.get_all_start_methods()
+    asked = os.environ.get("TRIROTOR_WORKER_START", "").strip().lower()
+    if asked:
+        if asked not in methods:
+            raise SweepRefused(f"TRIROTOR_WORKER_START = {asked!r}: this platform starts processes with "
+                               f"{', '.join(methods)}")
+        return asked
+    return "fork" if sys.platform.startswith("linux") and "fork" in methods else "spawn"
+
+
 def _local_cluster(workers: int | None):
     import logging
 
+    import dask
     import distributed
 
     n = workers if workers else (os.cpu_count() or 1)
     last: BaseException | None = None
+    method = worker_start_method()
     for attempt in range(1, CLUSTER_START_TRIES + 1):
         try:
-            return distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            dashboard_address=":0", silence_logs=logging.ERROR)
+            # (a worker the nanny restarts later starts with Dask's default, spawn: slower, the same)
+            with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+                return distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                dashboard_address=":0", silence_logs=logging.ERROR)
         except Exception as exc:  # noqa: BLE001 - a worker process died while the cluster started
             last = exc
             if attempt < CLUSTER_START_TRIES:
