@@ -186,13 +186,14 @@ def main(argv=None) -> int:
         fig_wall, fig_cpu = figures_time(ROOT / "scenarios" / "sweep_inertia_mismatch.toml", tmp / "shipped")
         lim_end = c_limit(args.workers, args.limit_s, "direct", tmp / "build")  # again: did the load move?
     load1 = os.getloadavg()
+    lim_start, lim = lim, 0.5 * (lim + lim_end)  # the fractions are of the mean: the load may move
 
     def pct(v: float) -> str:
         return f"{100 * v / lim:.0f} %"
 
     print(f"\nC limit (bare C closed loop of paper_tracking, model called directly), {args.workers} cores: "
-          f"**{lim:,.0f} runs/s** ({1e3 * args.workers / lim:.2f} ms a run a core); measured again at the end: "
-          f"{lim_end:,.0f} runs/s")
+          f"**{lim:,.0f} runs/s** ({1e3 * args.workers / lim:.2f} ms a run a core), the mean of "
+          f"{lim_start:,.0f} runs/s at the start and {lim_end:,.0f} at the end; every fraction below is of the mean")
     print(f"C loop through the FMU, restarted in C between runs (NativeEngine.run_batch of 64 runs, no metrics): "
           f"{lim_fmu:,.0f} runs/s ({pct(lim_fmu)} of the C limit)\n")
     print("| paper_tracking, plant.Ix drawn, native | runs | end to end [runs/s] | of the C limit | "
@@ -205,8 +206,9 @@ def main(argv=None) -> int:
     print(f"| shipped sweep_inertia_mismatch (6 dimensions drawn), figures off | {shipped['n']} | "
           f"{shipped['end_to_end']:,.0f} | {pct(shipped['end_to_end'])} | {shipped['running']:,.0f} | "
           f"{pct(shipped['running'])} | {shipped['startup']:.2f} | {shipped['wall']:.1f} |")
-    print(f"\n10^5 runs at the batched sweep's end-to-end rate: {1e5 / new['end_to_end']:.0f} s "
-          f"(one at a time: {1e5 / old['end_to_end']:.0f} s)" if old else "")
+    print(f"\n10^5 runs at the batched sweep's end-to-end rate: {1e5 / new['end_to_end']:.0f} s"
+          + (f" (one at a time: {1e5 / old['end_to_end']:.0f} s)" if old else "")
+          + f"; at the C limit: {1e5 / lim:.0f} s")
     print(f"Figures of the 200-run shipped sweep (write_figures, 10 PNG), best of 3: {fig_wall:.2f} s wall, "
           f"{fig_cpu:.2f} s CPU")
     print(f"Load average at the end: {load1[0]:.1f} {load1[1]:.1f} {load1[2]:.1f}")

@@ -418,3 +418,30 @@ def test_a_workers_batch_gives_the_rows_of_each_run_alone(tmp_path, fmu, runs):
 def test_a_workers_batch_gives_the_rows_of_each_run_alone_for_the_whole_sweep(tmp_path, fmu):
     """The slow sibling: all 200 runs of the shipped inertia sweep."""
     test_a_workers_batch_gives_the_rows_of_each_run_alone(tmp_path, fmu, 200)
+
+
+# --------------------------------------------------------------------------------------------
+# How the local workers start
+# --------------------------------------------------------------------------------------------
+
+def test_worker_start_method_forks_on_linux_and_can_be_chosen(monkeypatch):
+    from trirotor.app.sweep_run import SweepRefused, worker_start_method
+
+    monkeypatch.delenv("TRIROTOR_WORKER_START", raising=False)
+    assert worker_start_method() == ("fork" if sys.platform.startswith("linux") else "spawn")
+    monkeypatch.setenv("TRIROTOR_WORKER_START", " Spawn ")
+    assert worker_start_method() == "spawn"
+    monkeypatch.setenv("TRIROTOR_WORKER_START", "vfork")
+    with pytest.raises(SweepRefused, match="TRIROTOR_WORKER_START = 'vfork'"):
+        worker_start_method()
+
+
+@pytest.mark.slow
+def test_forked_and_spawned_workers_give_the_same_rows(tmp_path, fmu, monkeypatch):
+    sweep = load_sweep(write_sweep(tmp_path))
+    rows = {}
+    for method in ("fork", "spawn"):
+        monkeypatch.setenv("TRIROTOR_WORKER_START", method)
+        out = run_sweep(sweep, tmp_path / method, fmu, workers=2, figures=False, progress=False)
+        rows[method] = comparable(out.rows)
+    assert len(rows["fork"]) == 6 and rows["fork"] == rows["spawn"]
