@@ -427,6 +427,17 @@ def _stacked(datas: list[np.ndarray]) -> np.ndarray:
     return np.stack(datas)
 
 
+def _by_column(data: np.ndarray) -> np.ndarray:
+    """(R, n, w) ``data`` with each column contiguous (a view of an (R, w, n) copy): the metrics
+    read columns, and every operation on a column strided by a row of w doubles costs more than
+    the one copy (paper_tracking: 1.2-1.7 ms of metrics a run against 1.0 + 0.09 ms). The values
+    are the same: elementwise operations do not depend on the layout, and every reduction is made
+    on contiguous rows in either case."""
+    if data.shape[1] < 2 or data.strides[1] == data.itemsize:
+        return data
+    return np.ascontiguousarray(data.transpose(0, 2, 1)).transpose(0, 2, 1)
+
+
 #: Samples (runs x samples a run) computed at once: the arrays stay in the cache. Measured on
 #: paper_tracking (3,334 samples a run), 16 runs at once cost more per run than one at a time (the
 #: arithmetic is the work there, and 16 runs' arrays no longer fit in the cache); short runs gain from
@@ -454,7 +465,7 @@ def compute_metrics_batch(results: Sequence[Trajectory],
         others = [[i] for i in idx if i not in set(same)]  # the same length, other sample times
         step = max(1, BATCH_SAMPLES // len(t))
         for part in [*(same[j:j + step] for j in range(0, len(same), step)), *others]:
-            runs = _Runs([results[i].scenario for i in part], _stacked([results[i].data for i in part]),
+            runs = _Runs([results[i].scenario for i in part], _by_column(_stacked([results[i].data for i in part])),
                          results[part[0]].columns)
             for i, m in zip(part, _metrics_of(runs, [laws[i] for i in part])):
                 out[i] = m
