@@ -445,3 +445,16 @@ def test_forked_and_spawned_workers_give_the_same_rows(tmp_path, fmu, monkeypatc
         out = run_sweep(sweep, tmp_path / method, fmu, workers=2, figures=False, progress=False)
         rows[method] = comparable(out.rows)
     assert len(rows["fork"]) == 6 and rows["fork"] == rows["spawn"]
+
+
+def test_a_drawn_controller_parameter_is_checked_in_every_run(tmp_path):
+    """The planning remembers SMC+TDE parameters already checked (by value): a run whose drawn
+    L is no multiple of Ts is refused, the valid ones around it are not."""
+    text = ('kind = "trirotor.sweep"\nbase = "base.toml"\n[[dimension]]\npath = "Ts"\n'
+            'values = [0.003, 0.004]\n[[dimension]]\npath = "controller.L"\nvalues = [0.006, 0.012]\n'
+            '[[dimension]]\npath = "plant.Ix"\nvalues = [0.03, 0.04]\n')
+    with pytest.raises(ScenarioError) as err:  # each value is valid alone; Ts = 0.004 with L = 0.006 is not
+        load_sweep(write_sweep(tmp_path, text))
+    problems = err.value.problems
+    assert [p.split(" (")[0] for p in problems] == ["run 4", "run 5"], problems
+    assert all("L must be a positive integer multiple of Ts" in p for p in problems)

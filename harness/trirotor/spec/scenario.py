@@ -865,6 +865,10 @@ def tde_delay(scenario: Scenario) -> float:
 
 def smc_tde_params(scenario: Scenario) -> SmcTdeParams:
     """The trirotor_control.SmcTdeParams of a scenario's smc_tde controller (raises ParameterError)."""
+    return SmcTdeParams(**_smc_tde_kwargs(scenario))
+
+
+def _smc_tde_kwargs(scenario: Scenario) -> dict[str, Any]:
     spec = scenario.controller
     nom = spec.nominal
     kwargs = dict(
@@ -876,7 +880,7 @@ def smc_tde_params(scenario: Scenario) -> SmcTdeParams:
         kwargs["phi_b"] = spec.phi_b
     if spec.tde_filter_tau is not None:
         kwargs["tde_filter_tau"] = spec.tde_filter_tau
-    return SmcTdeParams(**kwargs)
+    return kwargs
 
 
 #: Signals a planning's ``checked`` dict remembers (the first draws' unchanged ones; a drawn
@@ -903,7 +907,7 @@ def _check_buildable(sc: Scenario, checked: dict | None = None) -> list[str]:
                 if len(checked) < _CHECKED_SIGNALS_MAX:
                     checked[key] = found
             problems += found
-    problems += _check_controller(sc)
+    problems += _check_controller(sc, checked)
     problems += _check_requirements(sc)
     fmu = sc.plant.fmu
     if fmu not in ("fmi2", "fmi3") and not (sc.base_dir / fmu).is_file():
@@ -970,14 +974,23 @@ def _check_signal(sc: Scenario, group: str, name: str, spec: Any) -> list[str]:
     return []
 
 
-def _check_controller(sc: Scenario) -> list[str]:
+def _check_controller(sc: Scenario, checked: dict | None = None) -> list[str]:
     """The controller can be built: SMC+TDE parameters, or a plugin class that imports, satisfies
-    the protocol and accepts its params."""
+    the protocol and accepts its params. ``checked`` (see parse_scenario) holds the outcome of
+    SMC+TDE parameters already checked (by their repr: the same doubles)."""
     if isinstance(sc.controller, SmcTdeSpec):
-        try:
-            smc_tde_params(sc)
-        except ParameterError as exc:
-            return [f"controller: {exc}"]
+        kwargs = _smc_tde_kwargs(sc)
+        key = ("controller", repr(sorted(kwargs.items())))
+        found = checked.get(key) if checked is not None else None
+        if found is None:
+            try:
+                SmcTdeParams(**kwargs)
+                found = []
+            except ParameterError as exc:
+                found = [f"controller: {exc}"]
+            if checked is not None and len(checked) < _CHECKED_SIGNALS_MAX:
+                checked[key] = found
+        return list(found)
     elif isinstance(sc.controller, PythonControllerSpec):
         try:
             impl = check_controller_class(sc.controller.class_, sc.controller.params, sc.Ts, sc.base_dir)
