@@ -293,6 +293,26 @@ def test_a_batch_equals_each_run_alone_and_the_python_engine(engines) -> None:
     assert statuses.get("ok", 0) > 10 and statuses.get("diverged", 0) >= 1 and statuses.get("fmu-error", 0) >= 2, statuses
 
 
+def test_a_reused_block_gives_each_batch_the_rows_of_its_runs_alone(engines) -> None:
+    """run_batch(reuse=True) writes its rows where the previous such call wrote (a sweep worker's
+    batches): each call's rows are still those of its runs alone, a shorter batch in the same block."""
+    sim, native = engines
+    first = [_variant(**{"plant.Ix": 0.03 + 0.004 * i}) for i in range(5)]
+    first.insert(2, _variant(**{"bounds.max_abs_angle": 0.01, "initial.phi": 0.02}))  # diverged
+    second = [_variant(**{"plant.Iy": 0.05 + 0.003 * i, "initial.theta": 0.05}) for i in range(3)]
+    base = None
+    for part in (first, second):
+        batch = native.run_batch(part, reuse=True)
+        for sc, (data, status, message, _) in zip(part, batch):
+            alone, st_alone, msg_alone = native.run(sc)
+            assert (status, message) == (st_alone, msg_alone), sc.name
+            assert np.array_equal(data, alone, equal_nan=True), sc.name
+        if base is None:
+            base = batch[0][0]
+        elif batch[0][1] == "ok":
+            assert np.shares_memory(batch[0][0], base)  # the first call's block, written again
+
+
 @pytest.mark.slow
 def test_a_thousand_draws_in_batches_equal_each_run_alone_and_the_python_engine(engines) -> None:
     """The slow sibling: every run of the shipped sweeps plus perturbations, 1,000 in batches of 50."""

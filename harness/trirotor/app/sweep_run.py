@@ -151,7 +151,7 @@ def native_batch(sim: Simulator, scenarios: list, run_ids: list[int], schedules:
     for j in range(0, len(scenarios), NATIVE_BATCH):
         t0 = time.perf_counter()
         part, ids = scenarios[j:j + NATIVE_BATCH], run_ids[j:j + NATIVE_BATCH]
-        runs = engine.run_batch(part, schedules)
+        runs = engine.run_batch(part, schedules, reuse=True)  # the rows are done with before the next batch
         wall = (time.perf_counter() - t0) / len(part)
         trajectories = [Trajectory(sc, status, message, float(data[-1, 0]) if len(data) else 0.0, data, plant.sha256,
                                    wall, columns, engine="native") for sc, (data, status, message, columns) in zip(part, runs)]

@@ -263,6 +263,7 @@ class NativeEngine:
         self._restart = _Restart(*(ctypes.cast(getattr(plant.fmu.dll, n), _P).value for n in _RESTART_FUNCTIONS))
         self._start_vr = {n: vr(n) for n in STATES}
         self._keep: list = []  # what the struct(s) of the current call point into
+        self._reused: np.ndarray | None = None  # run_batch(reuse=True)'s block
         #: The columns of the rows the last :meth:`run` returned (:func:`native_columns`, less the
         #: tail tilt when the run failed before its actuation was made, as the Python master's).
         self.columns: tuple[str, ...] = COLUMNS
@@ -304,8 +305,8 @@ class NativeEngine:
         status, message = self._outcome(sc, result, data)
         return data, status, message
 
-    def run_batch(self, scenarios: Sequence[Scenario],
-                  schedules: dict | None = None) -> list[tuple[np.ndarray, str, str, tuple[str, ...]]]:
+    def run_batch(self, scenarios: Sequence[Scenario], schedules: dict | None = None,
+                  reuse: bool = False) -> list[tuple[np.ndarray, str, str, tuple[str, ...]]]:
         """Co-simulate every scenario of ``scenarios`` in one call into the C loop: per run (rows,
         status, message, columns), each exactly what :meth:`run` gives for it alone (rows, status,
         message and :attr:`columns`). The loop over the runs is C's (trn_run_batch): the FMU
@@ -317,7 +318,10 @@ class NativeEngine:
         rows of the runs of the same length and columns are one block (``rows[i]`` of a finished
         run is ``block[i]``, a view). A run whose outcome needs the FMU's log or the Python
         controller's words (an FMU or controller error), or whose set-up fails, is run again alone
-        with :meth:`run`. Raises NativeUnsupported when a scenario is not supported."""
+        with :meth:`run`. ``reuse``: the block is the one the previous call with ``reuse`` wrote
+        (when it is large enough), so the rows of that call are overwritten: for a caller that is
+        done with them (a sweep worker: no fresh 13 MB a batch, its pages faulted in and given
+        back). Raises NativeUnsupported when a scenario is not supported."""
         out: list = [None] * len(scenarios)
         for sc in scenarios:
             why = self.unsupported(sc)
@@ -332,7 +336,7 @@ class NativeEngine:
         elif len(schedules) > 8:  # a sweep's batches share a few (Ix drawn: one); drawn signals, many
             schedules.clear()
         for (n_samples, cols), idx in groups.items():
-            block = np.empty((len(idx), n_samples + 1, len(cols)))
+            block = self._block((len(idx), n_samples + 1, len(cols)), reuse and len(groups) == 1)
             self._batch(scenarios, idx, block, cols, schedules, out)
         for i, sc in enumerate(scenarios):
             if out[i] is None:  # redo alone: the single run's words (and its set-up's failure)
@@ -340,6 +344,17 @@ class NativeEngine:
                 out[i] = (data, status, message, self.columns)
         self.columns = out[-1][3] if out else self.columns
         return out
+
+    def _block(self, shape: tuple[int, int, int], reuse: bool) -> np.ndarray:
+        """An uninitialised (runs, samples, columns) block: the kept one's first rows when
+        ``reuse`` and it is large enough, else a new one (kept when ``reuse``)."""
+        kept = self._reused
+        if reuse and kept is not None and kept.shape[1:] == shape[1:] and kept.shape[0] >= shape[0]:
+            return kept[:shape[0]]
+        block = np.empty(shape)
+        if reuse:
+            self._reused = block
+        return block
 
     def _schedule(self, sc: Scenario, schedules: dict):
         """sample_inputs(sc) shared by the runs of a batch with the same references and inputs."""
