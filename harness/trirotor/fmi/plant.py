@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import collections
 import ctypes
+import functools
 import math
 import os
 import shutil
@@ -405,7 +406,10 @@ class ModelExchange(PlantFMU):
         ``n_states`` (default all ``nx``): x and dx are the first n_states states only; the others
         keep the values the FMU holds now (for inert states, :meth:`active_states`).
         ``derivs.same_time(t, x)`` is ``derivs(t, x, None, True)`` for a caller that knows (RK4's
-        second and third stage share their time), one branch and one call layer less."""
+        second and third stage share their time), one branch and one call layer less.
+        ``derivs.at(t, values, x0, ..., xn)`` and ``derivs.same(t, x0, ..., xn)`` are ``derivs`` and
+        ``derivs.same_time`` with the state as n separate floats, for a generated integrator that
+        holds the state in local variables: no list is built, one struct call writes the state."""
         raw, c, fail, calls = self._raw, self._c_ptr, self.fail, self.CALLS
         set_time, set_real, set_states, get_derivs = raw.SetTime, raw.SetReal, raw.SetContinuousStates, raw.GetDerivatives
         nx = ctypes.c_size_t(self.nx)
@@ -422,13 +426,16 @@ class ModelExchange(PlantFMU):
         set_time_name, set_real_name = calls["SetTime"], f"{calls['SetReal']}(disturbance)"
         set_states_name, get_derivs_name = calls["SetContinuousStates"], calls["GetDerivatives"]
 
+        def states_failed(t: float, state, st: int) -> Exception:
+            if not all(map(math.isfinite, state)):
+                return NonFiniteState(f"the state became non-finite at t={t:.6g} s")
+            return fail(f"{set_states_name} at t={t:.6g}", st)
+
         def derivs_same_time(t: float, state) -> list[float]:
             xs[:n] = state
             st = set_states(c, xs, nx)
             if st > 1:
-                if not all(map(math.isfinite, state)):
-                    raise NonFiniteState(f"the state became non-finite at t={t:.6g} s")
-                raise fail(f"{set_states_name} at t={t:.6g}", st)
+                raise states_failed(t, state, st)
             st = get_derivs(c, dx, nx)
             if st > 1:
                 raise fail(f"{get_derivs_name} at t={t:.6g}", st)
@@ -449,15 +456,21 @@ class ModelExchange(PlantFMU):
             xs[:n] = state  # as derivs_same_time, written out: one call layer less on the hot path
             st = set_states(c, xs, nx)
             if st > 1:
-                if not all(map(math.isfinite, state)):
-                    raise NonFiniteState(f"the state became non-finite at t={t:.6g} s")
-                raise fail(f"{set_states_name} at t={t:.6g}", st)
+                raise states_failed(t, state, st)
             st = get_derivs(c, dx, nx)
             if st > 1:
                 raise fail(f"{get_derivs_name} at t={t:.6g}", st)
             return read(dx)
 
+        scope = {"set_time": set_time, "set_real": set_real, "set_states": set_states, "get_derivs": get_derivs,
+                 "c": c, "t_arg": t_arg, "nd": nd, "vr": vr, "nd_arg": nd_arg, "buf": buf, "xs": xs, "dx": dx,
+                 "nx": nx, "read": read, "pack": struct.Struct(f"{n}d").pack_into, "fail": fail,
+                 "states_failed": states_failed, "set_time_name": set_time_name, "set_real_name": set_real_name,
+                 "get_derivs_name": get_derivs_name}
+        exec(_scalar_derivs_code(n, nd > 0), scope)  # noqa: S102 - our own generated source
         derivs.same_time = derivs_same_time  # type: ignore[attr-defined]  # (t, x): time and inputs kept
+        # Popped from their own globals (no reference cycle: freed by reference counting).
+        derivs.at, derivs.same = scope.pop("at"), scope.pop("same")  # type: ignore[attr-defined]  # the state as n floats
         return derivs
 
     def completed_step_function(self) -> Callable[[float, Sequence[float]], None]:
@@ -488,6 +501,47 @@ class ModelExchange(PlantFMU):
                            "not support (the tri-rotor plant has no events)")
 
         return completed
+
+
+@functools.lru_cache(maxsize=None)
+def _scalar_derivs_code(n: int, inputs: bool):
+    """:func:`_scalar_derivs_source` compiled once per process for each (n, inputs)."""
+    return compile(_scalar_derivs_source(n, inputs), f"<derivatives n={n}>", "exec")
+
+
+def _scalar_derivs_source(n: int, inputs: bool) -> str:
+    """Source of ``at(t, values, x0, ..., x{n-1})`` and ``same(t, x0, ...)`` (see
+    :meth:`ModelExchange.derivative_function`): the calls and checks of ``derivs`` and
+    ``derivs.same_time``, in the same order, with the state as n arguments written by one
+    ``struct.pack_into`` (about half the cost of a list built and copied in by slice assignment)."""
+    xs = ", ".join(f"x{i}" for i in range(n))
+    inputs_src = """\
+    if values is not None:
+        buf[:nd] = values
+    st = set_real(c, vr, nd_arg, buf)
+    if st > 1:
+        raise fail(set_real_name, st)
+""" if inputs else ""
+    states_src = f"""\
+    pack(xs, 0, {xs})
+    st = set_states(c, xs, nx)
+    if st > 1:
+        raise states_failed(t, ({xs},), st)
+    st = get_derivs(c, dx, nx)
+    if st > 1:
+        raise fail(f"{{get_derivs_name}} at t={{t:.6g}}", st)
+    return read(dx)
+"""
+    return f"""\
+def at(t, values, {xs}):
+    t_arg.value = t
+    st = set_time(c, t_arg)
+    if st > 1:
+        raise fail(f"{{set_time_name}}({{t}})", st)
+{inputs_src}{states_src}
+
+def same(t, {xs}):
+{states_src}"""
 
 
 class CoSimulation(PlantFMU):

@@ -12,6 +12,7 @@ stage. Implementations:
 
 from __future__ import annotations
 
+import functools
 import math
 import textwrap
 from typing import Callable, Protocol, Sequence
@@ -46,44 +47,59 @@ class Rk4:
     def _make(derivs: Derivs, Ts: float, m: int, stages, completed: Completed | None, nx: int):
         """``advance`` with the nx state components written out: the hot path, called once a sample,
         where a list comprehension over zip costs a quarter of the loop's time. The source is made
-        per (nx, m == 1, completed given) (the same operations, in the same order, as the textbook
-        per-component RK4): with one substep there is no loop over substeps, without a completed
-        call no test for it, and the stages that keep the time and inputs of the previous call use
-        ``derivs.same_time`` where the derivative function has it."""
-        same = getattr(derivs, "same_time", None) or (lambda t, x: derivs(t, x, None, True))
-        code = _rk4_source(nx, m == 1, completed is not None)
-        scope = {"derivs": derivs, "same": same, "h": Ts / m, "h2": 0.5 * (Ts / m), "h6": (Ts / m) / 6.0,
-                 "m": m, "stages": stages, "completed": completed, "no_stages": [None] * 3}
+        per (nx, m == 1, completed given, inputs varying) (the same operations, in the same order,
+        as the textbook per-component RK4): with one substep there is no loop over substeps, without
+        a completed call no test for it, without varying inputs no stage lookup. The stages call
+        ``derivs.at(t, values, x0, ...)`` and, where time and inputs are those of the previous
+        call, ``derivs.same(t, x0, ...)``: the stage state passes as floats, no list is built; a
+        derivative function without them is called through adapters that build the list."""
+        same_time = getattr(derivs, "same_time", None) or (lambda t, x: derivs(t, x, None, True))
+        at = getattr(derivs, "at", None) or (lambda t, values, *x: derivs(t, list(x), values))
+        same = getattr(derivs, "same", None) or (lambda t, *x: same_time(t, list(x)))
+        code = _rk4_code(nx, m == 1, completed is not None, stages is not None)
+        scope = {"at": at, "same": same, "h": Ts / m, "h2": 0.5 * (Ts / m), "h6": (Ts / m) / 6.0,
+                 "m": m, "stages": stages, "completed": completed}
         exec(code, scope)  # noqa: S102 - our own generated source, see _rk4_source
-        return scope["make"]()
+        # Out of its own globals: no reference cycle, so the run's stage list goes with the
+        # integrator by reference counting (in a cycle it waited for the collector, off in the loop).
+        return scope.pop("make")()
 
 
-def _rk4_source(nx: int, one_substep: bool = False, with_completed: bool = True) -> str:
-    """Source of ``make() -> advance(k, t, x)`` for nx states (cached by the caller's exec)."""
+@functools.lru_cache(maxsize=None)
+def _rk4_code(nx: int, one_substep: bool, with_completed: bool, with_stages: bool):
+    """:func:`_rk4_source` compiled, once per process for each variant (a compile per run cost
+    about 1 % of a paper_tracking run)."""
+    return compile(_rk4_source(nx, one_substep, with_completed, with_stages), f"<rk4 nx={nx}>", "exec")
+
+
+def _rk4_source(nx: int, one_substep: bool = False, with_completed: bool = True, with_stages: bool = True) -> str:
+    """Source of ``make() -> advance(k, t, x)`` for nx states (compiled once: :func:`_rk4_code`)."""
     xs = ", ".join(f"x{i}" for i in range(nx))
 
     def state(prev: str, coef: str) -> str:
-        return "[" + ", ".join(f"x{i} + {coef} * {prev}{i}" for i in range(nx)) + "]"
+        return ", ".join(f"x{i} + {coef} * {prev}{i}" for i in range(nx))
 
     a = ", ".join(f"a{i}" for i in range(nx))
     b = ", ".join(f"b{i}" for i in range(nx))
     c = ", ".join(f"c{i}" for i in range(nx))
     d = ", ".join(f"d{i}" for i in range(nx))
     new = "[" + ", ".join(f"x{i} + h6 * (a{i} + 2.0 * (b{i} + c{i}) + d{i})" for i in range(nx)) + "]"
-    body = f"""\
+    s0, s1, s2 = ("s0", "s1", "s2") if with_stages else ("None", "None", "None")
+    body = ("""\
 t0 = t + j * h
 i0 = 2 * (m * k + j)
-s0, s1, s2 = stages[i0:i0 + 3] if stages else no_stages
-{xs} = x
+s0, s1, s2 = stages[i0:i0 + 3]
+""" if with_stages else "t0 = t + j * h\n") + f"""\
+{xs}, = x
 if fresh:
-    {a} = same(t0, x)
+    {a}, = same(t0, {xs})
 else:
-    {a} = derivs(t0, x, s0)
+    {a}, = at(t0, {s0}, {xs})
     fresh = True
 t2 = t0 + h2
-{b} = derivs(t2, {state("a", "h2")}, s1)
-{c} = same(t2, {state("b", "h2")})
-{d} = derivs(t0 + h, {state("c", "h")}, s2)
+{b}, = at(t2, {s1}, {state("a", "h2")})
+{c}, = same(t2, {state("b", "h2")})
+{d}, = at(t0 + h, {s2}, {state("c", "h")})
 x = {new}
 """ + ("completed(t0 + h, x)\n" if with_completed else "")
     loop = "j = 0\n" + textwrap.indent(body, "        ") if one_substep else \
