@@ -7,7 +7,8 @@ thrust limits with the applied torque reported back to the controller, or body t
 the sample, and advances the plant to t_k+1 with the integrator; the disturbance inputs are
 continuous-time signals the integrator evaluates at every stage. The parts, each testable alone:
 :mod:`trirotor.fmi.plant` (the FMU and its calls), :mod:`trirotor.sim.schedule` (inputs on the grid),
-:mod:`trirotor.sim.integrators`, :mod:`trirotor.sim.controllers`, and the recorder (a list of rows).
+:mod:`trirotor.sim.integrators`, :mod:`trirotor.sim.controllers`, and the recorder (the rows packed
+as doubles into one bytearray).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import collections
 import contextlib
 import gc
 import math
+import struct
 import time as _time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -285,14 +287,19 @@ def plant_start_values(plant: PlantFMU, sc: Scenario,
     return params, sc.initial.as_tuple(), inputs
 
 
-def _table(rows: list[tuple], sampled: SampledInputs | None, width: int) -> np.ndarray:
+#: Columns of COLUMNS that come from the input schedule, not from the loop's rows (see _table).
+SCHEDULE_COLUMNS = 12
+
+
+def _table(rows: bytes | bytearray, sampled: SampledInputs | None, width: int) -> np.ndarray:
     """The run's array in the order of COLUMNS (then the extra columns): a row of the loop holds
-    (t, the state, tau, f, the telemetry, then the extras); the references, their rates and the
-    disturbances at t_k were known before the run and come from the schedule's arrays, the very
-    doubles the loop handed the controller and the FMU."""
+    (t, the state, tau, f, the telemetry, then the extras), packed as ``width - SCHEDULE_COLUMNS``
+    native doubles; the references, their rates and the disturbances at t_k were known before the
+    run and come from the schedule's arrays, the very doubles the loop handed the controller and
+    the FMU."""
     if not rows:
         return np.empty((0, width))
-    r = np.array(rows, dtype=float)
+    r = np.frombuffer(rows, dtype=float).reshape(-1, width - SCHEDULE_COLUMNS)
     n = len(r)
     return np.concatenate((r[:, :7], sampled.x1d[:n], r[:, 7:13], sampled.at_samples[:n], r[:, 13:19],
                            sampled.x2d[:n], r[:, 19:]), axis=1)
@@ -302,7 +309,7 @@ def _table(rows: list[tuple], sampled: SampledInputs | None, width: int) -> np.n
 def _no_gc_pauses(ours: bool) -> Iterator[None]:
     """The cyclic garbage collector off during a run's loop when every piece of it is ours
     (``ours``: the smc_tde or none controller), back as it was after: the loop makes thousands of
-    tuples a run (rows, inputs), which trigger collections that find nothing (our code makes no
+    tuples a run (stage states, inputs), which trigger collections that find nothing (our code makes no
     cycles), about 6 % of the loop; reference counting still frees everything. A plugin or an FMU
     controller may make cycles every step: with it the collector stays on."""
     if not ours:
@@ -354,7 +361,7 @@ class Simulator:
         """Co-simulate one scenario. Errors of the FMU or the controller and divergence end the run
         with a status, never an exception. ``progress`` gets the fraction done, ~50 times a run."""
         wall0 = _time.perf_counter()
-        rows: list[tuple] = []
+        rows = bytearray()  # the loop's rows, packed (a list of tuples cost its conversion and a collection)
         recorded: dict[str, list[float]] = {}
         inputs: dict[str, SampledInputs] = {}
         columns = COLUMNS
@@ -383,7 +390,7 @@ class Simulator:
         if recorded:  # columns the actuation records (the commanded tail tilt)
             columns += tuple(recorded)
             data = np.column_stack([data] + [np.array(v[: len(data)]) for v in recorded.values()])
-        t_end = float(rows[-1][0]) if rows else 0.0
+        t_end = float(data[-1, 0]) if len(data) else 0.0
         return Trajectory(scenario, status, message, t_end, data, plant.sha256,
                           _time.perf_counter() - wall0, columns)
 
@@ -415,7 +422,7 @@ class Simulator:
         integrator = _from_plant_at_start(integrator, plant, restart)
         return full, held_inputs(full, plant, integrator) if schedule is not full else integrator, actuate
 
-    def _loop(self, sc: Scenario, plant: PlantFMU, ctrl: LoopController, rows: list, recorded: dict[str, list[float]],
+    def _loop(self, sc: Scenario, plant: PlantFMU, ctrl: LoopController, rows: bytearray, recorded: dict[str, list[float]],
               progress: Callable[[float], None] | None, inputs: dict[str, SampledInputs]) -> None:
         """The sample loop (the algorithm of the module docstring); the hot path of every run.
         ``recorded`` gets the columns the actuation records besides the rows (filled as it runs);
@@ -430,7 +437,10 @@ class Simulator:
         measure = make_sensors(sc)
         applied = None if sc.plant.ideal_actuators else plant.real_getter(APPLIED_COLUMNS)
         max_angle, max_rate = sc.bounds.max_abs_angle, sc.bounds.max_abs_rate
-        N, Ts, append = sc.n_samples, sc.Ts, rows.append
+        N, Ts, extend = sc.n_samples, sc.Ts, rows.extend
+        width = 19 + 3 * len(ctrl.extra_names) + (0 if measure is None else 6) + (0 if applied is None else 4)
+        pack = struct.Struct(f"{width}d").pack  # a row as doubles: no tuple kept, nothing for the collector
+        plain = extra is None and measure is None and applied is None
         every = max(1, (N + 1) // 50)
         x = plant.states()[: getattr(integrator, "nx", None)]  # the states the integrator advances
         for k in range(N + 1):
@@ -455,12 +465,15 @@ class Simulator:
             if chk - chk != 0.0:  # NaN or inf: caught here, where it enters the loop
                 raise ControllerFailed(f"step returned a non-finite command {tuple(u)!r} (t = {t:.6g} s)")
             tau, f = actuate(t, u)
-            row = (t, x[0], x[1], x[2], x[3], x[4], x[5], *tau, *f, *telemetry())  # see _table
-            if extra is not None:
-                row += extra()
-            if measure is not None:
-                row += y1 + y2
-            append(row if applied is None else row + applied())
+            if plain:  # see _table
+                extend(pack(t, x[0], x[1], x[2], x[3], x[4], x[5], *tau, *f, *telemetry()))
+            else:
+                row = (t, x[0], x[1], x[2], x[3], x[4], x[5], *tau, *f, *telemetry())
+                if extra is not None:
+                    row += extra()
+                if measure is not None:
+                    row += y1 + y2
+                extend(pack(*row) if applied is None else pack(*row, *applied()))
             if progress is not None and k % every == 0:
                 progress(k / N if N else 1.0)
             if k == N:
