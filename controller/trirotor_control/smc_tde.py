@@ -127,6 +127,11 @@ class SmcTdeController:
         when ``tde_filter_tau`` is set)."""
         return self._hh
 
+    def telemetry_values(self) -> tuple[float, float, float, float, float, float]:
+        """:attr:`h_hat` [rad/s^2] then :attr:`S` [rad/s] of the last step, six floats in one call
+        (a recorder that writes both every sample saves the two property calls)."""
+        return self._hh + self._S
+
     @property
     def u(self) -> tuple[float, float, float]:
         """Torque commanded by the last step (tau_phi, tau_theta, tau_psi) [N m]."""

@@ -245,6 +245,9 @@ class LoopController:
 def _telemetry_reader(impl: Any, names: tuple[str, ...]) -> Callable[[], tuple[float, ...]]:
     """(h_hat, S) as 6 floats; a quantity the controller does not declare is NaN (no data)."""
     if all(n in names for n in BUILTIN_TELEMETRY):
+        values = getattr(impl, "telemetry_values", None)  # SmcTdeController: the six in one call
+        if values is not None:
+            return values
         get = attrgetter(*BUILTIN_TELEMETRY)
 
         def both() -> tuple[float, ...]:
