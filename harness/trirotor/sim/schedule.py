@@ -10,6 +10,7 @@ loop as lists of tuples (:func:`build_schedule`: a Python loop indexes those fas
 from __future__ import annotations
 
 import functools
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,8 +102,9 @@ def build_schedule(sc: Scenario, substeps: int) -> InputSchedule:
 
 
 def _tuples(a: np.ndarray) -> list[tuple[float, ...]]:
-    """The rows of a 2-D array as tuples of floats (zip builds them from the columns in C, about
-    twice as fast as tuple() of each row's list)."""
+    """The rows of a 2-D array as tuples of floats: struct reads each row's doubles from the
+    array's buffer in C (the same doubles; a fifth faster than zip over the columns' lists, twice
+    as fast as tuple() of each row's list)."""
     if a.shape[1] == 0:
         return [()] * a.shape[0]
-    return list(zip(*a.T.tolist()))
+    return list(struct.iter_unpack(f"{a.shape[1]}d", np.ascontiguousarray(a, dtype=np.float64)))
