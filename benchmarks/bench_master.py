@@ -43,6 +43,8 @@ import json
 import math
 import os
 import platform
+import statistics
+import struct
 import subprocess
 import sys
 import tarfile
@@ -267,19 +269,20 @@ def breakdown(sim: Simulator, sc, res, repeats: int) -> dict[str, float]:
     out["input schedule: schedule.build_schedule (per run, per sample)"] = \
         _per_sample(lambda: build_schedule(sc, m), N + 1, repeats)
 
-    # (e) recording: the loop's row of 19 values (what only the run knows), and the final array with
-    # the schedule's references and disturbances beside them (master._table).
+    # (e) recording: the loop's row of 19 values (what only the run knows), packed as doubles, and
+    # the final array with the schedule's references and disturbances beside them (master._table).
     row_src = [tuple(r) for r in res.data.tolist()]
+    pack = struct.Struct("19d").pack
 
     def recording():
-        rows = []
-        append = rows.append
+        rows = bytearray()
+        extend = rows.extend
         for k in range(N + 1):
             tau = f3 = (0.1, 0.2, 0.3)
-            append((row_src[k][0], *X[k], *tau, *f3, *row_src[k][22:28]))
+            extend(pack(row_src[k][0], *X[k], *tau, *f3, *row_src[k][22:28]))
         _table(rows, schedule.sampled, len(res.columns))
 
-    out["recording (row tuples + final array)"] = _per_sample(recording, N + 1, repeats)
+    out["recording (rows packed + final array)"] = _per_sample(recording, N + 1, repeats)
     out["metrics + criteria: evaluate.judge (after the loop; not in the RTF)"] = \
         _per_sample(lambda: judge(res), N + 1, repeats)
     return out
@@ -343,8 +346,11 @@ def _tree_at(rev: str, dest: Path) -> Path:
 
 
 def bench_revisions(fmu: Path, rev: str, repeats: int, rounds: int = 3) -> dict[str, dict]:
-    """Our master and the one at ``rev``, each in a fresh process, alternated ``rounds`` times."""
+    """Our master and the one at ``rev``, each in a fresh process, alternated ``rounds`` times:
+    for each measure the best over the rounds, and under ``median`` the median over the rounds of
+    each process's best (the spread that other load on the machine adds)."""
     best: dict[str, dict] = {}
+    seen: dict[str, dict[str, list[float]]] = {}
     with tempfile.TemporaryDirectory(prefix="bench-rev-") as tmp:
         paths = {"this tree": None, rev: _tree_at(rev, Path(tmp))}
         for _ in range(rounds):
@@ -362,6 +368,9 @@ def bench_revisions(fmu: Path, rev: str, repeats: int, rounds: int = 3) -> dict[
                     best[label] = got
                 for key in ("loop", "total", "cpu"):  # the best of each measure over the rounds
                     best[label][key] = min(best[label][key], got[key])
+                    seen.setdefault(label, {}).setdefault(key, []).append(got[key])
+    for label, v in best.items():
+        v["median"] = {key: statistics.median(vals) for key, vals in seen[label].items()}
     return best
 
 
@@ -536,11 +545,18 @@ def main(argv=None) -> int:
         emit(f"  {'revision':<24} {'loop [s]':>9} {'x real time':>11} {'end to end [s]':>15} {'x real time':>11} "
              f"{'CPU [s]':>8} {'x real time':>11}")
         for label, v in revs.items():
-            emit(f"  {label:<24} {v['loop']:9.3f} {t_sim / v['loop']:11.1f} {v['total']:15.3f} "
-                 f"{t_sim / v['total']:11.1f} {v['cpu']:8.3f} {t_sim / v['cpu']:11.1f}")
+            for kind, w in (("best", v), ("median", v["median"])):
+                emit(f"  {label + ', ' + kind:<24} {w['loop']:9.3f} {t_sim / w['loop']:11.1f} {w['total']:15.3f} "
+                     f"{t_sim / w['total']:11.1f} {w['cpu']:8.3f} {t_sim / w['cpu']:11.1f}")
         (a, va), (b, vb) = revs.items()
+        ma, mb = va["median"], vb["median"]
         emit(f"  {a} / {b}: {vb['loop'] / va['loop']:.2f}x the speed of the loop, {vb['cpu'] / va['cpu']:.2f}x in "
-             "CPU time (the end-to-end process time of evaluate(): on a loaded machine the steadier measure)")
+             "CPU time (the end-to-end process time of evaluate(): on a loaded machine the steadier measure); "
+             f"medians {mb['loop'] / ma['loop']:.2f}x and {mb['cpu'] / ma['cpu']:.2f}x")
+        try:
+            emit("  load average %.2f %.2f %.2f at the end" % os.getloadavg())
+        except OSError:
+            pass
         emit()
 
     sw = None
