@@ -240,9 +240,16 @@ def breakdown(sim: Simulator, sc, res, repeats: int) -> dict[str, float]:
     n_calls = 2 + m * (10 + (2 if schedule.varying else 0))
     out[f"plant I/O: FMU calls through PlantFMU's closures ({n_calls} a sample)"] = _per_sample(plant_io, N, repeats)
 
-    # (b) the integrator's own arithmetic and glue: integrators.Rk4 with the FMU stubbed out.
-    const = ([0.1, -0.2, 0.3, 0.01, 0.02, -0.03] + [0.0] * plant.nx)[: plant.nx]
-    advance = Rk4(lambda t, x, v, same=False: const[:], sc.Ts, m, schedule, nx=plant.nx).advance
+    # (b) the integrator's own arithmetic and glue: integrators.Rk4 with the FMU stubbed out (a stub
+    # with the scalar-state entry points the plant's derivative function has: derivs.at, derivs.same).
+    const = tuple(([0.1, -0.2, 0.3, 0.01, 0.02, -0.03] + [0.0] * plant.nx)[: plant.nx])
+
+    def stub(t, x, v, same=False):
+        return const
+
+    stub.at = lambda t, v, *x: const
+    stub.same = lambda t, *x: const
+    advance = Rk4(stub, sc.Ts, m, schedule, nx=plant.nx).advance
 
     def rk4():
         x = state[:]
