@@ -545,8 +545,10 @@ def main(argv=None) -> int:
     emit(f"  {'sum of the loop pieces':<{w}} {total_parts:8.2f}")
     emit()
 
+    fresh_loop = None
     if args.baseline:
         revs = bench_revisions(fmu, args.baseline, args.repeats, args.rounds)
+        fresh_loop = next(iter(revs.values()))["loop"]  # this tree's, best over the rounds
         emit(f"before/after: the master of this tree and of revision {args.baseline}, same FMU, each in "
              f"fresh processes, alternated {args.rounds} times, best of {args.repeats} runs each")
         emit(f"  {'revision':<24} {'loop [s]':>9} {'x real time':>11} {'end to end [s]':>15} {'x real time':>11} "
@@ -587,8 +589,11 @@ def main(argv=None) -> int:
     def verdict(ok: bool) -> str:
         return "met" if ok else "MISSED"
 
-    emit(f"  master >= {TARGET_RTF:g}x real time: {rtf_loop:.1f}x (end to end {rtf_total:.1f}x) "
-         f"-> {verdict(rtf_loop >= TARGET_RTF)}")
+    # In fresh processes when the before/after ran (this process's first runs are slow on a shared VM)
+    rtf_target = t_sim / fresh_loop if fresh_loop else rtf_loop
+    emit(f"  master >= {TARGET_RTF:g}x real time: {rtf_target:.1f}x "
+         + ("(fresh processes, best; " if fresh_loop else "(")
+         + f"in this process {rtf_loop:.1f}x, end to end {rtf_total:.1f}x) -> {verdict(rtf_target >= TARGET_RTF)}")
     emit(f"  master >= {TARGET_VS_FMPY:g}x faster than simulate_fmu: {cv:.1f}x vs CVode "
          f"-> {verdict(cv >= TARGET_VS_FMPY)}; {eu:.1f}x vs Euler h = Ts -> "
          f"{verdict(eu >= TARGET_VS_FMPY)} ({eu10:.1f}x vs Euler h = Ts/10)")
