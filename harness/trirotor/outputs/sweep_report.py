@@ -495,28 +495,55 @@ def _pass_masks(sweep: Sweep, table: RunsTable, metric: str, axis: str):
     return ~failed, failed
 
 
-def _histograms(sweep: Sweep, table: RunsTable, ok: np.ndarray, metric: str, plt, outdir: Path) -> str | None:
+def _histogram_figure(plt, n: int, figures: dict[int, Any]):
+    """The figure of ``n`` histogram panels, made once and drawn again for each metric (making a
+    figure and its axes, and the first draw of each axis's ticks, were a third of a histogram's
+    time): its panels emptied of the previous metric's bars, lines and legend."""
+    if n not in figures:
+        fig, axs = plt.subplots(1, n, figsize=(3.8 * n, 3.3), dpi=90, squeeze=False)
+        fig.subplots_adjust(left=0.35 / n, right=0.98, bottom=0.15, top=0.84, wspace=0.3)
+        for ax in axs[0]:
+            ax.locator_params(axis="y", nbins=5)
+            ax.set_ylabel("runs [-]")
+        figures[n] = fig, axs[0]
+        return figures[n]
+    fig, axs = figures[n]
+    for ax in axs:
+        for artist in [*ax.patches, *ax.lines, ax.get_legend()]:
+            artist.remove()
+        ax.relim()
+        ax.autoscale(True)
+    return fig, axs
+
+
+def _histograms(sweep: Sweep, table: RunsTable, ok: np.ndarray, metric: str, plt, outdir: Path,
+                figures: dict[int, Any] | None = None) -> str | None:
+    """hist_<metric>.png: one panel an axis, bars stacked passed/failed by that panel's criterion,
+    its bounds dashed. ``figures``: the figures to draw it on, kept for the next metric (see
+    :func:`_histogram_figure`; a figure of its own, closed, when None)."""
     axes = _axes_with_data(table, ok, metric)
     if not axes:
         return None
     # A fixed layout, one patch per bar series (stairs) and few ticks: constrained layout, a
     # rectangle per bar and dense ticks were most of a figure's time.
-    fig, axs = plt.subplots(1, len(axes), figsize=(3.8 * len(axes), 3.3), squeeze=False)
-    fig.subplots_adjust(left=0.35 / len(axes), right=0.98, bottom=0.15, top=0.84, wspace=0.3)
-    for ax, a in zip(axs[0], axes):
-        ax.locator_params(nbins=5)
+    own = figures is None
+    fig, axs = _histogram_figure(plt, len(axes), {} if own else figures)
+    for ax, a in zip(axs, axes):
         col = table.num[f"{metric}.{a}"]
         finite = ok & np.isfinite(col)
         vals = col[finite]
         bounds = _bounds_of(sweep, metric, a)
         lo, hi = float(vals.min()), float(vals.max())
+        log = lo > 0 and hi / lo > 100 and hi - lo > 1e-12 * max(1.0, abs(hi))
+        ax.set_xscale("log" if log else "linear")
         if hi - lo <= 1e-12 * max(1.0, abs(hi)):
             edges = np.array([lo - 0.5e-3 * max(abs(lo), 1e-9), lo + 0.5e-3 * max(abs(lo), 1e-9)])
-        elif lo > 0 and hi / lo > 100:
+        elif log:
             edges = np.geomspace(lo, hi, 31)
-            ax.set_xscale("log")
         else:
             edges = np.linspace(lo, hi, min(30, max(5, len(vals) // 3)) + 1)
+        if not log:
+            ax.locator_params(axis="x", nbins=5)
         masks = _pass_masks(sweep, table, metric, a)
         if masks is None:
             counts, _ = np.histogram(vals, bins=edges)
@@ -530,16 +557,17 @@ def _histograms(sweep: Sweep, table: RunsTable, ok: np.ndarray, metric: str, plt
             ax.stairs(n_good + n_bad, edges, baseline=n_good, fill=True, color=FAIL_COLOUR, alpha=0.85,
                       label=f"failed ({len(bad)})")
         _bound_lines(ax, bounds, vertical=True)
-        if ax.get_xscale() != "log":
+        if not log:
             _tidy_axis(ax.xaxis, vals, [b for _, b in bounds], ax.set_xlim)
-        ax.set_title(f"{metric} ({a})", fontsize=10)
+        ax.set_title(f"{metric} ({a})", fontsize=10, y=1.0)  # y given: no search for a place
         ax.set_xlabel(_metric_label(metric))
-        ax.set_ylabel("runs [-]")
         ax.legend(fontsize=7, loc="upper right")
     fig.suptitle(f"{sweep.name}: {int(ok.sum())} finished runs", fontsize=10)
     name = f"hist_{metric}.png"
-    fig.savefig(outdir / name, dpi=90)
-    plt.close(fig)
+    fig.canvas.draw()
+    _save_canvas(fig.canvas, outdir / name, 90)
+    if own:
+        plt.close(fig)
     return name
 
 
@@ -582,7 +610,7 @@ def _scatter_panels(sweep: Sweep, table: RunsTable, ok: np.ndarray, rows: list, 
             bounds = _bounds_of(sweep, m, a)
             _bound_lines(ax, bounds, vertical=False)
             _tidy_axis(ax.yaxis, ys[finite], [b for _, b in bounds], ax.set_ylim)
-            ax.set_title(f"{m} ({a})", fontsize=9)
+            ax.set_title(f"{m} ({a})", fontsize=9, y=1.0)
             ax.set_ylabel(_metric_label(m), fontsize=8)
             ax.legend(fontsize=6, loc="upper right")
     return points, lowest
@@ -677,7 +705,7 @@ def _save_canvas(canvas, path: Path, dpi: int) -> None:
     """The Agg canvas as drawn, to a PNG file (what savefig writes, without drawing it again)."""
     from PIL import Image
 
-    Image.fromarray(np.asarray(canvas.buffer_rgba())).save(path, format="png", dpi=(dpi, dpi))
+    Image.fromarray(np.asarray(canvas.buffer_rgba())).save(path, format="png", dpi=(dpi, dpi), compress_level=1)
 
 
 def _grid_cells(sweep: Sweep, table: RunsTable) -> tuple[list[Dimension], np.ndarray, np.ndarray] | None:
@@ -784,7 +812,10 @@ def write_figures(sweep: Sweep, table: RunsTable, outdir: Path) -> list[str]:
     if not ok.any():
         return []
     metrics = _plot_metrics(sweep)
-    written = [n for n in (_histograms(sweep, table, ok, m, plt, outdir) for m in metrics) if n]
+    figures: dict[int, Any] = {}
+    written = [n for n in (_histograms(sweep, table, ok, m, plt, outdir, figures) for m in metrics) if n]
+    for fig, _ in figures.values():
+        plt.close(fig)
     written += _scatters(sweep, table, ok, [d for d in sweep.dimension if not d.seeds], metrics, plt, outdir)
     written += _heat_maps(sweep, table, ok, metrics, plt, outdir)
     return written
