@@ -15,6 +15,7 @@ import json
 import math
 import os
 import re
+import textwrap
 import tomllib
 from array import array
 from pathlib import Path
@@ -616,9 +617,31 @@ def _scatter_panels(sweep: Sweep, table: RunsTable, ok: np.ndarray, rows: list, 
     return points, lowest
 
 
+def _fitted_label(text: str, label, width: float) -> str:
+    """``text`` broken into lines at spaces where, drawn as the Text ``label``, it is wider than
+    ``width`` pixels (the labels of neighbouring panels ran into each other, the last one off the
+    figure)."""
+    label.set_text(text)
+    drawn = label.get_window_extent(label.figure.canvas.get_renderer()).width
+    if drawn <= width:
+        return text
+    chars = max(12, int(len(text) * width / drawn))  # as many characters fit on a line
+    head, paren, tail = text.partition(" (")  # "<column> (factor on the base value) [-]"
+    if paren and len(head) <= chars and len(tail) + 1 <= chars:
+        return f"{head}\n({tail}"
+    return textwrap.fill(text, chars)
+
+
 def _dimension_x_axes(sweep: Sweep, dim: Dimension, axes, plt) -> None:
-    """The x axes of the lowest panels for ``dim``'s values (a log grid where the grid is log-spaced)."""
+    """The x axes of the lowest panels for ``dim``'s values (a log grid where the grid is log-spaced),
+    labelled in lines no wider than the room under each panel."""
     logx = dim.is_grid and log_spaced(dim.values)
+    axes = list(axes)
+    centres = sorted((ax.bbox.x0 + ax.bbox.x1) / 2 for ax in axes)
+    edges = [0.0] + [(a + b) / 2 for a, b in zip(centres, centres[1:])] + [axes[0].figure.bbox.width]
+    room = 2 * min(min(c - lo, hi - c) for c, lo, hi in zip(centres, edges, edges[1:])) - 8
+    axes[0].xaxis.label.set_fontsize(8)
+    label = _fitted_label(_axis_label(sweep, dim), axes[0].xaxis.label, room)
     for ax in axes:
         if logx:
             _log_grid_axis(ax, dim.values)
@@ -628,7 +651,46 @@ def _dimension_x_axes(sweep: Sweep, dim: Dimension, axes, plt) -> None:
             ax.xaxis.set_major_formatter(plt.ScalarFormatter())
         ax.relim()
         ax.autoscale_view(scalex=True, scaley=False)
-        ax.set_xlabel(_axis_label(sweep, dim), fontsize=8)
+        ax.set_xlabel(label, fontsize=8)
+
+
+def _scatter_layout(fig, n_rows: int) -> None:
+    """A fixed layout (constrained layout cost seconds a figure) whose columns lie a whole number
+    of pixels apart, so that equal x axes in one row are equal pixels (see :func:`_draw_x_axes`)."""
+    left, right, width = 0.07, 0.98, fig.get_figwidth() * fig.get_dpi()
+    span = (right - left) * width
+    pitch = round(span / 3.64 * 1.32)  # a panel and a gap of 0.32 panel, rounded to whole pixels
+    panel = span - 2 * pitch
+    fig.subplots_adjust(left=left, right=right, bottom=0.45 / n_rows, top=1 - 0.3 / n_rows,
+                        wspace=(pitch - panel) / panel, hspace=0.32)
+
+
+def _draw_x_axes(canvas, axes: list, background: np.ndarray) -> None:
+    """Draw the x axes of ``axes`` (the lowest panels) on the canvas, whose pixels are
+    ``background`` (rows from the top): an axis equal to one drawn already in the same row (the
+    same limits, scale and label, a whole number of pixels to the side, clear of it, on the same
+    background pixels) is that one's pixels pasted, the same pixels as drawing it (its tick labels
+    and label drawn once: drawing text is most of a figure's time)."""
+    height = background.shape[0]
+    drawn: dict[tuple, tuple[Any, tuple[int, int, int, int], Any]] = {}
+    for ax in axes:
+        key = (round(ax.bbox.y0, 6), round(ax.bbox.width, 6), ax.get_xlim(), ax.get_xscale(), ax.get_xlabel())
+        if key in drawn:
+            src, (x0, top, x1, bottom), region = drawn[key]
+            dx = ax.bbox.x0 - src.bbox.x0
+            shift = round(dx)
+            if (abs(dx - shift) < 1e-6 and x1 - x0 <= abs(shift) and 0 <= x0 + shift and x1 + shift <= background.shape[1]
+                    and np.array_equal(background[top:bottom, x0:x1], background[top:bottom, x0 + shift:x1 + shift])):
+                canvas.restore_region(region, xy=(x0 + shift, top))
+                continue
+        ax.draw_artist(ax.xaxis)
+        if key not in drawn:
+            # the tick marks (between the labels and the panel), the tick labels and the label
+            tight = ax.xaxis.get_tightbbox(canvas.get_renderer())
+            x0, x1 = math.floor(min(tight.x0, ax.bbox.x0)) - 1, math.ceil(max(tight.x1, ax.bbox.x1)) + 1
+            top, bottom = height - math.ceil(ax.bbox.y0) - 1, height - math.floor(tight.y0) + 1
+            box = type(tight).from_extents(x0, height - bottom, x1, height - top)
+            drawn[key] = ax, (x0, top, x1, bottom), canvas.copy_from_bbox(box)
 
 
 def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimension], metrics: list[str], plt,
@@ -644,11 +706,10 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
     rows = [(m, axes) for m, axes in rows if axes]
     if not rows or not dims:
         return []
-    # A fixed layout and legend place (constrained layout and legend "best" cost seconds a figure);
-    # the panels of a column share the x axis, labelled under the lowest one.
-    fig, axs = plt.subplots(len(rows), 3, figsize=(11, 2.5 * len(rows) + 0.4), squeeze=False, sharex="col")
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.45 / len(rows), top=1 - 0.3 / len(rows),
-                        wspace=0.32, hspace=0.32)
+    # The panels of a column share the x axis, labelled under the lowest one.
+    fig, axs = plt.subplots(len(rows), 3, figsize=(11, 2.5 * len(rows) + 0.4), dpi=80, squeeze=False,
+                            sharex="col")
+    _scatter_layout(fig, len(rows))
     points, lowest = _scatter_panels(sweep, table, ok, rows, axs, _dimension_values(table, dims[0]))
     for row in axs:
         for j, ax in enumerate(row):
@@ -661,24 +722,20 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
     # legends' pixels pasted back over the points (a full draw puts the legend above the data).
     panels = [ax for row in axs for ax in row if ax.get_visible()]
     title = fig.suptitle("", fontsize=10)
-    fig.set_dpi(80)
     for ax in panels:
         ax.xaxis.set_visible(False)
     for line, _ in points:
         line.set_visible(False)
-    for ax in lowest.values():
-        ax.xaxis.label.set_visible(False)
     canvas = fig.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
+    background_pixels = np.asarray(background).copy()
     # the legends' pixels, pasted back over the points (a legend is drawn above the data)
     legends = [canvas.copy_from_bbox(ax.get_legend().get_window_extent().padded(1)) for ax in panels]
     for ax in lowest.values():
         ax.xaxis.set_visible(True)
     for line, _ in points:
         line.set_visible(True)
-    for ax in lowest.values():
-        ax.xaxis.label.set_visible(True)
     for dim in dims:
         xs = _dimension_values(table, dim)
         for line, sel in points:
@@ -687,8 +744,7 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
         title.set_text(f"{sweep.name}: metrics against {dim.column}" +
                        (f" ({skipped} runs without metrics not shown)" if skipped else ""))
         canvas.restore_region(background)
-        for ax in lowest.values():
-            ax.draw_artist(ax.xaxis)
+        _draw_x_axes(canvas, list(lowest.values()), background_pixels)
         for line, _ in points:
             line.axes.draw_artist(line)
         for region in legends:
