@@ -649,7 +649,8 @@ def _dimension_x_axes(sweep: Sweep, dim: Dimension, axes, plt) -> None:
             ax.set_xscale("linear")
             ax.xaxis.set_major_locator(plt.MaxNLocator(6))
             ax.xaxis.set_major_formatter(plt.ScalarFormatter())
-        ax.relim()
+        for panel in ax.get_shared_x_axes().get_siblings(ax):
+            panel.relim()  # every panel of the column: its x limits are theirs (were the first value's)
         ax.autoscale_view(scalex=True, scaley=False)
         ax.set_xlabel(label, fontsize=8)
 
