@@ -7,7 +7,9 @@ its runs.csv, then calls ``write_figures`` of this tree and of ``--baseline`` (i
 harness/trirotor/outputs/sweep_report.py, read with ``git show`` into a temporary module that
 imports the rest from this tree) one after the other, ``--repeats`` times each, alternating, in
 one process, each call into a fresh folder: the best and the median wall and CPU seconds of each,
-and the load average before and after every call. A first call of each (fonts, caches) is made
+and the load average before and after every call; this tree both as it runs (the histograms
+in a forked child, ``processes=2``) and in one process (``processes=1``). CPU seconds include
+the forked child's. A first call of each (fonts, caches) is made
 before the timed ones and reported apart. Also, with ``--cold``, each in a fresh Python process
 (``matplotlib`` imported in it, as a `trirotor sweep` does once): wall from the import to the
 last file. Prints the files each wrote (count, total bytes). Not a test: the numbers depend on the
@@ -34,7 +36,11 @@ MODULE = "harness/trirotor/outputs/sweep_report.py"
 COLD = """\
 import sys, time
 from pathlib import Path
-w0, c0 = time.perf_counter(), time.process_time()
+import os
+def cpu():
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+w0, c0 = time.perf_counter(), cpu()
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot
@@ -48,7 +54,7 @@ sw = load_sweep(Path(sys.argv[2]))
 table = mod.RunsTable.load(Path(sys.argv[3]), sw)
 w2 = time.perf_counter()
 names = mod.write_figures(sw, table, Path(sys.argv[4]))
-w3, c3 = time.perf_counter(), time.process_time()
+w3, c3 = time.perf_counter(), cpu()
 print(len(names), w1 - w0, w3 - w2, w3 - w0, c3 - c0)
 """
 
@@ -73,12 +79,18 @@ def runs_csv(tmp: Path) -> Path:
     return out / "inertia_mismatch" / "runs.csv"
 
 
-def timed(mod, sweep, table, dest: Path) -> tuple[float, float, int, int]:
+def cpu_s() -> float:
+    """CPU seconds of this process and of its children that have ended (a forked figure child)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def timed(mod, kwargs: dict, sweep, table, dest: Path) -> tuple[float, float, int, int]:
     """(wall, CPU, files, bytes) of one write_figures call into a fresh folder."""
     dest.mkdir(parents=True)
-    w0, c0 = time.perf_counter(), time.process_time()
-    names = mod.write_figures(sweep, table, dest)
-    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    w0, c0 = time.perf_counter(), cpu_s()
+    names = mod.write_figures(sweep, table, dest, **kwargs)
+    wall, cpu = time.perf_counter() - w0, cpu_s() - c0
     return wall, cpu, len(names), sum((dest / n).stat().st_size for n in names)
 
 
@@ -112,17 +124,18 @@ def main(argv: list[str] | None = None) -> int:
         csv = args.runs_csv or runs_csv(tmp)
         sweep = load_sweep(SWEEP)
         table = new.RunsTable.load(csv, sweep)
-        impls = {"this tree": new, args.baseline: old}
+        impls = {"this tree": (new, {}), "this tree, 1 process": (new, {"processes": 1}),
+                 args.baseline: (old, {})}
         times: dict[str, list[tuple[float, float]]] = {k: [] for k in impls}
-        for label, mod in impls.items():
-            w, c, n, b = timed(mod, sweep, table, tmp / f"first-{label}")
+        for label, (mod, kw) in impls.items():
+            w, c, n, b = timed(mod, kw, sweep, table, tmp / f"first-{label}".replace(" ", "_"))
             print(f"first call, {label}: {w:.3f} s wall, {c:.3f} s CPU, {n} files, {b:,} bytes")
         for i in range(args.repeats):
-            for label, mod in (impls.items() if i % 2 == 0 else reversed(impls.items())):
+            for label, (mod, kw) in (impls.items() if i % 2 == 0 else reversed(impls.items())):
                 before = load()
-                w, c, n, b = timed(mod, sweep, table, tmp / f"{label}-{i}".replace("/", "_"))
+                w, c, n, b = timed(mod, kw, sweep, table, tmp / f"{label}-{i}".replace("/", "_").replace(" ", "_"))
                 times[label].append((w, c))
-                print(f"  {label:>12}: {w:.3f} s wall, {c:.3f} s CPU, {n} files, {b:,} bytes; "
+                print(f"  {label:>20}: {w:.3f} s wall, {c:.3f} s CPU, {n} files, {b:,} bytes; "
                       f"load {before} -> {load()}")
         print(f"\n| write_figures, 200 runs, 10 PNG | best wall [s] | best CPU [s] | median wall [s] | median CPU [s] |")
         print("|---|---:|---:|---:|---:|")

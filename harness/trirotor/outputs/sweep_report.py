@@ -23,6 +23,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from trirotor.outputs import side_process
 from trirotor.spec.scenario import AXES, METRIC_UNITS
 from trirotor.spec.sweep_spec import (
     LOST, METRICS, Dimension, PlannedRun, Sweep, format_value, planned_run, run_name, table_dicts,
@@ -856,10 +857,12 @@ def _heat_maps(sweep: Sweep, table: RunsTable, ok: np.ndarray, metrics: list[str
     return written
 
 
-def write_figures(sweep: Sweep, table: RunsTable, outdir: Path) -> list[str]:
+def write_figures(sweep: Sweep, table: RunsTable, outdir: Path, processes: int = 2) -> list[str]:
     """Histograms of the plotted metrics, each metric against each drawn value, and heat maps
     for a two-axis grid; every axis with its unit, criteria bounds as dashed lines, points and
-    bars coloured by the criterion of that panel. Returns the file names."""
+    bars coloured by the criterion of that panel. Returns the file names. With ``processes`` 2,
+    the histograms are drawn in a forked child beside this process where that is possible
+    (:mod:`trirotor.outputs.side_process`; the same files); 1: all in this process."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -869,13 +872,28 @@ def write_figures(sweep: Sweep, table: RunsTable, outdir: Path) -> list[str]:
     if not ok.any():
         return []
     metrics = _plot_metrics(sweep)
-    figures: dict[int, Any] = {}
-    written = [n for n in (_histograms(sweep, table, ok, m, plt, outdir, figures) for m in metrics) if n]
-    for fig, _ in figures.values():
-        plt.close(fig)
-    written += _scatters(sweep, table, ok, [d for d in sweep.dimension if not d.seeds], metrics, plt, outdir)
-    written += _heat_maps(sweep, table, ok, metrics, plt, outdir)
-    return written
+    hist = [m for m in metrics if _axes_with_data(table, ok, m)]
+
+    def histograms() -> None:
+        figures: dict[int, Any] = {}
+        try:
+            for m in hist:
+                _histograms(sweep, table, ok, m, plt, outdir, figures)
+        finally:
+            for fig, _ in figures.values():
+                plt.close(fig)
+
+    child = side_process.start(histograms) if processes > 1 and hist and sweep.dimension else None
+    try:
+        rest = _scatters(sweep, table, ok, [d for d in sweep.dimension if not d.seeds], metrics, plt, outdir)
+        rest += _heat_maps(sweep, table, ok, metrics, plt, outdir)
+    except BaseException:
+        if child is not None:
+            side_process.stop(child)
+        raise
+    if child is None or not side_process.finish(child):
+        histograms()
+    return [f"hist_{m}.png" for m in hist] + rest
 
 
 # --------------------------------------------------------------------------------------------
