@@ -55,7 +55,7 @@ def start(work: Callable[[], None]) -> int | None:
 
 
 def stop(pid: int) -> None:
-    """Kill the child ``pid`` and reap it (this process's own work failed)."""
+    """Kill the child ``pid`` and reap it (this process's own work failed, or its wait was cut short)."""
     try:
         os.kill(pid, signal.SIGKILL)
         os.waitpid(pid, 0)
@@ -64,13 +64,20 @@ def stop(pid: int) -> None:
 
 
 def finish(pid: int, timeout_s: float = 120.0) -> bool:
-    """Wait for the child ``pid`` (killed after ``timeout_s``): True when its work returned."""
+    """Wait for the child ``pid`` (killed after ``timeout_s``, or when this wait is interrupted):
+    True when its work returned; False too when its status cannot be known (SIGCHLD ignored)."""
     deadline = time.monotonic() + timeout_s
-    while True:
-        done, status = os.waitpid(pid, os.WNOHANG)
-        if done:
-            return os.waitstatus_to_exitcode(status) == 0
-        if time.monotonic() > deadline:
-            stop(pid)
-            return False
-        time.sleep(0.002)
+    try:
+        while True:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                return os.waitstatus_to_exitcode(status) == 0
+            if time.monotonic() > deadline:
+                stop(pid)
+                return False
+            time.sleep(0.002)
+    except ChildProcessError:  # reaped by someone else: its status is lost
+        return False
+    except BaseException:
+        stop(pid)
+        raise
