@@ -15,6 +15,7 @@ import json
 import math
 import os
 import re
+import textwrap
 import tomllib
 from array import array
 from pathlib import Path
@@ -22,6 +23,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from trirotor.outputs import side_process
 from trirotor.spec.scenario import AXES, METRIC_UNITS
 from trirotor.spec.sweep_spec import (
     LOST, METRICS, Dimension, PlannedRun, Sweep, format_value, planned_run, run_name, table_dicts,
@@ -495,28 +497,55 @@ def _pass_masks(sweep: Sweep, table: RunsTable, metric: str, axis: str):
     return ~failed, failed
 
 
-def _histograms(sweep: Sweep, table: RunsTable, ok: np.ndarray, metric: str, plt, outdir: Path) -> str | None:
+def _histogram_figure(plt, n: int, figures: dict[int, Any]):
+    """The figure of ``n`` histogram panels, made once and drawn again for each metric (making a
+    figure and its axes, and the first draw of each axis's ticks, were a third of a histogram's
+    time): its panels emptied of the previous metric's bars, lines and legend."""
+    if n not in figures:
+        fig, axs = plt.subplots(1, n, figsize=(3.8 * n, 3.3), dpi=90, squeeze=False)
+        fig.subplots_adjust(left=0.35 / n, right=0.98, bottom=0.15, top=0.84, wspace=0.3)
+        for ax in axs[0]:
+            ax.locator_params(axis="y", nbins=5)
+            ax.set_ylabel("runs [-]")
+        figures[n] = fig, axs[0]
+        return figures[n]
+    fig, axs = figures[n]
+    for ax in axs:
+        for artist in [*ax.patches, *ax.lines, ax.get_legend()]:
+            artist.remove()
+        ax.relim()
+        ax.autoscale(True)
+    return fig, axs
+
+
+def _histograms(sweep: Sweep, table: RunsTable, ok: np.ndarray, metric: str, plt, outdir: Path,
+                figures: dict[int, Any] | None = None) -> str | None:
+    """hist_<metric>.png: one panel an axis, bars stacked passed/failed by that panel's criterion,
+    its bounds dashed. ``figures``: the figures to draw it on, kept for the next metric (see
+    :func:`_histogram_figure`; a figure of its own, closed, when None)."""
     axes = _axes_with_data(table, ok, metric)
     if not axes:
         return None
     # A fixed layout, one patch per bar series (stairs) and few ticks: constrained layout, a
     # rectangle per bar and dense ticks were most of a figure's time.
-    fig, axs = plt.subplots(1, len(axes), figsize=(3.8 * len(axes), 3.3), squeeze=False)
-    fig.subplots_adjust(left=0.35 / len(axes), right=0.98, bottom=0.15, top=0.84, wspace=0.3)
-    for ax, a in zip(axs[0], axes):
-        ax.locator_params(nbins=5)
+    own = figures is None
+    fig, axs = _histogram_figure(plt, len(axes), {} if own else figures)
+    for ax, a in zip(axs, axes):
         col = table.num[f"{metric}.{a}"]
         finite = ok & np.isfinite(col)
         vals = col[finite]
         bounds = _bounds_of(sweep, metric, a)
         lo, hi = float(vals.min()), float(vals.max())
+        log = lo > 0 and hi / lo > 100 and hi - lo > 1e-12 * max(1.0, abs(hi))
+        ax.set_xscale("log" if log else "linear")
         if hi - lo <= 1e-12 * max(1.0, abs(hi)):
             edges = np.array([lo - 0.5e-3 * max(abs(lo), 1e-9), lo + 0.5e-3 * max(abs(lo), 1e-9)])
-        elif lo > 0 and hi / lo > 100:
+        elif log:
             edges = np.geomspace(lo, hi, 31)
-            ax.set_xscale("log")
         else:
             edges = np.linspace(lo, hi, min(30, max(5, len(vals) // 3)) + 1)
+        if not log:
+            ax.locator_params(axis="x", nbins=5)
         masks = _pass_masks(sweep, table, metric, a)
         if masks is None:
             counts, _ = np.histogram(vals, bins=edges)
@@ -530,16 +559,17 @@ def _histograms(sweep: Sweep, table: RunsTable, ok: np.ndarray, metric: str, plt
             ax.stairs(n_good + n_bad, edges, baseline=n_good, fill=True, color=FAIL_COLOUR, alpha=0.85,
                       label=f"failed ({len(bad)})")
         _bound_lines(ax, bounds, vertical=True)
-        if ax.get_xscale() != "log":
+        if not log:
             _tidy_axis(ax.xaxis, vals, [b for _, b in bounds], ax.set_xlim)
-        ax.set_title(f"{metric} ({a})", fontsize=10)
+        ax.set_title(f"{metric} ({a})", fontsize=10, y=1.0)  # y given: no search for a place
         ax.set_xlabel(_metric_label(metric))
-        ax.set_ylabel("runs [-]")
         ax.legend(fontsize=7, loc="upper right")
     fig.suptitle(f"{sweep.name}: {int(ok.sum())} finished runs", fontsize=10)
     name = f"hist_{metric}.png"
-    fig.savefig(outdir / name, dpi=90)
-    plt.close(fig)
+    fig.canvas.draw()
+    _save_canvas(fig.canvas, outdir / name, 90)
+    if own:
+        plt.close(fig)
     return name
 
 
@@ -582,15 +612,37 @@ def _scatter_panels(sweep: Sweep, table: RunsTable, ok: np.ndarray, rows: list, 
             bounds = _bounds_of(sweep, m, a)
             _bound_lines(ax, bounds, vertical=False)
             _tidy_axis(ax.yaxis, ys[finite], [b for _, b in bounds], ax.set_ylim)
-            ax.set_title(f"{m} ({a})", fontsize=9)
+            ax.set_title(f"{m} ({a})", fontsize=9, y=1.0)
             ax.set_ylabel(_metric_label(m), fontsize=8)
             ax.legend(fontsize=6, loc="upper right")
     return points, lowest
 
 
+def _fitted_label(text: str, label, width: float) -> str:
+    """``text`` broken into lines at spaces where, drawn as the Text ``label``, it is wider than
+    ``width`` pixels (the labels of neighbouring panels ran into each other, the last one off the
+    figure)."""
+    label.set_text(text)
+    drawn = label.get_window_extent(label.figure.canvas.get_renderer()).width
+    if drawn <= width:
+        return text
+    chars = max(12, int(len(text) * width / drawn))  # as many characters fit on a line
+    head, paren, tail = text.partition(" (")  # "<column> (factor on the base value) [-]"
+    if paren and len(head) <= chars and len(tail) + 1 <= chars:
+        return f"{head}\n({tail}"
+    return textwrap.fill(text, chars)
+
+
 def _dimension_x_axes(sweep: Sweep, dim: Dimension, axes, plt) -> None:
-    """The x axes of the lowest panels for ``dim``'s values (a log grid where the grid is log-spaced)."""
+    """The x axes of the lowest panels for ``dim``'s values (a log grid where the grid is log-spaced),
+    labelled in lines no wider than the room under each panel."""
     logx = dim.is_grid and log_spaced(dim.values)
+    axes = list(axes)
+    centres = sorted((ax.bbox.x0 + ax.bbox.x1) / 2 for ax in axes)
+    edges = [0.0] + [(a + b) / 2 for a, b in zip(centres, centres[1:])] + [axes[0].figure.bbox.width]
+    room = 2 * min(min(c - lo, hi - c) for c, lo, hi in zip(centres, edges, edges[1:])) - 8
+    axes[0].xaxis.label.set_fontsize(8)
+    label = _fitted_label(_axis_label(sweep, dim), axes[0].xaxis.label, room)
     for ax in axes:
         if logx:
             _log_grid_axis(ax, dim.values)
@@ -598,9 +650,49 @@ def _dimension_x_axes(sweep: Sweep, dim: Dimension, axes, plt) -> None:
             ax.set_xscale("linear")
             ax.xaxis.set_major_locator(plt.MaxNLocator(6))
             ax.xaxis.set_major_formatter(plt.ScalarFormatter())
-        ax.relim()
+        for panel in ax.get_shared_x_axes().get_siblings(ax):
+            panel.relim()  # every panel of the column: its x limits are theirs (were the first value's)
         ax.autoscale_view(scalex=True, scaley=False)
-        ax.set_xlabel(_axis_label(sweep, dim), fontsize=8)
+        ax.set_xlabel(label, fontsize=8)
+
+
+def _scatter_layout(fig, n_rows: int) -> None:
+    """A fixed layout (constrained layout cost seconds a figure) whose columns lie a whole number
+    of pixels apart, so that equal x axes in one row are equal pixels (see :func:`_draw_x_axes`)."""
+    left, right, width = 0.07, 0.98, fig.get_figwidth() * fig.get_dpi()
+    span = (right - left) * width
+    pitch = round(span / 3.64 * 1.32)  # a panel and a gap of 0.32 panel, rounded to whole pixels
+    panel = span - 2 * pitch
+    fig.subplots_adjust(left=left, right=right, bottom=0.45 / n_rows, top=1 - 0.3 / n_rows,
+                        wspace=(pitch - panel) / panel, hspace=0.32)
+
+
+def _draw_x_axes(canvas, axes: list, background: np.ndarray) -> None:
+    """Draw the x axes of ``axes`` (the lowest panels) on the canvas, whose pixels are
+    ``background`` (rows from the top): an axis equal to one drawn already in the same row (the
+    same limits, scale and label, a whole number of pixels to the side, clear of it, on the same
+    background pixels) is that one's pixels pasted, the same pixels as drawing it (its tick labels
+    and label drawn once: drawing text is most of a figure's time)."""
+    height = background.shape[0]
+    drawn: dict[tuple, tuple[Any, tuple[int, int, int, int], Any]] = {}
+    for ax in axes:
+        key = (round(ax.bbox.y0, 6), round(ax.bbox.width, 6), ax.get_xlim(), ax.get_xscale(), ax.get_xlabel())
+        if key in drawn:
+            src, (x0, top, x1, bottom), region = drawn[key]
+            dx = ax.bbox.x0 - src.bbox.x0
+            shift = round(dx)
+            if (abs(dx - shift) < 1e-6 and x1 - x0 <= abs(shift) and 0 <= x0 + shift and x1 + shift <= background.shape[1]
+                    and np.array_equal(background[top:bottom, x0:x1], background[top:bottom, x0 + shift:x1 + shift])):
+                canvas.restore_region(region, xy=(x0 + shift, top))
+                continue
+        ax.draw_artist(ax.xaxis)
+        if key not in drawn:
+            # the tick marks (between the labels and the panel), the tick labels and the label
+            tight = ax.xaxis.get_tightbbox(canvas.get_renderer())
+            x0, x1 = math.floor(min(tight.x0, ax.bbox.x0)) - 1, math.ceil(max(tight.x1, ax.bbox.x1)) + 1
+            top, bottom = height - math.ceil(ax.bbox.y0) - 1, height - math.floor(tight.y0) + 1
+            box = type(tight).from_extents(x0, height - bottom, x1, height - top)
+            drawn[key] = ax, (x0, top, x1, bottom), canvas.copy_from_bbox(box)
 
 
 def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimension], metrics: list[str], plt,
@@ -616,11 +708,10 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
     rows = [(m, axes) for m, axes in rows if axes]
     if not rows or not dims:
         return []
-    # A fixed layout and legend place (constrained layout and legend "best" cost seconds a figure);
-    # the panels of a column share the x axis, labelled under the lowest one.
-    fig, axs = plt.subplots(len(rows), 3, figsize=(11, 2.5 * len(rows) + 0.4), squeeze=False, sharex="col")
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.45 / len(rows), top=1 - 0.3 / len(rows),
-                        wspace=0.32, hspace=0.32)
+    # The panels of a column share the x axis, labelled under the lowest one.
+    fig, axs = plt.subplots(len(rows), 3, figsize=(11, 2.5 * len(rows) + 0.4), dpi=80, squeeze=False,
+                            sharex="col")
+    _scatter_layout(fig, len(rows))
     points, lowest = _scatter_panels(sweep, table, ok, rows, axs, _dimension_values(table, dims[0]))
     for row in axs:
         for j, ax in enumerate(row):
@@ -633,24 +724,20 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
     # legends' pixels pasted back over the points (a full draw puts the legend above the data).
     panels = [ax for row in axs for ax in row if ax.get_visible()]
     title = fig.suptitle("", fontsize=10)
-    fig.set_dpi(80)
     for ax in panels:
         ax.xaxis.set_visible(False)
     for line, _ in points:
         line.set_visible(False)
-    for ax in lowest.values():
-        ax.xaxis.label.set_visible(False)
     canvas = fig.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
+    background_pixels = np.asarray(background).copy()
     # the legends' pixels, pasted back over the points (a legend is drawn above the data)
     legends = [canvas.copy_from_bbox(ax.get_legend().get_window_extent().padded(1)) for ax in panels]
     for ax in lowest.values():
         ax.xaxis.set_visible(True)
     for line, _ in points:
         line.set_visible(True)
-    for ax in lowest.values():
-        ax.xaxis.label.set_visible(True)
     for dim in dims:
         xs = _dimension_values(table, dim)
         for line, sel in points:
@@ -659,8 +746,7 @@ def _scatters(sweep: Sweep, table: RunsTable, ok: np.ndarray, dims: list[Dimensi
         title.set_text(f"{sweep.name}: metrics against {dim.column}" +
                        (f" ({skipped} runs without metrics not shown)" if skipped else ""))
         canvas.restore_region(background)
-        for ax in lowest.values():
-            ax.draw_artist(ax.xaxis)
+        _draw_x_axes(canvas, list(lowest.values()), background_pixels)
         for line, _ in points:
             line.axes.draw_artist(line)
         for region in legends:
@@ -677,7 +763,7 @@ def _save_canvas(canvas, path: Path, dpi: int) -> None:
     """The Agg canvas as drawn, to a PNG file (what savefig writes, without drawing it again)."""
     from PIL import Image
 
-    Image.fromarray(np.asarray(canvas.buffer_rgba())).save(path, format="png", dpi=(dpi, dpi))
+    Image.fromarray(np.asarray(canvas.buffer_rgba())).save(path, format="png", dpi=(dpi, dpi), compress_level=1)
 
 
 def _grid_cells(sweep: Sweep, table: RunsTable) -> tuple[list[Dimension], np.ndarray, np.ndarray] | None:
@@ -771,10 +857,12 @@ def _heat_maps(sweep: Sweep, table: RunsTable, ok: np.ndarray, metrics: list[str
     return written
 
 
-def write_figures(sweep: Sweep, table: RunsTable, outdir: Path) -> list[str]:
+def write_figures(sweep: Sweep, table: RunsTable, outdir: Path, processes: int = 2) -> list[str]:
     """Histograms of the plotted metrics, each metric against each drawn value, and heat maps
     for a two-axis grid; every axis with its unit, criteria bounds as dashed lines, points and
-    bars coloured by the criterion of that panel. Returns the file names."""
+    bars coloured by the criterion of that panel. Returns the file names. With ``processes`` 2,
+    the histograms are drawn in a forked child beside this process where that is possible
+    (:mod:`trirotor.outputs.side_process`; the same files); 1: all in this process."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -784,10 +872,28 @@ def write_figures(sweep: Sweep, table: RunsTable, outdir: Path) -> list[str]:
     if not ok.any():
         return []
     metrics = _plot_metrics(sweep)
-    written = [n for n in (_histograms(sweep, table, ok, m, plt, outdir) for m in metrics) if n]
-    written += _scatters(sweep, table, ok, [d for d in sweep.dimension if not d.seeds], metrics, plt, outdir)
-    written += _heat_maps(sweep, table, ok, metrics, plt, outdir)
-    return written
+    hist = [m for m in metrics if _axes_with_data(table, ok, m)]
+
+    def histograms() -> None:
+        figures: dict[int, Any] = {}
+        try:
+            for m in hist:
+                _histograms(sweep, table, ok, m, plt, outdir, figures)
+        finally:
+            for fig, _ in figures.values():
+                plt.close(fig)
+
+    child = side_process.start(histograms) if processes > 1 and hist and sweep.dimension else None
+    try:
+        rest = _scatters(sweep, table, ok, [d for d in sweep.dimension if not d.seeds], metrics, plt, outdir)
+        rest += _heat_maps(sweep, table, ok, metrics, plt, outdir)
+    except BaseException:
+        if child is not None:
+            side_process.stop(child)
+        raise
+    if child is None or not side_process.finish(child):
+        histograms()
+    return [f"hist_{m}.png" for m in hist] + rest
 
 
 # --------------------------------------------------------------------------------------------
