@@ -138,6 +138,13 @@ def sweep(path: Path, out: Path, workers: int, task=None, figures: bool = False)
             "startup": s["startup_s"], "passed": s["passed"]}
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (write_figures draws the histograms
+    in a forked child)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def figures_time(path: Path, out: Path) -> tuple[float, float]:
     """Best of 3 (wall, CPU) seconds of write_figures on a finished sweep's runs.csv."""
     from trirotor.outputs.sweep_report import RunsTable, write_figures
@@ -149,9 +156,9 @@ def figures_time(path: Path, out: Path) -> tuple[float, float]:
     for i in range(3):
         dest = out / f"fig{i}"
         dest.mkdir()
-        w0, c0 = time.perf_counter(), time.process_time()
+        w0, c0 = time.perf_counter(), _cpu()
         names = write_figures(sw, table, dest)
-        best = min(best, (time.perf_counter() - w0, time.process_time() - c0))
+        best = min(best, (time.perf_counter() - w0, _cpu() - c0))
     assert len(names) >= 10, names
     return best
 
