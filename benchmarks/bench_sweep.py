@@ -128,7 +128,7 @@ def sweep(path: Path, out: Path, workers: int, task=None, figures: bool = False)
     from trirotor.spec.sweep_spec import load_sweep
 
     t0 = time.perf_counter()
-    sw = load_sweep(path)
+    sw = load_sweep(path, validate=False)  # as `trirotor sweep` loads it: the draws validated in run_sweep
     outcome = run_sweep(sw, out, resolve_fmu(), workers=workers, figures=figures, progress=False, started=t0,
                         task=task)
     wall = time.perf_counter() - t0

@@ -458,3 +458,17 @@ def test_a_drawn_controller_parameter_is_checked_in_every_run(tmp_path):
     problems = err.value.problems
     assert [p.split(" (")[0] for p in problems] == ["run 4", "run 5"], problems
     assert all("L must be a positive integer multiple of Ts" in p for p in problems)
+
+
+def test_a_refused_large_sweep_leaves_nothing(tmp_path, capsys, monkeypatch):
+    """A sweep whose draws are checked on the workers (the CLI leaves them to run_sweep) and found
+    bad: exit 2 with the problems, and no folder made for its lock left behind."""
+    from trirotor.app import sweep_run
+
+    monkeypatch.setattr(sweep_run, "PLAN_ON_WORKERS_MIN", 10)
+    text, expected = BAD["bad draw"]
+    path = write_sweep(tmp_path, text, name="bad")
+    rc = main(["sweep", str(path), "-o", str(tmp_path / "out" / "deeper"), "--workers", "1"])
+    err = capsys.readouterr().err
+    assert rc == 2 and all(part in err for part in expected), err
+    assert not (tmp_path / "out").exists()

@@ -52,6 +52,7 @@ from trirotor.outputs.sweep_report import (
     RunsTable, RunsWriter, export_run, format_summary, run_row, scan_runs, summarize, write_figures,
     write_report, write_summary,
 )
+from trirotor.spec import sweep_spec
 from trirotor.spec.sweep_spec import LOST, Chunk, Sweep, check_runs, load_sweep, planned_run, validate_runs
 from trirotor.outputs.lock import FolderLock, check_folder_slot
 from trirotor.outputs.report import versions
@@ -65,10 +66,12 @@ TASKS_PER_THREAD = 2
 SCHEDULER_TIMEOUT_S = 20.0
 #: Seconds between progress lines when stderr is not a terminal (CI logs).
 PROGRESS_INTERVAL_S = 5.0
-#: A sweep of this many runs or more whose draws were not validated at load (sweep_spec.PLAN_AT_LOAD)
-#: has them validated on the workers, in chunks, before anything is written: on one client core
-#: 10^6 draws take minutes, on the cluster's cores a fraction of that.
-PLAN_ON_WORKERS_MIN = 20_000
+#: A sweep of this many runs or more whose draws were not validated at load (`trirotor sweep` loads
+#: without, sweep_spec.PLAN_AT_LOAD) has them validated on the workers, in chunks (two a worker
+#: thread, at most sweep_spec.PLAN_CHUNK runs), before anything is written: on one client core 2,000
+#: draws take ~0.7 s and 10^6 minutes, on 2 workers half that, once the cluster is up (~0.6 s with
+#: forked workers); a smaller sweep is validated on the client while the cluster starts.
+PLAN_ON_WORKERS_MIN = 1_000
 #: Dask's low-level logs while a sweep runs (distributed.admin.low-level-log-length, default
 #: 1000 entries each): every comm's recent messages, the scheduler's transitions and events, the
 #: workers' stories. A comm log keeps each message under 1 MB whole, and a task's messages carry
@@ -904,7 +907,10 @@ def run_unlocked(
             # worker must go on.
             blob = pickle.dumps(sweep, protocol=pickle.HIGHEST_PROTOCOL)
             if on_workers:
-                validate_runs(sweep, _PlanProgress(sweep.n_runs, progress), map_chunks=_checks_on(cl, blob))
+                threads = max(1, sum(cl.nthreads().values()))
+                chunk = min(sweep_spec.PLAN_CHUNK, max(50, -(-sweep.n_runs // (2 * threads))))
+                validate_runs(sweep, _PlanProgress(sweep.n_runs, progress), map_chunks=_checks_on(cl, blob),
+                              chunk=chunk)
         _start_outdir(sweep, outdir, resume, sha)  # every check passed: now the folder changes
         writer = RunsWriter(outdir / "runs.csv", sweep.columns, keep=done, keep_from=outdir / "runs.csv")
         if done is not None and n_done:
@@ -988,8 +994,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             raise TrirotorError(f"--{opt.replace('_', '-')} must be >= 1")
     if args.scheduler:
         check_scheduler_address(args.scheduler)
-    sweep = load_sweep(args.sweep)
+    sweep = load_sweep(args.sweep, validate=False)  # the draws: in run_sweep, beside the cluster's start
     if getattr(args, "export_run", None) is not None:
+        validate_runs(sweep)
         return _export(sweep, args)
     fmu = resolve_fmu(args.fmu)
     outdir = Path(args.output) / sweep.name

@@ -67,6 +67,7 @@ class FolderLock:
         self.folder = Path(folder)
         self.path = self.folder.with_name(self.folder.name + ".lock")
         self._fd: int | None = None
+        self._made: list[Path] = []  # the folders acquire() created for the lock, innermost first
 
     @property
     def held(self) -> bool:
@@ -88,10 +89,12 @@ class FolderLock:
         """Take the lock at once or raise FolderBusy / WriteError (idempotent for this object)."""
         if self._fd is not None:
             return
+        missing = [p for p in (self.folder.parent, *self.folder.parent.parents) if not p.exists()]
         try:
             self.folder.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise WriteError(f"cannot create {self.folder.parent}: {exc}") from None
+        self._made = missing
         if self.path.is_symlink() or self.path.is_dir():  # O_NOFOLLOW refuses a link; say what is there
             raise WriteError(f"{self.path}: the lock file cannot be created: a "
                              f"{'symbolic link' if self.path.is_symlink() else 'folder'} of that name is in the way")
@@ -145,6 +148,12 @@ class FolderLock:
                 self.path.unlink(missing_ok=True)
         finally:
             os.close(fd)
+        made, self._made = self._made, []
+        for p in made:  # created for the lock alone (a command refused before it wrote): not left behind
+            try:
+                p.rmdir()
+            except OSError:
+                break  # not empty: the results are in it
 
 
 class ResultsFolder:

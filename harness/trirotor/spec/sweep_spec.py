@@ -602,9 +602,11 @@ def _applied(sweep: Sweep, dim: Dimension, drawn: Any) -> Any:
 # Loading
 # --------------------------------------------------------------------------------------------
 
-def parse_sweep(data: dict[str, Any], path: Path | str = "<sweep>") -> Sweep:
+def parse_sweep(data: dict[str, Any], path: Path | str = "<sweep>", validate: bool = True) -> Sweep:
     """Validate a sweep dict and its base scenario; every dimension is tried on the base (grid
-    values, a typical draw) so that bad paths are found here. Raises ScenarioError."""
+    values, a typical draw) so that bad paths are found here. Raises ScenarioError. ``validate``:
+    every draw too, for sweeps of up to PLAN_AT_LOAD runs (False: left to :func:`validate_runs`,
+    which a sweep's run calls before anything is written, on the workers for large sweeps)."""
     path = Path(path)
     require_kind(data, path, SWEEP_KIND)
     try:
@@ -648,14 +650,15 @@ def parse_sweep(data: dict[str, Any], path: Path | str = "<sweep>") -> Sweep:
     if problems:
         raise ScenarioError(path, problems)
     sweep.definition_hash()  # reads the files the runs read, as they are now
-    if sweep.n_runs <= PLAN_AT_LOAD:  # every draw validated here too, so `trirotor check` sees it
+    if validate and sweep.n_runs <= PLAN_AT_LOAD:  # every draw validated here too, so `trirotor check` sees it
         validate_runs(sweep)
     return sweep
 
 
-def load_sweep(path: Path | str) -> Sweep:
+def load_sweep(path: Path | str, validate: bool = True) -> Sweep:
+    """The sweep file ``path``, checked (:func:`parse_sweep`; ``validate`` as there)."""
     path = Path(path)
-    return parse_sweep(read_toml(path), path)
+    return parse_sweep(read_toml(path), path, validate)
 
 
 def _scenario_dict(sweep: Sweep, values: list[tuple[Dimension, Any]]) -> tuple[dict, dict[str, Any]]:
@@ -756,12 +759,14 @@ Chunk = tuple[int, int]
 
 
 def validate_runs(sweep: Sweep, progress: Callable[[int, int], None] | None = None,
-                  map_chunks: Callable[[list[Chunk]], Iterable[tuple[Chunk, list[str]]]] | None = None) -> None:
+                  map_chunks: Callable[[list[Chunk]], Iterable[tuple[Chunk, list[str]]]] | None = None,
+                  chunk: int | None = None) -> None:
     """Build and validate every run's scenario with parse_scenario, streaming (nothing is kept);
     ScenarioError with up to 5 bad draws. ``progress(done, total)`` is called as runs are checked.
     ``map_chunks(chunks)``, given, checks the chunks [start, stop) of run ids elsewhere (with
     :func:`check_runs`: on a Dask cluster's workers) and yields ``(chunk, problems)`` as each
-    finishes; the problems are reported in run order either way. Done once per Sweep object."""
+    finishes; the problems are reported in run order either way; ``chunk``: runs per chunk
+    (default PLAN_CHUNK). Done once per Sweep object."""
     if sweep._validated:
         return
     n = sweep.n_runs
@@ -769,7 +774,8 @@ def validate_runs(sweep: Sweep, progress: Callable[[int, int], None] | None = No
         problems = check_runs(sweep, 0, n, progress)
     else:
         found: dict[int, list[str]] = {}
-        chunks = [(a, min(a + PLAN_CHUNK, n)) for a in range(0, n, PLAN_CHUNK)]
+        size = max(1, chunk or PLAN_CHUNK)
+        chunks = [(a, min(a + size, n)) for a in range(0, n, size)]
         done = 0
         for (a, b), chunk_problems in map_chunks(chunks):
             found[a] = chunk_problems
