@@ -424,27 +424,28 @@ def test_a_workers_batch_gives_the_rows_of_each_run_alone_for_the_whole_sweep(tm
 # How the local workers start
 # --------------------------------------------------------------------------------------------
 
-def test_worker_start_method_forks_on_linux_and_can_be_chosen(monkeypatch):
+def test_worker_start_method_is_the_fork_server_on_linux_and_can_be_chosen(monkeypatch):
     from trirotor.app.sweep_run import SweepRefused, worker_start_method
 
     monkeypatch.delenv("TRIROTOR_WORKER_START", raising=False)
-    assert worker_start_method() == ("fork" if sys.platform.startswith("linux") else "spawn")
+    assert worker_start_method() == ("forkserver" if sys.platform.startswith("linux") else "spawn")
     monkeypatch.setenv("TRIROTOR_WORKER_START", " Spawn ")
     assert worker_start_method() == "spawn"
-    monkeypatch.setenv("TRIROTOR_WORKER_START", "vfork")
-    with pytest.raises(SweepRefused, match="TRIROTOR_WORKER_START = 'vfork'"):
-        worker_start_method()
+    for bad in ("vfork", "fork"):  # fork: the client has threads; a forked worker can hang
+        monkeypatch.setenv("TRIROTOR_WORKER_START", bad)
+        with pytest.raises(SweepRefused, match=f"TRIROTOR_WORKER_START = '{bad}'"):
+            worker_start_method()
 
 
 @pytest.mark.slow
-def test_forked_and_spawned_workers_give_the_same_rows(tmp_path, fmu, monkeypatch):
+def test_fork_server_and_spawned_workers_give_the_same_rows(tmp_path, fmu, monkeypatch):
     sweep = load_sweep(write_sweep(tmp_path))
     rows = {}
-    for method in ("fork", "spawn"):
+    for method in ("forkserver", "spawn"):
         monkeypatch.setenv("TRIROTOR_WORKER_START", method)
         out = run_sweep(sweep, tmp_path / method, fmu, workers=2, figures=False, progress=False)
         rows[method] = comparable(out.rows)
-    assert len(rows["fork"]) == 6 and rows["fork"] == rows["spawn"]
+    assert len(rows["forkserver"]) == 6 and rows["forkserver"] == rows["spawn"]
 
 
 def test_a_drawn_controller_parameter_is_checked_in_every_run(tmp_path):

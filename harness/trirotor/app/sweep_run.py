@@ -69,8 +69,8 @@ PROGRESS_INTERVAL_S = 5.0
 #: A sweep of this many runs or more whose draws were not validated at load (`trirotor sweep` loads
 #: without, sweep_spec.PLAN_AT_LOAD) has them validated on the workers, in chunks (two a worker
 #: thread, at most sweep_spec.PLAN_CHUNK runs), before anything is written: on one client core 2,000
-#: draws take ~0.7 s and 10^6 minutes, on 2 workers half that, once the cluster is up (~0.6 s with
-#: forked workers); a smaller sweep is validated on the client while the cluster starts.
+#: draws take ~0.7 s and 10^6 minutes, on 2 workers half that, once the cluster is up (~1 s on 2
+#: cores); a smaller sweep is validated on the client while the cluster starts.
 PLAN_ON_WORKERS_MIN = 1_000
 #: Dask's low-level logs while a sweep runs (distributed.admin.low-level-log-length, default
 #: 1000 entries each): every comm's recent messages, the scheduler's transitions and events, the
@@ -104,7 +104,7 @@ def worker_simulator(fmu_path: str, fmu_sha: str):
             _SIMULATORS.pop(old).close()
         if not _SIMULATORS:
             atexit.register(_close_simulators)
-            # a forked worker ends in os._exit (no atexit): multiprocessing's finalizers still run
+            # a worker from the fork server ends in os._exit (no atexit): multiprocessing's finalizers run
             multiprocessing.util.Finalize(None, _close_simulators, exitpriority=10)
         sim = Simulator(Path(fmu_path))
         if sim.plant.sha256 != fmu_sha:
@@ -434,21 +434,58 @@ def probe_scheduler(address: str, timeout: float | None = None) -> None:
 CLUSTER_START_TRIES = 3
 
 
+#: Ways the local workers may start (TRIROTOR_WORKER_START). Not ``fork``: the client has
+#: threads (Dask's loop, the cluster's start), and a process forked from it hung once in a
+#: benchmark (a worker that never reported to its nanny), as Python warns it may.
+WORKER_START_METHODS = ("forkserver", "spawn")
+
+
+#: Dask's default distributed.nanny.pre-spawn-environ (used before distributed is imported).
+PRE_SPAWN_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 65536, "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
+                     "OPENBLAS_NUM_THREADS": 1}
+
+
 def worker_start_method() -> str:
-    """How the local cluster's worker processes start: ``fork`` where the platform has it (a
-    forked worker has the harness, numpy and the FMU's library already imported: the cluster is up
-    in ~0.2 s instead of ~1.7 s of fresh interpreters on a 2-core machine), else ``spawn``. The
-    environment variable TRIROTOR_WORKER_START (``fork``, ``spawn``, ``forkserver``) chooses."""
+    """How the local cluster's worker processes start: ``forkserver`` where the platform has it
+    (each worker forked from one single-threaded server that imported the harness once, started
+    beside the client's own work: on 2 cores the cluster is up and checked in ~0.8-1.0 s against
+    ~1.1-1.3 s for two fresh interpreters), else ``spawn`` (Dask's default). The environment
+    variable TRIROTOR_WORKER_START (``forkserver`` or ``spawn``) chooses."""
     import multiprocessing
 
-    methods = multiprocessing.get_all_start_methods()
+    methods = [m for m in WORKER_START_METHODS if m in multiprocessing.get_all_start_methods()]
     asked = os.environ.get("TRIROTOR_WORKER_START", "").strip().lower()
     if asked:
         if asked not in methods:
-            raise SweepRefused(f"TRIROTOR_WORKER_START = {asked!r}: this platform starts processes with "
-                               f"{', '.join(methods)}")
+            raise SweepRefused(f"TRIROTOR_WORKER_START = {asked!r}: the local workers can start with "
+                               f"{' or '.join(methods)}")
         return asked
-    return "fork" if sys.platform.startswith("linux") and "fork" in methods else "spawn"
+    return "forkserver" if sys.platform.startswith("linux") and "forkserver" in methods else "spawn"
+
+
+def start_fork_server() -> None:
+    """Start multiprocessing's fork server with the harness imported, in Dask's pre-spawn
+    environment (OMP_NUM_THREADS=1 and the like: its children inherit the server's environment,
+    not the nanny's). Returns at once; a running server is kept (its children still get the
+    client's current folder and sys.path: multiprocessing sends them with each start)."""
+    import multiprocessing
+    import multiprocessing.forkserver
+
+    import dask  # (not distributed: 0.4 s of import that the server does meanwhile)
+
+    env = {k: str(v) for k, v in (dask.config.get("distributed.nanny.pre-spawn-environ", None)
+                                  or PRE_SPAWN_ENVIRON).items()}
+    multiprocessing.get_context("forkserver").set_forkserver_preload(["dask", "distributed", __name__])
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        multiprocessing.forkserver.ensure_running()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _local_cluster(workers: int | None):
@@ -460,9 +497,11 @@ def _local_cluster(workers: int | None):
     n = workers if workers else (os.cpu_count() or 1)
     last: BaseException | None = None
     method = worker_start_method()
+    if method == "forkserver":
+        start_fork_server()
     for attempt in range(1, CLUSTER_START_TRIES + 1):
         try:
-            # (a worker the nanny restarts later starts with Dask's default, spawn: slower, the same)
+            # (a worker the nanny restarts later starts with Dask's default, spawn: the same runs)
             with dask.config.set({"distributed.worker.multiprocessing-method": method}):
                 return distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                 dashboard_address=":0", silence_logs=logging.ERROR)
@@ -824,6 +863,9 @@ def _dask_logs_off(fn: Callable[..., Any]) -> Callable[..., Any]:
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        if kwargs.get("client") is None and not kwargs.get("scheduler") and not kwargs.get("resume") \
+                and worker_start_method() == "forkserver":
+            start_fork_server()  # a local cluster's: its server imports while this process does
         import dask
         import distributed  # noqa: F401 - its defaults first, or set() would undo them on exit
 
