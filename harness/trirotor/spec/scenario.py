@@ -12,7 +12,7 @@ import math
 import re
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Literal, Union
+from typing import Annotated, Any, Callable, ClassVar, Literal, Union
 
 from pydantic import BaseModel, BeforeValidator, Field, PlainValidator, PrivateAttr, ValidationError, field_validator, model_validator
 
@@ -883,9 +883,22 @@ def _smc_tde_kwargs(scenario: Scenario) -> dict[str, Any]:
     return kwargs
 
 
-#: Signals a planning's ``checked`` dict remembers (the first draws' unchanged ones; a drawn
-#: signal differs in every draw and is not worth keeping).
-_CHECKED_SIGNALS_MAX = 256
+#: Outcomes a planning's ``checked`` dict remembers (signals, SMC+TDE parameters: the first draws'
+#: unchanged ones; a drawn one differs in every draw and is not worth keeping).
+_CHECKED_MAX = 256
+
+
+def _remembered(checked: dict | None, key: tuple, check: Callable[[], list[str]]) -> list[str]:
+    """``check()``'s problems, from ``checked`` when the same key was checked before (and kept
+    there while it holds fewer than _CHECKED_MAX outcomes); ``checked`` None: always checked."""
+    if checked is None:
+        return check()
+    found = checked.get(key)
+    if found is None:
+        found = check()
+        if len(checked) < _CHECKED_MAX:
+            checked[key] = found
+    return list(found)
 
 
 def _check_buildable(sc: Scenario, checked: dict | None = None) -> list[str]:
@@ -897,16 +910,8 @@ def _check_buildable(sc: Scenario, checked: dict | None = None) -> list[str]:
     grid = (sc.n_samples, sc.Ts, sc.duration, str(sc.base_dir))
     for group, table in (("reference", sc.reference), ("disturbance", sc.disturbance)):
         for name, spec in table.items():
-            if checked is None:
-                problems += _check_signal(sc, group, name, spec)
-                continue
-            key = (group, name, spec.model_dump_json(), grid)
-            found = checked.get(key)
-            if found is None:
-                found = _check_signal(sc, group, name, spec)
-                if len(checked) < _CHECKED_SIGNALS_MAX:
-                    checked[key] = found
-            problems += found
+            key = (group, name, spec.model_dump_json(), grid) if checked is not None else ()
+            problems += _remembered(checked, key, lambda g=group, n=name, s=spec: _check_signal(sc, g, n, s))
     problems += _check_controller(sc, checked)
     problems += _check_requirements(sc)
     fmu = sc.plant.fmu
@@ -980,17 +985,15 @@ def _check_controller(sc: Scenario, checked: dict | None = None) -> list[str]:
     SMC+TDE parameters already checked (by their repr: the same doubles)."""
     if isinstance(sc.controller, SmcTdeSpec):
         kwargs = _smc_tde_kwargs(sc)
-        key = ("controller", repr(sorted(kwargs.items())))
-        found = checked.get(key) if checked is not None else None
-        if found is None:
+
+        def check() -> list[str]:
             try:
                 SmcTdeParams(**kwargs)
-                found = []
             except ParameterError as exc:
-                found = [f"controller: {exc}"]
-            if checked is not None and len(checked) < _CHECKED_SIGNALS_MAX:
-                checked[key] = found
-        return list(found)
+                return [f"controller: {exc}"]
+            return []
+
+        return _remembered(checked, ("controller", repr(sorted(kwargs.items()))), check)
     elif isinstance(sc.controller, PythonControllerSpec):
         try:
             impl = check_controller_class(sc.controller.class_, sc.controller.params, sc.Ts, sc.base_dir)
