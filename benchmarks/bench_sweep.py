@@ -138,15 +138,9 @@ def sweep(path: Path, out: Path, workers: int, task=None, figures: bool = False)
             "startup": s["startup_s"], "passed": s["passed"]}
 
 
-def _cpu() -> float:
-    """CPU seconds of this process and its finished children (write_figures draws the histograms
-    in a forked child)."""
-    t = os.times()
-    return t.user + t.system + t.children_user + t.children_system
-
-
 def figures_time(path: Path, out: Path) -> tuple[float, float]:
     """Best of 3 (wall, CPU) seconds of write_figures on a finished sweep's runs.csv."""
+    from bench_sweep_figures import cpu_s
     from trirotor.outputs.sweep_report import RunsTable, write_figures
     from trirotor.spec.sweep_spec import load_sweep
 
@@ -156,9 +150,9 @@ def figures_time(path: Path, out: Path) -> tuple[float, float]:
     for i in range(3):
         dest = out / f"fig{i}"
         dest.mkdir()
-        w0, c0 = time.perf_counter(), _cpu()
+        w0, c0 = time.perf_counter(), cpu_s()  # with the forked child that draws the histograms
         names = write_figures(sw, table, dest)
-        best = min(best, (time.perf_counter() - w0, _cpu() - c0))
+        best = min(best, (time.perf_counter() - w0, cpu_s() - c0))
     assert len(names) >= 10, names
     return best
 
