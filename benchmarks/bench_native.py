@@ -67,10 +67,16 @@ static int torque(unsigned int vr) { switch (vr) { TORQUES default: return -1; }
 int direct_get_real(void *c, const unsigned int vr[], size_t n, double v[])
 {
     size_t i;
+    int have_tau = 0;
+    double tau[3];
     for (i = 0; i < n; i++) {
-        double *s = slot((TriRotorModel *)c, vr[i]), tau[3];
+        double *s = slot((TriRotorModel *)c, vr[i]);
         int k = torque(vr[i]);
-        if (k >= 0) { model_torques((const TriRotorModel *)c, tau); v[i] = tau[k]; continue; }
+        if (k >= 0) {
+            if (!have_tau) { model_torques((const TriRotorModel *)c, tau); have_tau = 1; }
+            v[i] = tau[k];
+            continue;
+        }
         if (!s) return 3;
         v[i] = *s;
     }

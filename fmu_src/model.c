@@ -161,15 +161,22 @@ void model_torques(const TriRotorModel *m, double tau[3])
     tau[2] = -m->l3 * f3 * sa;                                     /* eq. (5) */
 }
 
-void model_body_rates(const TriRotorModel *m, double w[3])
+/* w = W(phi, theta) Theta' from the sines and cosines of phi and theta (computed once by the caller:
+ * sincos was a third of a derivative evaluation when each function computed its own). */
+static void body_rates(const TriRotorModel *m, double sphi, double cphi, double sth, double cth, double w[3])
 {
     const double dphi = m->x[3], dth = m->x[4], dpsi = m->x[5];
-    double sphi, cphi, sth, cth;
-    trig_sincos(m->x[0], &sphi, &cphi);
-    trig_sincos(m->x[1], &sth, &cth);
     w[0] = dphi - sth * dpsi;
     w[1] = cphi * dth + cth * sphi * dpsi;
     w[2] = -sphi * dth + cth * cphi * dpsi;
+}
+
+void model_body_rates(const TriRotorModel *m, double w[3])
+{
+    double sphi, cphi, sth, cth;
+    trig_sincos(m->x[0], &sphi, &cphi);
+    trig_sincos(m->x[1], &sth, &cth);
+    body_rates(m, sphi, cphi, sth, cth, w);
 }
 
 ModelStatus model_derivatives(const TriRotorModel *m, double dx[MODEL_NX])
@@ -187,7 +194,7 @@ ModelStatus model_derivatives(const TriRotorModel *m, double dx[MODEL_NX])
     dth = m->x[4];
     dpsi = m->x[5];
 
-    model_body_rates(m, w);
+    body_rates(m, sphi, cphi, sth, cth, w);
     model_torques(m, tau);
 
     /* W' Theta', W' the time derivative of eq. (2) */

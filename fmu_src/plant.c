@@ -197,8 +197,8 @@ void model_set(Instance *inst, unsigned int vr, double value)
 Status model_get(Instance *inst, const char *function, const unsigned int vr[], size_t n, double value[])
 {
     const TriRotorModel *m = &inst->d.model;
-    double dx[MODEL_NX], v3[3], a;
-    int have_dx = 0;
+    double dx[MODEL_NX], applied[3], a, tau[3], w[3];
+    int have_dx = 0, have_applied = 0, have_tau = 0, have_w = 0; /* each computed once a call */
     size_t i;
     for (i = 0; i < n; i++) {
         const unsigned int r = vr[i];
@@ -212,15 +212,23 @@ Status model_get(Instance *inst, const char *function, const unsigned int vr[], 
             break;
         case VAR_OUTPUT:
             if (r >= VR_F1_APPLIED) {
-                model_applied(m, v3, &a);
-                value[i] = r == VR_ALPHA_APPLIED ? a : v3[r - VR_F1_APPLIED];
-            } else {
-                if (r <= VR_TAU_PSI) {
-                    model_torques(m, v3);
-                } else {
-                    model_body_rates(m, v3);
+                if (!have_applied) {
+                    model_applied(m, applied, &a);
+                    have_applied = 1;
                 }
-                value[i] = v3[r <= VR_TAU_PSI ? r - VR_TAU_PHI : r - VR_P];
+                value[i] = r == VR_ALPHA_APPLIED ? a : applied[r - VR_F1_APPLIED];
+            } else if (r <= VR_TAU_PSI) {
+                if (!have_tau) {
+                    model_torques(m, tau);
+                    have_tau = 1;
+                }
+                value[i] = tau[r - VR_TAU_PHI];
+            } else {
+                if (!have_w) {
+                    model_body_rates(m, w);
+                    have_w = 1;
+                }
+                value[i] = w[r - VR_P];
             }
             break;
         case VAR_INDEPENDENT:
