@@ -205,20 +205,21 @@ def _kinematics(x: np.ndarray) -> tuple[np.ndarray, ...]:
     the plant's and the nominal model's accelerations are both needed)."""
     phi, th, dphi, dth, dpsi = x[..., 0], x[..., 1], x[..., 3], x[..., 4], x[..., 5]
     sf, cf, st, ct = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
-    p, q, r = dphi - st * dpsi, cf * dth + ct * sf * dpsi, -sf * dth + ct * cf * dpsi  # omega = W x2
+    ctsf, ctcf = ct * sf, ct * cf  # (products used twice: a * b * c is (a * b) * c, the same doubles)
+    p, q, r = dphi - st * dpsi, cf * dth + ctsf * dpsi, -sf * dth + ctcf * dpsi  # omega = W x2
     wd1 = -ct * dth * dpsi  # W' x2
-    wd2 = -sf * dphi * dth + (ct * cf * dphi - st * sf * dth) * dpsi
-    wd3 = -cf * dphi * dth - (st * cf * dth + ct * sf * dphi) * dpsi
+    wd2 = -sf * dphi * dth + (ctcf * dphi - st * sf * dth) * dpsi
+    wd3 = -cf * dphi * dth - (st * cf * dth + ctsf * dphi) * dpsi
     tt, sec = np.tan(th), 1.0 / ct  # W^-1, closed form (det W = cos theta)
-    return sf, cf, p, q, r, wd1, wd2, wd3, tt, sec
+    return sf, cf, p, q, r, wd1, wd2, wd3, sf * tt, cf * tt, sec
 
 
 def _acceleration(kin: tuple[np.ndarray, ...], v: np.ndarray, Ix: float, Iy: float, Iz: float) -> np.ndarray:
-    sf, cf, p, q, r, wd1, wd2, wd3, tt, sec = kin
+    sf, cf, p, q, r, wd1, wd2, wd3, sftt, cftt, sec = kin
     a1 = (v[..., 0] - Ix * wd1 - (Iz - Iy) * q * r) / Ix  # J^-1 (v - N)
     a2 = (v[..., 1] - Iy * wd2 - (Ix - Iz) * r * p) / Iy
     a3 = (v[..., 2] - Iz * wd3 - (Iy - Ix) * p * q) / Iz
-    return np.stack((a1 + sf * tt * a2 + cf * tt * a3, cf * a2 - sf * a3, (sf * a2 + cf * a3) * sec), axis=-1)
+    return np.stack((a1 + sftt * a2 + cftt * a3, cf * a2 - sf * a3, (sf * a2 + cf * a3) * sec), axis=-1)
 
 
 def _tail_tilt_commanded(sc: Scenario) -> bool:
@@ -281,9 +282,8 @@ def _believed_torques(runs: _Runs, first: int = 0) -> np.ndarray:
     f = runs.cols(["f1", "f2", "f3"], first)
     if "alpha" in runs.columns:
         alpha = runs.data[:, first:, runs.columns.index("alpha")]
-    else:
-        alpha = np.full(f.shape[:2], np.nan)
-        alpha[:] = runs.param(lambda s: s.controller.nominal.alpha)
+    else:  # the nominal tilt, (R, 1): its sine and cosine once a run, broadcast (the same doubles at every sample)
+        alpha = runs.param(lambda s: s.controller.nominal.alpha)
     return np.stack((l2 * (f[..., 0] - f[..., 1]),
                      -l1 * (f[..., 0] + f[..., 1]) + l3 * np.cos(alpha) * f[..., 2],
                      -l3 * np.sin(alpha) * f[..., 2]), axis=-1)
@@ -439,10 +439,10 @@ def _by_column(data: np.ndarray) -> np.ndarray:
 
 
 #: Samples (runs x samples a run) computed at once: the arrays stay in the cache. Measured on
-#: paper_tracking (3,334 samples a run), 16 runs at once cost more per run than one at a time (the
-#: arithmetic is the work there, and 16 runs' arrays no longer fit in the cache); short runs gain from
-#: sharing the Python work of a call.
-BATCH_SAMPLES = 4096
+#: paper_tracking (3,335 samples a run, plant.Ix drawn) on a 2-core AMD EPYC VM: 1.26 ms a run one
+#: at a time, 1.06 four at once (this value), 1.09 eight, 1.21 sixteen, 1.85 sixty-four (the
+#: arrays no longer fit in the cache); short runs gain more from sharing the Python work of a call.
+BATCH_SAMPLES = 16384
 
 
 def compute_metrics_batch(results: Sequence[Trajectory],
