@@ -364,6 +364,61 @@ def test_planning_reports_progress_while_it_validates(tmp_path):
     assert seen[-1] == (3000, 3000) and len(seen) == 3000
 
 
+def test_validation_goes_on_from_the_runs_checked_before(tmp_path, monkeypatch):
+    """validate_runs(start, found): runs below start are not checked again, their problems come
+    first, in run order with the others, elsewhere (map_chunks) as here."""
+    from trirotor.spec.scenario import ScenarioError
+    from trirotor.spec.sweep_spec import check_runs
+
+    sweep = load_sweep(write_sweep(tmp_path, TINY_SWEEP_1E6.replace("1000000", "40")))
+    seen = []
+
+    def check(s, rid, checked=None):
+        seen.append(rid)
+        return f"run {rid}: bad" if rid == 30 else None
+
+    monkeypatch.setattr("trirotor.spec.sweep_spec._check_run", check)
+    elsewhere = lambda chunks: [(c, check_runs(sweep, *c)) for c in reversed(chunks)]  # noqa: E731
+    for map_chunks in (None, elsewhere):
+        seen.clear()
+        sweep._validated = False
+        with pytest.raises(ScenarioError) as err:
+            validate_runs(sweep, map_chunks=map_chunks, chunk=7, start=20, found=["run 3: bad"])
+        assert err.value.problems == ["run 3: bad", "run 30: bad"]
+        assert sorted(seen) == list(range(20, 40))
+    sweep._validated = False
+    validate_runs(sweep, start=40, found=[])  # all checked before, none bad
+    assert sweep.validated
+
+
+class _Starting:
+    """A _Connection whose local cluster is starting for the first ``n`` looks."""
+
+    def __init__(self, n: int):
+        self.n = n
+
+    def starting(self) -> bool:
+        self.n -= 1
+        return self.n >= 0
+
+
+def test_the_client_checks_draws_while_the_cluster_starts(tmp_path, monkeypatch):
+    sweep = load_sweep(write_sweep(tmp_path, TINY_SWEEP_1E6.replace("1000000", "3000")))
+    monkeypatch.setattr(sweep_run, "PLAN_LOCAL_CHUNK", 100)
+    monkeypatch.setattr("trirotor.spec.sweep_spec._check_run",
+                        lambda s, rid, checked=None: f"run {rid}: bad" if rid in (5, 250) else None)
+    switch = sys.getswitchinterval()
+    progress = []
+    checked, found = sweep_run._check_while_starting(sweep, _Starting(3), lambda d, n: progress.append(d))
+    assert (checked, found) == (300, ["run 5: bad", "run 250: bad"]) and progress == [100, 200, 300]
+    assert sys.getswitchinterval() == switch
+    assert sweep_run._check_while_starting(sweep, _Starting(0), lambda d, n: None) == (0, [])
+    # five problems are enough: no more draws are checked
+    monkeypatch.setattr("trirotor.spec.sweep_spec._check_run", lambda s, rid, checked=None: f"run {rid}: bad")
+    checked, found = sweep_run._check_while_starting(sweep, _Starting(10), lambda d, n: None)
+    assert checked == 100 and len(found) == 5
+
+
 def test_progress_lines_every_few_seconds_without_a_terminal():
     import io
 

@@ -70,8 +70,12 @@ PROGRESS_INTERVAL_S = 5.0
 #: without, sweep_spec.PLAN_AT_LOAD) has them validated on the workers, in chunks (two a worker
 #: thread, at most sweep_spec.PLAN_CHUNK runs), before anything is written: on one client core 2,000
 #: draws take ~0.7 s and 10^6 minutes, on 2 workers half that, once the cluster is up (~1 s on 2
-#: cores); a smaller sweep is validated on the client while the cluster starts.
+#: cores); the client checks the first draws while a local cluster starts, and a smaller sweep is
+#: validated on the client while the cluster starts.
 PLAN_ON_WORKERS_MIN = 1_000
+#: Runs the client checks at a time while a local cluster starts (~0.4 ms each): it looks again
+#: whether the cluster is up after each such chunk.
+PLAN_LOCAL_CHUNK = 100
 #: Dask's low-level logs while a sweep runs (distributed.admin.low-level-log-length, default
 #: 1000 entries each): every comm's recent messages, the scheduler's transitions and events, the
 #: workers' stories. A comm log keeps each message under 1 MB whole, and a task's messages carry
@@ -704,6 +708,10 @@ class _Connection:
             self._starting = pool.submit(_local_cluster, self.workers)
             pool.shutdown(wait=False)
 
+    def starting(self) -> bool:
+        """A local cluster started early is still starting."""
+        return self._starting is not None and not self._starting.done()
+
     def abandon(self) -> None:
         """Close a cluster started early (after its start finished: a half-started cluster cannot
         be stopped cleanly)."""
@@ -849,6 +857,27 @@ def _checks_on(client, blob: bytes) -> Callable[[list[Chunk]], Iterator[tuple[Ch
     return map_chunks
 
 
+def _check_while_starting(sweep: Sweep, conn: "_Connection", progress: Callable[[int, int], None]
+                          ) -> tuple[int, list[str]]:
+    """The first draws checked here while the local cluster starts (this process is idle then,
+    waiting for it: on 2 cores ~1,000-2,000 draws a second start-up), in chunks of
+    PLAN_LOCAL_CHUNK until it is up: (runs checked, their problems). The cluster's start runs in
+    this process's other thread, so the interpreter switches threads every 0.1 ms meanwhile (5 ms
+    by default) lest the checks hold it up."""
+    checked, problems = 0, []
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(1e-4)
+    try:
+        while checked < sweep.n_runs and conn.starting() and len(problems) < sweep_spec.MAX_PROBLEMS:
+            stop = min(checked + PLAN_LOCAL_CHUNK, sweep.n_runs)
+            problems += check_runs(sweep, checked, stop)
+            checked = stop
+            progress(checked, sweep.n_runs)
+    finally:
+        sys.setswitchinterval(switch)
+    return checked, problems
+
+
 def _lost_rows(sweep: Sweep, ids: list[int], message: str) -> list[dict[str, str]]:
     """The rows of a batch whose task was lost (its draws derived here, the outcome LOST)."""
     res = {"status": LOST, "message": message, "passed": False, "failed": [], "wall_time": None,
@@ -929,9 +958,12 @@ def run_unlocked(
         if client is None and not scheduler:
             Simulator(fmu).close()  # local workers load this file: FmuUnavailable (exit 3) now, not later
         on_workers = sweep.n_runs >= PLAN_ON_WORKERS_MIN  # (validate_runs knows a sweep validated at load)
+        plan_progress = _PlanProgress(sweep.n_runs, progress)
         if not on_workers:
-            validate_runs(sweep, _PlanProgress(sweep.n_runs, progress))
+            validate_runs(sweep, plan_progress)
         done = _resume_state(sweep, outdir, sha) if resume else None
+        checked, found = (_check_while_starting(sweep, conn, plan_progress) if on_workers and not sweep.validated
+                          else (0, []))
     except BaseException:
         conn.abandon()
         raise
@@ -951,8 +983,8 @@ def run_unlocked(
             if on_workers:
                 threads = max(1, sum(cl.nthreads().values()))
                 chunk = min(sweep_spec.PLAN_CHUNK, max(50, -(-sweep.n_runs // (2 * threads))))
-                validate_runs(sweep, _PlanProgress(sweep.n_runs, progress), map_chunks=_checks_on(cl, blob),
-                              chunk=chunk)
+                validate_runs(sweep, plan_progress, map_chunks=_checks_on(cl, blob), chunk=chunk, start=checked,
+                              found=found)
         _start_outdir(sweep, outdir, resume, sha)  # every check passed: now the folder changes
         writer = RunsWriter(outdir / "runs.csv", sweep.columns, keep=done, keep_from=outdir / "runs.csv")
         if done is not None and n_done:

@@ -23,7 +23,7 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Literal, Union
+from typing import Any, Callable, Iterable, Iterator, Literal, Sequence, Union
 
 import numpy as np
 from pydantic import (
@@ -286,6 +286,11 @@ class Sweep(_Strict):
     @property
     def base_path(self) -> Path:
         return self._base_path
+
+    @property
+    def validated(self) -> bool:
+        """Every run's draws were checked (validate_runs, at load or since)."""
+        return self._validated
 
     @property
     def base_data(self) -> dict:
@@ -760,29 +765,32 @@ Chunk = tuple[int, int]
 
 def validate_runs(sweep: Sweep, progress: Callable[[int, int], None] | None = None,
                   map_chunks: Callable[[list[Chunk]], Iterable[tuple[Chunk, list[str]]]] | None = None,
-                  chunk: int | None = None) -> None:
+                  chunk: int | None = None, start: int = 0, found: Sequence[str] = ()) -> None:
     """Build and validate every run's scenario with parse_scenario, streaming (nothing is kept);
     ScenarioError with up to 5 bad draws. ``progress(done, total)`` is called as runs are checked.
     ``map_chunks(chunks)``, given, checks the chunks [start, stop) of run ids elsewhere (with
     :func:`check_runs`: on a Dask cluster's workers) and yields ``(chunk, problems)`` as each
     finishes; the problems are reported in run order either way; ``chunk``: runs per chunk
-    (default PLAN_CHUNK). Done once per Sweep object."""
+    (default PLAN_CHUNK). ``start``, ``found``: runs 0 .. start-1 were checked already (with
+    check_runs) and had the problems ``found``. Done once per Sweep object."""
     if sweep._validated:
         return
     n = sweep.n_runs
-    if map_chunks is None:
-        problems = check_runs(sweep, 0, n, progress)
+    if len(found) >= MAX_PROBLEMS:
+        problems = list(found[:MAX_PROBLEMS])
+    elif map_chunks is None:
+        problems = [*found, *check_runs(sweep, start, n, progress)][:MAX_PROBLEMS]
     else:
-        found: dict[int, list[str]] = {}
+        by_chunk: dict[int, list[str]] = {}
         size = max(1, chunk or PLAN_CHUNK)
-        chunks = [(a, min(a + size, n)) for a in range(0, n, size)]
-        done = 0
+        chunks = [(a, min(a + size, n)) for a in range(start, n, size)]
+        done = start
         for (a, b), chunk_problems in map_chunks(chunks):
-            found[a] = chunk_problems
+            by_chunk[a] = chunk_problems
             done += b - a
             if progress is not None:
                 progress(done, n)
-        problems = [p for a in sorted(found) for p in found[a]][:MAX_PROBLEMS]
+        problems = [*found, *(p for a in sorted(by_chunk) for p in by_chunk[a])][:MAX_PROBLEMS]
     if len(problems) >= MAX_PROBLEMS:
         problems.append("(further runs not checked)")
     if problems:
