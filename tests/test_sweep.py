@@ -448,6 +448,34 @@ def test_fork_server_and_spawned_workers_give_the_same_rows(tmp_path, fmu, monke
     assert len(rows["forkserver"]) == 6 and rows["forkserver"] == rows["spawn"]
 
 
+def test_the_workers_environment_is_dasks_without_the_trim_threshold():
+    """MALLOC_TRIM_THRESHOLD_ fixes glibc's mmap threshold: every large numpy array of the metrics
+    was mapped afresh (a worker's run 1.5x as long): the local workers start without it."""
+    import dask
+
+    from trirotor.app.sweep_run import worker_environ
+
+    env = worker_environ()
+    assert "MALLOC_TRIM_THRESHOLD_" not in env and env["OMP_NUM_THREADS"] == "1"
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": {"MALLOC_TRIM_THRESHOLD_": 5, "FOO": 2}}):
+        assert worker_environ() == {"FOO": "2"}
+
+
+@pytest.mark.slow
+def test_local_workers_start_without_the_trim_threshold(monkeypatch):
+    from distributed import Client
+
+    from trirotor.app.sweep_run import _local_cluster
+
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    for method in ("forkserver", "spawn"):
+        monkeypatch.setenv("TRIROTOR_WORKER_START", method)
+        with _local_cluster(1) as cluster, Client(cluster) as client:
+            seen = list(client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_").values())
+            threads = list(client.run(os.environ.get, "OMP_NUM_THREADS").values())
+        assert seen == [None] and threads == ["1"], method
+
+
 def test_a_drawn_controller_parameter_is_checked_in_every_run(tmp_path):
     """The planning remembers SMC+TDE parameters already checked (by value): a run whose drawn
     L is no multiple of Ts is refused, the valid ones around it are not."""

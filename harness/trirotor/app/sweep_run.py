@@ -447,6 +447,22 @@ WORKER_START_METHODS = ("forkserver", "spawn")
 #: Dask's default distributed.nanny.pre-spawn-environ (used before distributed is imported).
 PRE_SPAWN_ENVIRON = {"MALLOC_TRIM_THRESHOLD_": 65536, "OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
                      "OPENBLAS_NUM_THREADS": 1}
+#: Left out of the local workers' environment (set it in yours to have it): MALLOC_TRIM_THRESHOLD_,
+#: which Dask sets so that freed memory goes back to the system at once, also fixes glibc's mmap
+#: threshold at 128 KiB, so every numpy array of the metrics above that size is mapped and faulted
+#: in afresh: a worker's batch of paper_tracking took 6.6-7.0 ms a run with it, 4.3-4.4 without
+#: (alternated runs, 2-core VM). The workers reuse their blocks: their memory stays flat without it
+#: (benchmarks/bench_sweep_memory.py).
+NOT_IN_WORKER_ENVIRON = ("MALLOC_TRIM_THRESHOLD_",)
+
+
+def worker_environ() -> dict[str, str]:
+    """The environment the local workers start in: Dask's pre-spawn environment (OMP_NUM_THREADS=1
+    and the like) less :data:`NOT_IN_WORKER_ENVIRON`."""
+    import dask
+
+    env = dask.config.get("distributed.nanny.pre-spawn-environ", None) or PRE_SPAWN_ENVIRON
+    return {k: str(v) for k, v in env.items() if k not in NOT_IN_WORKER_ENVIRON}
 
 
 def worker_start_method() -> str:
@@ -468,17 +484,14 @@ def worker_start_method() -> str:
 
 
 def start_fork_server() -> None:
-    """Start multiprocessing's fork server with the harness imported, in Dask's pre-spawn
-    environment (OMP_NUM_THREADS=1 and the like: its children inherit the server's environment,
-    not the nanny's). Returns at once; a running server is kept (its children still get the
-    client's current folder and sys.path: multiprocessing sends them with each start)."""
+    """Start multiprocessing's fork server with the harness imported, in :func:`worker_environ`
+    (its children inherit the server's environment, not the nanny's). Returns at once; a running
+    server is kept (its children still get the client's current folder and sys.path:
+    multiprocessing sends them with each start)."""
     import multiprocessing
     import multiprocessing.forkserver
 
-    import dask  # (not distributed: 0.4 s of import that the server does meanwhile)
-
-    env = {k: str(v) for k, v in (dask.config.get("distributed.nanny.pre-spawn-environ", None)
-                                  or PRE_SPAWN_ENVIRON).items()}
+    env = worker_environ()  # (dask, not distributed: 0.4 s of import that the server does meanwhile)
     multiprocessing.get_context("forkserver").set_forkserver_preload(["dask", "distributed", __name__])
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)
@@ -506,7 +519,8 @@ def _local_cluster(workers: int | None):
     for attempt in range(1, CLUSTER_START_TRIES + 1):
         try:
             # (a worker the nanny restarts later starts with Dask's default, spawn: the same runs)
-            with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+            with dask.config.set({"distributed.worker.multiprocessing-method": method,
+                                  "distributed.nanny.pre-spawn-environ": worker_environ()}):
                 return distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                 dashboard_address=":0", silence_logs=logging.ERROR)
         except Exception as exc:  # noqa: BLE001 - a worker process died while the cluster started
