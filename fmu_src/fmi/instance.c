@@ -22,7 +22,6 @@
 
 #include "instance.h"
 
-#define INSTANCE_MAGIC 0x464d4931u /* "FMI1" */
 #define SNAPSHOT_MAGIC 0x464d5331u /* "FMS1" */
 #define SNAPSHOT_VERSION 4u /* 4: one layer for every model */
 
@@ -187,15 +186,6 @@ void inst_destroy(Instance *inst)
     free(inst);
 }
 
-Instance *inst_from(void *handle)
-{
-    Instance *inst = (Instance *)handle;
-    if (inst == NULL || inst->magic != INSTANCE_MAGIC) {
-        return NULL;
-    }
-    return inst;
-}
-
 const char *inst_mode_name(const Instance *inst, unsigned int mode)
 {
     switch (mode) {
@@ -216,20 +206,14 @@ static const char *interface_name(unsigned int type)
     return type == INTERFACE_CS ? "Co-Simulation" : "Model Exchange";
 }
 
-Status inst_check_mode(Instance *inst, const char *function, unsigned int allowed)
+Status inst_mode_refused(Instance *inst, const char *function)
 {
-    if (inst->d.mode & allowed) {
-        return STATUS_OK;
-    }
     return inst_fail(inst, "%s: Illegal call sequence: not allowed in %s.", function,
                      inst_mode_name(inst, inst->d.mode));
 }
 
-Status inst_check_interface(Instance *inst, const char *function, InterfaceType required)
+Status inst_interface_refused(Instance *inst, const char *function, InterfaceType required)
 {
-    if (inst->d.interface_type == (unsigned int)required) {
-        return STATUS_OK;
-    }
     return inst_fail(inst, "%s: a %s function, but this instance was created for %s.", function,
                      interface_name((unsigned int)required), interface_name(inst->d.interface_type));
 }

@@ -206,8 +206,23 @@ FMU_INTERNAL Status op_set_input_derivatives(Instance *inst, const char *functio
 FMU_INTERNAL Instance *inst_create(int fmi_version, InterfaceType type, const char *name, GenericFunction logger,
                                    void *environment, LogAdapter *emit, int logging_on);
 FMU_INTERNAL void inst_destroy(Instance *inst);
-/* The instance behind an FMI handle, or NULL for NULL and foreign pointers. */
-FMU_INTERNAL Instance *inst_from(void *handle);
+#define INSTANCE_MAGIC 0x464d4931u /* "FMI1" */
+
+/* A function defined in this header (older MSVC spells C99's inline __inline). */
+#if defined(_MSC_VER) && !defined(__cplusplus)
+#define FMU_INLINE static __inline
+#else
+#define FMU_INLINE static inline
+#endif
+
+/* The instance behind an FMI handle, or NULL for NULL and foreign pointers. (This and the two
+ * checks below are inline: every FMI call makes them, and as calls into another file they were a
+ * tenth of the layer's cost in a Model Exchange loop; their messages stay out of line.) */
+FMU_INLINE Instance *inst_from(void *handle)
+{
+    Instance *inst = (Instance *)handle;
+    return inst != NULL && inst->magic == INSTANCE_MAGIC ? inst : NULL;
+}
 
 /* Log while no instance exists (failed instantiation): as an error, if logging may happen. */
 FMU_INTERNAL void inst_log_orphan(int fmi_version, const char *name, GenericFunction logger, void *environment,
@@ -222,10 +237,22 @@ FMU_INTERNAL Status inst_discard(Instance *inst, const char *format, ...);
 FMU_INTERNAL void inst_debug(const Instance *inst, int category, const char *format, ...);
 
 FMU_INTERNAL const char *inst_mode_name(const Instance *inst, unsigned int mode);
+/* The errors of the two checks below. */
+FMU_INTERNAL Status inst_mode_refused(Instance *inst, const char *function);
+FMU_INTERNAL Status inst_interface_refused(Instance *inst, const char *function, InterfaceType required);
+
 /* STATUS_OK when the instance's mode is in `allowed`, else "Illegal call sequence". */
-FMU_INTERNAL Status inst_check_mode(Instance *inst, const char *function, unsigned int allowed);
+FMU_INLINE Status inst_check_mode(Instance *inst, const char *function, unsigned int allowed)
+{
+    return (inst->d.mode & allowed) ? STATUS_OK : inst_mode_refused(inst, function);
+}
+
 /* STATUS_OK when the instance was created for `required`, else an error naming both. */
-FMU_INTERNAL Status inst_check_interface(Instance *inst, const char *function, InterfaceType required);
+FMU_INLINE Status inst_check_interface(Instance *inst, const char *function, InterfaceType required)
+{
+    return inst->d.interface_type == (unsigned int)required ? STATUS_OK
+                                                           : inst_interface_refused(inst, function, required);
+}
 FMU_INTERNAL Status worst(Status a, Status b);
 /* The variable of vr in this instance's FMI version (FMI 2.0 may lack the independent variable). */
 FMU_INTERNAL const Variable *inst_variable(const Instance *inst, unsigned int vr);
