@@ -44,10 +44,11 @@ from fmpy.util import sha256_checksum
 
 from trirotor.errors import EXIT_BUILD, EXIT_FAIL, EXIT_PASS, EXIT_WRITE, BadInput, TrirotorError, WriteError
 from trirotor.analysis.evaluate import RunResult, evaluate, judge_batch
+from trirotor.analysis.metrics import BATCH_SAMPLES
 from trirotor.sim.master import Simulator, Trajectory
 from trirotor.sim.native_engine import NativeEngine, unsupported
 from trirotor.fmi.plant import resolve_fmu
-from trirotor.spec.scenario import parse_scenario
+from trirotor.spec.scenario import Scenario, parse_scenario
 from trirotor.outputs.sweep_report import (
     RunsTable, RunsWriter, export_run, format_summary, run_row, scan_runs, summarize, write_figures,
     write_report, write_summary,
@@ -125,9 +126,17 @@ def worker_probe(fmu_path: str, fmu_sha: str) -> dict[str, Any]:
     return {"pid": os.getpid()}
 
 
-#: Runs of a worker's batch that go into C in one call (their rows are one block: 16 runs of
-#: paper_tracking are 13 MB); the metrics follow on the same block.
+#: Runs of a worker's batch that go into C in one call at most (their rows are one block); the
+#: metrics follow on the same block. A call holds as many runs as the metrics compute at once
+#: (metrics.BATCH_SAMPLES samples: 4 runs of paper_tracking, 3.3 MB), so that they read rows still in
+#: the cache: a worker's run of paper_tracking took 3.8-4.0 ms so against 4.1-4.2 with 16 runs a
+#: call (13 MB) and 4.3-4.6 with 1 or 8 (alternated runs of one process, 2-core VM).
 NATIVE_BATCH = 16
+
+
+def native_batch_size(sc: Scenario) -> int:
+    """Runs like ``sc`` a worker hands to C in one call (see :data:`NATIVE_BATCH`)."""
+    return max(1, min(NATIVE_BATCH, BATCH_SAMPLES // (sc.n_samples + 1)))
 
 _NATIVE: "weakref.WeakKeyDictionary[Any, NativeEngine]" = weakref.WeakKeyDictionary()
 
@@ -146,7 +155,7 @@ def _error(run_id: int, exc: BaseException, wall_time: float) -> dict:
 
 
 def native_batch(sim: Simulator, scenarios: list, run_ids: list[int], schedules: dict | None = None) -> list[dict]:
-    """Runs of the native engine on one plant, in batches of :data:`NATIVE_BATCH`: each batch one
+    """Runs of the native engine on one plant, in batches of :func:`native_batch_size`: each batch one
     call into C (NativeEngine.run_batch) and its metrics computed together (evaluate.judge_batch);
     every run's outcome as :func:`run_task` makes it alone. A run's wall_time is its batch's time
     shared equally. ``schedules``: NativeEngine.run_batch's, shared by the batches of one sweep."""
@@ -155,9 +164,10 @@ def native_batch(sim: Simulator, scenarios: list, run_ids: list[int], schedules:
     if engine is None:
         engine = _NATIVE[plant] = NativeEngine(plant)
     out = []
-    for j in range(0, len(scenarios), NATIVE_BATCH):
+    step = native_batch_size(scenarios[0])
+    for j in range(0, len(scenarios), step):
         t0 = time.perf_counter()
-        part, ids = scenarios[j:j + NATIVE_BATCH], run_ids[j:j + NATIVE_BATCH]
+        part, ids = scenarios[j:j + step], run_ids[j:j + step]
         runs = engine.run_batch(part, schedules, reuse=True)  # the rows are done with before the next batch
         wall = (time.perf_counter() - t0) / len(part)
         trajectories = [Trajectory(sc, status, message, float(data[-1, 0]) if len(data) else 0.0, data, plant.sha256,
