@@ -501,3 +501,17 @@ def test_a_refused_large_sweep_leaves_nothing(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert rc == 2 and all(part in err for part in expected), err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_native_call_holds_the_runs_the_metrics_compute_at_once():
+    """C writes the rows of as many runs as the metrics then read together (cache-hot), 1 to 16."""
+    from trirotor.analysis.metrics import BATCH_SAMPLES
+    from trirotor.app.sweep_run import NATIVE_BATCH, native_batch_size
+    from trirotor.spec.scenario import load_scenario
+
+    sc = load_scenario(ROOT / "scenarios" / "paper_tracking.toml")
+    assert native_batch_size(sc) == BATCH_SAMPLES // (sc.n_samples + 1) == 4
+    short = sc.model_copy(update={"duration": 0.1})
+    assert native_batch_size(short) == NATIVE_BATCH
+    long = sc.model_copy(update={"duration": 100.0})
+    assert native_batch_size(long) == 1
