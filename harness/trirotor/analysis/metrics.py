@@ -501,8 +501,9 @@ def undefined_reasons(result: Trajectory, metrics: dict[str, Any], law: SlidingL
         why = f"the run recorded no sample ({result.status}" + (f": {result.message})" if result.message else ")")
         return {a: {k: why for k in missing[a]} for a in AXES}
     sel = result.column("time") >= sc.metrics.start_time - 1e-12
+    shared: dict[str, str | None] = {}  # what every axis asks the same (bound (17)'s applicability)
     for i, a in enumerate(AXES):
-        reasons = _AxisReasons(result, sc, law, i, a, sel, metrics.get(a, {}))
+        reasons = _AxisReasons(result, sc, law, i, a, sel, metrics.get(a, {}), shared)
         out[a] = {k: reasons.why(k) for k in missing[a]}
     return out
 
@@ -513,9 +514,10 @@ class _AxisReasons:
     NO_SAMPLE = "no sample at or after metrics.start_time"
 
     def __init__(self, result: Trajectory, sc: Scenario, law: SlidingLaw | None, i: int, axis: str,
-                 sel: np.ndarray, m: dict[str, Any]):
+                 sel: np.ndarray, m: dict[str, Any], shared: dict[str, str | None]):
         self.result, self.sc, self.law, self.i, self.axis, self.sel, self.m = result, sc, law, i, axis, sel, m
         self._known: dict[str, str] = {}
+        self._shared = shared
 
     def why(self, key: str) -> str:
         if key not in self._known:
@@ -557,7 +559,9 @@ class _AxisReasons:
         sc, law, i = self.sc, self.law, self.i
         if law is None:
             return self.why("reaching_time")
-        why = bound_17_applicability(sc, law)
+        if "bound_17" not in self._shared:
+            self._shared["bound_17"] = bound_17_applicability(sc, law)
+        why = self._shared["bound_17"]
         if why is not None:
             return why
         delta = float(_delta(law.L, _rows(self.result, [f"h_{x}" for x in AXES]), self.result.column("time"))[i])
