@@ -404,6 +404,8 @@ class _Starting:
 
 def test_the_client_checks_draws_while_the_cluster_starts(tmp_path, monkeypatch):
     sweep = load_sweep(write_sweep(tmp_path, TINY_SWEEP_1E6.replace("1000000", "3000")))
+    assert sweep_run._check_while_starting(sweep, _Starting(3), lambda d, n: None) == (0, [])  # validated at load
+    sweep._validated = False
     monkeypatch.setattr(sweep_run, "PLAN_LOCAL_CHUNK", 100)
     monkeypatch.setattr("trirotor.spec.sweep_spec._check_run",
                         lambda s, rid, checked=None: f"run {rid}: bad" if rid in (5, 250) else None)

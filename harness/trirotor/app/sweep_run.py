@@ -889,6 +889,8 @@ def _check_while_starting(sweep: Sweep, conn: "_Connection", progress: Callable[
     this process's other thread, so the interpreter switches threads every 0.1 ms meanwhile (5 ms
     by default) lest the checks hold it up."""
     checked, problems = 0, []
+    if sweep.validated:  # (at load)
+        return checked, problems
     switch = sys.getswitchinterval()
     sys.setswitchinterval(1e-4)
     try:
@@ -986,8 +988,7 @@ def run_unlocked(
         if not on_workers:
             validate_runs(sweep, plan_progress)
         done = _resume_state(sweep, outdir, sha) if resume else None
-        checked, found = (_check_while_starting(sweep, conn, plan_progress) if on_workers and not sweep.validated
-                          else (0, []))
+        checked, found = _check_while_starting(sweep, conn, plan_progress) if on_workers else (0, [])
     except BaseException:
         conn.abandon()
         raise
