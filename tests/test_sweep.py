@@ -457,8 +457,10 @@ def test_the_workers_environment_is_dasks_without_the_trim_threshold():
 
     env = worker_environ()
     assert "MALLOC_TRIM_THRESHOLD_" not in env and env["OMP_NUM_THREADS"] == "1"
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": {"MALLOC_TRIM_THRESHOLD_": 5, "FOO": 2}}):
-        assert worker_environ() == {"FOO": "2"}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": {"MALLOC_TRIM_THRESHOLD_": 5, "FOO": 2, "BAR": None}}):
+        assert worker_environ() == {"FOO": "2"}  # None: not set, as Dask's nanny does
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": {}}):
+        assert worker_environ() == {}  # the user's empty environment, not Dask's default
 
 
 @pytest.mark.slow
@@ -490,17 +492,28 @@ def test_a_drawn_controller_parameter_is_checked_in_every_run(tmp_path):
 
 
 def test_a_refused_large_sweep_leaves_nothing(tmp_path, capsys, monkeypatch):
-    """A sweep whose draws are checked on the workers (the CLI leaves them to run_sweep) and found
-    bad: exit 2 with the problems, and no folder made for its lock left behind."""
+    """A sweep whose draws are checked on the workers (the CLI leaves them to run_sweep), or the
+    first of them on the client while the cluster starts and the rest on the workers, and found
+    bad: exit 2 with the same problems in run order, and no folder made for its lock left behind."""
+    import re
+
     from trirotor.app import sweep_run
 
     monkeypatch.setattr(sweep_run, "PLAN_ON_WORKERS_MIN", 10)
+    monkeypatch.setattr(sweep_run, "PLAN_LOCAL_CHUNK", 5)
     text, expected = BAD["bad draw"]
     path = write_sweep(tmp_path, text, name="bad")
-    rc = main(["sweep", str(path), "-o", str(tmp_path / "out" / "deeper"), "--workers", "1"])
-    err = capsys.readouterr().err
-    assert rc == 2 and all(part in err for part in expected), err
-    assert not (tmp_path / "out").exists()
+    reported = {}
+    for local_chunks in (0, 1, 2):  # the cluster is "up" after that many of the client's chunks
+        looks = iter([True] * local_chunks)
+        monkeypatch.setattr(sweep_run._Connection, "starting", lambda self, looks=looks: next(looks, False))
+        rc = main(["sweep", str(path), "-o", str(tmp_path / "out" / "deeper"), "--workers", "1"])
+        err = capsys.readouterr().err
+        assert rc == 2 and all(part in err for part in expected), err
+        assert not (tmp_path / "out").exists()
+        reported[local_chunks] = [int(n) for n in re.findall(r"run (\d+) \(plant", err)]
+    assert reported[0] == sorted(reported[0]) and min(reported[0]) < 5 <= max(reported[0]), reported  # both sides
+    assert reported[1] == reported[0] == reported[2], reported
 
 
 def test_a_native_call_holds_the_runs_the_metrics_compute_at_once():

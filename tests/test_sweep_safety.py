@@ -407,18 +407,45 @@ def test_the_client_checks_draws_while_the_cluster_starts(tmp_path, monkeypatch)
     assert sweep_run._check_while_starting(sweep, _Starting(3), lambda d, n: None) == (0, [])  # validated at load
     sweep._validated = False
     monkeypatch.setattr(sweep_run, "PLAN_LOCAL_CHUNK", 100)
-    monkeypatch.setattr("trirotor.spec.sweep_spec._check_run",
-                        lambda s, rid, checked=None: f"run {rid}: bad" if rid in (5, 250) else None)
+    switches = []
+
+    def check(s, rid, checked=None):
+        switches.append(sys.getswitchinterval())
+        return f"run {rid}: bad" if rid in (5, 250) else None
+
+    monkeypatch.setattr("trirotor.spec.sweep_spec._check_run", check)
     switch = sys.getswitchinterval()
     progress = []
     checked, found = sweep_run._check_while_starting(sweep, _Starting(3), lambda d, n: progress.append(d))
     assert (checked, found) == (300, ["run 5: bad", "run 250: bad"]) and progress == [100, 200, 300]
+    assert switches and all(abs(v - 1e-4) < 1e-9 for v in switches)  # lowered meanwhile (stored in us)
+    assert sys.getswitchinterval() == switch  # and restored
+
+    def fail(s, rid, checked=None):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr("trirotor.spec.sweep_spec._check_run", fail)
+    with pytest.raises(RuntimeError):
+        sweep_run._check_while_starting(sweep, _Starting(3), lambda d, n: None)
     assert sys.getswitchinterval() == switch
+    monkeypatch.setattr("trirotor.spec.sweep_spec._check_run", check)
     assert sweep_run._check_while_starting(sweep, _Starting(0), lambda d, n: None) == (0, [])
     # five problems are enough: no more draws are checked
     monkeypatch.setattr("trirotor.spec.sweep_spec._check_run", lambda s, rid, checked=None: f"run {rid}: bad")
     checked, found = sweep_run._check_while_starting(sweep, _Starting(10), lambda d, n: None)
     assert checked == 100 and len(found) == 5
+
+
+def test_sweeps_in_two_threads_share_the_lowered_switch_interval():
+    """The last of two overlapping holders restores the interval the first found."""
+    switch = sys.getswitchinterval()
+    a, b = sweep_run._fast_thread_switch(), sweep_run._fast_thread_switch()
+    a.__enter__()
+    b.__enter__()
+    a.__exit__(None, None, None)  # A finishes first: B still wants it low
+    assert abs(sys.getswitchinterval() - 1e-4) < 1e-9
+    b.__exit__(None, None, None)
+    assert sys.getswitchinterval() == switch
 
 
 def test_progress_lines_every_few_seconds_without_a_terminal():

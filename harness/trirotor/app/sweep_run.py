@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import atexit
+import contextlib
 import csv
 import functools
 import hashlib
@@ -33,6 +34,7 @@ import os
 import pickle
 import shutil
 import sys
+import threading
 import time
 import weakref
 from dataclasses import dataclass
@@ -44,7 +46,7 @@ from fmpy.util import sha256_checksum
 
 from trirotor.errors import EXIT_BUILD, EXIT_FAIL, EXIT_PASS, EXIT_WRITE, BadInput, TrirotorError, WriteError
 from trirotor.analysis.evaluate import RunResult, evaluate, judge_batch
-from trirotor.analysis.metrics import BATCH_SAMPLES
+from trirotor.analysis import metrics
 from trirotor.sim.master import Simulator, Trajectory
 from trirotor.sim.native_engine import NativeEngine, unsupported
 from trirotor.fmi.plant import resolve_fmu
@@ -136,7 +138,7 @@ NATIVE_BATCH = 16
 
 def native_batch_size(sc: Scenario) -> int:
     """Runs like ``sc`` a worker hands to C in one call (see :data:`NATIVE_BATCH`)."""
-    return max(1, min(NATIVE_BATCH, BATCH_SAMPLES // (sc.n_samples + 1)))
+    return max(1, min(NATIVE_BATCH, metrics.BATCH_SAMPLES // (sc.n_samples + 1)))
 
 _NATIVE: "weakref.WeakKeyDictionary[Any, NativeEngine]" = weakref.WeakKeyDictionary()
 
@@ -471,8 +473,9 @@ def worker_environ() -> dict[str, str]:
     and the like) less :data:`NOT_IN_WORKER_ENVIRON`."""
     import dask
 
-    env = dask.config.get("distributed.nanny.pre-spawn-environ", None) or PRE_SPAWN_ENVIRON
-    return {k: str(v) for k, v in env.items() if k not in NOT_IN_WORKER_ENVIRON}
+    env = dask.config.get("distributed.nanny.pre-spawn-environ", None)
+    env = PRE_SPAWN_ENVIRON if env is None else env  # (an empty dict is the user's: nothing set)
+    return {k: str(v) for k, v in env.items() if v is not None and k not in NOT_IN_WORKER_ENVIRON}
 
 
 def worker_start_method() -> str:
@@ -891,17 +894,36 @@ def _check_while_starting(sweep: Sweep, conn: "_Connection", progress: Callable[
     checked, problems = 0, []
     if sweep.validated:  # (at load)
         return checked, problems
-    switch = sys.getswitchinterval()
-    sys.setswitchinterval(1e-4)
-    try:
+    with _fast_thread_switch():
         while checked < sweep.n_runs and conn.starting() and len(problems) < sweep_spec.MAX_PROBLEMS:
             stop = min(checked + PLAN_LOCAL_CHUNK, sweep.n_runs)
             problems += check_runs(sweep, checked, stop)
             checked = stop
             progress(checked, sweep.n_runs)
-    finally:
-        sys.setswitchinterval(switch)
     return checked, problems
+
+
+#: [holders, the interval before the first]: sweeps started from several threads at once share
+#: the lowered switch interval, and the last to finish restores it.
+_SWITCH = [0, 0.0]
+_SWITCH_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _fast_thread_switch() -> Iterator[None]:
+    """The interpreter switches threads every 0.1 ms inside (5 ms by default)."""
+    with _SWITCH_LOCK:
+        if _SWITCH[0] == 0:
+            _SWITCH[1] = sys.getswitchinterval()
+            sys.setswitchinterval(1e-4)
+        _SWITCH[0] += 1
+    try:
+        yield
+    finally:
+        with _SWITCH_LOCK:
+            _SWITCH[0] -= 1
+            if _SWITCH[0] == 0:
+                sys.setswitchinterval(_SWITCH[1])
 
 
 def _lost_rows(sweep: Sweep, ids: list[int], message: str) -> list[dict[str, str]]:
