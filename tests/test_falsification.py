@@ -184,3 +184,35 @@ def test_run_skips_falsification_files_with_a_note(capsys) -> None:
     assert main(["run", str(SHIPPED[0])]) == 2
     err = capsys.readouterr().err
     assert "is a falsification file, skipped (run it with `trirotor falsify" in err
+
+
+def _without_wall(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_a_workers_share_of_a_batch_gives_each_points_result_alone(path: Path) -> None:
+    """evaluate_points (a worker's share: the native points in one call into C) gives what
+    evaluate_point gives for each point alone, wall time aside: the points of the box, a diverging
+    one, one the schema refuses and one on the Python master among them."""
+    import numpy as np
+    from fmpy.util import sha256_checksum
+
+    from trirotor.app.falsify import evaluate_point, evaluate_points
+    from trirotor.fmi.fmu_build import ensure_fmu
+
+    fmu = str(ensure_fmu())
+    sha = sha256_checksum(fmu)
+    fal = load_falsification(path)
+    rng = np.random.default_rng(5)
+    datas = [fal.scenario_data([lo + (hi - lo) * u for (lo, hi), u in zip(fal.bounds(), rng.random(len(fal.bounds())))])
+             for _ in range(5)]
+    datas[1]["initial"], datas[1]["bounds"] = {"psi": 0.1}, {"max_abs_angle": 0.05}  # diverges
+    datas[2]["bounds"] = {"max_abs_angle": -1.0}  # refused
+    datas[3].setdefault("solver", {})["engine"] = "python"
+    base, objective = str(fal.base_path), fal.objective_kind
+    together = evaluate_points(fmu, sha, datas, base, objective)
+    alone = [evaluate_point(fmu, sha, d, base, objective) for d in datas]
+    assert _without_wall(together) == _without_wall(alone)
+    assert [r["status"] for r in together][1:3] == ["diverged", "invalid"]
+    assert together[0]["engine"] == "native" and together[3]["engine"] == "python"

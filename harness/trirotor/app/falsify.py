@@ -28,14 +28,14 @@ from typing import Any, Callable, Iterator, Protocol
 
 import numpy as np
 
-from trirotor.analysis.evaluate import evaluate
+from trirotor.analysis.evaluate import RunResult, evaluate
 from trirotor.errors import EXIT_FAIL, EXIT_PASS, TrirotorError, WriteError
 from trirotor.fmi.plant import resolve_fmu
 from trirotor.outputs.falsify_report import UNDEFINED_ROBUSTNESS, Evaluation, Search, verdict_text, write_falsification
 from trirotor.spec.falsification import Falsification, load_falsification
 from trirotor.spec.scenario import ScenarioError, parse_scenario
-from trirotor.app.sweep_run import DASK_LOG_LENGTH, _check_workers, _Connection, check_scheduler_address, \
-    worker_simulator
+from trirotor.app.sweep_run import DASK_LOG_LENGTH, _check_workers, _Connection, batchable, check_scheduler_address, \
+    native_judged, worker_simulator
 
 # --------------------------------------------------------------------------------------------
 # One evaluation (on a worker)
@@ -67,20 +67,58 @@ def evaluate_on(sim, scenario_data: dict, scenario_path: str, objective: tuple[s
     except ScenarioError as exc:
         return _failed("invalid", "; ".join(exc.problems), t0)
     try:
-        res = evaluate(sim, sc)
-        kind, i = objective
-        if kind == "requirement":
-            r = res.requirements[i]
-            rob, ok, why = r.robustness, r.passed, r.message
-        else:
-            v = res.verdicts[i]
-            rob, ok, why = v.margin, v.passed, "" if v.margin is not None else "the metric is undefined"
-        if res.status != "ok":  # a robustness on the samples before the end would pass for a real one
-            rob, why = None, f"the run ended early ({res.status}): a violation"
-        return {"robustness": rob, "violated": not ok, "status": res.status,
-                "message": res.message or why, "engine": res.engine, "wall_time": time.perf_counter() - t0}
+        return _judged(evaluate(sim, sc), objective, time.perf_counter() - t0)
     except Exception as exc:  # noqa: BLE001 - recorded, never lost
         return _failed("error", f"{type(exc).__name__}: {exc}", t0)
+
+
+def _judged(res: RunResult, objective: tuple[str, int], wall_time: float) -> dict[str, Any]:
+    """An evaluation's dict from its run's result: the objective's robustness and verdict."""
+    kind, i = objective
+    if kind == "requirement":
+        r = res.requirements[i]
+        rob, ok, why = r.robustness, r.passed, r.message
+    else:
+        v = res.verdicts[i]
+        rob, ok, why = v.margin, v.passed, "" if v.margin is not None else "the metric is undefined"
+    if res.status != "ok":  # a robustness on the samples before the end would pass for a real one
+        rob, why = None, f"the run ended early ({res.status}): a violation"
+    return {"robustness": rob, "violated": not ok, "status": res.status,
+            "message": res.message or why, "engine": res.engine, "wall_time": wall_time}
+
+
+def evaluate_points(fmu_path: str, fmu_sha: str, datas: list[dict], scenario_path: str,
+                    objective: tuple[str, int]) -> list[dict[str, Any]]:
+    """:func:`evaluate_point` of each of ``datas`` (a Dask task: a share of a batch), in order:
+    the points the native engine runs on the default plant in one call into C with their metrics
+    together (sweep_run.native_judged), any other alone; every dict as evaluate_point gives it
+    alone but the wall time (a native batch's, shared equally). Never raises."""
+    t0 = time.perf_counter()
+    try:
+        sim = worker_simulator(fmu_path, fmu_sha)
+    except Exception:  # noqa: BLE001 - evaluate_point records it for every point
+        return [evaluate_point(fmu_path, fmu_sha, d, scenario_path, objective) for d in datas]
+    out: list[dict[str, Any] | None] = [None] * len(datas)
+    native: list[tuple[int, Any]] = []
+    for i, data in enumerate(datas):
+        try:
+            sc = parse_scenario(data, scenario_path)
+        except ScenarioError as exc:
+            out[i] = _failed("invalid", "; ".join(exc.problems), t0)
+            continue
+        except Exception:  # noqa: BLE001 - evaluate_point words it
+            continue
+        if batchable(sim, sc):
+            native.append((i, sc))
+    if native:
+        try:
+            for (i, _), (res, wall) in zip(native, native_judged(sim, [sc for _, sc in native])):
+                out[i] = _judged(res, objective, wall)
+        except Exception:  # noqa: BLE001 - the batch failed as a whole (a build error): one by one says why
+            for i, _ in native:
+                out[i] = None
+    return [o if o is not None else evaluate_point(fmu_path, fmu_sha, d, scenario_path, objective)
+            for o, d in zip(out, datas)]
 
 
 # --------------------------------------------------------------------------------------------
@@ -223,10 +261,15 @@ def search(fal: Falsification, run_batch: Runner, *, seed: int | None = None, op
 
 
 def dask_runner(client, fmu: str, sha: str, base_path: str, objective: tuple[str, int]) -> Runner:
-    """Each batch's simulations as Dask tasks, one per point, results in the points' order."""
+    """Each batch's simulations as Dask tasks, one share of the points per worker thread
+    (:func:`evaluate_points`: a worker runs its native points in one call into C), results in the
+    points' order."""
     def run(datas: list[dict]) -> list[dict]:
-        futures = [client.submit(evaluate_point, fmu, sha, d, base_path, objective, pure=False) for d in datas]
-        return client.gather(futures)
+        threads = max(1, sum(client.nthreads().values()))
+        size = -(-len(datas) // threads)
+        shares = [datas[i:i + size] for i in range(0, len(datas), size)]
+        futures = [client.submit(evaluate_points, fmu, sha, part, base_path, objective, pure=False) for part in shares]
+        return [r for part in client.gather(futures) for r in part]
 
     return run
 

@@ -156,28 +156,40 @@ def _error(run_id: int, exc: BaseException, wall_time: float) -> dict:
             "failed": [], "wall_time": wall_time, "t_end": 0.0, "metrics": {}, "pid": os.getpid()}
 
 
-def native_batch(sim: Simulator, scenarios: list, run_ids: list[int], schedules: dict | None = None) -> list[dict]:
-    """Runs of the native engine on one plant, in batches of :func:`native_batch_size`: each batch one
-    call into C (NativeEngine.run_batch) and its metrics computed together (evaluate.judge_batch);
-    every run's outcome as :func:`run_task` makes it alone. A run's wall_time is its batch's time
-    shared equally. ``schedules``: NativeEngine.run_batch's, shared by the batches of one sweep."""
+def native_judged(sim: Simulator, scenarios: list, schedules: dict | None = None) -> Iterator[tuple[RunResult, float]]:
+    """(result, wall time [s]) of each of ``scenarios`` (one plant, the native engine supports
+    each) in order, in batches of :func:`native_batch_size`: each batch one call into C
+    (NativeEngine.run_batch) and its metrics computed together (evaluate.judge_batch); every
+    result as evaluate() gives it alone. A run's wall time is its batch's shared equally. A
+    result's rows are valid until the next batch is asked for (its block is reused); its metrics,
+    verdicts and requirements stay. ``schedules``: NativeEngine.run_batch's, shared by the batches
+    of one sweep."""
     plant = sim.plant_for(scenarios[0])
     engine = _NATIVE.get(plant)
     if engine is None:
         engine = _NATIVE[plant] = NativeEngine(plant)
-    out = []
     step = native_batch_size(scenarios[0])
     for j in range(0, len(scenarios), step):
         t0 = time.perf_counter()
-        part, ids = scenarios[j:j + step], run_ids[j:j + step]
+        part = scenarios[j:j + step]
         runs = engine.run_batch(part, schedules, reuse=True)  # the rows are done with before the next batch
         wall = (time.perf_counter() - t0) / len(part)
         trajectories = [Trajectory(sc, status, message, float(data[-1, 0]) if len(data) else 0.0, data, plant.sha256,
                                    wall, columns, engine="native") for sc, (data, status, message, columns) in zip(part, runs)]
         results = judge_batch(trajectories)
         wall = (time.perf_counter() - t0) / len(part)
-        out += [_outcome(rid, res, wall) for rid, res in zip(ids, results)]
-    return out
+        yield from ((res, wall) for res in results)
+
+
+def batchable(sim: Simulator, sc: Scenario) -> bool:
+    """``sc`` runs in :func:`native_judged`'s batches: the native engine (``auto`` or ``native``)
+    on the worker's default plant, which supports it."""
+    return sc.solver.engine != "python" and sim.plant_for(sc) is sim.plant and unsupported(sc, sim.plant) is None
+
+
+def native_batch(sim: Simulator, scenarios: list, run_ids: list[int], schedules: dict | None = None) -> list[dict]:
+    """The outcomes of :func:`native_judged`'s results, each as :func:`run_task` makes it alone."""
+    return [_outcome(rid, res, wall) for rid, (res, wall) in zip(run_ids, native_judged(sim, scenarios, schedules))]
 
 
 def _batched_results(fmu_path: str, fmu_sha: str, datas: list[dict], scenario_path: str,
@@ -197,7 +209,7 @@ def _batched_results(fmu_path: str, fmu_sha: str, datas: list[dict], scenario_pa
         t0 = time.perf_counter()
         try:
             sc = parse_scenario(data, scenario_path, check_buildable=False)
-            if sc.solver.engine != "python" and sim.plant_for(sc) is sim.plant and unsupported(sc, sim.plant) is None:
+            if batchable(sim, sc):
                 native.append((rid, sc))
         except Exception as exc:  # noqa: BLE001 - recorded, never lost
             out[rid] = _error(rid, exc, time.perf_counter() - t0)
