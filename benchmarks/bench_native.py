@@ -44,6 +44,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from trirotor_control.cbuild import CBuildError, build_shared_library  # noqa: E402
+from trirotor.fmi.fmu_build import one_translation_unit  # noqa: E402
 from trirotor.sim import native_engine as ne  # noqa: E402
 from trirotor.analysis.evaluate import judge  # noqa: E402
 from trirotor.sim.master import COLUMNS, Simulator, Trajectory, configure_plant  # noqa: E402
@@ -168,8 +169,9 @@ def direct_library(fmu: Path, build_dir: Path, stub: bool) -> ctypes.CDLL:
             for n in names:
                 (src / Path(n).name).write_bytes(z.read(n))
         model = [src / Path(n).name for n in names if Path(n).name in ("model.c", "trig.c")]
-        sources += model
-        depends += [src / Path(n).name for n in names if n.endswith(".h")]
+        # the plant side as one translation unit, as the FMU is built (fmu_build.one_translation_unit)
+        sources[-1:] = [one_translation_unit([src / "direct_plant.c", *model], src, "direct_plant_all.c")]
+        depends += [src / "direct_plant.c", *model, *(src / Path(n).name for n in names if n.endswith(".h"))]
     defines = ("DIRECT_STUB",) if stub else ()
     lib = ctypes.CDLL(str(build_shared_library("trirotor_native_direct", sources, depends=depends,
                                                build_dir=build_dir, defines=defines)))
