@@ -216,3 +216,28 @@ def test_a_workers_share_of_a_batch_gives_each_points_result_alone(path: Path) -
     assert _without_wall(together) == _without_wall(alone)
     assert [r["status"] for r in together][1:3] == ["diverged", "invalid"]
     assert together[0]["engine"] == "native" and together[3]["engine"] == "python"
+
+
+def test_a_native_batch_that_fails_as_a_whole_is_run_point_by_point(monkeypatch) -> None:
+    """A batch that cannot run at all (a build error) leaves every point to evaluate_point alone:
+    the same evaluations."""
+    from fmpy.util import sha256_checksum
+
+    from trirotor.app import sweep_run
+    from trirotor.app.falsify import evaluate_point, evaluate_points
+    from trirotor.fmi.fmu_build import ensure_fmu
+
+    fmu = str(ensure_fmu())
+    sha = sha256_checksum(fmu)
+    fal = load_falsification(SHIPPED[0])
+    datas = [fal.scenario_data([lo + 0.3 * (hi - lo) for lo, hi in fal.bounds()]) for _ in range(2)]
+    base, objective = str(fal.base_path), fal.objective_kind
+    alone = [evaluate_point(fmu, sha, d, base, objective) for d in datas]
+
+    def broken(*args, **kwargs):
+        raise OSError("no compiler")
+        yield  # a generator, as native_judged is
+
+    monkeypatch.setattr(sweep_run, "native_judged", broken)
+    assert sweep_run.native_outcomes(None, [(0, None)], lambda k, r, w: r) == {}
+    assert _without_wall(evaluate_points(fmu, sha, datas, base, objective)) == _without_wall(alone)

@@ -33,9 +33,9 @@ from trirotor.errors import EXIT_FAIL, EXIT_PASS, TrirotorError, WriteError
 from trirotor.fmi.plant import resolve_fmu
 from trirotor.outputs.falsify_report import UNDEFINED_ROBUSTNESS, Evaluation, Search, verdict_text, write_falsification
 from trirotor.spec.falsification import Falsification, load_falsification
-from trirotor.spec.scenario import ScenarioError, parse_scenario
+from trirotor.spec.scenario import Scenario, ScenarioError, parse_scenario
 from trirotor.app.sweep_run import DASK_LOG_LENGTH, _check_workers, _Connection, batchable, check_scheduler_address, \
-    native_judged, worker_simulator
+    native_outcomes, worker_simulator
 
 # --------------------------------------------------------------------------------------------
 # One evaluation (on a worker)
@@ -66,6 +66,11 @@ def evaluate_on(sim, scenario_data: dict, scenario_path: str, objective: tuple[s
         sc = parse_scenario(scenario_data, scenario_path)  # a point inside the box may still be refused
     except ScenarioError as exc:
         return _failed("invalid", "; ".join(exc.problems), t0)
+    return _evaluate_parsed(sim, sc, objective, t0)
+
+
+def _evaluate_parsed(sim, sc: Scenario, objective: tuple[str, int], t0: float) -> dict[str, Any]:
+    """:func:`evaluate_on` of a parsed scenario (``t0``: when the evaluation began). Never raises."""
     try:
         return _judged(evaluate(sim, sc), objective, time.perf_counter() - t0)
     except Exception as exc:  # noqa: BLE001 - recorded, never lost
@@ -91,7 +96,7 @@ def evaluate_points(fmu_path: str, fmu_sha: str, datas: list[dict], scenario_pat
                     objective: tuple[str, int]) -> list[dict[str, Any]]:
     """:func:`evaluate_point` of each of ``datas`` (a Dask task: a share of a batch), in order:
     the points the native engine runs on the default plant in one call into C with their metrics
-    together (sweep_run.native_judged), any other alone; every dict as evaluate_point gives it
+    together (sweep_run.native_outcomes), any other alone; every dict as evaluate_point gives it
     alone but the wall time (a native batch's, shared equally). Never raises."""
     t0 = time.perf_counter()
     try:
@@ -100,6 +105,7 @@ def evaluate_points(fmu_path: str, fmu_sha: str, datas: list[dict], scenario_pat
         return [evaluate_point(fmu_path, fmu_sha, d, scenario_path, objective) for d in datas]
     out: list[dict[str, Any] | None] = [None] * len(datas)
     native: list[tuple[int, Any]] = []
+    alone: list[tuple[int, Any]] = []
     for i, data in enumerate(datas):
         try:
             sc = parse_scenario(data, scenario_path)
@@ -108,15 +114,11 @@ def evaluate_points(fmu_path: str, fmu_sha: str, datas: list[dict], scenario_pat
             continue
         except Exception:  # noqa: BLE001 - evaluate_point words it
             continue
-        if batchable(sim, sc):
-            native.append((i, sc))
-    if native:
-        try:
-            for (i, _), (res, wall) in zip(native, native_judged(sim, [sc for _, sc in native])):
-                out[i] = _judged(res, objective, wall)
-        except Exception:  # noqa: BLE001 - the batch failed as a whole (a build error): one by one says why
-            for i, _ in native:
-                out[i] = None
+        (native if batchable(sim, sc) else alone).append((i, sc))
+    for i, judged in native_outcomes(sim, native, lambda i, res, wall: _judged(res, objective, wall)).items():
+        out[i] = judged
+    for i, sc in alone:  # parsed once: no second parse in evaluate_point
+        out[i] = _evaluate_parsed(sim, sc, objective, time.perf_counter())
     return [o if o is not None else evaluate_point(fmu_path, fmu_sha, d, scenario_path, objective)
             for o, d in zip(out, datas)]
 

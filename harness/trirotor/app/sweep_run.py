@@ -73,8 +73,8 @@ PROGRESS_INTERVAL_S = 5.0
 #: without, sweep_spec.PLAN_AT_LOAD) has them validated on the workers, in chunks (two a worker
 #: thread, at most sweep_spec.PLAN_CHUNK runs), before anything is written: on one client core 2,000
 #: draws take ~0.7 s and 10^6 minutes, on 2 workers half that, once the cluster is up (~1 s on 2
-#: cores); the client checks the first draws while a local cluster starts, and a smaller sweep is
-#: validated on the client while the cluster starts.
+#: cores). The client checks the first draws itself while a local cluster starts; a smaller sweep
+#: is validated on the client alone, while the cluster starts.
 PLAN_ON_WORKERS_MIN = 1_000
 #: Runs the client checks at a time while a local cluster starts (~0.4 ms each): it looks again
 #: whether the cluster is up after each such chunk.
@@ -187,18 +187,31 @@ def batchable(sim: Simulator, sc: Scenario) -> bool:
     return sc.solver.engine != "python" and sim.plant_for(sc) is sim.plant and unsupported(sc, sim.plant) is None
 
 
-def native_batch(sim: Simulator, scenarios: list, run_ids: list[int], schedules: dict | None = None) -> list[dict]:
-    """The outcomes of :func:`native_judged`'s results, each as :func:`run_task` makes it alone."""
-    return [_outcome(rid, res, wall) for rid, (res, wall) in zip(run_ids, native_judged(sim, scenarios, schedules))]
+def native_outcomes(sim: Simulator, native: list[tuple[Any, Scenario]], outcome: Callable[[Any, RunResult, float], Any],
+                    schedules: dict | None = None) -> dict[Any, Any]:
+    """``{key: outcome(key, result, wall time)}`` of :func:`native_judged`'s results for the
+    ``(key, scenario)`` pairs of ``native`` (each made as the batch goes: a result's rows do not
+    outlive its batch); empty when the batch fails as a whole (a build error), so that the caller
+    runs each alone and says why."""
+    out: dict[Any, Any] = {}
+    if not native:
+        return out
+    try:
+        for (key, _), (res, wall) in zip(native, native_judged(sim, [sc for _, sc in native], schedules)):
+            out[key] = outcome(key, res, wall)
+    except Exception:  # noqa: BLE001 - one by one says why
+        return {}
+    return out
 
 
 def _batched_results(fmu_path: str, fmu_sha: str, datas: list[dict], scenario_path: str,
                      run_ids: list[int], schedules: dict | None = None) -> list[dict]:
     """The outcomes of the runs ``run_ids`` (scenario dicts ``datas``): those the native engine runs
-    on the default plant in batches (:func:`native_batch`), any other (the Python master, another
+    on the default plant in batches (:func:`native_outcomes`), any other (the Python master, another
     plant, a scenario that fails to parse) alone with :func:`run_task`. Never raises."""
     out: dict[int, dict] = {}
     native: list[tuple[int, Any]] = []
+    alone: list[tuple[int, Any]] = []
     try:
         sim = worker_simulator(fmu_path, fmu_sha)
     except Exception:  # noqa: BLE001 - run_task records it for every run
@@ -209,17 +222,13 @@ def _batched_results(fmu_path: str, fmu_sha: str, datas: list[dict], scenario_pa
         t0 = time.perf_counter()
         try:
             sc = parse_scenario(data, scenario_path, check_buildable=False)
-            if batchable(sim, sc):
-                native.append((rid, sc))
         except Exception as exc:  # noqa: BLE001 - recorded, never lost
             out[rid] = _error(rid, exc, time.perf_counter() - t0)
-    if native:
-        try:
-            for res in native_batch(sim, [sc for _, sc in native], [rid for rid, _ in native], schedules):
-                out[res["run_id"]] = res
-        except Exception:  # noqa: BLE001 - the batch failed as a whole (a build error): one by one says why
-            for rid, _ in native:
-                out.pop(rid, None)
+            continue
+        (native if batchable(sim, sc) else alone).append((rid, sc))
+    out.update(native_outcomes(sim, native, _outcome, schedules))
+    for rid, sc in alone:  # parsed once: no second parse in run_task
+        out[rid] = _run_parsed(sim, sc, rid, time.perf_counter())
     return [out.get(rid) or run_task(fmu_path, fmu_sha, data, scenario_path, rid) for data, rid in zip(datas, run_ids)]
 
 
@@ -231,16 +240,19 @@ def run_task(fmu_path: str, fmu_sha: str, scenario_data: dict, scenario_path: st
         sim = worker_simulator(fmu_path, fmu_sha)
         # The client validated this very dict while planning: no second build of every signal.
         sc = parse_scenario(scenario_data, scenario_path, check_buildable=False)
-        res = evaluate(sim, sc)
-        failed = [f"{v.metric}.{v.axis}" for v in res.verdicts if not v.passed]
-        failed += [f"requirement.{r.name}" for r in res.requirements if not r.passed]  # STL requirements
-        return {"run_id": run_id, "status": res.status, "message": res.message,
-                "passed": bool(res.passed), "failed": failed, "wall_time": res.wall_time,
-                "t_end": res.t_end, "metrics": res.metrics, "pid": os.getpid()}
     except Exception as exc:  # noqa: BLE001 - recorded, never lost
-        return {"run_id": run_id, "status": "error", "message": f"{type(exc).__name__}: {exc}",
-                "passed": False, "failed": [], "wall_time": time.perf_counter() - t0, "t_end": 0.0,
-                "metrics": {}, "pid": os.getpid()}
+        return _error(run_id, exc, time.perf_counter() - t0)
+    return _run_parsed(sim, sc, run_id, t0)
+
+
+def _run_parsed(sim: Simulator, sc: Scenario, run_id: int, t0: float) -> dict:
+    """run_task's outcome of a parsed scenario (``t0``: when the task began, perf_counter).
+    Never raises."""
+    try:
+        res = evaluate(sim, sc)
+        return _outcome(run_id, res, res.wall_time)
+    except Exception as exc:  # noqa: BLE001 - recorded, never lost
+        return _error(run_id, exc, time.perf_counter() - t0)
 
 
 def check_chunk(sweep_blob: bytes, start: int, stop: int) -> list[str]:

@@ -321,7 +321,8 @@ class NativeEngine:
         with :meth:`run`. ``reuse``: the block is the one the previous call with ``reuse`` wrote
         (when it is large enough), so the rows of that call are overwritten: for a caller that is
         done with them (a sweep worker: no fresh block a batch, 3.3 MB for 4 runs of
-        paper_tracking, its pages faulted in and given back). Raises NativeUnsupported when a scenario is not supported."""
+        paper_tracking, its pages faulted in and given back). Raises NativeUnsupported when a
+        scenario is not supported."""
         out: list = [None] * len(scenarios)
         for sc in scenarios:
             why = self.unsupported(sc)
